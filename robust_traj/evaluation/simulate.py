@@ -1,0 +1,88 @@
+"""Run a reference profile through a plant model with an accurate integrator.
+
+The planned reference is smooth inside (0, tf) and may jump at both ends, so the
+integration is split at the profile's breakpoints (``solve_ivp`` never steps across a
+discontinuity); after the move the reference is zero.  Tolerances are arguments
+(default rtol 1e-10, atol 1e-12, DOP853).  The simulated plant may differ from the
+planning model (other parameters, more beam elements).
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import casadi as ca
+import numpy as np
+from scipy.integrate import solve_ivp
+
+from ..models.base import Plant
+from ..planning.sensitivities import augment
+
+
+@dataclass
+class Simulation:
+    t: np.ndarray
+    x: np.ndarray  # (len(t), n_states)
+    v: np.ndarray
+
+    def window(self, t0, t1):
+        keep = (self.t >= t0 - 1e-12) & (self.t <= t1 + 1e-12)
+        return self.t[keep], self.x[keep]
+
+
+def _integrate(rhs, reference, breakpoints, x0, t_out, rtol, atol, method):
+    segments = []
+    x = np.asarray(x0, float)
+    out_t, out_x = [], []
+    edges = sorted(set(breakpoints))
+    for a, b in zip(edges[:-1], edges[1:]):
+        mid = 0.5 * (a + b)
+        inside = (t_out >= a) & (t_out <= b) if not out_t else (t_out > a) & (t_out <= b)
+        # the reference on (a, b) without its values at the jumps: evaluate strictly inside
+        def f(t, xx, a=a, b=b):
+            tt = min(max(t, a + 1e-13 * max(1.0, abs(a))), b - 1e-13 * max(1.0, abs(b)))
+            return rhs(xx, float(reference(tt)))
+        sol = solve_ivp(f, (a, b), x, method=method, rtol=rtol, atol=atol, dense_output=True,
+                        t_eval=None)
+        if not sol.success:
+            raise RuntimeError(f"integration failed on [{a}, {b}]: {sol.message}")
+        ts = t_out[inside]
+        out_t.append(ts)
+        out_x.append(sol.sol(ts).T if len(ts) else np.zeros((0, len(x))))
+        x = sol.y[:, -1]
+        segments.append(mid)
+    return np.concatenate(out_t), np.vstack(out_x), x
+
+
+def simulate(plant: Plant, pvals, reference, duration, t_end=None, x0=None, dt=1e-3,
+             breakpoints=(), rtol=1e-10, atol=1e-12, method="DOP853") -> Simulation:
+    """Simulate ``x' = f(x, v(t), p)`` from ``x0`` (rest at 0 by default) to ``t_end``,
+    with v = ``reference(t)`` on [0, duration] and 0 after; output every ``dt``."""
+    pvals = np.asarray(pvals, float)
+    t_end = duration if t_end is None else t_end
+    x0 = plant.rest_state(0.0, pvals) if x0 is None else np.asarray(x0, float)
+    n = max(1, int(round(t_end / dt)))
+    t_out = np.linspace(0.0, t_end, n + 1)
+    t_out = np.union1d(t_out, [duration])
+    bps = [0.0, duration, t_end] + [b for b in breakpoints if 0 < b < duration]
+    bps = [b for b in bps if b <= t_end]
+    ref = lambda t: reference(t) if t <= duration else 0.0
+    rhs = lambda x, v: plant.rhs_numeric(x, v, pvals)
+    t, x, _ = _integrate(rhs, ref, bps, x0, t_out, rtol, atol, method)
+    v = np.array([ref(tt) if 0 < tt < duration else 0.0 for tt in t])
+    return Simulation(t, x, v)
+
+
+def simulate_sensitivities(plant: Plant, robust, pvals, reference, duration, x0=None,
+                           dt=1e-3, rtol=1e-10, atol=1e-12):
+    """Integrate the state with its sensitivities (full sensitivity equation) under the
+    reference; returns (t, {name: S (len(t), n_states)})."""
+    aug = augment(plant, robust)
+    fun = ca.Function("fr", [aug.x, plant.v, plant.p], [aug.f])
+    pvals = np.asarray(pvals, float)
+    xr0 = np.zeros(aug.n)
+    xr0[:plant.n_states] = plant.rest_state(0.0, pvals) if x0 is None else x0
+    n = max(1, int(round(duration / dt)))
+    t_out = np.linspace(0.0, duration, n + 1)
+    rhs = lambda x, v: np.asarray(fun(x, v, pvals)).ravel()
+    t, xr, _ = _integrate(rhs, reference, [0.0, duration], xr0, t_out, rtol, atol, "DOP853")
+    return t, {name: aug.full_sensitivity(xr, name) for name in aug.robust}

@@ -1,0 +1,173 @@
+"""Common description of a plant: states, parameters, input, sway outputs.
+
+Every model is written as CasADi expressions ``x' = f(x, v, p)`` (used to derive the
+sensitivity, costate and Jacobian equations) plus a hand-written numeric right-hand side
+(used by the simulators, checked against the CasADi one in the tests).
+
+The actuated coordinate follows the reference ``v`` through a first-order lag
+(2023 paper, Eq. 7): ``a' = (v - a) / tau``, with ``a`` the actual actuated acceleration
+(or torque, for a torque-driven plant).  With ``lag=False`` the actuated input equals the
+reference (``tau = 0``).
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import casadi as ca
+import numpy as np
+
+from ..errors import InputError
+
+
+@dataclass(frozen=True)
+class Parameter:
+    """A named physical parameter with its unit and nominal value."""
+
+    name: str
+    nominal: float
+    unit: str
+    description: str
+    kind: str = "positive"  # "positive" (> 0) or "nonnegative" (>= 0)
+
+    def check(self, value) -> float:
+        try:
+            value = float(value)
+        except (TypeError, ValueError):
+            raise InputError(self.name, f"must be a number, got {value!r}") from None
+        if not math.isfinite(value):
+            raise InputError(self.name, f"must be finite, got {value}")
+        if self.kind == "positive" and value <= 0:
+            raise InputError(self.name, f"must be > 0 ({self.description}), got {value}")
+        if self.kind == "nonnegative" and value < 0:
+            raise InputError(self.name, f"must be >= 0 ({self.description}), got {value}")
+        return value
+
+
+@dataclass(frozen=True)
+class SwayOutput:
+    """A sway measure: ``expr(x, p)`` in ``unit``; ``label`` says what it measures."""
+
+    name: str
+    unit: str
+    label: str
+    expr: ca.SX
+
+
+class Plant:
+    """A plant model.  Subclasses set the attributes below in ``__init__``.
+
+    Attributes
+    ----------
+    name, structure : model name and a hashable key of everything structural
+        (element count, lag on/off): two plants with equal ``structure`` share the
+        same CasADi expressions, differing only in runtime parameter values.
+    parameters : tuple of Parameter, in the order of the symbolic vector ``p``.
+    state_names : names of the entries of ``x``.
+    x, v, p, f : CasADi SX symbols and the right-hand side expression.
+    sways : dict of SwayOutput; ``cost_sway`` names the one used in the cost.
+    position_index, velocity_index : entries of the actuated position and velocity.
+    input_index : entry of the lagged actuated input (None without lag).
+    """
+
+    name: str
+    structure: tuple
+    parameters: tuple
+    state_names: tuple
+    x: ca.SX
+    v: ca.SX
+    p: ca.SX
+    f: ca.SX
+    sways: dict
+    cost_sway: str
+    position_index: int
+    velocity_index: int
+    input_index: int | None
+    input_name: str = "acceleration reference"
+    input_unit: str = "m/s^2"
+    position_unit: str = "m"
+    lag: bool = True
+
+    # ----------------------------------------------------------------- parameters
+    @property
+    def parameter_names(self) -> list[str]:
+        return [q.name for q in self.parameters]
+
+    def nominal_parameters(self) -> dict[str, float]:
+        return {q.name: q.nominal for q in self.parameters}
+
+    def parameter(self, name: str) -> Parameter:
+        for q in self.parameters:
+            if q.name == name:
+                return q
+        raise InputError(name, f"unknown parameter of the {self.name} model; "
+                               f"known: {', '.join(self.parameter_names)}")
+
+    def parameter_vector(self, values: dict | None = None) -> np.ndarray:
+        """Nominal values with ``values`` overriding them, checked, in the order of ``p``."""
+        values = dict(values or {})
+        for key in values:
+            self.parameter(key)  # raises on unknown names
+        return np.array([q.check(values.get(q.name, q.nominal)) for q in self.parameters])
+
+    def parameter_dict(self, vector) -> dict[str, float]:
+        return dict(zip(self.parameter_names, map(float, vector)))
+
+    # ----------------------------------------------------------------- states
+    @property
+    def n_states(self) -> int:
+        return len(self.state_names)
+
+    def rest_state(self, position: float, pvals=None) -> np.ndarray:
+        """The state at rest with the actuated coordinate at ``position``."""
+        x = np.zeros(self.n_states)
+        x[self.position_index] = position
+        return x
+
+    def min_input_bound(self, distance: float, tf: float, pvals) -> float:
+        """Smallest |v| bound with which any rest-to-rest move of ``distance`` in ``tf``
+        is possible (bang-bang double integrator, ignoring the sway): 4 |D| / tf^2."""
+        return 4.0 * abs(distance) / tf**2
+
+    def guess_states(self, pos, vel, acc, pvals):
+        """States of a rigid move (arrays of positions, speeds and accelerations of the
+        actuated coordinate) with the unactuated coordinates at rest: the TPBVP guess."""
+        X = np.zeros((len(pos), self.n_states))
+        X[:, self.position_index] = pos
+        X[:, self.velocity_index] = vel
+        if self.input_index is not None:
+            X[:, self.input_index] = self.guess_input(acc, pvals)
+        return X
+
+    def guess_input(self, acc, pvals):
+        """The actuated input of a rigid move with acceleration ``acc``."""
+        return acc
+
+    @property
+    def lag_time(self) -> float | None:
+        """Index-free access to tau's nominal: None without lag."""
+        return self.parameter("tau").nominal if self.lag else None
+
+    # ----------------------------------------------------------------- numerics
+    def rhs_numeric(self, x: np.ndarray, v: float, pvals: np.ndarray) -> np.ndarray:
+        raise NotImplementedError
+
+    def sway_numeric(self, x: np.ndarray, name: str, pvals, reference=None) -> np.ndarray:
+        """Sway ``name`` for states ``x`` of shape (n,) or (n, T)."""
+        raise NotImplementedError
+
+    def function(self) -> ca.Function:
+        """``f(x, v, p)`` as a CasADi function."""
+        return ca.Function(f"{self.name}_f", [self.x, self.v, self.p], [self.f])
+
+
+def lag_chain(lag: bool, v: ca.SX, tau: ca.SX | None):
+    """Actuated chain states and derivatives.
+
+    Returns (a, extra_states, extra_rhs): ``a`` the actual actuated input, equal to ``v``
+    without lag, else the state ``a`` with ``a' = (v - a) / tau``.
+    """
+    if not lag:
+        return v, [], []
+    a = ca.SX.sym("a")
+    return a, [a], [(v - a) / tau]

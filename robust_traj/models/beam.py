@@ -1,0 +1,137 @@
+"""Flexible cantilever carried by a cart (2023 paper, Sect. 5): Euler-Bernoulli finite
+elements, clamped on the cart, with a tip mass.
+
+Each element of length le = L/n has the textbook cubic-Hermite matrices (dofs w1, th1,
+w2, th2):
+
+    K_e = EI/le^3 [[12, 6le, -12, 6le], [6le, 4le^2, -6le, 2le^2],
+                   [-12, -6le, 12, -6le], [6le, 2le^2, -6le, 4le^2]]
+    M_e = rho A le/420 [[156, 22le, 54, -13le], [22le, 4le^2, 13le, -3le^2],
+                        [54, 13le, 156, -22le], [-13le, -3le^2, -22le, 4le^2]]
+
+with I = b h^3 / 12 (h the thickness in the bending plane) and A = b h; the tip mass m_p
+adds to the last lateral dof.  Absolute lateral motion is y + w, so with the free dofs
+u (the clamped node removed) T = 1/2 (u' + J y')^T M (u' + J y') and
+
+    M_ff u'' + K_ff u = -c y'',   c = M[free, :] J   (J = 1 on every lateral dof)
+
+(2023 paper, Eq. 38).  State ``x = [u, u', y, y', a]``; the sway is the tip deflection.
+"""
+from __future__ import annotations
+
+import casadi as ca
+import numpy as np
+
+from .base import Parameter, Plant, SwayOutput, lag_chain
+
+PARAMETERS = (
+    Parameter("E", 70e9, "Pa", "Young's modulus"),
+    Parameter("rho", 3500.0, "kg/m^3", "density (3500 reproduces the paper's 1.53/14.34 Hz; "
+                                        "textbook aluminium is 2700)"),
+    Parameter("L", 0.915, "m", "beam length"),
+    Parameter("b", 0.023, "m", "cross-section width"),
+    Parameter("h", 0.002, "m", "cross-section thickness in the bending plane"),
+    Parameter("m_p", 0.010, "kg", "tip mass", kind="nonnegative"),
+    Parameter("tau", 0.020, "s", "drive time constant (first-order lag)"),
+)
+
+
+def element_matrices(E, rho, L, b, h, m_p, n, lib=np):
+    """Assembled clamped (free-dof) mass and stiffness matrices and the coupling c."""
+    le = L / n
+    EI = E * b * h**3 / 12.0
+    rA = rho * b * h
+    ke = [[12, 6 * le, -12, 6 * le], [6 * le, 4 * le**2, -6 * le, 2 * le**2],
+          [-12, -6 * le, 12, -6 * le], [6 * le, 2 * le**2, -6 * le, 4 * le**2]]
+    me = [[156, 22 * le, 54, -13 * le], [22 * le, 4 * le**2, 13 * le, -3 * le**2],
+          [54, 13 * le, 156, -22 * le], [-13 * le, -3 * le**2, -22 * le, 4 * le**2]]
+    nd = 2 * (n + 1)
+    if lib is np:
+        K = np.zeros((nd, nd))
+        M = np.zeros((nd, nd))
+    else:
+        K = ca.SX.zeros(nd, nd)
+        M = ca.SX.zeros(nd, nd)
+    for e in range(n):
+        for i in range(4):
+            for j in range(4):
+                K[2 * e + i, 2 * e + j] += EI / le**3 * ke[i][j]
+                M[2 * e + i, 2 * e + j] += rA * le / 420.0 * me[i][j]
+    M[nd - 2, nd - 2] += m_p
+    J = np.zeros(nd)
+    J[0::2] = 1.0
+    free = list(range(2, nd))
+    if lib is np:
+        c = M[free, :] @ J
+        return M[2:, 2:], K[2:, 2:], c
+    c = ca.mtimes(M[2:, :], ca.DM(J))
+    return M[2:, 2:], K[2:, 2:], c
+
+
+class Beam(Plant):
+    name = "beam"
+    cost_sway = "tip"
+
+    def __init__(self, elements: int = 1, lag: bool = True):
+        if int(elements) != elements or elements < 1:
+            from ..errors import InputError
+            raise InputError("elements", f"must be a whole number >= 1, got {elements!r}")
+        n = int(elements)
+        self.elements, self.lag = n, lag
+        self.structure = ("beam", n, lag)
+        self.parameters = PARAMETERS if lag else PARAMETERS[:-1]
+        self.p = ca.SX.sym("p", len(self.parameters))
+        E, rho, L, b, h, m_p = (self.p[i] for i in range(6))
+        tau = self.p[6] if lag else None
+        M, K, c = element_matrices(E, rho, L, b, h, m_p, n, lib=ca)
+        nd = 2 * n
+        u = ca.SX.sym("u", nd)
+        du = ca.SX.sym("du", nd)
+        y, dy = ca.SX.sym("y"), ca.SX.sym("dy")
+        self.v = ca.SX.sym("v")
+        a, chain_x, chain_f = lag_chain(lag, self.v, tau)
+        ddu = -ca.solve(M, ca.mtimes(K, u) + c * a)
+        self.x = ca.vertcat(u, du, y, dy, *chain_x)
+        self.f = ca.vertcat(du, ddu, dy, a, *chain_f)
+        names = []
+        for node in range(1, n + 1):
+            names += [f"w{node}", f"r{node}"]
+        self.state_names = tuple(names + ["d" + s for s in names] + ["y", "dy"]
+                                 + (["a"] if lag else []))
+        self.position_index, self.velocity_index = 2 * nd, 2 * nd + 1
+        self.input_index = 2 * nd + 2 if lag else None
+        self.sways = {"tip": SwayOutput("tip", "m", "lateral tip deflection relative to the "
+                                        "cart", u[nd - 2])}
+        self._cache = {}
+
+    def matrices(self, pvals):
+        """Numeric (M^-1 K, M^-1 c) for parameter values ``pvals``."""
+        key = tuple(float(q) for q in pvals[:6])
+        if key not in self._cache:
+            M, K, c = element_matrices(*key, self.elements)
+            self._cache = {key: (np.linalg.solve(M, K), np.linalg.solve(M, c))}
+        return self._cache[key]
+
+    def frequencies_hz(self, pvals=None) -> np.ndarray:
+        """Natural frequencies of the clamped beam, in Hz (ascending)."""
+        pvals = self.parameter_vector() if pvals is None else pvals
+        A, _ = self.matrices(pvals)
+        return np.sort(np.sqrt(np.linalg.eigvals(A).real)) / (2 * np.pi)
+
+    def rhs_numeric(self, x, v, pvals):
+        A, B = self.matrices(pvals)
+        nd = 2 * self.elements
+        a = x[2 * nd + 2] if self.lag else v
+        out = np.empty(self.n_states)
+        out[:nd] = x[nd:2 * nd]
+        out[nd:2 * nd] = -(A @ x[:nd] + B * a)
+        out[2 * nd] = x[2 * nd + 1]
+        out[2 * nd + 1] = a
+        if self.lag:
+            out[2 * nd + 2] = (v - a) / pvals[6]
+        return out
+
+    def sway_numeric(self, x, name, pvals, reference=None):
+        if name != "tip":
+            raise KeyError(name)
+        return np.asarray(x)[2 * self.elements - 2]

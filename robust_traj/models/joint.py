@@ -1,0 +1,93 @@
+"""Elastic joint with a cubic spring (2016 paper, Eq. 23), torque-driven:
+
+    J1 q1'' =  k d + k d^3 + u,     J2 q2'' = -(k d + k d^3),     d = q2 - q1
+
+State ``x = [q1, q2, q1', q2', u]``; the input is the torque reference ``v`` and, with a
+lag (tau > 0), the applied torque follows ``u' = (v - u)/tau``; ``lag=False`` (tau = 0)
+is the paper's model.  The sway is the spring deflection d (rad).  Energy (Eq. 30-32,
+with the correct potential of the spring k d + k d^3):
+
+    E = 1/2 (J1 q1'^2 + J2 q2'^2) + k (d^2/2 + d^4/4)
+"""
+from __future__ import annotations
+
+import casadi as ca
+import numpy as np
+
+from .base import Parameter, Plant, SwayOutput, lag_chain
+
+PARAMETERS = (
+    Parameter("J1", 1.0, "kg m^2", "motor-side inertia"),
+    Parameter("J2", 1.0, "kg m^2", "load-side inertia"),
+    Parameter("k", 1.0, "Nm/rad", "spring stiffness (linear and cubic coefficient)"),
+    Parameter("tau", 0.01, "s", "drive time constant (first-order lag)"),
+)
+
+
+class Joint(Plant):
+    name = "joint"
+    cost_sway = "deflection"
+    input_name = "torque reference"
+    input_unit = "Nm"
+    position_unit = "rad"
+
+    def __init__(self, lag: bool = False):
+        self.lag = lag
+        self.structure = ("joint", lag)
+        self.parameters = PARAMETERS if lag else PARAMETERS[:-1]
+        self.p = ca.SX.sym("p", len(self.parameters))
+        J1, J2, k = self.p[0], self.p[1], self.p[2]
+        tau = self.p[3] if lag else None
+        q1, q2, w1, w2 = (ca.SX.sym(s) for s in ("q1", "q2", "w1", "w2"))
+        self.v = ca.SX.sym("v")
+        u, chain_x, chain_f = lag_chain(lag, self.v, tau)
+        d = q2 - q1
+        spring = k * d + k * d**3
+        self.x = ca.vertcat(q1, q2, w1, w2, *chain_x)
+        self.f = ca.vertcat(w1, w2, (spring + u) / J1, -spring / J2, *chain_f)
+        self.state_names = ("q1", "q2", "w1", "w2") + (("u",) if lag else ())
+        self.position_index, self.velocity_index = 0, 2
+        self.input_index = 4 if lag else None
+        self.sways = {"deflection": SwayOutput("deflection", "rad",
+                                               "spring deflection q2 - q1", d)}
+
+    def rest_state(self, position, pvals=None):
+        x = np.zeros(self.n_states)
+        x[0] = x[1] = position
+        return x
+
+    def guess_states(self, pos, vel, acc, pvals):
+        X = super().guess_states(pos, vel, acc, pvals)
+        X[:, 1], X[:, 3] = pos, vel
+        return X
+
+    def guess_input(self, acc, pvals):
+        return (pvals[0] + pvals[1]) * acc
+
+    def min_input_bound(self, distance, tf, pvals):
+        """The inertia-weighted mean angle obeys (J1 q1 + J2 q2)'' = u: a bang-bang move
+        of it needs |u| >= 4 (J1 + J2) |D| / tf^2."""
+        return 4.0 * (pvals[0] + pvals[1]) * abs(distance) / tf**2
+
+    def rhs_numeric(self, x, v, pvals):
+        J1, J2, k = pvals[0], pvals[1], pvals[2]
+        d = x[1] - x[0]
+        spring = k * d + k * d**3
+        u = x[4] if self.lag else v
+        out = [x[2], x[3], (spring + u) / J1, -spring / J2]
+        if self.lag:
+            out.append((v - u) / pvals[3])
+        return np.array(out)
+
+    def sway_numeric(self, x, name, pvals, reference=None):
+        if name != "deflection":
+            raise KeyError(name)
+        x = np.asarray(x)
+        return x[1] - x[0]
+
+    def energy(self, x, pvals):
+        """Residual energy T + U (2016 paper, Eq. 30-32 with U = k (d^2/2 + d^4/4))."""
+        x = np.asarray(x)
+        J1, J2, k = pvals[0], pvals[1], pvals[2]
+        d = x[1] - x[0]
+        return 0.5 * (J1 * x[2]**2 + J2 * x[3]**2) + k * (d**2 / 2 + d**4 / 4)

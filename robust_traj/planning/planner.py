@@ -1,0 +1,250 @@
+"""The planner: builds each problem structure once, solves it with the collocation
+solver, with warm starts and continuation in beta and nu when a direct solve fails.
+
+Limits (documented in the README): ``max_iter`` Newton iterations per mesh (30),
+``max_refinements`` mesh refinements (12), ``max_nodes`` mesh nodes (20000) and a
+wall-clock ``time_limit`` (60 s) over the whole solve, continuation included.
+"""
+from __future__ import annotations
+
+import hashlib
+import math
+import threading
+import time
+
+import numpy as np
+from scipy.interpolate import CubicHermiteSpline
+
+from ..errors import InputError
+from ..models.base import Plant
+from .pmp import COST_FORMS, OptimalControlProblem
+from .result import QUARTIC_NODES, PlanResult, build_v_poly
+from .tpbvp import CollocationSolver, graded_mesh, interpolate, _hermite_basis
+
+DEFAULTS = dict(beta=0.0, gamma=500.0, nu=1e-9, tol=3e-6, max_nodes=20000, max_iter=30,
+                max_refinements=12, time_limit=60.0, cost_form="squared")
+
+
+def _finite(name, value, positive=False, nonnegative=False):
+    try:
+        value = float(value)
+    except (TypeError, ValueError):
+        raise InputError(name, f"must be a number, got {value!r}") from None
+    if not math.isfinite(value):
+        raise InputError(name, f"must be finite, got {value}")
+    if positive and value <= 0:
+        raise InputError(name, f"must be > 0, got {value}")
+    if nonnegative and value < 0:
+        raise InputError(name, f"must be >= 0, got {value}")
+    return value
+
+
+def poly5(s):
+    """Rest-to-rest quintic on [0, 1]: value, first and second derivative."""
+    return (10 * s**3 - 15 * s**4 + 6 * s**5, 30 * s**2 - 60 * s**3 + 30 * s**4,
+            60 * s - 180 * s**2 + 120 * s**3)
+
+
+class Problem:
+    """One problem structure: the optimal control problem and its compiled solver."""
+
+    def __init__(self, plant: Plant, robust, bounded, smooth, cost_form, sway, compile):
+        t0 = time.perf_counter()
+        self.ocp = OptimalControlProblem(plant, robust, bounded, smooth, cost_form, sway)
+        digest = hashlib.sha256(repr(self.ocp.key).encode()).hexdigest()[:10]
+        name = f"rt_{plant.name}_{digest}"
+        self.solver = CollocationSolver(self.ocp.rhs, self.ocp.m, self.ocp.P.shape[0], name,
+                                        compile=compile)
+        point = self.ocp.pointwise
+        self._point = point
+        self._point_maps = {}
+        self.build_time_s = time.perf_counter() - t0
+
+    def pointwise(self, Y, P):
+        n = Y.shape[0]
+        f = self._point_maps.get(n)
+        if f is None:
+            if len(self._point_maps) > 32:
+                self._point_maps.clear()
+            f = self._point_maps[n] = self._point.map(n)
+        return np.asarray(f(Y.T, P)).T  # columns: vref, L, effort, u
+
+
+class Planner:
+    """Plans rest-to-rest motions.  Keeps every built problem structure for reuse."""
+
+    def __init__(self, compile: bool = True):
+        self.compile = compile
+        self._problems: dict = {}
+        self._lock = threading.Lock()
+
+    def problem(self, plant, robust=(), bounded=False, smooth=False, cost_form="squared",
+                sway=None) -> Problem:
+        key = (plant.structure, tuple(robust), bool(bounded), bool(smooth), cost_form,
+               sway or plant.cost_sway)
+        with self._lock:
+            prob = self._problems.get(key)
+            if prob is None:
+                prob = self._problems[key] = Problem(plant, robust, bounded, smooth,
+                                                     cost_form, sway, self.compile)
+        return prob
+
+    # ------------------------------------------------------------------ plan
+    def plan(self, plant: Plant, params=None, *, start=0.0, goal=1.0, duration=1.0,
+             robust=(), beta=0.0, gamma=500.0, u_max=None, smooth=False, smooth_time=None,
+             cost_form="squared", sway=None, nu=1e-9, tol=3e-6, max_nodes=20000,
+             max_iter=30, max_refinements=12, time_limit=60.0, warm_start=None,
+             n_mid=None) -> PlanResult:
+        """Plan the move ``start -> goal`` of the actuated coordinate in ``duration`` s.
+
+        Bad input raises InputError naming the field; a solve that fails returns a
+        PlanResult with ``success=False`` and no trajectory.
+        """
+        t_start = time.perf_counter()
+        pvals = plant.parameter_vector(params)
+        tf = _finite("duration", duration, positive=True)
+        start = _finite("start", start)
+        goal = _finite("goal", goal)
+        beta = _finite("beta", beta, nonnegative=True)
+        gamma = _finite("gamma", gamma, nonnegative=True)
+        nu = _finite("nu", nu, positive=True)
+        tol = _finite("tol", tol, positive=True)
+        robust = tuple(robust or ())
+        for name in robust:
+            plant.parameter(name)
+        if cost_form not in COST_FORMS:
+            raise InputError("cost_form", f"must be one of {COST_FORMS}, got {cost_form!r}")
+        bounded = u_max is not None
+        if bounded:
+            u_max = _finite("u_max", u_max, positive=True)
+            need = plant.min_input_bound(goal - start, tf, pvals)
+            if u_max < need:
+                raise InputError("u_max", f"a bound of {u_max:g} {plant.input_unit} cannot "
+                                 f"move {abs(goal - start):g} {plant.position_unit} in {tf:g} s "
+                                 f"from rest to rest: at least {need:.4g} is needed")
+        if smooth:
+            smooth_time = 0.02 * tf if smooth_time is None else \
+                _finite("smooth_time", smooth_time, positive=True)
+        eps = (smooth_time or 1.0) ** 2
+        prob = self.problem(plant, robust, bounded, smooth, cost_form, sway)
+        ocp = prob.ocp
+        P = ocp.runtime_vector(pvals, tf, beta, gamma, nu, u_max or 1.0, eps)
+        x0 = ocp.boundary_state(start, pvals)
+        x1 = ocp.boundary_state(goal, pvals)
+        idx = np.arange(ocp.nX)
+        bc = ((idx, x0), (idx, x1))
+        options = dict(beta=beta, gamma=gamma, u_max=u_max, smooth=bool(smooth),
+                       smooth_time=smooth_time, cost_form=cost_form,
+                       sway=sway or plant.cost_sway, nu=nu, tol=tol)
+        deadline = t_start + _finite("time_limit", time_limit, positive=True)
+        kw = dict(tol=tol, max_nodes=int(max_nodes), max_iter=int(max_iter),
+                  max_refinements=int(max_refinements), deadline=deadline)
+
+        if warm_start is not None and getattr(warm_start, "_key", None) == ocp.key \
+                and warm_start._solution is not None:
+            s, Y = warm_start._solution
+            Y = Y.copy()
+        else:
+            s, Y = self.initial_guess(prob, plant, pvals, start, goal, tf, smooth, n_mid)
+        steps = []
+        sol = prob.solver.solve(s, Y, P, bc, **kw)
+        steps.append(("direct", sol.success, sol.message))
+        if not sol.success and (beta > 0 or bounded):
+            sol = self._continuation(prob, plant, pvals, start, goal, tf, smooth, n_mid,
+                                     P, bc, beta, nu, bounded, kw, steps)
+        solve_time = time.perf_counter() - t_start
+        result = PlanResult(False, sol.message, plant.name, plant.parameter_dict(pvals),
+                            robust, options, start, goal, tf, solve_time_s=solve_time,
+                            continuation=steps, state_names=plant.state_names,
+                            input_unit=plant.input_unit, _key=ocp.key)
+        result.newton_iterations = sol.newton_iterations
+        result.refinements = sol.refinements
+        result.max_error = sol.max_error
+        if not sol.success:
+            result.message = f"the TPBVP solve failed: {sol.message}"
+            return result
+        return self._fill(result, prob, plant, sol, P, tf)
+
+    # ------------------------------------------------------------------ helpers
+    def initial_guess(self, prob, plant, pvals, start, goal, tf, smooth, n_mid=None):
+        """Default guess: a poly5 move of the actuated coordinate, the rest at zero."""
+        ocp = prob.ocp
+        layer = pvals[plant.parameter_names.index("tau")] if plant.lag else 0.0
+        if smooth:
+            layer = min(layer, 0.02 * tf) if layer > 0 else 0.02 * tf
+        s = graded_mesh(tf, layer, n_mid=n_mid or 150)
+        p, dp, ddp = poly5(s)
+        D = goal - start
+        Y = np.zeros((len(s), ocp.m))
+        Y[:, :plant.n_states] = plant.guess_states(start + D * p, D * dp / tf,
+                                                   D * ddp / tf**2, pvals)
+        if smooth:
+            Y[:, ocp.nX - 1] = plant.guess_input(D * ddp / tf**2, pvals)
+        return s, Y
+
+    def _continuation(self, prob, plant, pvals, start, goal, tf, smooth, n_mid, P, bc,
+                      beta, nu, bounded, kw, steps):
+        """Reach the target from an easy problem: beta = 0 and a soft saturation (nu =
+        1e-2) first, then beta up and nu down, halving a step whenever a solve fails."""
+        s, Y = self.initial_guess(prob, plant, pvals, start, goal, tf, smooth, n_mid)
+        ib = prob.ocp.n_plant_params + 1
+        inu = ib + 2
+        # the path: (beta, nu) from (0, nu0) to (beta, nu), nu moving in log10
+        nu0 = max(nu, 1e-2) if bounded else nu
+        path = lambda lam: (beta * lam, 10 ** ((1 - lam) * math.log10(nu0) + lam * math.log10(nu)))
+        lam, step, last = 0.0, 1.0, None
+        while True:
+            Pk = P.copy()
+            Pk[ib], Pk[inu] = path(lam)
+            sol = prob.solver.solve(s, Y, Pk, bc, **kw)
+            steps.append((f"beta={Pk[ib]:.4g}, nu={Pk[inu]:.2e}", sol.success, sol.message))
+            if sol.success:
+                last = sol
+                s, Y = sol.s, sol.Y
+                if lam >= 1.0:
+                    return sol
+                lam = min(1.0, lam + step)
+                step = min(1.0, step * 2)
+            else:
+                if last is None or time.perf_counter() > kw["deadline"] or step < 1 / 64:
+                    return sol
+                lam -= step
+                step /= 2
+                lam += step
+
+    def _fill(self, result, prob, plant, sol, P, tf):
+        ocp = prob.ocp
+        s, Y, F = sol.s, sol.Y, sol.F
+        t = s * tf
+        pts = prob.pointwise(Y, P)
+        v = pts[:, 0]
+        # quadrature: Simpson with the Hermite midpoints
+        h = np.diff(s)
+        Ym = (Y[:-1] + Y[1:]) / 2 + h[:, None] / 8 * (F[:-1] - F[1:])
+        pm = prob.pointwise(Ym, P)
+        dt = np.diff(t)
+        cost = float(np.sum(dt / 6 * (pts[:-1, 1] + 4 * pm[:, 1] + pts[1:, 1])))
+        effort = float(np.sum(dt / 6 * (pts[:-1, 2] + 4 * pm[:, 2] + pts[1:, 2])))
+        # reference: quartic per interval through v at 5 points of the cubic interpolant
+        samples = np.empty((len(h), 5))
+        samples[:, 0], samples[:, 2], samples[:, 4] = v[:-1], pm[:, 0], v[1:]
+        for k in (1, 3):
+            (h00, h10, h01, h11), _ = _hermite_basis(QUARTIC_NODES[k])
+            Yk = h00 * Y[:-1] + h10 * h[:, None] * F[:-1] + h01 * Y[1:] + h11 * h[:, None] * F[1:]
+            samples[:, k] = prob.pointwise(Yk, P)[:, 0]
+        n = plant.n_states
+        result.success = True
+        result.message = "converged" if len(result.continuation) == 1 else \
+            f"converged after {len(result.continuation) - 1} continuation steps"
+        result.t, result.v = t, v
+        result.states = Y[:, :n].copy()
+        result.costates = Y[:, ocp.nX:].copy()
+        result.sensitivities = {name: ocp.aug.full_sensitivity(Y[:, :ocp.aug.n], name)
+                                for name in ocp.robust}
+        result.cost, result.effort = cost, effort
+        result.mesh_nodes = len(s)
+        result._state_spline = CubicHermiteSpline(t, Y[:, :n], F[:, :n] / tf, axis=0)
+        result._v_poly = build_v_poly(t, samples)
+        result._solution = (s, Y)
+        return result
+

@@ -1,0 +1,106 @@
+"""Optimal control by Pontryagin's principle: Hamiltonian, costates, control law.
+
+For the (robust) state X with X' = F(X, u, p), the running cost
+
+    L = 1/2 v^2 + beta * exp(gamma * s^2)            (cost_form="squared", default)
+    L = 1/2 v^2 + beta * exp((gamma * s)^2)          (cost_form="paper", as printed)
+
+(s the sway output, v the reference) and H = L + lambda^T F, the necessary conditions are
+
+    X' = dH/dlambda,   lambda' = -dH/dX (at fixed u),   dH/du = 0.
+
+H is quadratic in u, so dH/du = 0 gives u_unc = -H_u(u=0) / H_uu exactly.  With an input
+bound |v| <= u_max the control is the smooth saturation of the 2016 paper, Eq. 29:
+
+    SAT(s; g, nu) = g/2 (sqrt(nu + (s/g + 1)^2) - sqrt(nu + (s/g - 1)^2)).
+
+``smooth=True`` makes the reference a state z with z' = w (w the jerk of the reference,
+the new control), z(0) = z(tf) = 0 and the extra cost eps/2 w^2; with a bound the
+reference is SAT(z).  All derivatives come from CasADi.  Time is normalised, t = tf s,
+so the TPBVP right-hand side is tf * [X'; lambda'] on s in [0, 1].
+"""
+from __future__ import annotations
+
+import casadi as ca
+import numpy as np
+
+from ..errors import InputError
+from ..models.base import Plant
+from .sensitivities import augment
+
+RUNTIME = ("tf", "beta", "gamma", "nu", "u_max", "eps")
+COST_FORMS = ("squared", "paper")
+
+
+def smooth_saturation(s, bound, nu):
+    """Smooth approximation of clip(s, -bound, bound) (2016 paper, Eq. 29)."""
+    return bound / 2 * (ca.sqrt(nu + (s / bound + 1) ** 2) - ca.sqrt(nu + (s / bound - 1) ** 2))
+
+
+class OptimalControlProblem:
+    """The (robust) optimal control problem of a plant, with runtime parameters
+    ``P = [plant parameters, tf, beta, gamma, nu, u_max, eps]``."""
+
+    def __init__(self, plant: Plant, robust=(), bounded=False, smooth=False,
+                 cost_form="squared", sway=None):
+        if cost_form not in COST_FORMS:
+            raise InputError("cost_form", f"must be one of {COST_FORMS}, got {cost_form!r}")
+        sway = sway or plant.cost_sway
+        if sway not in plant.sways:
+            raise InputError("sway", f"unknown sway output {sway!r} of the {plant.name} "
+                                     f"model; known: {', '.join(plant.sways)}")
+        self.plant, self.robust = plant, tuple(robust)
+        self.bounded, self.smooth, self.cost_form, self.sway = bool(bounded), bool(smooth), \
+            cost_form, sway
+        self.key = (plant.structure, self.robust, self.bounded, self.smooth, cost_form, sway)
+        self.aug = augment(plant, self.robust)
+
+        rt = {name: ca.SX.sym(name) for name in RUNTIME}
+        self.P = ca.vertcat(plant.p, *rt.values())
+        self.n_plant_params = plant.p.shape[0]
+        if smooth:
+            z, u = ca.SX.sym("z"), ca.SX.sym("w")
+            vref = smooth_saturation(z, rt["u_max"], rt["nu"]) if bounded else z
+            X = ca.vertcat(self.aug.x, z)
+            F = ca.vertcat(ca.substitute(self.aug.f, plant.v, vref), u)
+            extra = 0.5 * rt["eps"] * u**2
+        else:
+            u = plant.v
+            vref = u
+            X, F, extra = self.aug.x, self.aug.f, 0
+        s = plant.sways[sway].expr
+        arg = rt["gamma"] * s**2 if cost_form == "squared" else (rt["gamma"] * s) ** 2
+        effort = 0.5 * vref**2
+        L = effort + rt["beta"] * ca.exp(arg) + extra
+        self.X, self.u, self.F, self.L, self.vref = X, u, F, L, vref
+        self.nX = X.shape[0]
+        self.dynamics = ca.Function("dynamics", [X, u, self.P], [F])
+        self.running_cost = ca.Function("running_cost", [X, u, self.P], [L, effort, vref])
+
+        lam = ca.SX.sym("lam", self.nX)
+        H = L + ca.dot(lam, F)
+        Hu = ca.gradient(H, u)
+        Huu = ca.jacobian(Hu, u)
+        if ca.depends_on(Huu, u):
+            raise ValueError("the Hamiltonian is not quadratic in the control")
+        u_unc = -ca.substitute(Hu, u, 0) / Huu
+        u_star = smooth_saturation(u_unc, rt["u_max"], rt["nu"]) if bounded and not smooth \
+            else u_unc
+        lam_dot = -ca.gradient(H, X)  # partial derivative at fixed u, then u = u*
+        y = ca.vertcat(X, lam)
+        rhs = rt["tf"] * ca.substitute(ca.vertcat(F, lam_dot), u, u_star)
+        self.y = y
+        self.m = 2 * self.nX
+        self.rhs = ca.Function("rhs", [y, self.P], [rhs])
+        on_star = ca.substitute(ca.vertcat(vref, L, effort, u), u, u_star)
+        self.pointwise = ca.Function("pointwise", [y, self.P], [on_star])
+
+    # ------------------------------------------------------------------ helpers
+    def runtime_vector(self, pvals, tf, beta=0.0, gamma=500.0, nu=1e-9, u_max=1.0, eps=1.0):
+        return np.concatenate([np.asarray(pvals, float), [tf, beta, gamma, nu, u_max, eps]])
+
+    def boundary_state(self, position, pvals) -> np.ndarray:
+        """X at rest: plant at rest at ``position``, sensitivities (and z) zero."""
+        out = np.zeros(self.nX)
+        out[:self.plant.n_states] = self.plant.rest_state(position, pvals)
+        return out

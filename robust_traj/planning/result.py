@@ -1,0 +1,99 @@
+"""The planner's result: the time grid, reference, states, sensitivities, costates and
+the figures of the solve; ``at_time(t)`` and ``reference(t)`` evaluate it anywhere."""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+from scipy.interpolate import CubicHermiteSpline, PPoly
+
+from ..errors import PlanningError
+
+# Reference v(t): a quartic per mesh interval through v at theta = 0, 1/4, 1/2, 3/4, 1.
+QUARTIC_NODES = np.linspace(0.0, 1.0, 5)
+_VINV = np.linalg.inv(np.vander(QUARTIC_NODES, 5, increasing=True))
+
+
+@dataclass
+class PlanResult:
+    """A plan.  When ``success`` is False every array is None and evaluating it raises."""
+
+    success: bool
+    message: str
+    plant_name: str
+    parameters: dict
+    robust: tuple
+    options: dict
+    start: float
+    goal: float
+    duration: float
+    t: np.ndarray | None = None
+    v: np.ndarray | None = None
+    states: np.ndarray | None = None
+    sensitivities: dict = field(default_factory=dict)
+    costates: np.ndarray | None = None
+    cost: float = math.nan
+    effort: float = math.nan
+    solve_time_s: float = math.nan
+    mesh_nodes: int = 0
+    newton_iterations: int = 0
+    refinements: int = 0
+    max_error: float = math.nan
+    continuation: list = field(default_factory=list)
+    state_names: tuple = ()
+    input_unit: str = ""
+    _state_spline: CubicHermiteSpline | None = field(default=None, repr=False)
+    _v_poly: PPoly | None = field(default=None, repr=False)
+    _solution: object = field(default=None, repr=False)  # (s, Y) for warm starts
+    _key: tuple = field(default=(), repr=False)
+
+    def _require(self):
+        if not self.success:
+            raise PlanningError(f"no plan: {self.message}")
+
+    def at_time(self, t):
+        """Reference and plant state at time(s) ``t`` (clipped to [0, duration])."""
+        self._require()
+        tt = np.clip(np.asarray(t, float), 0.0, self.duration)
+        return {"v": self._v_poly(tt), "x": self._state_spline(tt)}
+
+    def reference(self, t):
+        """The reference v(t): the plan inside [0, duration], zero outside."""
+        self._require()
+        tt = np.asarray(t, float)
+        out = self._v_poly(np.clip(tt, 0.0, self.duration))
+        return np.where((tt < 0) | (tt > self.duration), 0.0, out)
+
+    @property
+    def v_max(self) -> float:
+        self._require()
+        return float(np.max(np.abs(self.v)))
+
+    def sample(self, dt: float):
+        """Samples every ``dt`` from 0 to the duration (the last one at the duration)."""
+        self._require()
+        n = max(1, int(round(self.duration / dt)))
+        t = np.linspace(0.0, self.duration, n + 1)
+        return t, self.at_time(t)
+
+    def summary(self) -> dict:
+        return {
+            "success": self.success, "message": self.message, "plant": self.plant_name,
+            "robust": list(self.robust), "duration_s": self.duration,
+            "start": self.start, "goal": self.goal, "cost": self.cost,
+            "effort": self.effort, "solve_time_s": self.solve_time_s,
+            "mesh_nodes": self.mesh_nodes, "newton_iterations": self.newton_iterations,
+            "refinements": self.refinements, "max_error": self.max_error,
+            "v_max": self.v_max if self.success else math.nan,
+            "input_unit": self.input_unit, **self.options,
+        }
+
+
+def build_v_poly(t_nodes, v_samples):
+    """PPoly from v at the 5 quartic nodes of every interval (shape (N, 5))."""
+    a = v_samples @ _VINV.T  # coefficients in theta, increasing powers
+    h = np.diff(t_nodes)
+    powers = np.arange(5)
+    c = a / h[:, None] ** powers[None, :]
+    return PPoly(c[:, ::-1].T.copy(), t_nodes)

@@ -1,0 +1,121 @@
+"""Robust augmentation: the state with its sensitivities S_j = dx/dmu_j appended.
+
+Full sensitivity equation (DESIGN.md section 3; the papers' printed form drops f_x S):
+
+    S_j' = f_x(x, v, p) S_j + f_mu_j(x, v, p),    S_j(0) = 0,  S_j(tf) = 0
+
+Only the rows of S_j that are not identically zero are kept: the smallest set N with
+{i : f_mu_j[i] != 0} in N and {i : f_x[i, k] != 0 for some k in N} in N (structural
+sparsity of the CasADi expressions).  The
+actuated chain (cart position, speed, lagged acceleration) never depends on the plant's
+parameters, so its sensitivities are dropped.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import casadi as ca
+import numpy as np
+
+from ..errors import InputError
+from ..models.base import Plant
+
+
+@dataclass
+class Augmented:
+    """``x_r = [x; S_1[rows_1]; S_2[rows_2]; ...]`` and ``x_r' = f_r(x_r, v, p)``."""
+
+    plant: Plant
+    robust: tuple
+    x: ca.SX
+    f: ca.SX
+    rows: dict  # parameter name -> list of state indices whose sensitivity is kept
+
+    @property
+    def n(self) -> int:
+        return self.x.shape[0]
+
+    def labels(self) -> list[str]:
+        out = list(self.plant.state_names)
+        for name in self.robust:
+            out += [f"d{self.plant.state_names[i]}/d{name}" for i in self.rows[name]]
+        return out
+
+    def full_sensitivity(self, xr: np.ndarray, name: str) -> np.ndarray:
+        """S for parameter ``name`` as a full (T, n) array from x_r samples (T, n_r)."""
+        n = self.plant.n_states
+        out = np.zeros((xr.shape[0], n))
+        offset = n
+        for other in self.robust:
+            rows = self.rows[other]
+            if other == name:
+                out[:, rows] = xr[:, offset:offset + len(rows)]
+                return out
+            offset += len(rows)
+        raise KeyError(name)
+
+
+def nonzero_rows(fx_sparsity: ca.Sparsity, fmu_sparsity: ca.Sparsity, n: int) -> list[int]:
+    """Structural closure of the rows reachable from the nonzero rows of f_mu."""
+    dense_x = np.array(ca.DM(fx_sparsity, 1).full()) != 0
+    kept = set(np.nonzero(np.array(ca.DM(fmu_sparsity, 1).full()).ravel() != 0)[0])
+    changed = True
+    while changed:
+        new = {i for i in range(n) if any(dense_x[i, k] for k in kept)} - kept
+        changed = bool(new)
+        kept |= new
+    return sorted(int(i) for i in kept)
+
+
+def augment(plant: Plant, robust) -> Augmented:
+    """Append the sensitivities with respect to the parameters named in ``robust``."""
+    robust = tuple(robust)
+    if len(set(robust)) != len(robust):
+        raise InputError("robust", f"parameters named twice: {list(robust)}")
+    n = plant.n_states
+    fx = ca.jacobian(plant.f, plant.x)
+    xs = [plant.x]
+    fs = [plant.f]
+    rows = {}
+    for name in robust:
+        j = plant.parameter_names.index(plant.parameter(name).name)
+        fmu = ca.jacobian(plant.f, plant.p[j])
+        kept = nonzero_rows(fx.sparsity(), fmu.sparsity(), n)
+        if not kept:
+            raise InputError("robust", f"the {plant.name} dynamics do not depend on {name}: "
+                                       "there is nothing to make robust")
+        S = ca.SX.sym(f"S_{name}", len(kept))
+        S_full = ca.SX.zeros(n, 1)
+        for r, i in enumerate(kept):
+            S_full[i] = S[r]
+        dS = ca.mtimes(fx, S_full) + fmu
+        xs.append(S)
+        fs.append(dS[kept])
+        rows[name] = kept
+    aug = Augmented(plant, robust, ca.vertcat(*xs), ca.vertcat(*fs), rows)
+    if len(robust) > 1:
+        _check_independent(plant, robust)
+    return aug
+
+
+def _check_independent(plant: Plant, robust) -> None:
+    """Robustness to parameters that enter the dynamics only in a fixed combination
+    (e.g. the crane's m1 and m2, which act only through m2/(m1+m2)) asks for the same
+    end condition twice: the TPBVP would be singular.  Checked numerically on random
+    states at the nominal parameters."""
+    idx = [plant.parameter_names.index(n) for n in robust]
+    jac = ca.Function("fmu", [plant.x, plant.v, plant.p],
+                      [ca.jacobian(plant.f, plant.p[idx])])
+    p0 = plant.parameter_vector()
+    rng = np.random.default_rng(1)
+    # A constant combination of the columns of f_mu that vanishes at every state means the
+    # same combination of sensitivities is identically zero: stack samples, check the rank.
+    A = np.vstack([np.array(jac(rng.normal(scale=0.3, size=plant.n_states), rng.normal(), p0))
+                   for _ in range(8)])
+    A = A / np.maximum(np.linalg.norm(A, axis=0), 1e-300)
+    s = np.linalg.svd(A, compute_uv=False)
+    if int(np.sum(s > 1e-8 * s[0])) < len(robust):
+        raise InputError("robust", f"the effects of {', '.join(robust)} on the {plant.name} "
+                                   "dynamics cannot be told apart (they enter only in a fixed "
+                                   "combination), so their end conditions are redundant; make "
+                                   "the plan robust to fewer of them")

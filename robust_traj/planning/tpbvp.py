@@ -1,0 +1,323 @@
+"""A collocation solver for two-point boundary value problems y' = F(y, P), s in [0, 1].
+
+Discretisation: 3-stage Lobatto IIIA (Hermite-Simpson) on a mesh s_0 < ... < s_N:
+
+    y_m = (y_i + y_{i+1})/2 + h/8 (F_i - F_{i+1})
+    r_i = y_{i+1} - y_i - h/6 (F_i + 4 F(y_m) + F_{i+1}) = 0
+
+plus boundary conditions fixing chosen components at s = 0 and s = 1.  Each interval's
+residual and its exact dense Jacobian with respect to (y_i, y_{i+1}) are one CasADi
+function (compiled to C where possible), mapped over the mesh.  With the left conditions
+first, the interval rows next and the right conditions last, the Newton matrix is banded
+(lower and upper bandwidth m - 1 + n_left and 2m - 1 - n_left); it is factored with
+LAPACK's banded LU (dgbtrf), whose factors are reused for the damped-Newton monotonicity
+test (Deuflhard's simplified step).
+
+Error control: the C^1 cubic interpolant of the solution satisfies the ODE at the nodes
+and the midpoints; its residual y' - F at the two interior 5-point Lobatto nodes of each
+interval, relative to 1 + max_t |F_j| per component (the component's own rate scale, so
+that a stiff lag state in quasi-equilibrium does not dominate), is the error estimate.  Intervals above ``tol`` are split
+(into more parts the larger the error) and the problem is solved again, until every interval passes, the
+mesh would exceed ``max_nodes``, or the time limit is reached.
+"""
+from __future__ import annotations
+
+import math
+import threading
+import time
+from dataclasses import dataclass, field
+
+import casadi as ca
+import numpy as np
+from scipy.interpolate import CubicHermiteSpline
+from scipy.linalg import lapack
+
+from .codegen import compile_functions
+
+LOBATTO = (0.5 - 0.5 * math.sqrt(3.0 / 7.0), 0.5 + 0.5 * math.sqrt(3.0 / 7.0))
+
+
+@dataclass
+class BVPSolution:
+    """What a solve produced; ``success`` False means ``Y`` must not be used as a plan."""
+
+    success: bool
+    message: str
+    s: np.ndarray
+    Y: np.ndarray
+    F: np.ndarray | None = None
+    max_error: float = math.inf
+    newton_iterations: int = 0
+    refinements: int = 0
+    history: list = field(default_factory=list)
+
+
+def _hermite_basis(theta):
+    t = theta
+    h00, h10 = 2 * t**3 - 3 * t**2 + 1, t**3 - 2 * t**2 + t
+    h01, h11 = -2 * t**3 + 3 * t**2, t**3 - t**2
+    d00, d10 = 6 * t**2 - 6 * t, 3 * t**2 - 4 * t + 1
+    d01, d11 = -6 * t**2 + 6 * t, 3 * t**2 - 2 * t
+    return (h00, h10, h01, h11), (d00, d10, d01, d11)
+
+
+class CollocationSolver:
+    """Solver for y' = rhs(y, P) with ``m`` components; functions built (and compiled)
+    once, then any mesh size, parameter vector and boundary values are runtime inputs."""
+
+    def __init__(self, rhs: ca.Function, m: int, n_params: int, name: str, compile=True):
+        self.m = m
+        y, P = ca.SX.sym("y", m), ca.SX.sym("P", n_params)
+        F = rhs(y, P)
+        # The right-hand side alone and with its sparse Jacobian, common subexpressions
+        # eliminated; the interval functions below call them (MX), so the generated code
+        # holds each expression once.
+        f = ca.Function(f"{name}_f", [y, P], ca.cse([F]))
+        fj = ca.Function(f"{name}_fj", [y, P], ca.cse([F, ca.jacobian(F, y)]))
+        ya, yb = ca.MX.sym("ya", m), ca.MX.sym("yb", m)
+        h, Pm = ca.MX.sym("h"), ca.MX.sym("P", n_params)
+        fa, Ja = fj(ya, Pm)
+        fb, Jb = fj(yb, Pm)
+        ym = (ya + yb) / 2 + h / 8 * (fa - fb)
+        fm, Jm = fj(ym, Pm)
+        r = yb - ya - h / 6 * (fa + 4 * fm + fb)
+        eye = ca.MX.eye(m)
+        dya = -eye - h / 6 * (Ja + 4 * ca.mtimes(Jm, eye / 2 + h / 8 * Ja))
+        dyb = eye - h / 6 * (Jb + 4 * ca.mtimes(Jm, eye / 2 - h / 8 * Jb))
+        jac = ca.densify(ca.horzcat(dya, dyb))
+        fa0, fb0 = f(ya, Pm), f(yb, Pm)
+        r0 = yb - ya - h / 6 * (fa0 + 4 * f((ya + yb) / 2 + h / 8 * (fa0 - fb0), Pm) + fb0)
+        scale = ca.MX.sym("scale", m)
+        errs = []
+        for theta in LOBATTO:
+            (h00, h10, h01, h11), (d00, d10, d01, d11) = _hermite_basis(theta)
+            S = h00 * ya + h10 * h * fa0 + h01 * yb + h11 * h * fb0
+            dS = (d00 * ya + d10 * h * fa0 + d01 * yb + d11 * h * fb0) / h
+            fS = f(S, Pm)
+            errs.append(ca.mmax(ca.fabs(dS - fS) / scale))
+        y1 = ca.MX.sym("y", m)
+        base = [
+            ca.Function(f"{name}_colloc", [ya, yb, h, Pm], [r, jac]),
+            ca.Function(f"{name}_resid", [ya, yb, h, Pm], [r0]),
+            ca.Function(f"{name}_error", [ya, yb, h, Pm, scale], [ca.fmax(errs[0], errs[1])]),
+            ca.Function(f"{name}_rhs", [y1, Pm], [f(y1, Pm)]),
+        ]
+        funcs, self.codegen = compile_functions(base, name, enabled=compile)
+        self._base = dict(zip(("colloc", "resid", "error", "rhs"), funcs))
+        self._local = threading.local()
+
+    # ------------------------------------------------------------------ evaluation
+    def _mapped(self, kind: str, n: int):
+        """(buffer, eval) of ``kind`` mapped over n points; per thread (buffers hold
+        pointers to the caller's arrays, so threads must not share them)."""
+        maps = getattr(self._local, "maps", None)
+        if maps is None:
+            maps = self._local.maps = {}
+        key = (kind, n)
+        entry = maps.get(key)
+        if entry is None:
+            if len(maps) > 64:
+                maps.clear()
+            base = self._base[kind]
+            # P (and the error scale) are the same for every point: not mapped
+            first_shared = 1 if kind == "rhs" else 3
+            shared = list(range(first_shared, base.n_in()))
+            fun = base.map(f"{kind}_{n}", "serial", n, shared, [])
+            entry = maps[key] = (fun, *fun.buffer())
+        return entry
+
+    def _call(self, kind, n, args, out_shapes):
+        """Evaluate with numpy arrays in place: CasADi's column-major m x n matrices are
+        C-ordered (n, m) arrays here."""
+        _, buf, run = self._mapped(kind, n)
+        args = [np.ascontiguousarray(a, dtype=float) for a in args]
+        outs = [np.empty(shape) for shape in out_shapes]
+        for k, a in enumerate(args):
+            buf.set_arg(k, memoryview(a))
+        for k, o in enumerate(outs):
+            buf.set_res(k, memoryview(o))
+        run()
+        return outs
+
+    def rhs_at(self, Y: np.ndarray, P: np.ndarray) -> np.ndarray:
+        """F at every row of Y (shape (K, m))."""
+        return self._call("rhs", Y.shape[0], [Y, P], [Y.shape])[0]
+
+    def _interval(self, kind, s, Y, P, out_shapes):
+        h = np.diff(s)
+        return self._call(kind, len(h), [Y[:-1], Y[1:], h, P], out_shapes)
+
+    def residuals(self, s, Y, P) -> np.ndarray:
+        return self._interval("resid", s, Y, P, [(len(s) - 1, self.m)])[0]
+
+    def errors(self, s, Y, P) -> np.ndarray:
+        """Error estimate of every interval (see the module docstring)."""
+        F = self.rhs_at(Y, P)
+        scale = 1.0 + np.max(np.abs(F), axis=0)
+        h = np.diff(s)
+        return self._call("error", len(h), [Y[:-1], Y[1:], h, P, scale],
+                          [(len(h),)])[0]
+
+    def colloc(self, s, Y, P):
+        """Interval residuals (N, m) and Jacobian blocks (N, 2m, m): block i holds
+        d r_i / d(y_i, y_{i+1}) transposed (column-major from CasADi)."""
+        N = len(s) - 1
+        return self._interval("colloc", s, Y, P, [(N, self.m), (N, 2 * self.m, self.m)])
+
+    # ------------------------------------------------------------------ linear algebra
+    def _layout(self, N, left_idx, right_idx):
+        """Flat (column-major) positions of every Jacobian entry in LAPACK band storage,
+        where A[i, j] sits at ab[kl + ku + i - j, j]; entries ordered as ``colloc``
+        returns them, (interval, column c, row r)."""
+        m, nl = self.m, len(left_idx)
+        kl, ku = m - 1 + nl, 2 * m - 1 - nl
+        n, rows = (N + 1) * m, 2 * kl + ku + 1
+        c = np.arange(2 * m)[:, None]
+        r = np.arange(m)[None, :]
+        band_row = kl + ku + nl + r - c  # the same for every interval block
+        col = np.arange(N)[:, None, None] * m + c[None]
+        flat = (col * rows + band_row[None]).ravel()
+        li, ri = np.asarray(left_idx), np.asarray(right_idx)
+        bl = li * rows + (kl + ku + np.arange(nl) - li)
+        R = nl + N * m + np.arange(len(ri))
+        C = N * m + ri
+        br = C * rows + (kl + ku + R - C)
+        return kl, ku, n, rows, flat, bl, br
+
+    def _factor(self, layout, J):
+        kl, ku, n, rows, flat, bl, br = layout
+        ab = np.zeros((rows, n), order="F")
+        view = ab.T.reshape(-1)  # a view: ab is column-major
+        view[flat] = J.ravel()
+        view[bl] = 1.0
+        view[br] = 1.0
+        lu, piv, info = lapack.dgbtrf(ab, kl, ku, overwrite_ab=True)
+        if info != 0:
+            return None
+        return lu, piv
+
+    @staticmethod
+    def _solve(layout, fac, rhs):
+        kl, ku = layout[0], layout[1]
+        x, info = lapack.dgbtrs(fac[0], kl, ku, rhs, fac[1])
+        return x
+
+    # ------------------------------------------------------------------ Newton
+    def _full_residual(self, s, Y, P, bc):
+        (li, lv), (ri, rv) = bc
+        R = self.residuals(s, Y, P)
+        return np.concatenate([Y[0, li] - lv, R.ravel(), Y[-1, ri] - rv])
+
+    def newton(self, s, Y, P, bc, max_iter=30, deadline=math.inf):
+        """Damped Newton on one mesh.  Returns (ok, Y, iterations, message)."""
+        (li, lv), (ri, rv) = bc
+        N = len(s) - 1
+        layout = self._layout(N, li, ri)
+        Y = Y.copy()
+        for it in range(1, max_iter + 1):
+            if time.perf_counter() > deadline:
+                return False, Y, it - 1, "time limit reached"
+            r, Jb = self.colloc(s, Y, P)
+            R = np.concatenate([Y[0, li] - lv, r.ravel(), Y[-1, ri] - rv])
+            if not np.all(np.isfinite(R)):
+                return False, Y, it, "non-finite residual (the iterate diverged)"
+            fac = self._factor(layout, Jb)
+            if fac is None:
+                return False, Y, it, ("singular Newton matrix: the end conditions are "
+                                      "redundant or cannot be met")
+            scale = 1.0 + np.max(np.abs(Y), axis=0)
+            dY = -self._solve(layout, fac, R).reshape(Y.shape)
+            norm = np.linalg.norm(dY / scale)
+            if not math.isfinite(norm):
+                return False, Y, it, "non-finite Newton step"
+            alpha = 1.0
+            while True:
+                Yn = Y + alpha * dY
+                Rn = self._full_residual(s, Yn, P, bc)
+                dbar = -self._solve(layout, fac, Rn).reshape(Y.shape)
+                nbar = np.linalg.norm(dbar / scale)
+                if np.isfinite(nbar) and nbar <= (1 - alpha / 4) * norm:
+                    break
+                alpha /= 2
+                if alpha < 1e-4:
+                    return False, Y, it, "Newton's method stalled (no descent along the step)"
+            Y = Yn
+            # quadratic convergence: a simplified step this small leaves an error ~1e-16
+            if alpha == 1.0 and np.max(np.abs(dbar) / scale) < 1e-8:
+                return True, Y + dbar, it, "converged"
+        return False, Y, max_iter, f"no convergence in {max_iter} Newton iterations"
+
+    # ------------------------------------------------------------------ driver
+    def solve(self, s, Y, P, bc, tol=3e-6, max_nodes=20000, max_iter=30,
+              max_refinements=12, deadline=math.inf) -> BVPSolution:
+        P = np.asarray(P, float)
+        s = np.asarray(s, float)
+        total_it = 0
+        history = []
+        for ref in range(max_refinements + 1):
+            ok, Y, its, msg = self.newton(s, Y, P, bc, max_iter=max_iter, deadline=deadline)
+            total_it += its
+            if not ok:
+                return BVPSolution(False, msg, s, Y, newton_iterations=total_it,
+                                   refinements=ref, history=history)
+            err = self.errors(s, Y, P)
+            emax = float(np.max(err))
+            history.append((len(s), its, emax))
+            if emax <= tol:
+                return BVPSolution(True, "converged", s, Y, self.rhs_at(Y, P), emax,
+                                   total_it, ref, history)
+            if time.perf_counter() > deadline:
+                return BVPSolution(False, "time limit reached during mesh refinement", s, Y,
+                                   max_error=emax, newton_iterations=total_it,
+                                   refinements=ref, history=history)
+            s_new = refine(s, err, tol)
+            if len(s_new) > max_nodes:
+                return BVPSolution(False, f"the mesh would need more than {max_nodes} nodes "
+                                   f"(error {emax:.2e} > tol {tol:.1e})", s, Y,
+                                   max_error=emax, newton_iterations=total_it,
+                                   refinements=ref, history=history)
+            Y = interpolate(s, Y, self.rhs_at(Y, P), s_new)
+            s = s_new
+        return BVPSolution(False, f"error {emax:.2e} above tol {tol:.1e} after "
+                           f"{max_refinements} mesh refinements", s, Y, max_error=emax,
+                           newton_iterations=total_it, refinements=max_refinements,
+                           history=history)
+
+
+def refine(s, err, tol):
+    """Split every interval whose error exceeds tol into k equal parts, k from the
+    residual's O(h^3) decay: k = ceil(1.2 (err/tol)^(1/3)), between 2 and 8."""
+    k = np.where(err > tol, np.clip(np.ceil(1.2 * np.cbrt(err / tol)), 2, 8), 1).astype(int)
+    pieces = [s[:1]]
+    for i in range(len(s) - 1):
+        if k[i] == 1:
+            pieces.append(s[i + 1:i + 2])
+        else:
+            pieces.append(np.linspace(s[i], s[i + 1], k[i] + 1)[1:])
+    return np.concatenate(pieces)
+
+
+def interpolate(s, Y, F, s_new):
+    """C^1 cubic (Hermite) interpolation of the collocation solution."""
+    return CubicHermiteSpline(s, Y, F, axis=0)(s_new)
+
+
+def graded_mesh(tf: float, layer: float, n_mid: int = 150, h_first: float = 0.25,
+                growth: float = 1.25) -> np.ndarray:
+    """Normalised mesh on [0, 1]: ``n_mid`` uniform intervals, refined geometrically
+    towards both ends where a boundary layer of time scale ``layer`` (seconds) sits,
+    starting at ``h_first * layer`` and growing by ``growth``."""
+    h_mid = 1.0 / n_mid
+    steps = []
+    if layer > 0:
+        h = h_first * layer / tf
+        while h < h_mid:
+            steps.append(h)
+            h *= growth
+    edge = np.cumsum([0.0] + steps)
+    if edge[-1] > 0.25:
+        edge = edge[edge <= 0.25]
+    a, b = edge[-1], 1.0 - edge[-1]
+    n = max(2, int(math.ceil((b - a) / h_mid)))
+    mid = np.linspace(a, b, n + 1)
+    return np.concatenate([edge[:-1], mid, 1.0 - edge[:-1][::-1]])
