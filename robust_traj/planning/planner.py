@@ -129,10 +129,7 @@ class Planner:
         prob = self.problem(plant, robust, bounded, smooth, cost_form, sway)
         ocp = prob.ocp
         P = ocp.runtime_vector(pvals, tf, beta, gamma, nu, u_max or 1.0, eps)
-        x0 = ocp.boundary_state(start, pvals)
-        x1 = ocp.boundary_state(goal, pvals)
-        idx = np.arange(ocp.nX)
-        bc = ((idx, x0), (idx, x1))
+        bc = ocp.boundary_conditions(start, goal, pvals)
         options = dict(beta=beta, gamma=gamma, u_max=u_max, smooth=bool(smooth),
                        smooth_time=smooth_time, cost_form=cost_form,
                        sway=sway or plant.cost_sway, nu=nu, tol=tol)

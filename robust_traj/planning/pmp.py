@@ -26,7 +26,7 @@ import numpy as np
 
 from ..errors import InputError
 from ..models.base import Plant
-from .sensitivities import augment
+from .sensitivities import augment, conserved_combinations
 
 RUNTIME = ("tf", "beta", "gamma", "nu", "u_max", "eps")
 COST_FORMS = ("squared", "paper")
@@ -98,6 +98,52 @@ class OptimalControlProblem:
     # ------------------------------------------------------------------ helpers
     def runtime_vector(self, pvals, tf, beta=0.0, gamma=500.0, nu=1e-9, u_max=1.0, eps=1.0):
         return np.concatenate([np.asarray(pvals, float), [tf, beta, gamma, nu, u_max, eps]])
+
+    def boundary_conditions(self, start, goal, pvals):
+        """((A_l, b_l), (A_r, b_r)) for the TPBVP y = [X; lambda].
+
+        X(0) is fixed.  At tf the plant state (and z) is fixed and each sensitivity block
+        S_j(tf) = 0, except for combinations c^T S_j that vanish identically (see
+        ``conserved_combinations``): their end condition would be stated twice, so it is
+        replaced by c^T lambda_{S_j}(tf) = 0, which fixes the free part of the costate.
+        """
+        nX, m = self.nX, self.m
+        Al = np.hstack([np.eye(nX), np.zeros((nX, nX))])
+        bl = self.boundary_state(start, pvals)
+        x1 = self.boundary_state(goal, pvals)
+        conserved = conserved_combinations(self.aug, pvals) if self.robust else {}
+        rows, rhs = [], []
+        n = self.plant.n_states
+        block = {}
+        offset = n
+        for name in self.robust:
+            block[name] = (offset, len(self.aug.rows[name]))
+            offset += len(self.aug.rows[name])
+        for i in range(nX):
+            if n <= i < offset:
+                continue
+            e = np.zeros(m)
+            e[i] = 1.0
+            rows.append(e)
+            rhs.append(x1[i])
+        for name in self.robust:
+            o, k = block[name]
+            C = conserved[name]
+            if C.shape[0]:
+                Q = np.linalg.svd(C)[2][C.shape[0]:]  # orthonormal complement of C
+            else:
+                Q = np.eye(k)
+            for q in Q:
+                e = np.zeros(m)
+                e[o:o + k] = q
+                rows.append(e)
+                rhs.append(0.0)
+            for c in C:
+                e = np.zeros(m)
+                e[nX + o:nX + o + k] = c
+                rows.append(e)
+                rhs.append(0.0)
+        return (Al, bl), (np.array(rows), np.array(rhs))
 
     def boundary_state(self, position, pvals) -> np.ndarray:
         """X at rest: plant at rest at ``position``, sensitivities (and z) zero."""

@@ -119,3 +119,44 @@ def _check_independent(plant: Plant, robust) -> None:
                                    "dynamics cannot be told apart (they enter only in a fixed "
                                    "combination), so their end conditions are redundant; make "
                                    "the plan robust to fewer of them")
+
+
+def conserved_combinations(aug: Augmented, pvals, samples: int = 8, seed: int = 2) -> dict:
+    """Constant combinations c of each kept sensitivity block with c^T S = 0 identically.
+
+    A torque-driven joint is the example: (J1 q1 + J2 q2)'' = u does not depend on k, so
+    J1 S_q1 + J2 S_q2 and J1 S_w1 + J2 S_w2 vanish for every plan and S(tf) = 0 holds
+    two conditions twice.  With A = f_x and b = f_mu restricted to the kept rows,
+    S' = A S + b and S(0) = 0 keep S in the span of b, A b, A^2 b, ... (at every point of
+    every trajectory); the left null space of those Krylov vectors, stacked over random
+    states, holds the conserved combinations.  Returns {name: C (r x n_kept)}, computed at
+    the runtime parameter values ``pvals``.
+    """
+    plant = aug.plant
+    if not hasattr(aug, "_krylov_fun"):
+        outs = []
+        for name in aug.robust:
+            j = plant.parameter_names.index(name)
+            rows = aug.rows[name]
+            outs.append(ca.jacobian(plant.f, plant.x)[rows, rows])
+            outs.append(ca.jacobian(plant.f, plant.p[j])[rows])
+        aug._krylov_fun = ca.Function("krylov", [plant.x, plant.v, plant.p], outs)
+    rng = np.random.default_rng(seed)
+    blocks = {name: [] for name in aug.robust}
+    for _ in range(samples):
+        x = rng.normal(scale=0.3, size=plant.n_states)
+        vals = aug._krylov_fun(x, rng.normal(), pvals)
+        for k, name in enumerate(aug.robust):
+            A = np.array(vals[2 * k])
+            b = np.array(vals[2 * k + 1]).ravel()
+            vec = b
+            for _ in range(A.shape[0]):
+                blocks[name].append(vec / max(np.linalg.norm(vec), 1e-300))
+                vec = A @ vec
+    out = {}
+    for name, vecs in blocks.items():
+        K = np.array(vecs).T  # n_kept x (samples * n_kept)
+        U, sv, _ = np.linalg.svd(K)
+        rank = int(np.sum(sv > 1e-9 * sv[0]))
+        out[name] = U[:, rank:].T.copy()
+    return out

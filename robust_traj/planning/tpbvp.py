@@ -5,7 +5,8 @@ Discretisation: 3-stage Lobatto IIIA (Hermite-Simpson) on a mesh s_0 < ... < s_N
     y_m = (y_i + y_{i+1})/2 + h/8 (F_i - F_{i+1})
     r_i = y_{i+1} - y_i - h/6 (F_i + 4 F(y_m) + F_{i+1}) = 0
 
-plus boundary conditions fixing chosen components at s = 0 and s = 1.  Each interval's
+plus linear boundary conditions A_l y(0) = b_l and A_r y(1) = b_r (A_l, A_r with m
+columns and n_l + n_r = m rows in all).  Each interval's
 residual and its exact dense Jacobian with respect to (y_i, y_{i+1}) are one CasADi
 function (compiled to C where possible), mapped over the mesh.  With the left conditions
 first, the interval rows next and the right conditions last, the Newton matrix is banded
@@ -16,9 +17,10 @@ test (Deuflhard's simplified step).
 Error control: the C^1 cubic interpolant of the solution satisfies the ODE at the nodes
 and the midpoints; its residual y' - F at the two interior 5-point Lobatto nodes of each
 interval, relative to 1 + max_t |F_j| per component (the component's own rate scale, so
-that a stiff lag state in quasi-equilibrium does not dominate), is the error estimate.  Intervals above ``tol`` are split
-(into more parts the larger the error) and the problem is solved again, until every interval passes, the
-mesh would exceed ``max_nodes``, or the time limit is reached.
+that a stiff lag state in quasi-equilibrium does not dominate), is the error estimate.
+Intervals above ``tol`` are split (into more parts the larger the error) and the problem
+is solved again, until every interval passes, the mesh would exceed ``max_nodes``, or the
+time limit is reached.
 """
 from __future__ import annotations
 
@@ -165,11 +167,11 @@ class CollocationSolver:
         return self._interval("colloc", s, Y, P, [(N, self.m), (N, 2 * self.m, self.m)])
 
     # ------------------------------------------------------------------ linear algebra
-    def _layout(self, N, left_idx, right_idx):
+    def _layout(self, N, nl):
         """Flat (column-major) positions of every Jacobian entry in LAPACK band storage,
         where A[i, j] sits at ab[kl + ku + i - j, j]; entries ordered as ``colloc``
         returns them, (interval, column c, row r)."""
-        m, nl = self.m, len(left_idx)
+        m = self.m
         kl, ku = m - 1 + nl, 2 * m - 1 - nl
         n, rows = (N + 1) * m, 2 * kl + ku + 1
         c = np.arange(2 * m)[:, None]
@@ -177,20 +179,24 @@ class CollocationSolver:
         band_row = kl + ku + nl + r - c  # the same for every interval block
         col = np.arange(N)[:, None, None] * m + c[None]
         flat = (col * rows + band_row[None]).ravel()
-        li, ri = np.asarray(left_idx), np.asarray(right_idx)
-        bl = li * rows + (kl + ku + np.arange(nl) - li)
-        R = nl + N * m + np.arange(len(ri))
-        C = N * m + ri
-        br = C * rows + (kl + ku + R - C)
+        # boundary rows: dense over the first (left) or last (right) node's m columns
+        kr = np.arange(m)[None, :]
+        Rl = np.arange(nl)[:, None]
+        bl = (kr * rows + (kl + ku + Rl - kr)).ravel()
+        nr = m - nl
+        Rr = nl + N * m + np.arange(nr)[:, None]
+        Cr = N * m + kr
+        br = (Cr * rows + (kl + ku + Rr - Cr)).ravel()
         return kl, ku, n, rows, flat, bl, br
 
-    def _factor(self, layout, J):
+    def _factor(self, layout, J, bc):
         kl, ku, n, rows, flat, bl, br = layout
         ab = np.zeros((rows, n), order="F")
         view = ab.T.reshape(-1)  # a view: ab is column-major
         view[flat] = J.ravel()
-        view[bl] = 1.0
-        view[br] = 1.0
+        (Al, _), (Ar, _) = bc
+        view[bl] = Al.ravel()
+        view[br] = Ar.ravel()
         lu, piv, info = lapack.dgbtrf(ab, kl, ku, overwrite_ab=True)
         if info != 0:
             return None
@@ -203,25 +209,29 @@ class CollocationSolver:
         return x
 
     # ------------------------------------------------------------------ Newton
+    @staticmethod
+    def _bc_residual(Y, bc):
+        (Al, bl), (Ar, br) = bc
+        return Al @ Y[0] - bl, Ar @ Y[-1] - br
+
     def _full_residual(self, s, Y, P, bc):
-        (li, lv), (ri, rv) = bc
-        R = self.residuals(s, Y, P)
-        return np.concatenate([Y[0, li] - lv, R.ravel(), Y[-1, ri] - rv])
+        left, right = self._bc_residual(Y, bc)
+        return np.concatenate([left, self.residuals(s, Y, P).ravel(), right])
 
     def newton(self, s, Y, P, bc, max_iter=30, deadline=math.inf):
         """Damped Newton on one mesh.  Returns (ok, Y, iterations, message)."""
-        (li, lv), (ri, rv) = bc
         N = len(s) - 1
-        layout = self._layout(N, li, ri)
+        layout = self._layout(N, bc[0][0].shape[0])
         Y = Y.copy()
         for it in range(1, max_iter + 1):
             if time.perf_counter() > deadline:
                 return False, Y, it - 1, "time limit reached"
             r, Jb = self.colloc(s, Y, P)
-            R = np.concatenate([Y[0, li] - lv, r.ravel(), Y[-1, ri] - rv])
+            left, right = self._bc_residual(Y, bc)
+            R = np.concatenate([left, r.ravel(), right])
             if not np.all(np.isfinite(R)):
                 return False, Y, it, "non-finite residual (the iterate diverged)"
-            fac = self._factor(layout, Jb)
+            fac = self._factor(layout, Jb, bc)
             if fac is None:
                 return False, Y, it, ("singular Newton matrix: the end conditions are "
                                       "redundant or cannot be met")

@@ -1,0 +1,14 @@
+# Flexible beam carried by a cart: Boscariol & Richiedei 2023, Sect. 5 (Tables 3-4).
+# rho = 3500 kg/m^3 reproduces the paper's 1.53 / 14.34 Hz with one element (only E/rho
+# matters); textbook aluminium (2700) gives 1.69 / 15.8 Hz.
+name: beam
+description: cantilever on a cart, 0.4 m in 1 s, robust to the tip mass m_p
+model: beam
+model_options: {elements: 1}
+parameters: {E: 7.0e10, rho: 3500.0, L: 0.915, b: 0.023, h: 0.002, m_p: 0.010, tau: 0.020}
+move: {start: 0.0, goal: 0.4, duration: 1.0}
+planner: {robust: [m_p], beta: 0.0, gamma: 500.0, u_max: null, cost_form: squared, smooth: false}
+evaluation:
+  residual_window: 2.0
+  perturbation: {m_p: 1.5}      # the paper's m_p + 50 %
+  sample_period: 0.001

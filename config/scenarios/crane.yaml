@@ -1,0 +1,12 @@
+# Double pendulum on a cart: Boscariol & Richiedei 2023, Sect. 4 (Tables 1-2).
+name: crane
+description: double pendulum on a cart, 0.3 m in 3 s, robust to the upper cable length L1
+model: crane
+model_options: {}
+parameters: {L1: 0.47, L2: 0.391, m1: 0.192, m2: 0.203, g: 9.81, tau: 0.002}
+move: {start: 0.0, goal: 0.3, duration: 3.0}
+planner: {robust: [L1], beta: 0.0, gamma: 500.0, u_max: null, cost_form: squared, smooth: false}
+evaluation:
+  residual_window: 3.0          # s after the move (the paper's 3-6 s)
+  perturbation: {L1: 1.2}       # the paper's L1 + 20 %
+  sample_period: 0.001

@@ -1,0 +1,14 @@
+# Elastic joint with a cubic spring: Boscariol & Gasparetto 2016 (Sect. IV excerpt).
+# tau = 0 (lag: false) is the paper's torque-driven model.  The robust move is longer
+# (3.75 s instead of 2 s) to keep the peak torque of the nominal one, as in the paper.
+name: joint
+description: elastic joint, 0.1 rad to 0 in 2 s (robust to k in 3.75 s)
+model: joint
+model_options: {lag: false}
+parameters: {J1: 1.0, J2: 1.0, k: 1.0}
+move: {start: 0.1, goal: 0.0, duration: 2.0, duration_robust: 3.75}
+planner: {robust: [k], beta: 0.0, gamma: 500.0, u_max: null, cost_form: squared, smooth: false}
+evaluation:
+  residual_window: 10.0
+  perturbation: {k: 1.3}        # the paper's k + 30 %
+  sample_period: 0.001

@@ -1,0 +1,21 @@
+<?xml version="1.0"?>
+<?xml-model href="http://download.ros.org/schema/package_format3.xsd" schematypens="http://www.w3.org/2001/XMLSchema"?>
+<package format="3">
+  <name>robust_traj</name>
+  <version>0.1.0</version>
+  <description>Robust rest-to-rest trajectory planning for underactuated machines
+    (cranes, flexible beams, elastic joints) by a sensitivity-augmented Pontryagin TPBVP.</description>
+  <maintainer email="robust-traj@example.invalid">robust_traj developers</maintainer>
+  <license>Apache-2.0</license>
+
+  <exec_depend>python3-numpy</exec_depend>
+  <exec_depend>python3-scipy</exec_depend>
+  <exec_depend>python3-yaml</exec_depend>
+  <!-- casadi is not an apt/rosdep package: install it with pip (see README) -->
+
+  <test_depend>python3-pytest</test_depend>
+
+  <export>
+    <build_type>ament_python</build_type>
+  </export>
+</package>

@@ -1,0 +1,167 @@
+"""The ``robust-traj`` command.
+
+    robust-traj plan SCENARIO [--robust NAME ...] [--nominal] [--beta B] [--gamma G]
+                     [--u-max U] [--tf T] [--start X0] [--goal X1] [--set NAME=VALUE ...]
+                     [--smooth] [--cost-form squared|paper] [--json] [--out FILE.csv]
+
+Exit codes: 0 plan found and verified, 1 the solve failed, 2 bad input.
+"""
+from __future__ import annotations
+
+import argparse
+import csv
+import json
+import math
+import sys
+
+from .errors import InputError, RobustTrajError
+
+
+def _parse_set(items):
+    out = {}
+    for item in items or ():
+        if "=" not in item:
+            raise InputError("--set", f"expected NAME=VALUE, got {item!r}")
+        name, value = item.split("=", 1)
+        try:
+            out[name.strip()] = float(value)
+        except ValueError:
+            raise InputError(name.strip(), f"value must be a number, got {value!r}") from None
+    return out
+
+
+def _json_safe(obj):
+    if isinstance(obj, float) and not math.isfinite(obj):
+        return None
+    if isinstance(obj, dict):
+        return {k: _json_safe(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [_json_safe(v) for v in obj]
+    return obj
+
+
+def write_profile_csv(path, plant, plan, dt):
+    """t, v and the actuated coordinate's input, velocity and position every ``dt``."""
+    t, at = plan.sample(dt)
+    x = at["x"]
+    a = x[:, plant.input_index] if plant.input_index is not None else at["v"]
+    name = "a" if plant.input_unit == "m/s^2" else "u"
+    with open(path, "w", newline="") as fh:
+        w = csv.writer(fh)
+        w.writerow(["t", "v", name, "velocity", "position"])
+        for row in zip(t, at["v"], a, x[:, plant.velocity_index], x[:, plant.position_index]):
+            w.writerow([f"{value:.10g}" for value in row])
+
+
+def cmd_plan(args) -> int:
+    from .evaluation.verify import check_plan
+    from .planning.planner import Planner
+    from .scenarios import load_scenario
+
+    sc = load_scenario(args.scenario)
+    plant = sc.plant()
+    params = dict(sc.parameters)
+    params.update(_parse_set(args.set))
+    robust = () if args.nominal else tuple(args.robust if args.robust is not None
+                                           else sc.robust)
+    duration = args.tf if args.tf is not None else sc.duration_for(robust)
+    u_max = sc.u_max if args.u_max is None else args.u_max
+    if args.u_max is not None and args.u_max == 0:
+        u_max = None  # 0 = no bound
+    plan = Planner().plan(
+        plant, params, start=sc.start if args.start is None else args.start,
+        goal=sc.goal if args.goal is None else args.goal, duration=duration, robust=robust,
+        beta=sc.beta if args.beta is None else args.beta,
+        gamma=sc.gamma if args.gamma is None else args.gamma, u_max=u_max,
+        smooth=args.smooth or sc.smooth, cost_form=args.cost_form or sc.cost_form)
+    out = {"success": plan.success, "message": plan.message, "scenario": sc.name,
+           "robust": list(robust), "duration_s": duration, "cost": plan.cost,
+           "effort": plan.effort, "solve_time_s": plan.solve_time_s,
+           "mesh_nodes": plan.mesh_nodes, "newton_iterations": plan.newton_iterations,
+           "v_max": math.nan, "v_unit": plant.input_unit, "residual_sway": math.nan,
+           "sway_unit": None, "sensitivity_norm_tf": math.nan}
+    if plan.success:
+        check = check_plan(plant, plan, sc.residual_window, sc.perturbation)
+        out.update(v_max=plan.v_max, residual_sway=check["residual_sway"],
+                   sway_unit=check["sway_unit"], sway_measure=check["sway_measure"],
+                   residual_window_s=sc.residual_window,
+                   sensitivity_norm_tf=check["sensitivity_norm_tf"],
+                   sensitivity_ratio_tf=check["sensitivity_ratio_tf"],
+                   residual_sway_perturbed=check.get("residual_sway_perturbed"),
+                   perturbation=check.get("perturbation"), sways=check["sways"])
+        if args.out:
+            write_profile_csv(args.out, plant, plan, args.dt)
+            out["profile_csv"] = args.out
+    if args.json:
+        print(json.dumps(_json_safe(out), indent=2))
+    else:
+        _print_summary(out)
+    return 0 if plan.success else 1
+
+
+def _print_summary(out):
+    if not out["success"]:
+        print(f"plan FAILED: {out['message']}")
+        return
+    print(f"{out['scenario']}: {'robust to ' + ', '.join(out['robust']) if out['robust'] else 'nominal'}"
+          f" plan, {out['duration_s']:g} s  ({out['message']})")
+    print(f"  cost {out['cost']:.6g}, effort {out['effort']:.6g}, "
+          f"peak reference {out['v_max']:.4g} {out['v_unit']}")
+    print(f"  solve {out['solve_time_s'] * 1e3:.1f} ms on {out['mesh_nodes']} mesh nodes "
+          f"({out['newton_iterations']} Newton iterations)")
+    scale, unit = (1e3, "mm") if out["sway_unit"] == "m" else (1.0, out["sway_unit"])
+    for name, s in out["sways"].items():
+        print(f"  sway '{name}': transient peak {s['transient_peak'] * scale:.4g} {unit}, "
+              f"residual peak {s['residual_peak'] * scale:.3g} {unit} "
+              f"(re-simulated, {out['residual_window_s']:g} s after the move)")
+    if out.get("perturbation"):
+        pert = ", ".join(f"{k} x {v:g}" for k, v in out["perturbation"].items())
+        print(f"  residual with {pert}: {out['residual_sway_perturbed'] * scale:.4g} {unit}")
+    if out["robust"]:
+        print(f"  |S(tf)| = {out['sensitivity_norm_tf']:.3g} "
+              f"({out['sensitivity_ratio_tf']:.2g} of max |S|)")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    ap = argparse.ArgumentParser(prog="robust-traj", description="Robust rest-to-rest "
+                                 "motion planning for underactuated machines.")
+    sub = ap.add_subparsers(dest="command", required=True)
+    p = sub.add_parser("plan", help="plan a move and verify it by re-simulation")
+    p.add_argument("scenario", help="built-in scenario (crane, beam, joint) or a YAML path")
+    p.add_argument("--robust", nargs="*", metavar="NAME", help="uncertain parameters "
+                   "(default: the scenario's)")
+    p.add_argument("--nominal", action="store_true", help="plan without robustness")
+    p.add_argument("--beta", type=float, help="weight of the sway term")
+    p.add_argument("--gamma", type=float, help="scale inside the exponential")
+    p.add_argument("--u-max", type=float, help="bound on |v| (0 = none)")
+    p.add_argument("--tf", type=float, help="duration of the move, s")
+    p.add_argument("--start", type=float, help="start position of the actuated coordinate")
+    p.add_argument("--goal", type=float, help="goal position of the actuated coordinate")
+    p.add_argument("--set", action="append", metavar="NAME=VALUE",
+                   help="override a plant parameter (repeatable)")
+    p.add_argument("--smooth", action="store_true", help="reference starting and ending at zero")
+    p.add_argument("--cost-form", choices=("squared", "paper"), help="sway term "
+                   "beta*exp(gamma*s^2) (squared, default) or beta*exp((gamma*s)^2) (paper)")
+    p.add_argument("--json", action="store_true", help="print one JSON object")
+    p.add_argument("--out", metavar="FILE.csv", help="write the sampled profile")
+    p.add_argument("--dt", type=float, default=0.001, help="sample period of --out, s")
+    p.set_defaults(func=cmd_plan)
+    return ap
+
+
+def main(argv=None) -> int:
+    args = build_parser().parse_args(argv)
+    try:
+        return args.func(args)
+    except InputError as exc:
+        if getattr(args, "json", False):
+            print(json.dumps({"success": False, "message": str(exc), "field": exc.field}))
+        print(f"robust-traj: error: {exc}", file=sys.stderr)
+        return 2
+    except RobustTrajError as exc:
+        print(f"robust-traj: error: {exc}", file=sys.stderr)
+        return 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())

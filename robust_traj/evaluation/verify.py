@@ -1,0 +1,73 @@
+"""Verify a plan by re-simulating it: every residual figure comes from integrating the
+planned v(t) through the nonlinear model with ``solve_ivp`` (rtol 1e-10), never from the
+solver's own end state."""
+from __future__ import annotations
+
+import numpy as np
+
+from ..models.base import Plant
+from ..planning.result import PlanResult
+from .simulate import simulate, simulate_sensitivities
+
+
+def plan_reference(plan: PlanResult):
+    """Scalar v(t) of a plan for the integrators."""
+    poly = plan._v_poly
+    return lambda t: float(poly(t))
+
+
+def run_plan(plant: Plant, pvals, plan: PlanResult, window: float, dt: float = 2.5e-4):
+    """Simulate the plan on ``plant`` with ``pvals`` from rest at the plan's start until
+    ``window`` s after the move."""
+    x0 = plant.rest_state(plan.start, pvals)
+    return simulate(plant, pvals, plan_reference(plan), plan.duration,
+                    t_end=plan.duration + window, x0=x0, dt=dt)
+
+
+def sway_peaks(plant: Plant, pvals, plan: PlanResult, window: float, sway: str,
+               reference=None, dt: float = 2.5e-4) -> dict:
+    """Transient peak and RMS (during the move) and residual peak (in the window after)
+    of the sway ``sway``, re-simulated."""
+    sim = run_plan(plant, pvals, plan, window, dt)
+    s = plant.sway_numeric(sim.x.T, sway, pvals, reference)
+    during = sim.t <= plan.duration + 1e-12
+    after = sim.t >= plan.duration - 1e-12
+    return {"transient_peak": float(np.max(np.abs(s[during]))),
+            "transient_rms": float(np.sqrt(np.mean(s[during] ** 2))),
+            "residual_peak": float(np.max(np.abs(s[after]))),
+            "unit": plant.sways[sway].unit, "sim": sim, "sway": s}
+
+
+def check_plan(plant: Plant, plan: PlanResult, window: float, perturbation=None) -> dict:
+    """The figures a user needs to trust a plan, all re-simulated: residual and transient
+    sway on the planning model for every sway measure, the residual on the perturbed
+    plant (``perturbation``: {parameter: factor}) and |S(tf)| against max |S|."""
+    pvals = plant.parameter_vector(plan.parameters)
+    out = {"sways": {}}
+    for name in plant.sways:
+        peaks = sway_peaks(plant, pvals, plan, window, name)
+        out["sways"][name] = {k: peaks[k] for k in ("transient_peak", "transient_rms",
+                                                    "residual_peak", "unit")}
+    cost_sway = plan.options.get("sway") or plant.cost_sway
+    out["residual_sway"] = out["sways"][cost_sway]["residual_peak"]
+    out["sway_unit"] = plant.sways[cost_sway].unit
+    out["sway_measure"] = cost_sway
+    if perturbation:
+        changed = dict(plan.parameters)
+        for k, factor in perturbation.items():
+            changed[k] = changed[k] * factor
+        p1 = plant.parameter_vector(changed)
+        out["perturbation"] = dict(perturbation)
+        out["residual_sway_perturbed"] = sway_peaks(plant, p1, plan, window, cost_sway,
+                                                    reference=pvals)["residual_peak"]
+    if plan.robust:
+        t, S = simulate_sensitivities(plant, plan.robust, pvals, plan_reference(plan),
+                                      plan.duration,
+                                      x0=plant.rest_state(plan.start, pvals))
+        out["sensitivity_norm_tf"] = float(max(np.max(np.abs(s[-1])) for s in S.values()))
+        out["sensitivity_ratio_tf"] = float(max(np.max(np.abs(s[-1])) / np.max(np.abs(s))
+                                                for s in S.values()))
+    else:
+        out["sensitivity_norm_tf"] = 0.0
+        out["sensitivity_ratio_tf"] = 0.0
+    return out

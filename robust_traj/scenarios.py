@@ -1,0 +1,159 @@
+"""Scenarios: a plant, its parameters, a move and the planner's defaults, from YAML.
+
+Built-in scenarios live in ``config/scenarios/<name>.yaml``; any file of the same form
+can be given by path.  Keys (all checked; unknown keys are errors):
+
+    name, description, model, model_options, parameters,
+    move: {start, goal, duration, duration_robust (optional)},
+    planner: {robust, beta, gamma, u_max, cost_form, smooth},
+    evaluation: {residual_window, perturbation: {name: factor}, sample_period}
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import yaml
+
+from .errors import InputError
+from .models import make_plant
+from .models.base import Plant
+
+SCENARIO_DIR = Path(__file__).resolve().parent.parent / "config" / "scenarios"
+_KEYS = {"name", "description", "model", "model_options", "parameters", "move", "planner",
+         "evaluation"}
+_MOVE = {"start", "goal", "duration", "duration_robust"}
+_PLANNER = {"robust", "beta", "gamma", "u_max", "cost_form", "smooth"}
+_EVAL = {"residual_window", "perturbation", "sample_period"}
+
+
+def scenario_dirs() -> list[Path]:
+    """Where built-in scenarios are looked up: the source tree, then the installed share."""
+    dirs = [SCENARIO_DIR]
+    try:
+        from ament_index_python.packages import get_package_share_directory  # ROS install
+        dirs.append(Path(get_package_share_directory("robust_traj")) / "config" / "scenarios")
+    except Exception:  # noqa: BLE001 - no ROS or not installed: source tree only
+        pass
+    import sys
+    dirs.append(Path(sys.prefix) / "share" / "robust_traj" / "config" / "scenarios")
+    return dirs
+
+
+def builtin_names() -> list[str]:
+    names = set()
+    for d in scenario_dirs():
+        if d.is_dir():
+            names |= {p.stem for p in d.glob("*.yaml")}
+    return sorted(names)
+
+
+@dataclass
+class Scenario:
+    name: str
+    description: str
+    model: str
+    model_options: dict
+    parameters: dict
+    start: float
+    goal: float
+    duration: float
+    duration_robust: float | None
+    robust: tuple
+    beta: float = 0.0
+    gamma: float = 500.0
+    u_max: float | None = None
+    cost_form: str = "squared"
+    smooth: bool = False
+    residual_window: float = 3.0
+    perturbation: dict = field(default_factory=dict)
+    sample_period: float = 0.001
+
+    def plant(self) -> Plant:
+        return make_plant(self.model, **self.model_options)
+
+    def duration_for(self, robust) -> float:
+        """The move time: ``duration_robust`` for a robust plan when the scenario has one."""
+        return self.duration_robust if robust and self.duration_robust else self.duration
+
+
+def _section(data, key, allowed, where):
+    sec = data.get(key) or {}
+    if not isinstance(sec, dict):
+        raise InputError(f"{where}.{key}", "must be a mapping")
+    unknown = set(sec) - allowed
+    if unknown:
+        raise InputError(f"{where}.{key}", f"unknown keys {sorted(unknown)}; "
+                                           f"allowed: {sorted(allowed)}")
+    return sec
+
+
+def _number(value, field_name, positive=False, optional=False):
+    if value is None and optional:
+        return None
+    try:
+        value = float(value)
+    except (TypeError, ValueError):
+        raise InputError(field_name, f"must be a number, got {value!r}") from None
+    if not math.isfinite(value) or (positive and value <= 0):
+        raise InputError(field_name, f"must be {'> 0 and ' if positive else ''}finite, "
+                                     f"got {value}")
+    return value
+
+
+def load_scenario(name_or_path: str) -> Scenario:
+    """Load a built-in scenario by name, or a scenario file by path."""
+    path = Path(name_or_path)
+    if not (path.suffix in (".yaml", ".yml") and path.is_file()):
+        for d in scenario_dirs():
+            if (d / f"{name_or_path}.yaml").is_file():
+                path = d / f"{name_or_path}.yaml"
+                break
+        else:
+            raise InputError("scenario", f"unknown scenario {name_or_path!r}; built-in: "
+                                         f"{', '.join(builtin_names())}, or a path to a .yaml file")
+    try:
+        data = yaml.safe_load(path.read_text())
+    except yaml.YAMLError as exc:
+        raise InputError("scenario", f"{path} is not valid YAML: {exc}") from None
+    if not isinstance(data, dict):
+        raise InputError("scenario", f"{path} must hold a mapping")
+    where = path.stem
+    unknown = set(data) - _KEYS
+    if unknown:
+        raise InputError(where, f"unknown keys {sorted(unknown)}; allowed: {sorted(_KEYS)}")
+    move = _section(data, "move", _MOVE, where)
+    plan = _section(data, "planner", _PLANNER, where)
+    ev = _section(data, "evaluation", _EVAL, where)
+    options = data.get("model_options") or {}
+    params = data.get("parameters") or {}
+    if not isinstance(options, dict) or not isinstance(params, dict):
+        raise InputError(where, "model_options and parameters must be mappings")
+    sc = Scenario(
+        name=str(data.get("name", where)), description=str(data.get("description", "")),
+        model=str(data.get("model", "")), model_options=dict(options),
+        parameters={k: _number(v, f"parameters.{k}") for k, v in params.items()},
+        start=_number(move.get("start", 0.0), "move.start"),
+        goal=_number(move.get("goal", 0.0), "move.goal"),
+        duration=_number(move.get("duration"), "move.duration", positive=True),
+        duration_robust=_number(move.get("duration_robust"), "move.duration_robust",
+                                positive=True, optional=True),
+        robust=tuple(plan.get("robust") or ()),
+        beta=_number(plan.get("beta", 0.0), "planner.beta"),
+        gamma=_number(plan.get("gamma", 500.0), "planner.gamma"),
+        u_max=_number(plan.get("u_max"), "planner.u_max", positive=True, optional=True),
+        cost_form=str(plan.get("cost_form", "squared")),
+        smooth=bool(plan.get("smooth", False)),
+        residual_window=_number(ev.get("residual_window", 3.0), "evaluation.residual_window",
+                                positive=True),
+        perturbation={k: _number(v, f"evaluation.perturbation.{k}", positive=True)
+                      for k, v in (ev.get("perturbation") or {}).items()},
+        sample_period=_number(ev.get("sample_period", 0.001), "evaluation.sample_period",
+                              positive=True),
+    )
+    plant = sc.plant()  # checks the model name and options
+    plant.parameter_vector(sc.parameters)  # checks names and values
+    for name in list(sc.robust) + list(sc.perturbation):
+        plant.parameter(name)
+    return sc

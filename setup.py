@@ -1,0 +1,25 @@
+"""ament_python package robust_traj; also installable with pip."""
+from glob import glob
+
+from setuptools import find_packages, setup
+
+PACKAGE = "robust_traj"
+
+setup(
+    name=PACKAGE,
+    version="0.1.0",
+    packages=find_packages(exclude=["test", "test.*", "bench", "bench.*"]),
+    data_files=[
+        ("share/ament_index/resource_index/packages", [f"resource/{PACKAGE}"]),
+        (f"share/{PACKAGE}", ["package.xml"]),
+        (f"share/{PACKAGE}/config/scenarios", glob("config/scenarios/*.yaml")),
+    ],
+    install_requires=["setuptools", "numpy", "scipy", "casadi", "PyYAML"],
+    zip_safe=True,
+    maintainer="robust_traj developers",
+    maintainer_email="robust-traj@example.invalid",
+    description="Robust rest-to-rest trajectory planning for underactuated machines",
+    license="Apache-2.0",
+    python_requires=">=3.10",
+    entry_points={"console_scripts": ["robust-traj = robust_traj.cli:main"]},
+)
