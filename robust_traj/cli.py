@@ -66,8 +66,6 @@ def cmd_plan(args) -> int:
                                            else sc.robust)
     duration = args.tf if args.tf is not None else sc.duration_for(robust)
     u_max = sc.u_max if args.u_max is None else args.u_max
-    if args.u_max is not None and args.u_max == 0:
-        u_max = None  # 0 = no bound
     plan = Planner().plan(
         plant, params, start=sc.start if args.start is None else args.start,
         goal=sc.goal if args.goal is None else args.goal, duration=duration, robust=robust,
@@ -133,7 +131,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--nominal", action="store_true", help="plan without robustness")
     p.add_argument("--beta", type=float, help="weight of the sway term")
     p.add_argument("--gamma", type=float, help="scale inside the exponential")
-    p.add_argument("--u-max", type=float, help="bound on |v| (0 = none)")
+    p.add_argument("--u-max", type=float, help="bound on |v| (> 0; leave out for none)")
     p.add_argument("--tf", type=float, help="duration of the move, s")
     p.add_argument("--start", type=float, help="start position of the actuated coordinate")
     p.add_argument("--goal", type=float, help="goal position of the actuated coordinate")

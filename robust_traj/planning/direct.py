@@ -31,8 +31,11 @@ model itself (with nu = 1e-9, the planner's default), so no bound is imposed her
 The mesh is graded towards both ends (``graded_mesh`` of the TPBVP solver) when a
 boundary-layer time scale ``layer`` (s) is given, e.g. the drive lag tau; uniform
 otherwise.  The initial guess is a rigid poly5 move, never the indirect solution.
-The NLP is built from SX with the dynamics and the cost mapped over all points and
-solved by IPOPT (exact Hessian) through ``casadi.nlpsol``.
+The dynamics and the running cost are the problem's SX functions, each mapped over all
+points (``Function.map``) and called once from a thin MX graph of the decision vector, so
+that the exact Hessian of the Lagrangian is built from the derivatives of one SX function
+(an all-SX graph would inline every copy: about 10 s to build for the robust crane at
+N = 200, against 0.2 s).  IPOPT solves the NLP through ``casadi.nlpsol``.
 """
 from __future__ import annotations
 
@@ -142,8 +145,9 @@ def solve_direct(ocp: OptimalControlProblem, pvals, start, goal, tf, beta=0.0, g
     N, nX = len(h), ocp.nX
     K = 2 * N + 1  # nodes and midpoints
 
-    # decision vector: [X at all points (nX x K, interleaved), u at all points (K)]
-    w = ca.SX.sym("w", nX * K + K)
+    # decision vector: [X at all points (nX x K, interleaved), u at all points (K)];
+    # MX so that each mapped SX function stays a single call node (fast to differentiate)
+    w = ca.MX.sym("w", nX * K + K)
     Xall = ca.reshape(w[:nX * K], nX, K)
     Uall = ca.reshape(w[nX * K:], 1, K)
     Pdm = ca.DM(P)

@@ -21,7 +21,7 @@ from .pmp import COST_FORMS, OptimalControlProblem
 from .result import QUARTIC_NODES, PlanResult, build_v_poly
 from .tpbvp import CollocationSolver, graded_mesh, interpolate, _hermite_basis
 
-DEFAULTS = dict(beta=0.0, gamma=500.0, nu=1e-9, tol=3e-6, max_nodes=20000, max_iter=30,
+DEFAULTS = dict(beta=0.0, gamma=500.0, nu=1e-9, tol=1e-6, max_nodes=20000, max_iter=30,
                 max_refinements=12, time_limit=60.0, cost_form="squared")
 
 
@@ -92,7 +92,7 @@ class Planner:
     # ------------------------------------------------------------------ plan
     def plan(self, plant: Plant, params=None, *, start=0.0, goal=1.0, duration=1.0,
              robust=(), beta=0.0, gamma=500.0, u_max=None, smooth=False, smooth_time=None,
-             cost_form="squared", sway=None, nu=1e-9, tol=3e-6, max_nodes=20000,
+             cost_form="squared", sway=None, nu=1e-9, tol=1e-6, max_nodes=20000,
              max_iter=30, max_refinements=12, time_limit=60.0, warm_start=None,
              n_mid=None) -> PlanResult:
         """Plan the move ``start -> goal`` of the actuated coordinate in ``duration`` s.

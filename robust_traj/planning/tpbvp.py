@@ -258,7 +258,7 @@ class CollocationSolver:
         return False, Y, max_iter, f"no convergence in {max_iter} Newton iterations"
 
     # ------------------------------------------------------------------ driver
-    def solve(self, s, Y, P, bc, tol=3e-6, max_nodes=20000, max_iter=30,
+    def solve(self, s, Y, P, bc, tol=1e-6, max_nodes=20000, max_iter=30,
               max_refinements=12, deadline=math.inf) -> BVPSolution:
         P = np.asarray(P, float)
         s = np.asarray(s, float)

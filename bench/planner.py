@@ -1,0 +1,292 @@
+#!/usr/bin/env python3
+"""Benchmark: the planner's collocation solver against scipy.integrate.solve_bvp.
+
+For each problem the problem structure is built (and its functions compiled, or loaded
+from the on-disk cache) once, outside the timings.  Then, in this one process:
+
+* ours, cold: ``Planner.plan`` from the default initial guess (poly5 move, rest zero);
+  median wall-clock time of the whole ``plan`` call over REPEATS runs, after one untimed
+  first call (which sets up the mapped functions for the mesh sizes met; its time is
+  printed too);
+* ours, warm: ``plan(..., warm_start=<the cold result>)``, median over REPEATS runs;
+* solve_bvp: ``scipy.integrate.solve_bvp`` on the same TPBVP (the same CasADi right-hand
+  side, its exact Jacobian, the same linear boundary conditions and the same initial
+  guess), tol=1e-7, max_nodes=20000; median of 3 runs, or a single run when one run
+  takes more than 10 s.
+
+Both solvers are given the same tolerance (TOL); the two error measures are alike (the
+collocation residual relative to 1 + |f|) though not identical.  The effort
+integral(1/2 v^2 dt) of both solutions is compared; a relative difference above 1e-3 is
+flagged as a mismatch.  A problem that either method fails is left out of the speedup.
+
+Compiled functions are cached on disk under $ROBUST_TRAJ_CACHE (default
+~/.cache/robust_traj); the script prints whether each problem's library was compiled now
+or loaded from that cache.
+
+Run from the repository root:  .venv/bin/python bench/planner.py   (or: make bench)
+The last line printed is ``speedup_vs_solve_bvp: X`` (geometric mean over the problems
+both methods solved).
+"""
+from __future__ import annotations
+
+import math
+import os
+import platform
+import statistics
+import sys
+import time
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parent.parent))  # run from a fresh clone
+
+import casadi as ca  # noqa: E402
+import numpy as np  # noqa: E402
+import scipy  # noqa: E402
+from scipy.integrate import solve_bvp  # noqa: E402
+
+from robust_traj.models import Beam, Crane, Joint  # noqa: E402
+from robust_traj.planning.codegen import cache_dir  # noqa: E402
+from robust_traj.planning.planner import Planner  # noqa: E402
+
+TOL = 1e-7            # for both solvers
+DEFAULT_TOL = 3e-6    # the planner's default, timed as well for reference
+REPEATS = 7           # timed runs of ours (cold and warm); >= 5
+BVP_REPEATS = 3       # timed runs of solve_bvp, unless one run takes > BVP_SINGLE_S
+BVP_SINGLE_S = 10.0
+BVP_MAX_NODES = 20000
+MISMATCH = 1e-3
+
+# name, plant factory, robust, start, goal, duration, beta, u_max
+PROBLEMS = [
+    ("robust crane, beta=0", Crane, ("L1",), 0.0, 0.3, 3.0, 0.0, None),
+    ("robust crane, beta=20", Crane, ("L1",), 0.0, 0.3, 3.0, 20.0, None),
+    ("robust beam (1 element)", lambda: Beam(1), ("m_p",), 0.0, 0.4, 1.0, 0.0, None),
+    ("bounded robust joint, u_max=2.5", Joint, ("k",), 0.1, 0.0, 3.75, 0.0, 2.5),
+]
+
+
+def cpu_model() -> str:
+    try:
+        with open("/proc/cpuinfo") as fh:
+            for line in fh:
+                if line.lower().startswith("model name"):
+                    return line.split(":", 1)[1].strip()
+    except OSError:
+        pass
+    return platform.processor() or "unknown"
+
+
+def median_ms(times):
+    return 1e3 * statistics.median(times)
+
+
+# ---------------------------------------------------------------------- solve_bvp side
+class ScipyTPBVP:
+    """The planner's TPBVP in solve_bvp's form: vectorised fun, exact fun_jac, bc, bc_jac."""
+
+    def __init__(self, ocp, P, bc):
+        self.ocp, self.m = ocp, ocp.m
+        self.P = np.asarray(P, float)
+        y, Ps = ca.SX.sym("y", ocp.m), ca.SX.sym("P", ocp.P.shape[0])
+        F = ocp.rhs(y, Ps)
+        self._f = ca.Function("f", [y, Ps], [F])
+        self._J = ca.Function("J", [y, Ps], [ca.densify(ca.jacobian(F, y))])
+        self._maps = {}
+        (self.Al, self.bl), (self.Ar, self.br) = bc
+        nl, nr = self.Al.shape[0], self.Ar.shape[0]
+        self.dbc_a = np.vstack([self.Al, np.zeros((nr, self.m))])
+        self.dbc_b = np.vstack([np.zeros((nl, self.m)), self.Ar])
+
+    def _map(self, kind, n):
+        f = self._maps.get((kind, n))
+        if f is None:
+            base = self._f if kind == "f" else self._J
+            f = self._maps[(kind, n)] = base.map(n, "serial")
+        return f
+
+    def fun(self, s, Y):
+        n = Y.shape[1]
+        return np.asarray(self._map("f", n)(Y, self.P))
+
+    def fun_jac(self, s, Y):
+        m, n = self.m, Y.shape[1]
+        out = np.asarray(self._map("J", n)(Y, self.P))  # (m, n*m): column k*m+j = dF/dy_j at k
+        return out.reshape(m, n, m).transpose(0, 2, 1)  # (m, m, n)
+
+    def bc(self, ya, yb):
+        return np.concatenate([self.Al @ ya - self.bl, self.Ar @ yb - self.br])
+
+    def bc_jac(self, ya, yb):
+        return self.dbc_a, self.dbc_b
+
+    def solve(self, s, Y):
+        return solve_bvp(self.fun, self.bc, s, Y.T.copy(), fun_jac=self.fun_jac,
+                         bc_jac=self.bc_jac, tol=TOL, max_nodes=BVP_MAX_NODES)
+
+    def effort(self, sol, tf, n_gauss=5):
+        """integral(1/2 v^2 dt), v from ocp.pointwise on sol.sol: Gauss-Legendre with
+        n_gauss points on every interval of the final mesh."""
+        x = sol.x
+        g, w = np.polynomial.legendre.leggauss(n_gauss)
+        h = np.diff(x)
+        pts = (x[:-1, None] + h[:, None] * (g[None, :] + 1) / 2).ravel()
+        wts = (h[:, None] * w[None, :] / 2).ravel()
+        Y = sol.sol(pts)
+        v = np.asarray(self.ocp.pointwise.map(Y.shape[1])(Y, self.P))[0]
+        return float(tf * np.sum(wts * 0.5 * v**2))
+
+
+# ---------------------------------------------------------------------- the benchmark
+def run_problem(pl, name, make_plant, robust, start, goal, tf, beta, u_max):
+    plant = make_plant()
+    bounded = u_max is not None
+    row = dict(name=name)
+    known = len(pl._problems)
+    t0 = time.perf_counter()
+    prob = pl.problem(plant, robust, bounded, smooth=False)
+    row["build_s"] = time.perf_counter() - t0
+    row["reused"] = len(pl._problems) == known
+    row["codegen"] = dict(prob.solver.codegen)
+    row["m"] = prob.ocp.m
+    kw = dict(start=start, goal=goal, duration=tf, robust=robust, beta=beta, u_max=u_max)
+
+    # ours: first (untimed in the median) call, then the cold and the warm timings
+    t0 = time.perf_counter()
+    first = pl.plan(plant, None, tol=TOL, **kw)
+    row["first_ms"] = 1e3 * (time.perf_counter() - t0)
+    row["ours_ok"] = first.success
+    row["ours_msg"] = first.message
+    if first.success:
+        cold, warm, res = [], [], first
+        for _ in range(REPEATS):
+            t0 = time.perf_counter()
+            res = pl.plan(plant, None, tol=TOL, **kw)
+            cold.append(time.perf_counter() - t0)
+            if not res.success:
+                row["ours_ok"], row["ours_msg"] = False, "a repeat failed: " + res.message
+                break
+        for _ in range(REPEATS):
+            t0 = time.perf_counter()
+            w = pl.plan(plant, None, tol=TOL, warm_start=first, **kw)
+            warm.append(time.perf_counter() - t0)
+        row.update(ours_ms=median_ms(cold), ours_min_ms=1e3 * min(cold), warm_ms=median_ms(warm),
+                   warm_ok=w.success, warm_its=w.newton_iterations,
+                   nodes=first.mesh_nodes, its=first.newton_iterations,
+                   refinements=first.refinements, effort=first.effort,
+                   steps=len(first.continuation))
+        # the planner's default tolerance, for reference
+        pl.plan(plant, None, tol=DEFAULT_TOL, **kw)
+        dflt = []
+        for _ in range(REPEATS):
+            t0 = time.perf_counter()
+            r = pl.plan(plant, None, tol=DEFAULT_TOL, **kw)
+            dflt.append(time.perf_counter() - t0)
+        row.update(default_ms=median_ms(dflt), default_ok=r.success, default_nodes=r.mesh_nodes)
+
+    # solve_bvp on the same TPBVP from the same initial guess
+    ocp = prob.ocp
+    pvals = plant.parameter_vector()
+    P = ocp.runtime_vector(pvals, tf, beta, 500.0, 1e-9, u_max or 1.0, 1.0)
+    bc = ocp.boundary_conditions(start, goal, pvals)
+    s, Y = pl.initial_guess(prob, plant, pvals, start, goal, tf, smooth=False)
+    row["guess_nodes"] = len(s)
+    sp = ScipyTPBVP(ocp, P, bc)
+    times = []
+    sol = None
+    for _ in range(BVP_REPEATS):
+        t0 = time.perf_counter()
+        sol = sp.solve(s, Y)
+        times.append(time.perf_counter() - t0)
+        if times[-1] > BVP_SINGLE_S or not sol.success:
+            break
+    row.update(bvp_ok=bool(sol.success), bvp_msg=sol.message, bvp_ms=median_ms(times),
+               bvp_runs=len(times), bvp_nodes=len(sol.x), bvp_rms=float(np.max(sol.rms_residuals)))
+    if sol.success:
+        row["bvp_effort"] = sp.effort(sol, tf)
+        if row["ours_ok"]:
+            row["rel"] = abs(row["effort"] - row["bvp_effort"]) / abs(row["bvp_effort"])
+            row["speedup"] = row["bvp_ms"] / row["ours_ms"]
+    return row
+
+
+def fmt(x, spec):
+    return format(x, spec) if isinstance(x, (int, float)) and math.isfinite(x) else "-"
+
+
+def main():
+    t_all = time.perf_counter()
+    print(f"# robust_traj planner vs scipy.integrate.solve_bvp  "
+          f"({time.strftime('%Y-%m-%d')}, Python {platform.python_version()}, "
+          f"numpy {np.__version__}, scipy {scipy.__version__}, casadi {ca.__version__})")
+    print(f"tolerance {TOL:g} for both; ours: median of {REPEATS} runs after one untimed "
+          f"first call; solve_bvp: median of {BVP_REPEATS} runs (1 if a run takes > "
+          f"{BVP_SINGLE_S:g} s), max_nodes {BVP_MAX_NODES}")
+    print(f"compiled-function cache: {cache_dir()} "
+          f"(ROBUST_TRAJ_CACHE={'set' if os.environ.get('ROBUST_TRAJ_CACHE') else 'unset, default'})")
+    print()
+    pl = Planner()
+    rows = []
+    for spec in PROBLEMS:
+        row = run_problem(pl, *spec)
+        rows.append(row)
+        cg = row["codegen"]
+        if row["reused"]:
+            how = "problem structure reused from the earlier problem (same Planner)"
+        elif cg.get("compiled") and cg.get("cached"):
+            how = f"loaded from the cache ({cg.get('library')})"
+        elif cg.get("compiled"):
+            how = f"compiled now in {cg.get('compile_time_s', 0.0):.1f} s ({cg.get('library')})"
+        else:
+            how = f"NOT compiled ({cg.get('reason', '?')}): interpreted CasADi functions"
+        print(f"## {row['name']}  (m = {row['m']} ODEs, guess mesh {row['guess_nodes']} nodes)")
+        print(f"  build: {row['build_s']:.2f} s (not timed), compiled functions: {how}")
+        if row["ours_ok"]:
+            print(f"  ours: first call {row['first_ms']:.1f} ms, cold median {row['ours_ms']:.1f} ms"
+                  f" (min {row['ours_min_ms']:.1f}), warm median {row['warm_ms']:.1f} ms "
+                  f"({row['warm_its']} Newton its), {row['nodes']} nodes, {row['its']} Newton its,"
+                  f" {row['refinements']} refinements, {row['steps'] - 1} continuation steps")
+            print(f"  ours at the default tol {DEFAULT_TOL:g}: median {row['default_ms']:.1f} ms, "
+                  f"{row['default_nodes']} nodes" + ("" if row["default_ok"] else " (FAILED)"))
+        else:
+            print(f"  ours: FAILED ({row['ours_msg']})")
+        if row["bvp_ok"]:
+            print(f"  solve_bvp: median {row['bvp_ms']:.1f} ms over {row['bvp_runs']} run(s), "
+                  f"{row['bvp_nodes']} nodes, max rms residual {row['bvp_rms']:.2e}")
+        else:
+            print(f"  solve_bvp: FAILED after {row['bvp_ms'] / 1e3:.1f} s ({row['bvp_msg']}; "
+                  f"{row['bvp_nodes']} nodes)")
+        if "rel" in row:
+            flag = "  MISMATCH" if row["rel"] > MISMATCH else ""
+            print(f"  effort: ours {row['effort']:.9g}, solve_bvp {row['bvp_effort']:.9g}, "
+                  f"rel diff {row['rel']:.1e}{flag}")
+        print(flush=True)
+
+    print("| problem | ours ms (cold guess) | warm ms | nodes | solve_bvp ms | solve_bvp nodes "
+          "| effort ours | effort solve_bvp | rel diff | speedup |")
+    print("|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|")
+    speedups = []
+    for r in rows:
+        ours = [fmt(r.get("ours_ms"), ".1f"), fmt(r.get("warm_ms"), ".1f"), str(r.get("nodes", "-"))] \
+            if r["ours_ok"] else ["FAILED", "-", "-"]
+        bvp = [fmt(r["bvp_ms"], ".0f"), str(r["bvp_nodes"])] if r["bvp_ok"] else \
+            [f"FAILED ({r['bvp_ms'] / 1e3:.1f} s)", "-"]
+        rel = "-"
+        if "rel" in r:
+            rel = f"{r['rel']:.1e}" + (" MISMATCH" if r["rel"] > MISMATCH else "")
+        sp = fmt(r.get("speedup"), ".1f")
+        if "speedup" in r:
+            speedups.append(r["speedup"])
+        print("| " + " | ".join([r["name"], *ours, *bvp, fmt(r.get("effort"), ".6g"),
+                                 fmt(r.get("bvp_effort"), ".6g"), rel, sp]) + " |")
+    print()
+    failed = [r["name"] for r in rows if not (r["ours_ok"] and r["bvp_ok"])]
+    if failed:
+        print("left out of the speedup (a method failed): " + "; ".join(failed))
+    print(f"CPU: {cpu_model()} ({os.cpu_count()} logical CPUs); total benchmark time "
+          f"{time.perf_counter() - t_all:.0f} s")
+    gm = math.exp(sum(map(math.log, speedups)) / len(speedups)) if speedups else math.nan
+    print(f"speedup_vs_solve_bvp: {gm:.1f}")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,103 @@
+"""The ``robust-traj`` command: real solves and every bad input of the issue, run as a
+separate process (exit code 2, one clear message naming the field, no traceback)."""
+import csv
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parent.parent
+
+
+def run(*args, timeout=300):
+    env = dict(os.environ, PYTHONPATH=str(ROOT))
+    return subprocess.run([sys.executable, "-m", "robust_traj.cli", *args], capture_output=True,
+                          text=True, timeout=timeout, env=env, cwd=ROOT)
+
+
+def test_plan_json_and_csv(tmp_path):
+    out = tmp_path / "profile.csv"
+    proc = run("plan", "crane", "--json", "--out", str(out))
+    assert proc.returncode == 0, proc.stderr
+    data = json.loads(proc.stdout)
+    for key in ("success", "message", "cost", "effort", "solve_time_s", "mesh_nodes", "v_max",
+                "residual_sway", "sway_unit", "sensitivity_norm_tf"):
+        assert key in data, key
+    assert data["success"] is True and data["robust"] == ["L1"]
+    assert data["sway_unit"] == "m" and data["residual_sway"] < 1e-6
+    assert data["residual_sway_perturbed"] < 2.5e-3
+    rows = list(csv.reader(out.open()))
+    assert rows[0] == ["t", "v", "a", "velocity", "position"]
+    last = [float(x) for x in rows[-1]]
+    assert last[0] == pytest.approx(3.0) and last[4] == pytest.approx(0.3, abs=1e-9)
+    assert abs(last[3]) < 1e-9
+    assert len(rows) == 3002
+
+
+def test_plan_text_summary_joint_bounded():
+    proc = run("plan", "joint", "--u-max", "2.5")
+    assert proc.returncode == 0, proc.stderr
+    assert "robust to k" in proc.stdout and "deflection" in proc.stdout
+
+
+def test_plan_overrides(tmp_path):
+    proc = run("plan", "beam", "--nominal", "--set", "m_p=0.02", "--tf", "1.2", "--goal", "0.3",
+               "--json")
+    data = json.loads(proc.stdout)
+    assert proc.returncode == 0 and data["success"] and data["robust"] == []
+    assert data["duration_s"] == 1.2
+
+
+@pytest.mark.parametrize("args,field", [
+    (["plan", "tower"], "scenario"),
+    (["plan", "crane", "--set", "L3=1"], "L3"),
+    (["plan", "crane", "--robust", "L9"], "L9"),
+    (["plan", "crane", "--tf", "0"], "duration"),
+    (["plan", "crane", "--tf", "-3"], "duration"),
+    (["plan", "crane", "--goal", "nan"], "goal"),
+    (["plan", "crane", "--beta", "inf"], "beta"),
+    (["plan", "crane", "--set", "m1=0"], "m1"),
+    (["plan", "crane", "--set", "m2=-0.2"], "m2"),
+    (["plan", "crane", "--set", "L1=0"], "L1"),
+    (["plan", "joint", "--set", "J2=-1"], "J2"),
+    (["plan", "crane", "--set", "L2=nan"], "L2"),
+    (["plan", "crane", "--u-max", "0"], "u_max"),
+    (["plan", "crane", "--u-max", "-1"], "u_max"),
+    (["plan", "crane", "--u-max", "0.1"], "u_max"),  # 0.3 m in 3 s needs >= 0.133 m/s^2
+    (["plan", "crane", "--robust", "m1", "m2"], "robust"),
+    (["plan", "crane", "--set", "L1"], "--set"),
+])
+def test_bad_input_is_one_clear_error(args, field):
+    proc = run(*args)
+    assert proc.returncode == 2, (proc.stdout, proc.stderr)
+    assert "Traceback" not in proc.stderr
+    assert field in proc.stderr
+    assert proc.stderr.strip().count("\n") == 0  # one line
+
+
+def test_bad_input_json_mode_says_success_false():
+    proc = run("plan", "crane", "--set", "m1=-1", "--json")
+    assert proc.returncode == 2
+    data = json.loads(proc.stdout)
+    assert data["success"] is False and data["field"] == "m1"
+
+
+def test_scenario_file_of_the_same_form(tmp_path):
+    text = (ROOT / "config/scenarios/crane.yaml").read_text().replace("goal: 0.3", "goal: 0.2")
+    path = tmp_path / "mycrane.yaml"
+    path.write_text(text)
+    proc = run("plan", str(path), "--nominal", "--json")
+    assert proc.returncode == 0, proc.stderr
+    assert json.loads(proc.stdout)["success"]
+    bad = tmp_path / "bad.yaml"
+    bad.write_text(text.replace("move:", "mvoe:"))
+    proc = run("plan", str(bad))
+    assert proc.returncode == 2 and "mvoe" in proc.stderr
+
+
+def test_argparse_errors_exit_2():
+    proc = run("plan", "crane", "--beta", "lots")
+    assert proc.returncode == 2

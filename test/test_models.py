@@ -1,0 +1,83 @@
+"""Plant models: frequencies from the papers, numeric RHS == CasADi RHS, energy."""
+import casadi as ca
+import numpy as np
+import pytest
+
+from robust_traj.evaluation.simulate import simulate
+from robust_traj.models import Beam, Crane, Joint, make_plant
+from robust_traj.errors import InputError
+
+
+def test_crane_linearised_frequencies():
+    c = Crane()
+    A = ca.Function("A", [c.x, c.v, c.p], [ca.jacobian(c.f[2:4], c.x[0:2])])
+    w = np.sort(np.sqrt(-np.linalg.eigvals(np.array(A(np.zeros(7), 0, c.parameter_vector())))))
+    assert w[0] == pytest.approx(3.640, abs=0.002)
+    assert w[1] == pytest.approx(9.017, abs=0.002)
+
+
+def test_beam_frequencies_one_and_two_elements():
+    f1 = Beam(1).frequencies_hz()
+    assert f1[0] == pytest.approx(1.534, abs=0.002)
+    assert f1[1] == pytest.approx(14.34, abs=0.02)
+    f2 = Beam(2).frequencies_hz()
+    # the paper's unmodelled upper modes of the two-element evaluation model
+    assert f2[2] == pytest.approx(33.2, abs=0.2) and f2[3] == pytest.approx(87.7, abs=0.2)
+    # a refinement cannot raise the frequencies (Rayleigh-Ritz)
+    assert np.all(f2[:2] <= f1 + 1e-9)
+
+
+@pytest.mark.parametrize("plant", [Crane(), Crane(lag=False), Beam(1), Beam(3), Joint(),
+                                   Joint(lag=True)], ids=lambda p: str(p.structure))
+def test_numeric_rhs_matches_casadi(plant):
+    f = plant.function()
+    p = plant.parameter_vector()
+    rng = np.random.default_rng(3)
+    for _ in range(5):
+        x = rng.normal(scale=0.4, size=plant.n_states)
+        v = rng.normal()
+        ref = np.array(f(x, v, p)).ravel()
+        assert np.allclose(plant.rhs_numeric(x, v, p), ref, rtol=1e-10, atol=1e-10)
+
+
+def test_sway_outputs_have_units():
+    assert Crane().sways["physical"].unit == "m" and Crane().sways["paper"].unit == "m"
+    assert Beam().sways["tip"].unit == "m"
+    assert Joint().sways["deflection"].unit == "rad"
+
+
+def test_crane_sway_measures():
+    c = Crane()
+    p = c.parameter_vector()
+    x = np.array([0.1, -0.05, 0, 0, 0, 0, 0])
+    assert c.sway_numeric(x, "physical", p) == pytest.approx(0.47 * np.sin(0.1) + 0.391 * np.sin(0.05))
+    p2 = c.parameter_vector({"L1": 0.47 * 1.2})
+    # the paper measure keeps the reference (planning) L1
+    assert c.sway_numeric(x, "paper", p2, reference=p) == pytest.approx(
+        0.47 * np.sin(0.1) + 0.391 * np.sin(-0.05))
+
+
+def test_joint_energy_uses_the_cubic_springs_potential():
+    """Free motion conserves T + k (d^2/2 + d^4/4): a wrong potential (the paper's
+    printed one) would drift with the large deflection used here."""
+    j = Joint()
+    p = j.parameter_vector({"k": 1.3})
+    x0 = np.array([0.0, 0.6, 0.0, 0.0])
+    sim = simulate(j, p, lambda t: 0.0, 5.0, x0=x0, dt=0.01)
+    E = j.energy(sim.x.T, p)
+    assert np.ptp(E) < 1e-8 * E[0]
+    assert E[0] == pytest.approx(1.3 * (0.36 / 2 + 0.6**4 / 4))
+
+
+def test_model_options_are_checked():
+    with pytest.raises(InputError, match="elements"):
+        Beam(0)
+    with pytest.raises(InputError, match="model"):
+        make_plant("tower")
+
+
+@pytest.mark.parametrize("name,value", [("m1", -0.1), ("L2", 0.0), ("g", float("nan")),
+                                        ("tau", float("inf"))])
+def test_bad_parameter_values_name_the_field(name, value):
+    with pytest.raises(InputError, match=name):
+        Crane().parameter_vector({name: value})
