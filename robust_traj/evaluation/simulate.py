@@ -30,26 +30,22 @@ class Simulation:
 
 
 def _integrate(rhs, reference, breakpoints, x0, t_out, rtol, atol, method):
-    segments = []
     x = np.asarray(x0, float)
     out_t, out_x = [], []
     edges = sorted(set(breakpoints))
     for a, b in zip(edges[:-1], edges[1:]):
-        mid = 0.5 * (a + b)
         inside = (t_out >= a) & (t_out <= b) if not out_t else (t_out > a) & (t_out <= b)
-        # the reference on (a, b) without its values at the jumps: evaluate strictly inside
+        # the reference on (a, b) without its values at the jumps: evaluated strictly inside
         def f(t, xx, a=a, b=b):
             tt = min(max(t, a + 1e-13 * max(1.0, abs(a))), b - 1e-13 * max(1.0, abs(b)))
             return rhs(xx, float(reference(tt)))
-        sol = solve_ivp(f, (a, b), x, method=method, rtol=rtol, atol=atol, dense_output=True,
-                        t_eval=None)
+        sol = solve_ivp(f, (a, b), x, method=method, rtol=rtol, atol=atol, dense_output=True)
         if not sol.success:
             raise RuntimeError(f"integration failed on [{a}, {b}]: {sol.message}")
         ts = t_out[inside]
         out_t.append(ts)
         out_x.append(sol.sol(ts).T if len(ts) else np.zeros((0, len(x))))
         x = sol.y[:, -1]
-        segments.append(mid)
     return np.concatenate(out_t), np.vstack(out_x), x
 
 

@@ -143,11 +143,6 @@ class Plant:
         """The actuated input of a rigid move with acceleration ``acc``."""
         return acc
 
-    @property
-    def lag_time(self) -> float | None:
-        """Index-free access to tau's nominal: None without lag."""
-        return self.parameter("tau").nominal if self.lag else None
-
     # ----------------------------------------------------------------- numerics
     def rhs_numeric(self, x: np.ndarray, v: float, pvals: np.ndarray) -> np.ndarray:
         raise NotImplementedError

@@ -21,10 +21,6 @@ from .pmp import COST_FORMS, OptimalControlProblem
 from .result import QUARTIC_NODES, PlanResult, build_v_poly
 from .tpbvp import CollocationSolver, graded_mesh, interpolate, _hermite_basis
 
-DEFAULTS = dict(beta=0.0, gamma=500.0, nu=1e-9, tol=1e-6, max_nodes=20000, max_iter=30,
-                max_refinements=12, time_limit=60.0, cost_form="squared")
-
-
 def _finite(name, value, positive=False, nonnegative=False):
     try:
         value = float(value)
