@@ -8,7 +8,9 @@ from the on-disk cache) once, outside the timings.  Then, in this one process:
   median wall-clock time of the whole ``plan`` call over REPEATS runs, after one untimed
   first call (which sets up the mapped functions for the mesh sizes met; its time is
   printed too);
-* ours, warm: ``plan(..., warm_start=<the cold result>)``, median over REPEATS runs;
+* ours, warm: ``plan(..., warm_start=<the cold result>)``, median over REPEATS runs; the
+  script reports whether the warm-started solve converged by itself, or failed and
+  ``plan`` recovered by its continuation from the default guess, or failed outright;
 * solve_bvp: ``scipy.integrate.solve_bvp`` on the same TPBVP (the same CasADi right-hand
   side, its exact Jacobian, the same linear boundary conditions and the same initial
   guess), tol=1e-7, max_nodes=20000; median of 3 runs, or a single run when one run
@@ -165,12 +167,19 @@ def run_problem(pl, name, make_plant, robust, start, goal, tf, beta, u_max):
             if not res.success:
                 row["ours_ok"], row["ours_msg"] = False, "a repeat failed: " + res.message
                 break
+        status = set()
         for _ in range(REPEATS):
             t0 = time.perf_counter()
             w = pl.plan(plant, None, tol=TOL, warm_start=first, **kw)
             warm.append(time.perf_counter() - t0)
+            # "direct": the warm-started solve itself converged; "continuation": it
+            # failed and plan() recovered by continuation from the default guess
+            status.add("failed" if not w.success else
+                       "direct" if len(w.continuation) == 1 else "continuation")
         row.update(ours_ms=median_ms(cold), ours_min_ms=1e3 * min(cold), warm_ms=median_ms(warm),
-                   warm_ok=w.success, warm_its=w.newton_iterations,
+                   warm_status="failed" if "failed" in status else
+                   "continuation" if "continuation" in status else "direct",
+                   warm_msg=w.continuation[0][2], warm_its=w.newton_iterations,
                    nodes=first.mesh_nodes, its=first.newton_iterations,
                    refinements=first.refinements, effort=first.effort,
                    steps=len(first.continuation))
@@ -242,9 +251,15 @@ def main():
         print(f"  build: {row['build_s']:.2f} s (not timed), compiled functions: {how}")
         if row["ours_ok"]:
             print(f"  ours: first call {row['first_ms']:.1f} ms, cold median {row['ours_ms']:.1f} ms"
-                  f" (min {row['ours_min_ms']:.1f}), warm median {row['warm_ms']:.1f} ms "
-                  f"({row['warm_its']} Newton its), {row['nodes']} nodes, {row['its']} Newton its,"
+                  f" (min {row['ours_min_ms']:.1f}), {row['nodes']} nodes, {row['its']} Newton its,"
                   f" {row['refinements']} refinements, {row['steps'] - 1} continuation steps")
+            ws = row["warm_status"]
+            print(f"  ours, warm start from that result: median {row['warm_ms']:.1f} ms, "
+                  f"{row['warm_its']} Newton its, " + (
+                      "converged directly" if ws == "direct" else
+                      f"the warm-started solve FAILED ({row['warm_msg']}); plan() recovered by "
+                      f"continuation from the default guess" if ws == "continuation" else
+                      f"FAILED ({row['warm_msg']})"))
             print(f"  ours at the default tol {DEFAULT_TOL:g}: median {row['default_ms']:.1f} ms, "
                   f"{row['default_nodes']} nodes" + ("" if row["default_ok"] else " (FAILED)"))
         else:
@@ -266,8 +281,15 @@ def main():
     print("|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|")
     speedups = []
     for r in rows:
-        ours = [fmt(r.get("ours_ms"), ".1f"), fmt(r.get("warm_ms"), ".1f"), str(r.get("nodes", "-"))] \
-            if r["ours_ok"] else ["FAILED", "-", "-"]
+        if r["ours_ok"]:
+            warm = fmt(r["warm_ms"], ".1f")
+            if r["warm_status"] == "failed":
+                warm = f"FAILED ({warm})"
+            elif r["warm_status"] == "continuation":
+                warm = f"{warm} (direct solve failed; via continuation)"
+            ours = [fmt(r["ours_ms"], ".1f"), warm, str(r["nodes"])]
+        else:
+            ours = ["FAILED", "-", "-"]
         bvp = [fmt(r["bvp_ms"], ".0f"), str(r["bvp_nodes"])] if r["bvp_ok"] else \
             [f"FAILED ({r['bvp_ms'] / 1e3:.1f} s)", "-"]
         rel = "-"
@@ -279,6 +301,10 @@ def main():
         print("| " + " | ".join([r["name"], *ours, *bvp, fmt(r.get("effort"), ".6g"),
                                  fmt(r.get("bvp_effort"), ".6g"), rel, sp]) + " |")
     print()
+    bad_warm = [r["name"] for r in rows if r["ours_ok"] and r["warm_status"] != "direct"]
+    if bad_warm:
+        print("warm start from the converged result did not converge directly: "
+              + "; ".join(bad_warm))
     failed = [r["name"] for r in rows if not (r["ours_ok"] and r["bvp_ok"])]
     if failed:
         print("left out of the speedup (a method failed): " + "; ".join(failed))

@@ -197,3 +197,17 @@ def test_warm_start_converges_in_fewer_iterations(planner, plans):
     assert warm.success and cold.success
     assert warm.newton_iterations <= cold.newton_iterations
     assert warm.cost == pytest.approx(cold.cost, rel=1e-6)
+
+
+def test_warm_start_from_the_converged_solution_itself(planner, plans):
+    """Restarting from a converged plan of the same problem converges at once (the
+    Newton step is at round-off level there)."""
+    c = Crane()
+    base = plans["crane_robust"][1]
+    again = planner.plan(c, **CRANE, robust=("L1",), warm_start=base)
+    assert again.success, again.message
+    assert again.newton_iterations <= 2
+    assert again.cost == pytest.approx(base.cost, rel=1e-9)
+    b, bplan = plans["beam_robust"]
+    assert planner.plan(b, **BEAM, robust=("m_p",), tol=1e-7, warm_start=planner.plan(
+        b, **BEAM, robust=("m_p",), tol=1e-7)).success

@@ -240,6 +240,10 @@ class CollocationSolver:
             norm = np.linalg.norm(dY / scale)
             if not math.isfinite(norm):
                 return False, Y, it, "non-finite Newton step"
+            if np.max(np.abs(dY) / scale) < 1e-10:
+                # already converged (e.g. a warm start from this very solution): the
+                # monotonicity test below would only compare round-off with round-off
+                return True, Y + dY, it, "converged"
             alpha = 1.0
             while True:
                 Yn = Y + alpha * dY
