@@ -51,7 +51,7 @@ from robust_traj.planning.codegen import cache_dir  # noqa: E402
 from robust_traj.planning.planner import Planner  # noqa: E402
 
 TOL = 1e-7            # for both solvers
-DEFAULT_TOL = 3e-6    # the planner's default, timed as well for reference
+DEFAULT_TOL = 1e-6    # the planner's default, timed as well for reference
 REPEATS = 7           # timed runs of ours (cold and warm); >= 5
 BVP_REPEATS = 3       # timed runs of solve_bvp, unless one run takes > BVP_SINGLE_S
 BVP_SINGLE_S = 10.0
