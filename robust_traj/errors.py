@@ -1,5 +1,7 @@
 """Errors the library raises: every one names what is wrong so a user can fix it."""
 
+import math
+
 
 class RobustTrajError(Exception):
     """Base class of the library's own errors."""
@@ -16,3 +18,20 @@ class InputError(RobustTrajError, ValueError):
 
 class PlanningError(RobustTrajError):
     """The planner could not produce a verified plan (never a valid-looking trajectory)."""
+
+
+def check_number(field: str, value, positive=False, nonnegative=False, what="") -> float:
+    """``value`` as a finite float, else InputError naming ``field`` (``what`` describes
+    it in the message): the one input check of numbers used everywhere."""
+    try:
+        value = float(value)
+    except (TypeError, ValueError):
+        raise InputError(field, f"must be a number, got {value!r}") from None
+    if not math.isfinite(value):
+        raise InputError(field, f"must be finite, got {value}")
+    note = f" ({what})" if what else ""
+    if positive and value <= 0:
+        raise InputError(field, f"must be > 0{note}, got {value}")
+    if nonnegative and value < 0:
+        raise InputError(field, f"must be >= 0{note}, got {value}")
+    return value

@@ -10,13 +10,12 @@ can be given by path.  Keys (all checked; unknown keys are errors):
 """
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import yaml
 
-from .errors import InputError
+from .errors import InputError, check_number
 from .models import make_plant
 from .models.base import Plant
 
@@ -92,14 +91,7 @@ def _section(data, key, allowed, where):
 def _number(value, field_name, positive=False, optional=False):
     if value is None and optional:
         return None
-    try:
-        value = float(value)
-    except (TypeError, ValueError):
-        raise InputError(field_name, f"must be a number, got {value!r}") from None
-    if not math.isfinite(value) or (positive and value <= 0):
-        raise InputError(field_name, f"must be {'> 0 and ' if positive else ''}finite, "
-                                     f"got {value}")
-    return value
+    return check_number(field_name, value, positive=positive)
 
 
 def load_scenario(name_or_path: str) -> Scenario:

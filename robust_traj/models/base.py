@@ -11,13 +11,12 @@ reference (``tau = 0``).
 """
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 import casadi as ca
 import numpy as np
 
-from ..errors import InputError
+from ..errors import InputError, check_number
 
 
 @dataclass(frozen=True)
@@ -31,17 +30,8 @@ class Parameter:
     kind: str = "positive"  # "positive" (> 0) or "nonnegative" (>= 0)
 
     def check(self, value) -> float:
-        try:
-            value = float(value)
-        except (TypeError, ValueError):
-            raise InputError(self.name, f"must be a number, got {value!r}") from None
-        if not math.isfinite(value):
-            raise InputError(self.name, f"must be finite, got {value}")
-        if self.kind == "positive" and value <= 0:
-            raise InputError(self.name, f"must be > 0 ({self.description}), got {value}")
-        if self.kind == "nonnegative" and value < 0:
-            raise InputError(self.name, f"must be >= 0 ({self.description}), got {value}")
-        return value
+        return check_number(self.name, value, positive=self.kind == "positive",
+                            nonnegative=self.kind == "nonnegative", what=self.description)
 
 
 @dataclass(frozen=True)

@@ -15,25 +15,11 @@ import time
 import numpy as np
 from scipy.interpolate import CubicHermiteSpline
 
-from ..errors import InputError
+from ..errors import InputError, check_number as _finite
 from ..models.base import Plant
 from .pmp import COST_FORMS, OptimalControlProblem
 from .result import QUARTIC_NODES, PlanResult, build_v_poly
 from .tpbvp import CollocationSolver, graded_mesh, interpolate, _hermite_basis
-
-def _finite(name, value, positive=False, nonnegative=False):
-    try:
-        value = float(value)
-    except (TypeError, ValueError):
-        raise InputError(name, f"must be a number, got {value!r}") from None
-    if not math.isfinite(value):
-        raise InputError(name, f"must be finite, got {value}")
-    if positive and value <= 0:
-        raise InputError(name, f"must be > 0, got {value}")
-    if nonnegative and value < 0:
-        raise InputError(name, f"must be >= 0, got {value}")
-    return value
-
 
 def poly5(s):
     """Rest-to-rest quintic on [0, 1]: value, first and second derivative."""
@@ -51,8 +37,7 @@ class Problem:
         name = f"rt_{plant.name}_{digest}"
         self.solver = CollocationSolver(self.ocp.rhs, self.ocp.m, self.ocp.P.shape[0], name,
                                         compile=compile)
-        point = self.ocp.pointwise
-        self._point = point
+        self._point = self.ocp.pointwise
         self._point_maps = {}
         self.build_time_s = time.perf_counter() - t0
 
