@@ -7,13 +7,22 @@ export ROS_AUTOMATIC_DISCOVERY_RANGE := LOCALHOST
 
 .PHONY: venv demo test test-all bench clean
 
-$(STAMP): requirements.txt setup.py setup.cfg package.xml
+IFACE := $(VENV)/.interfaces
+IFACE_SRC := $(wildcard robust_traj_interfaces/*.txt robust_traj_interfaces/*.xml \
+	robust_traj_interfaces/msg/*.msg robust_traj_interfaces/srv/*.srv)
+
+$(STAMP): requirements.txt requirements-ros.txt setup.py setup.cfg package.xml
 	test -x $(PY) || python3 -m venv $(VENV)
-	$(PY) -m pip install -q --disable-pip-version-check -r requirements.txt
+	$(PY) -m pip install -q --disable-pip-version-check -r requirements.txt -r requirements-ros.txt
 	$(PY) -m pip install -q --disable-pip-version-check --no-deps -e .
 	touch $(STAMP)
 
-venv: $(STAMP)
+# robust_traj_interfaces, built with colcon into the venv (tools/build_interfaces.sh)
+$(IFACE): $(STAMP) $(IFACE_SRC) tools/build_interfaces.sh
+	tools/build_interfaces.sh $(VENV)
+	touch $(IFACE)
+
+venv: $(STAMP) $(IFACE)
 
 demo: venv
 	$(VENV)/bin/robust-traj plan crane

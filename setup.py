@@ -8,11 +8,14 @@ PACKAGE = "robust_traj"
 setup(
     name=PACKAGE,
     version="0.1.0",
-    packages=find_packages(exclude=["test", "test.*", "bench", "bench.*"]),
+    packages=find_packages(exclude=["test", "test.*", "bench", "bench.*",
+                                    "robust_traj_interfaces*"]),
     data_files=[
         ("share/ament_index/resource_index/packages", [f"resource/{PACKAGE}"]),
         (f"share/{PACKAGE}", ["package.xml"]),
+        (f"share/{PACKAGE}/config", glob("config/*.yaml")),
         (f"share/{PACKAGE}/config/scenarios", glob("config/scenarios/*.yaml")),
+        (f"share/{PACKAGE}/launch", glob("launch/*.launch.py")),
     ],
     install_requires=["setuptools", "numpy", "scipy", "casadi", "PyYAML"],
     zip_safe=True,
@@ -21,5 +24,9 @@ setup(
     description="Robust rest-to-rest trajectory planning for underactuated machines",
     license="Apache-2.0",
     python_requires=">=3.10",
-    entry_points={"console_scripts": ["robust-traj = robust_traj.cli:main"]},
+    entry_points={"console_scripts": [
+        "robust-traj = robust_traj.cli:main",
+        "planner_node = robust_traj.ros.planner_node:main",
+        "plant_node = robust_traj.ros.plant_node:main",
+    ]},
 )

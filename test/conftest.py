@@ -14,3 +14,67 @@ os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
 def planner():
     from robust_traj.planning.planner import Planner
     return Planner()
+
+
+class RosSystem:
+    """planner_node and plant_node as separate processes, and a client node here."""
+
+    def __init__(self, tmp: Path):
+        import rclpy
+        from rclpy.node import Node
+        from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+        from trajectory_msgs.msg import JointTrajectory
+
+        from robust_traj_interfaces.msg import MoveSummary, Plan
+        from robust_traj_interfaces.srv import PlanMotion
+
+        from ros_support import NodeProcess, pick_domain_id, ros_env
+
+        self.domain_id = pick_domain_id()
+        os.environ["ROS_DOMAIN_ID"] = str(self.domain_id)  # read by rclpy.init()
+        env = ros_env(self.domain_id)
+        cfg = ROOT / "config"
+        self.planner = NodeProcess("planner_node", ["--params-file", str(cfg / "planner.yaml")],
+                                   env, tmp / "planner.log")
+        # the simulated crane has L1 + 20 % (config/plant.yaml); as fast as it can
+        self.plant = NodeProcess("plant_node", ["--params-file", str(cfg / "plant.yaml"),
+                                                "-p", "rate_factor:=0.0"],
+                                 env, tmp / "plant.log")
+        rclpy.init()
+        self.node = Node("test_client")
+        from robust_traj.ros.planner_node import SERVICE_QOS
+        self.client = self.node.create_client(PlanMotion, "plan_motion", qos_profile=SERVICE_QOS)
+        self.trajectory_pub = self.node.create_publisher(JointTrajectory, "trajectory", 10)
+        latched = QoSProfile(depth=50, durability=DurabilityPolicy.TRANSIENT_LOCAL,
+                             reliability=ReliabilityPolicy.RELIABLE)
+        self.summaries, self.plans = [], []
+        self.node.create_subscription(MoveSummary, "move_summary", self.summaries.append,
+                                      latched)
+        self.node.create_subscription(Plan, "plans", self.plans.append, latched)
+        if not self.client.wait_for_service(timeout_sec=20):
+            raise RuntimeError("planner_node's service did not appear:\n"
+                               + self.planner.output())
+        self.PlanMotion = PlanMotion
+
+    def request(self, **fields):
+        req = self.PlanMotion.Request()
+        for k, v in fields.items():
+            setattr(req, k, v)
+        return req
+
+    def close(self):
+        import rclpy
+        self.node.destroy_node()
+        rclpy.shutdown()
+        codes = {"planner": self.planner.stop(), "plant": self.plant.stop()}
+        return codes
+
+
+@pytest.fixture(scope="session")
+def ros_system(tmp_path_factory):
+    system = RosSystem(tmp_path_factory.mktemp("ros"))
+    yield system
+    codes = system.close()
+    assert codes == {"planner": 0, "plant": 0}, (
+        f"nodes did not shut down cleanly: {codes}\n{system.planner.output()}\n"
+        f"{system.plant.output()}")

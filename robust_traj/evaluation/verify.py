@@ -3,6 +3,8 @@ planned v(t) through the nonlinear model with ``solve_ivp`` (rtol 1e-10), never 
 solver's own end state."""
 from __future__ import annotations
 
+from bisect import bisect_right
+
 import numpy as np
 
 from ..models.base import Plant
@@ -11,9 +13,22 @@ from .simulate import simulate, simulate_sensitivities
 
 
 def plan_reference(plan: PlanResult):
-    """Scalar v(t) of a plan for the integrators."""
+    """Scalar v(t) of a plan for the integrators: the plan's piecewise polynomial,
+    evaluated by bisection and Horner's rule on plain floats (an integrator calls it
+    tens of thousands of times; ``PPoly.__call__`` costs ten times more per call)."""
     poly = plan._v_poly
-    return lambda t: float(poly(t))
+    breaks = poly.x.tolist()
+    coefs = poly.c.T.tolist()  # per interval, highest power first
+    last = len(coefs) - 1
+
+    def v(t):
+        k = min(max(bisect_right(breaks, t) - 1, 0), last)
+        s = t - breaks[k]
+        out = 0.0
+        for c in coefs[k]:
+            out = out * s + c
+        return out
+    return v
 
 
 def run_plan(plant: Plant, pvals, plan: PlanResult, window: float, dt: float = 2.5e-4):

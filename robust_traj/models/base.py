@@ -133,6 +133,19 @@ class Plant:
         """The actuated input of a rigid move with acceleration ``acc``."""
         return acc
 
+    def coordinates(self) -> list[tuple[str, int, int]]:
+        """(name, position entry, velocity entry) of every mechanical coordinate: the
+        unactuated block ``[q; q']`` first in ``x``, then the actuated ``(y, y')`` of a
+        lag chain; a torque-driven plant's coordinates are all in the block."""
+        if self.position_index >= 2 and self.position_index % 2 == 0 and \
+                self.velocity_index == self.position_index + 1:
+            m = self.position_index // 2
+            pairs = [(self.state_names[i], i, m + i) for i in range(m)]
+            return pairs + [(self.state_names[self.position_index], self.position_index,
+                             self.velocity_index)]
+        m = self.velocity_index - self.position_index
+        return [(self.state_names[i], i, m + i) for i in range(m)]
+
     # ----------------------------------------------------------------- numerics
     def rhs_numeric(self, x: np.ndarray, v: float, pvals: np.ndarray) -> np.ndarray:
         raise NotImplementedError

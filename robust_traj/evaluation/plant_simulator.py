@@ -1,0 +1,129 @@
+"""A simulated plant that executes trajectories one after another: the ROS-free body of
+the plant node.
+
+The plant integrates its nonlinear model with the actuator lag (``stepper.FixedStepPlant``)
+driven by the reference rebuilt from the received points (``trajectory.SampledReference``:
+the quintic through positions, velocities and accelerations; linear torque for a
+torque-driven plant).  Time advances in segments: one trajectory interval at a time during
+a move, ``idle_step`` at rest.
+
+Moves never overlap: a trajectory that arrives while a move or its residual window is
+running is queued (at most ``queue_size``) and starts when the window ends, so every move
+starts from the state the previous one left and every summary covers one whole move.  A
+move's figures (``move_monitor``) are reported when its residual window ends.
+"""
+from __future__ import annotations
+
+from collections import deque
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..errors import InputError
+from ..models.base import Plant
+from .move_monitor import MoveFigures, MoveMonitor
+from .stepper import FixedStepPlant
+from .trajectory import SampledReference, TrajectorySamples, acceleration_driven
+
+
+@dataclass
+class Move:
+    reference: SampledReference
+    plan_id: str
+    sway: str
+    start: float = float("nan")
+    monitor: MoveMonitor | None = None
+    k: int = 0  # next trajectory interval
+
+
+@dataclass
+class FinishedMove:
+    plan_id: str
+    sway: str
+    figures: MoveFigures
+
+
+class PlantSimulator:
+    def __init__(self, plant: Plant, pvals, window: float, idle_step: float = 1e-3,
+                 initial_position: float = 0.0, queue_size: int = 10):
+        self.plant = plant
+        self.pvals = np.asarray(pvals, float)
+        self.stepper = FixedStepPlant(plant, self.pvals)
+        self.window = float(window)
+        self.idle_step = float(idle_step)
+        self.queue_size = int(queue_size)
+        self.t = 0.0
+        self.x = plant.rest_state(initial_position, self.pvals)
+        self.active: Move | None = None
+        self.queue: deque[Move] = deque()
+        self.use_effort = not acceleration_driven(plant)
+
+    def sways(self) -> dict:
+        """Every sway output of the plant at the current state."""
+        return {n: float(self.plant.sway_numeric(self.x, n, self.pvals))
+                for n in self.plant.sways}
+
+    @property
+    def position(self) -> float:
+        return float(self.x[self.plant.position_index])
+
+    @property
+    def busy(self) -> bool:
+        return self.active is not None or bool(self.queue)
+
+    def submit(self, samples: TrajectorySamples, plan_id: str = "", sway: str = "") -> str:
+        """Queue a trajectory; returns "started" or "queued (n ahead)".  InputError when the
+        points cannot be executed or the queue is full."""
+        if self.use_effort and samples.effort is None:
+            raise InputError("trajectory", f"{self.plant.name} is torque-driven: every "
+                                           f"point needs an effort")
+        if not self.use_effort and samples.accelerations is None:
+            raise InputError("trajectory", "every point needs position, velocity and "
+                                           "acceleration")
+        if abs(samples.t[0]) > 1e-9:
+            raise InputError("trajectory", f"must start at time_from_start 0, "
+                                           f"not {samples.t[0]}")
+        sway = sway or self.plant.cost_sway
+        if sway not in self.plant.sways:
+            raise InputError("sway", f"unknown sway measure {sway!r}")
+        if len(self.queue) >= self.queue_size:
+            raise InputError("trajectory", f"queue full ({self.queue_size} waiting)")
+        move = Move(SampledReference(samples, self.use_effort), plan_id, sway)
+        ahead = len(self.queue) + (self.active is not None)
+        self.queue.append(move)
+        if self.active is None:
+            self._start_next()
+            return "started"
+        return f"queued ({ahead} ahead)"
+
+    def _start_next(self):
+        move = self.queue.popleft()
+        move.start = self.t
+        move.monitor = MoveMonitor(self.t, move.reference.end, self.window)
+        move.monitor.add(self.t, self.sways()[move.sway])
+        self.active = move
+
+    def step(self) -> list[FinishedMove]:
+        """Advance one segment; returns the moves whose residual window ended."""
+        done = []
+        move = self.active
+        ref = move.reference if move else None
+        if move is not None and move.k < len(ref.coefficients):
+            h = ref.t[move.k + 1] - ref.t[move.k]
+            self.x = self.stepper.advance(self.x, ref.coefficients[move.k], h)
+            move.k += 1
+            # land exactly on the trajectory's point times (no round-off drift)
+            self.t = move.start + ref.t[move.k]
+        else:
+            self.x = self.stepper.advance(self.x, np.zeros(4), self.idle_step)
+            self.t += self.idle_step
+        if move is not None:
+            move.monitor.add(self.t, self.sways()[move.sway])
+            if move.k >= len(ref.coefficients) and move.monitor.finished(self.t):
+                done.append(FinishedMove(move.plan_id, move.sway, move.monitor.figures()))
+                self.active = None
+                if self.queue:
+                    self._start_next()
+        if not np.all(np.isfinite(self.x)):
+            raise FloatingPointError("the simulated state is no longer finite")
+        return done

@@ -1,0 +1,62 @@
+"""Fixed-step integration of a plant for a simulator that runs in (scaled) real time.
+
+``advance(x, c, h)`` integrates ``x' = f(x, v(s), p)`` over one interval of length h with
+``v(s) = c0 + c1 s + c2 s^2 + c3 s^3`` (the cubic of ``trajectory.SampledReference``) by
+``m`` classical Runge-Kutta steps.  ``m`` is chosen so that each step satisfies
+``h_step * rho <= STEP_RHO`` with ``rho`` the spectral radius of the Jacobian at rest (the
+actuator lag ``1/tau`` or the highest beam mode): well inside RK4's stability region and
+accurate to about 1e-6 of the response.  The function is one CasADi SX expression per m,
+so a step costs one call.
+"""
+from __future__ import annotations
+
+import math
+
+import casadi as ca
+import numpy as np
+
+from ..models.base import Plant
+
+STEP_RHO = 0.1
+
+
+class FixedStepPlant:
+    """A plant with fixed parameters, stepped interval by interval."""
+
+    def __init__(self, plant: Plant, pvals):
+        self.plant = plant
+        self.pvals = np.asarray(pvals, float)
+        jac = ca.Function("rest_jacobian", [plant.x, plant.v, plant.p],
+                          [ca.jacobian(plant.f, plant.x)])
+        J = np.array(jac(plant.rest_state(0.0, self.pvals), 0.0, self.pvals))
+        self.rho = float(np.max(np.abs(np.linalg.eigvals(J)))) or 1.0
+        self._functions = {}
+
+    def substeps(self, h: float) -> int:
+        return max(1, math.ceil(h * self.rho / STEP_RHO))
+
+    def _function(self, m: int) -> ca.Function:
+        if m not in self._functions:
+            pl = self.plant
+            f = ca.Function("f", [pl.x, pl.v, pl.p], [pl.f])
+            x0 = ca.SX.sym("x", pl.n_states)
+            c = ca.SX.sym("c", 4)
+            h = ca.SX.sym("h")
+            p = ca.SX.sym("p", pl.p.numel())
+            v = lambda s: c[0] + s * (c[1] + s * (c[2] + s * c[3]))
+            x, dt = x0, h / m
+            for i in range(m):
+                s = i * dt
+                k1 = f(x, v(s), p)
+                k2 = f(x + dt / 2 * k1, v(s + dt / 2), p)
+                k3 = f(x + dt / 2 * k2, v(s + dt / 2), p)
+                k4 = f(x + dt * k3, v(s + dt), p)
+                x = x + dt / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+            self._functions[m] = ca.Function(f"advance{m}", [x0, c, h, p], [x],
+                                             {"cse": True})
+        return self._functions[m]
+
+    def advance(self, x, coefficients, h: float) -> np.ndarray:
+        """The state after an interval of length ``h`` under the cubic ``coefficients``."""
+        fun = self._function(self.substeps(h))
+        return np.array(fun(x, coefficients, h, self.pvals)).ravel()

@@ -1,0 +1,118 @@
+"""A plan as sampled trajectory points (what ``JointTrajectory`` carries) and the reference
+rebuilt from such points (what a plant executing them applies).
+
+Sampling (``sample_plan``), for a plant driven by an acceleration reference v(t):
+accelerations are v(t), with one-sided limits at the ends where v jumps; velocities and
+positions are its exact integrals, ``w(t) = int_0^t v``, ``p(t) = start + int_0^t w``,
+so the last point is at the goal with zero velocity (for the lagged plant ``int v = y' +
+tau a`` and ``int int v = y + tau y'``, both at rest at tf).  For a torque-driven plant
+(the joint) positions, velocities and accelerations are those of the actuated coordinate
+from the planned states, and ``effort`` is the torque reference.
+
+Rebuilding (``SampledReference``): between two points with position, velocity and
+acceleration the position is the quintic that matches all six values (as ros2_control's
+joint trajectory controller does), so the applied acceleration is its cubic second
+derivative; a torque reference (``effort``) is interpolated linearly.  Outside [t_0, t_N]
+the reference is zero.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.interpolate import PPoly
+
+from ..errors import InputError
+from ..models.base import Plant
+from ..planning.result import PlanResult
+
+
+def acceleration_driven(plant: Plant) -> bool:
+    """True when the plant's input is an acceleration reference (crane, beam), False when
+    it is a torque (joint)."""
+    return plant.input_name.startswith("acceleration")
+
+
+@dataclass
+class TrajectorySamples:
+    """Points of a one-joint trajectory; ``effort`` is None unless torque-driven."""
+
+    t: np.ndarray
+    positions: np.ndarray
+    velocities: np.ndarray
+    accelerations: np.ndarray
+    effort: np.ndarray | None = None
+
+    @property
+    def duration(self) -> float:
+        return float(self.t[-1])
+
+
+def sample_plan(plant: Plant, plan: PlanResult, dt: float) -> TrajectorySamples:
+    """Points of ``plan`` every ``dt`` from 0 to its duration (module docstring)."""
+    t, at = plan.sample(dt)
+    if acceleration_driven(plant):
+        v = plan._v_poly
+        vel = v.antiderivative(1)
+        pos = v.antiderivative(2)
+        return TrajectorySamples(t, plan.start + pos(t), vel(t), v(t))
+    pvals = plant.parameter_vector(plan.parameters)
+    x = at["x"]
+    u = at["v"]
+    acc = np.array([plant.rhs_numeric(xi, ui, pvals)[plant.velocity_index]
+                    for xi, ui in zip(x, u)])
+    return TrajectorySamples(t, x[:, plant.position_index], x[:, plant.velocity_index],
+                             acc, u)
+
+
+class SampledReference:
+    """The input a plant applies when it executes ``samples``: per interval a cubic in the
+    local time s = t - t_k, ``coefficients[k] = (c0, c1, c2, c3)``."""
+
+    def __init__(self, samples: TrajectorySamples, use_effort: bool):
+        t = np.asarray(samples.t, float)
+        if t.ndim != 1 or len(t) < 2:
+            raise InputError("trajectory", "needs at least two points")
+        h = np.diff(t)
+        if not np.all(h > 0):
+            raise InputError("trajectory", "time_from_start must increase strictly")
+        self.t = t
+        c = np.zeros((len(h), 4))
+        if use_effort:
+            e = np.asarray(samples.effort, float)
+            c[:, 0] = e[:-1]
+            c[:, 1] = np.diff(e) / h
+        else:
+            p, w, a = (np.asarray(x, float) for x in
+                       (samples.positions, samples.velocities, samples.accelerations))
+            w0, w1, a0, a1 = w[:-1], w[1:], a[:-1], a[1:]
+            # p(s) = p0 + w0 s + a0 s^2/2 + q3 s^3 + q4 s^4 + q5 s^5 meeting p1, w1, a1
+            A = p[1:] - p[:-1] - w0 * h - a0 * h**2 / 2
+            B = w1 - w0 - a0 * h
+            C = a1 - a0
+            q3 = (20 * A - 8 * B * h + C * h**2) / (2 * h**3)
+            q4 = (-30 * A + 14 * B * h - 2 * C * h**2) / (2 * h**4)
+            q5 = (12 * A - 6 * B * h + C * h**2) / (2 * h**5)
+            c[:, 0] = a0
+            c[:, 1] = 6 * q3
+            c[:, 2] = 12 * q4
+            c[:, 3] = 20 * q5
+        if not np.all(np.isfinite(c)):
+            raise InputError("trajectory", "non-finite positions, velocities, "
+                                           "accelerations or efforts")
+        self.coefficients = c
+        self._poly = PPoly(c[:, ::-1].T.copy(), t)
+
+    @property
+    def start(self) -> float:
+        return float(self.t[0])
+
+    @property
+    def end(self) -> float:
+        return float(self.t[-1])
+
+    def __call__(self, t):
+        """The reference at ``t`` (zero outside the trajectory)."""
+        tt = np.asarray(t, float)
+        out = self._poly(np.clip(tt, self.t[0], self.t[-1]))
+        return np.where((tt < self.t[0]) | (tt > self.t[-1]), 0.0, out)

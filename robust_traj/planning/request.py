@@ -1,0 +1,211 @@
+"""A motion request as the planning service takes it, resolved against a scenario, planned,
+sampled and verified: the ROS-free body of the planner node.
+
+Conventions of the service (``PlanMotion.srv``): ``duration``, ``sample_period`` and
+``gamma`` equal to 0 take the scenario's values; ``max_input = 0`` is unbounded;
+``start_position = goal_position = 0`` takes the scenario's move; ``beta`` is used as given.
+Every returned plan is re-simulated through the nonlinear model before it is returned:
+on the planning model (transient peak and RMS, residual peak over the scenario's residual
+window) and with each uncertain parameter at ``1 - PERTURBATION`` and ``1 + PERTURBATION``
+times its value (the worst residual).
+"""
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..errors import InputError, check_number
+from ..evaluation.trajectory import TrajectorySamples, sample_plan
+from ..evaluation.verify import sway_peaks
+from ..models.base import Plant
+from ..scenarios import Scenario
+from .planner import Planner
+from .result import PlanResult
+
+PERTURBATION = 0.2  # the +-20 % of predicted_worst_residual_sway
+# the planner's argument names as the request calls them
+_REQUEST_FIELD = {"u_max": "max_input", "start": "start_position", "goal": "goal_position"}
+
+
+@dataclass
+class MotionRequest:
+    """The fields of ``PlanMotion.srv``'s request (zeros mean "the scenario's value")."""
+
+    plant: str
+    parameter_names: list = field(default_factory=list)
+    parameter_values: list = field(default_factory=list)
+    uncertain_parameters: list = field(default_factory=list)
+    start_position: float = 0.0
+    goal_position: float = 0.0
+    duration: float = 0.0
+    beta: float = 0.0
+    gamma: float = 0.0
+    max_input: float = 0.0
+    sample_period: float = 0.0
+    smooth: bool = False
+    sway_measure: str = ""
+
+
+@dataclass
+class ResolvedRequest:
+    """A request with every default filled in, checked, ready for the planner."""
+
+    scenario: Scenario
+    plant: Plant
+    parameters: dict
+    robust: tuple
+    start: float
+    goal: float
+    duration: float
+    beta: float
+    gamma: float
+    u_max: float | None
+    sample_period: float
+    smooth: bool
+    sway: str
+
+    def as_request(self) -> MotionRequest:
+        """The resolved values in the request's own form (for the Plan message)."""
+        return MotionRequest(
+            plant=self.scenario.name, parameter_names=list(self.parameters),
+            parameter_values=[float(v) for v in self.parameters.values()],
+            uncertain_parameters=list(self.robust), start_position=self.start,
+            goal_position=self.goal, duration=self.duration, beta=self.beta,
+            gamma=self.gamma, max_input=self.u_max or 0.0, sample_period=self.sample_period,
+            smooth=self.smooth, sway_measure=self.sway)
+
+
+@dataclass
+class MotionPlan:
+    """The answer to a request: the plan, its samples and the re-simulated predictions.
+    ``success`` False means no samples and a message that says why."""
+
+    success: bool
+    message: str
+    resolved: ResolvedRequest | None = None
+    plan: PlanResult | None = None
+    samples: TrajectorySamples | None = None
+    predicted_peak: float = math.nan
+    predicted_rms: float = math.nan
+    predicted_residual: float = math.nan
+    perturbed: dict = field(default_factory=dict)  # label -> residual
+    residual_window: float = math.nan
+    solve_time: float = math.nan
+
+    @property
+    def predicted_worst_residual(self) -> float:
+        values = [self.predicted_residual] + list(self.perturbed.values())
+        return float(max(values)) if self.success else math.nan
+
+
+def _finite(name, value, nonnegative=False):
+    return check_number(name, value, nonnegative=nonnegative)
+
+
+def resolve_request(req: MotionRequest, scenarios: dict) -> ResolvedRequest:
+    """Check ``req`` and fill its defaults from ``scenarios[req.plant]``; InputError names
+    the offending field."""
+    if req.plant not in scenarios:
+        raise InputError("plant", f"unknown plant {req.plant!r}; available: "
+                                  f"{', '.join(sorted(scenarios))}")
+    sc = scenarios[req.plant]
+    plant = sc.plant()
+    names, values = list(req.parameter_names), list(req.parameter_values)
+    if len(names) != len(values):
+        raise InputError("parameter_values", f"{len(names)} parameter_names but "
+                                             f"{len(values)} parameter_values")
+    if len(set(names)) != len(names):
+        raise InputError("parameter_names", f"repeated names in {names}")
+    params = dict(sc.parameters)
+    known = plant.parameter_names
+    for n, v in zip(names, values):
+        if n not in known:
+            raise InputError("parameter_names", f"unknown parameter {n!r} of {plant.name}; "
+                                                f"known: {', '.join(known)}")
+        params[n] = _finite(f"parameter_values[{n}]", v)
+    plant.parameter_vector(params)  # checks each value's range (e.g. lengths > 0)
+    robust = tuple(req.uncertain_parameters)
+    for n in robust:
+        if n not in known:
+            raise InputError("uncertain_parameters", f"unknown parameter {n!r} of "
+                                                     f"{plant.name}; known: {', '.join(known)}")
+    if len(set(robust)) != len(robust):
+        raise InputError("uncertain_parameters", f"repeated names in {list(robust)}")
+    start = _finite("start_position", req.start_position)
+    goal = _finite("goal_position", req.goal_position)
+    if start == 0.0 and goal == 0.0:
+        start, goal = sc.start, sc.goal
+    if start == goal:
+        raise InputError("goal_position", f"equals start_position ({start}): nothing to move")
+    duration = _finite("duration", req.duration, nonnegative=True) or sc.duration_for(robust)
+    beta = _finite("beta", req.beta, nonnegative=True)
+    gamma = _finite("gamma", req.gamma, nonnegative=True) or sc.gamma
+    u_max = _finite("max_input", req.max_input, nonnegative=True) or None
+    dt = _finite("sample_period", req.sample_period, nonnegative=True) or sc.sample_period
+    if dt > duration / 2:
+        raise InputError("sample_period", f"{dt} s leaves fewer than 2 intervals in the "
+                                          f"{duration} s move")
+    if duration / dt > 1e6:
+        raise InputError("sample_period", f"{dt} s gives more than 1e6 points")
+    sway = req.sway_measure or plant.cost_sway
+    if sway not in plant.sways:
+        raise InputError("sway_measure", f"unknown sway measure {sway!r} of {plant.name}; "
+                                         f"known: {', '.join(plant.sways)}")
+    return ResolvedRequest(sc, plant, params, robust, start, goal, duration, beta, gamma,
+                           u_max, dt, bool(req.smooth), sway)
+
+
+def predict(plant: Plant, plan: PlanResult, sway: str, window: float,
+            perturbation: float = PERTURBATION) -> dict:
+    """Re-simulated figures of a plan: on the planning model, and with each uncertain
+    parameter scaled by 1 -+ ``perturbation`` (labels like ``"L1*1.2"``)."""
+    pvals = plant.parameter_vector(plan.parameters)
+    nominal = sway_peaks(plant, pvals, plan, window, sway)
+    perturbed = {}
+    for name in plan.robust:
+        for factor in (1.0 - perturbation, 1.0 + perturbation):
+            changed = dict(plan.parameters)
+            changed[name] *= factor
+            p1 = plant.parameter_vector(changed)
+            perturbed[f"{name}*{factor:g}"] = sway_peaks(
+                plant, p1, plan, window, sway, reference=pvals)["residual_peak"]
+    return {"peak": nominal["transient_peak"], "rms": nominal["transient_rms"],
+            "residual": nominal["residual_peak"], "perturbed": perturbed}
+
+
+def plan_motion(planner: Planner, req: MotionRequest, scenarios: dict,
+                tol: float = 1e-6, time_limit: float = 60.0) -> MotionPlan:
+    """Resolve, plan, sample and verify ``req``.  Bad input and failed solves give
+    ``success=False`` with a message naming the problem, never samples."""
+    t0 = time.perf_counter()
+    try:
+        r = resolve_request(req, scenarios)
+        plan = planner.plan(r.plant, r.parameters, start=r.start, goal=r.goal,
+                            duration=r.duration, robust=r.robust, beta=r.beta, gamma=r.gamma,
+                            u_max=r.u_max, smooth=r.smooth, cost_form=r.scenario.cost_form,
+                            sway=r.sway, tol=tol, time_limit=time_limit)
+    except InputError as exc:
+        name = _REQUEST_FIELD.get(exc.field, exc.field)
+        return MotionPlan(False, f"bad request: {name}: {exc.message}",
+                          solve_time=time.perf_counter() - t0)
+    if not plan.success:
+        return MotionPlan(False, plan.message, r, solve_time=time.perf_counter() - t0)
+    window = r.scenario.residual_window
+    pred = predict(r.plant, plan, r.sway, window)
+    samples = sample_plan(r.plant, plan, r.sample_period)
+    if not np.all(np.isfinite(samples.accelerations)) or \
+            not all(math.isfinite(v) for v in [pred["peak"], pred["residual"]]):
+        return MotionPlan(False, "the plan did not verify: non-finite values in its "
+                                 "re-simulation", r, solve_time=time.perf_counter() - t0)
+    unit = r.plant.sways[r.sway].unit
+    out = MotionPlan(True, "", r, plan, samples, pred["peak"], pred["rms"], pred["residual"],
+                     pred["perturbed"], window, time.perf_counter() - t0)
+    out.message = (f"{r.scenario.name}: {'robust to ' + ', '.join(r.robust) if r.robust else 'nominal'}"
+                   f" plan of {r.start:g} -> {r.goal:g} in {r.duration:g} s; predicted "
+                   f"{r.sway} sway: peak {pred['peak']:.4g} {unit}, residual "
+                   f"{pred['residual']:.3g} {unit}, worst residual at +-20 % "
+                   f"{out.predicted_worst_residual:.3g} {unit}")
+    return out

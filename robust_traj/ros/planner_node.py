@@ -1,0 +1,164 @@
+"""``planner_node``: the planning service.
+
+Service ``plan_motion`` (robust_traj_interfaces/srv/PlanMotion; the name is the
+``service_name`` parameter, relative to the node's namespace).  Every answered plan is also
+published as a ``robust_traj_interfaces/msg/Plan`` on ``plans`` (transient local, so a
+late subscriber gets the last ``plan_history`` plans).  Requests are served on a
+MultiThreadedExecutor from a reentrant callback group, so a long solve does not block the
+next request; built problem structures are kept across calls.
+
+The body of the service is ``robust_traj.planning.request.plan_motion``; this node only
+converts messages.  Parameters (``config/planner.yaml``): service_name, plan_topic,
+plan_history, scenario_files (extra scenario YAML files served under their ``name``),
+joint_names (``<plant>:<joint>`` pairs naming the trajectory's joint), tolerance,
+time_limit, threads.
+"""
+from __future__ import annotations
+
+import itertools
+import os
+import socket
+import threading
+
+import rclpy
+from rclpy.callback_groups import ReentrantCallbackGroup
+from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
+from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+
+from robust_traj_interfaces.msg import Plan
+from robust_traj_interfaces.srv import PlanMotion
+
+from ..planning.planner import Planner
+from ..planning.request import plan_motion
+from ..scenarios import builtin_names, load_scenario
+from .convert import fill_request_msg, request_from_msg, trajectory_msg
+
+SERVICE_QOS = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE,
+                         durability=DurabilityPolicy.VOLATILE)
+DEFAULT_JOINTS = {"crane": "cart", "beam": "cart", "joint": "motor"}
+
+
+def parse_joint_names(items) -> dict:
+    out = dict(DEFAULT_JOINTS)
+    for item in items:
+        plant, sep, joint = str(item).partition(":")
+        if not sep or not plant or not joint:
+            raise ValueError(f"joint_names entries are 'plant:joint', got {item!r}")
+        out[plant.strip()] = joint.strip()
+    return out
+
+
+class PlannerNode(Node):
+    def __init__(self, **kwargs):
+        super().__init__("planner", **kwargs)
+        self.declare_parameter("service_name", "plan_motion")
+        self.declare_parameter("plan_topic", "plans")
+        self.declare_parameter("plan_history", 10)
+        self.declare_parameter("scenario_files", [""])
+        self.declare_parameter("joint_names", [""])
+        self.declare_parameter("tolerance", 1e-6)
+        self.declare_parameter("time_limit", 60.0)
+        gp = lambda n: self.get_parameter(n).value
+        self.scenarios = {n: load_scenario(n) for n in builtin_names()}
+        for path in gp("scenario_files"):
+            if path:
+                sc = load_scenario(path)
+                self.scenarios[sc.name] = sc
+        self.joint_names = parse_joint_names(j for j in gp("joint_names") if j)
+        self.tolerance = float(gp("tolerance"))
+        self.time_limit = float(gp("time_limit"))
+        self.planner = Planner()
+        self._ids = itertools.count(1)
+        self._id_prefix = f"{socket.gethostname()}-{os.getpid()}"
+        self._publish_lock = threading.Lock()
+        qos = QoSProfile(depth=int(gp("plan_history")),
+                         durability=DurabilityPolicy.TRANSIENT_LOCAL,
+                         reliability=ReliabilityPolicy.RELIABLE)
+        self.plan_pub = self.create_publisher(Plan, gp("plan_topic"), qos)
+        # the default service QoS keeps only the last 10 requests: more concurrent
+        # callers would lose theirs
+        self.service = self.create_service(PlanMotion, gp("service_name"), self.on_request,
+                                           qos_profile=SERVICE_QOS,
+                                           callback_group=ReentrantCallbackGroup())
+        self.get_logger().info(
+            f"serving {self.service.srv_name} for plants {', '.join(sorted(self.scenarios))};"
+            f" plans on {self.plan_pub.topic_name}")
+
+    def on_request(self, request, response):
+        try:
+            return self._answer(request, response)
+        except Exception as exc:  # noqa: BLE001 - a request must never kill the node
+            self.get_logger().error(f"request failed unexpectedly: {exc!r}")
+            response = PlanMotion.Response()
+            response.success = False
+            response.message = f"internal error: {exc!r}"
+            return response
+
+    def _answer(self, request, response):
+        req = request_from_msg(request)
+        result = plan_motion(self.planner, req, self.scenarios, tol=self.tolerance,
+                             time_limit=self.time_limit)
+        response.success = result.success
+        response.message = result.message
+        response.solve_time = float(result.solve_time)
+        if not result.success:
+            self.get_logger().warn(f"plan refused: {result.message}")
+            return response
+        r, plan = result.resolved, result.plan
+        plan_id = f"{self._id_prefix}-{next(self._ids)}"
+        stamp = self.get_clock().now().to_msg()
+        traj = trajectory_msg(result.samples, self.joint_names.get(r.scenario.name,
+                                                                   "actuated"),
+                              stamp=stamp, frame_id=plan_id)
+        response.trajectory = traj
+        response.effort = float(plan.effort)
+        response.cost = float(plan.cost)
+        response.predicted_peak_sway = result.predicted_peak
+        response.predicted_residual_sway = result.predicted_residual
+        response.predicted_worst_residual_sway = result.predicted_worst_residual
+        response.sway_name = r.sway
+        response.sway_unit = r.plant.sways[r.sway].unit
+        response.perturbation_labels = list(result.perturbed)
+        response.perturbed_residual_sway = [float(v) for v in result.perturbed.values()]
+        response.residual_window = float(result.residual_window)
+        response.plan_id = plan_id
+        msg = Plan()
+        msg.header.stamp = stamp
+        msg.plan_id = plan_id
+        fill_request_msg(msg.request, req)
+        fill_request_msg(msg.resolved, r.as_request())
+        msg.trajectory = traj
+        for f in ("effort", "cost", "solve_time", "sway_name", "sway_unit",
+                  "residual_window", "predicted_peak_sway", "predicted_residual_sway",
+                  "predicted_worst_residual_sway", "perturbation_labels",
+                  "perturbed_residual_sway"):
+            setattr(msg, f, getattr(response, f))
+        msg.predicted_rms_sway = float(result.predicted_rms)
+        with self._publish_lock:
+            self.plan_pub.publish(msg)
+        self.get_logger().info(f"plan {plan_id}: {result.message} "
+                               f"({result.solve_time * 1e3:.0f} ms)")
+        return response
+
+
+def main(args=None):
+    rclpy.init(args=args)
+    node = None
+    try:
+        node = PlannerNode()
+        threads = int(node.declare_parameter("threads", 4).value)
+        executor = MultiThreadedExecutor(num_threads=max(2, threads))
+        executor.add_node(node)
+        executor.spin()
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        if node is not None:
+            node.destroy_node()
+        if rclpy.ok():
+            rclpy.shutdown()
+
+
+if __name__ == "__main__":
+    main()

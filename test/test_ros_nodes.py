@@ -1,0 +1,153 @@
+"""The planning service and the simulated plant as real nodes in separate processes."""
+import math
+import threading
+import time
+
+import numpy as np
+import pytest
+
+from ros_support import call, spin_until
+
+from robust_traj.evaluation.trajectory import SampledReference
+from robust_traj.evaluation.verify import sway_peaks
+from robust_traj.planning.planner import Planner
+from robust_traj.planning.request import MotionRequest, plan_motion
+from robust_traj.ros.convert import samples_from_msg
+from robust_traj.scenarios import load_scenario
+
+ROBUST = {"crane": ["L1"], "beam": ["m_p"], "joint": ["k"]}
+
+
+@pytest.mark.parametrize("plant", ["crane", "beam", "joint"])
+@pytest.mark.parametrize("robust", [False, True], ids=["nominal", "robust"])
+def test_round_trip(ros_system, plant, robust):
+    sc = load_scenario(plant)
+    req = ros_system.request(plant=plant,
+                             uncertain_parameters=ROBUST[plant] if robust else [])
+    res = call(ros_system.node, ros_system.client, req)
+    assert res.success, res.message
+    traj = res.trajectory
+    s = samples_from_msg(traj)
+    duration = sc.duration_for(robust)
+    dt = sc.sample_period
+    # points every sample_period from 0 to the duration, strictly increasing
+    assert s.t[0] == 0.0 and s.t[-1] == pytest.approx(duration, abs=1e-9)
+    assert np.all(np.diff(s.t) > 0)
+    assert np.allclose(np.diff(s.t), dt, atol=1e-9)
+    # rest at the end, at the goal
+    assert s.positions[0] == pytest.approx(sc.start, abs=1e-9)
+    assert s.positions[-1] == pytest.approx(sc.goal, abs=1e-6)
+    assert abs(s.velocities[-1]) < 1e-6 and abs(s.velocities[0]) < 1e-9
+    # positions, velocities, accelerations consistent: trapezoid integrals agree to O(h^2)
+    # away from the ends (where the reference has boundary layers of the lag's width)
+    inner = (s.t[:-1] > 0.05) & (s.t[1:] < duration - 0.05)
+    dv = np.diff(s.velocities)
+    trap_a = 0.5 * (s.accelerations[1:] + s.accelerations[:-1]) * dt
+    assert np.max(np.abs(dv - trap_a)[inner]) < 1e-4 * np.max(np.abs(dv))
+    dp = np.diff(s.positions)
+    trap_v = 0.5 * (s.velocities[1:] + s.velocities[:-1]) * dt
+    assert np.max(np.abs(dp - trap_v)) < 1e-6 * abs(sc.goal - sc.start)
+    if plant == "joint":
+        assert s.effort is not None and len(s.effort) == len(s.t)
+    else:
+        assert s.effort is None
+    # predictions are re-simulated figures
+    assert math.isfinite(res.predicted_peak_sway) and res.predicted_peak_sway > 0
+    assert res.predicted_residual_sway < 1e-6
+    if robust:
+        assert len(res.perturbed_residual_sway) == 2
+        assert res.predicted_worst_residual_sway == max(res.perturbed_residual_sway)
+    else:
+        assert res.predicted_worst_residual_sway == res.predicted_residual_sway
+    # the plan is published on the latched plan topic with the same id
+    plan = spin_until(ros_system.node, lambda: next(
+        (p for p in ros_system.plans if p.plan_id == res.plan_id), None), 10)
+    assert plan is not None and plan.trajectory.header.frame_id == res.plan_id
+    assert plan.resolved.duration == pytest.approx(duration)
+    assert plan.predicted_residual_sway == res.predicted_residual_sway
+
+
+def test_plant_node_matches_offline_simulation(ros_system):
+    """A robust crane plan executed by the plant node (L1 + 20 %, config/plant.yaml)
+    measures the transient peak and residual sway of the offline re-simulation of the
+    same plan on the same plant, within max(1 %, 1e-3 mm)."""
+    res = call(ros_system.node, ros_system.client,
+               ros_system.request(plant="crane", uncertain_parameters=["L1"]))
+    assert res.success, res.message
+    before = len(ros_system.summaries)
+    ros_system.trajectory_pub.publish(res.trajectory)
+    summary = spin_until(ros_system.node, lambda: next(
+        (m for m in ros_system.summaries[before:] if m.plan_id == res.plan_id), None), 60)
+    assert summary is not None, ros_system.plant.output()
+    params = dict(zip(summary.parameter_names, summary.parameter_values))
+    assert params["L1"] == pytest.approx(0.47 * 1.2)
+    # offline: the same request planned here, re-simulated with solve_ivp on that plant
+    sc = {n: load_scenario(n) for n in ("crane",)}
+    offline = plan_motion(Planner(), MotionRequest("crane", uncertain_parameters=["L1"]), sc)
+    plant = offline.resolved.plant
+    ref = sway_peaks(plant, plant.parameter_vector(params), offline.plan,
+                     summary.residual_window, summary.sway_name)
+    assert summary.sway_name == "physical" and summary.sway_unit == "m"
+    for measured, expected in ((summary.transient_peak_sway, ref["transient_peak"]),
+                               (summary.residual_peak_sway, ref["residual_peak"])):
+        assert abs(measured - expected) <= max(0.01 * expected, 1e-6), (measured, expected)
+    # robustness shows live: well above the nominal residual, below the worst predicted
+    assert summary.has_prediction
+    assert summary.residual_peak_sway <= summary.predicted_worst_residual_sway * 1.0001
+
+
+BAD = [
+    (dict(plant="gantry"), "plant"),
+    (dict(plant="crane", parameter_names=["L9"], parameter_values=[1.0]), "parameter_names"),
+    (dict(plant="crane", parameter_names=["L1", "L2"], parameter_values=[0.5]),
+     "parameter_values"),
+    (dict(plant="crane", parameter_names=["L1"], parameter_values=[float("nan")]),
+     "parameter_values"),
+    (dict(plant="crane", beta=float("inf")), "beta"),
+    (dict(plant="crane", goal_position=float("nan")), "goal_position"),
+    (dict(plant="crane", duration=-1.0), "duration"),
+    (dict(plant="crane", sample_period=-0.001), "sample_period"),
+    (dict(plant="crane", max_input=-1.0), "max_input"),
+    (dict(plant="joint", max_input=0.05), "max_input"),  # cannot move 0.1 rad in 2 s
+    (dict(plant="crane", uncertain_parameters=["nope"]), "uncertain_parameters"),
+    (dict(plant="crane", parameter_names=["L1"], parameter_values=[-0.4]), "L1"),
+    (dict(plant="crane", sway_measure="angle"), "sway_measure"),
+]
+
+
+@pytest.mark.parametrize("fields,named", BAD, ids=[b[1] + str(i) for i, b in enumerate(BAD)])
+def test_bad_request_is_refused_and_node_keeps_serving(ros_system, fields, named):
+    res = call(ros_system.node, ros_system.client, ros_system.request(**fields))
+    assert not res.success
+    assert named in res.message, res.message
+    assert len(res.trajectory.points) == 0 and res.plan_id == ""
+    assert ros_system.planner.alive()
+
+
+def test_valid_request_after_bad_ones(ros_system):
+    res = call(ros_system.node, ros_system.client, ros_system.request(plant="joint"))
+    assert res.success, res.message
+
+
+def test_twenty_concurrent_requests_are_all_answered(ros_system):
+    """Twenty requests sent at once (a mix of plants and settings) all come back, and a
+    quick request is answered while a long robust solve is still running."""
+    node, client = ros_system.node, ros_system.client
+    slow = client.call_async(ros_system.request(plant="crane", uncertain_parameters=["L1"]))
+    fields = [dict(plant="joint"), dict(plant="joint", duration=2.5),
+              dict(plant="crane"), dict(plant="beam"),
+              dict(plant="joint", uncertain_parameters=["k"])]
+    futures = [client.call_async(ros_system.request(**fields[i % len(fields)]))
+               for i in range(19)]
+    first_quick = {}
+
+    def done():
+        if futures[0].done() and "t" not in first_quick:
+            first_quick["slow_done"] = slow.done()
+            first_quick["t"] = time.monotonic()
+        return all(f.done() for f in futures) and slow.done()
+    assert spin_until(node, done, 300), "not every request was answered"
+    results = [f.result() for f in futures] + [slow.result()]
+    assert all(r.success for r in results), [r.message for r in results if not r.success]
+    assert first_quick["slow_done"] is False  # answered while the robust solve ran
+    assert len({r.plan_id for r in results}) == 20
