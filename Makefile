@@ -25,7 +25,7 @@ $(IFACE): $(STAMP) $(IFACE_SRC) tools/build_interfaces.sh
 venv: $(STAMP) $(IFACE)
 
 demo: venv
-	$(VENV)/bin/robust-traj plan crane
+	$(PY) -m robust_traj.ros.demo --out demo_output
 
 test: venv
 	$(PY) -m pytest -q

@@ -16,3 +16,4 @@ plant:
     sway_topic: sway
     joint_state_topic: joint_states
     summary_topic: move_summary
+    reset_service: reset            # std_srvs/srv/Trigger: back at rest, queue dropped

@@ -10,7 +10,8 @@ a move, ``idle_step`` at rest.
 Moves never overlap: a trajectory that arrives while a move or its residual window is
 running is queued (at most ``queue_size``) and starts when the window ends, so every move
 starts from the state the previous one left and every summary covers one whole move.  A
-move's figures (``move_monitor``) are reported when its residual window ends.
+move's figures (``move_monitor``) are reported when its residual window ends.  ``reset``
+puts the plant back at rest (an undamped crane never settles by itself).
 """
 from __future__ import annotations
 
@@ -95,6 +96,15 @@ class PlantSimulator:
             self._start_next()
             return "started"
         return f"queued ({ahead} ahead)"
+
+    def reset(self, position: float) -> int:
+        """Put the plant at rest at ``position``, dropping the running move and the queue
+        (no summary for them); returns how many were dropped.  Time goes on."""
+        dropped = len(self.queue) + (self.active is not None)
+        self.queue.clear()
+        self.active = None
+        self.x = self.plant.rest_state(position, self.pvals)
+        return dropped
 
     def _start_next(self):
         move = self.queue.popleft()

@@ -14,6 +14,8 @@ Topics (relative to the node's namespace; names are parameters):
   simulation time.
 - ``move_summary`` (out, robust_traj_interfaces/msg/MoveSummary, reliable, transient
   local): one per move when its residual window ends; also logged.
+- ``reset`` (service, std_srvs/srv/Trigger): the plant back at rest at
+  ``initial_position``, the running move and the queue dropped without summaries.
 
 Time: the simulation runs ``rate_factor`` times faster than the wall clock (0: as fast as
 it can while a move runs, paused at rest).  Stamps are simulation time: the node's ROS time at start plus the simulated
@@ -35,6 +37,7 @@ from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
 from sensor_msgs.msg import JointState
+from std_srvs.srv import Trigger
 from trajectory_msgs.msg import JointTrajectory
 
 from robust_traj_interfaces.msg import MoveSummary, Plan, Sway
@@ -68,6 +71,7 @@ class PlantNode(Node):
         d("sway_topic", "sway")
         d("joint_state_topic", "joint_states")
         d("summary_topic", "move_summary")
+        d("reset_service", "reset")
         gp = lambda n: self.get_parameter(n).value
         sc = load_scenario(gp("plant"))
         options = dict(sc.model_options)
@@ -108,6 +112,8 @@ class PlantNode(Node):
         self.state_pub = self.create_publisher(JointState, gp("joint_state_topic"),
                                                qos_profile_sensor_data)
         self.summary_pub = self.create_publisher(MoveSummary, gp("summary_topic"), latched)
+        self.initial_position = x0
+        self.create_service(Trigger, gp("reset_service"), self.on_reset, callback_group=group)
         self._running = True
         self._thread = threading.Thread(target=self._run, name="plant-sim", daemon=True)
         self._thread.start()
@@ -140,6 +146,15 @@ class PlantNode(Node):
                                    f"the plant is at {start:g}: executed from here")
         self.get_logger().info(f"trajectory {plan_id or '(no id)'} of "
                                f"{samples.duration:g} s: {status}")
+
+    def on_reset(self, request, response):
+        with self.lock:
+            dropped = self.sim.reset(self.initial_position)
+        response.success = True
+        response.message = (f"at rest at {self.initial_position:g}; dropped {dropped} "
+                            f"running or queued move(s)")
+        self.get_logger().info(f"reset: {response.message}")
+        return response
 
     # ------------------------------------------------------------- simulation
     def stamp(self, t: float):

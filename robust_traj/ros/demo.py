@@ -1,0 +1,261 @@
+"""The end-to-end demo (``make demo``): planner and plant nodes as separate processes, a
+robust and a nominal crane plan executed on a plant whose upper cable is 20 % longer than
+the planner's model, the measured sway printed beside the predictions.
+
+Writes ``OUT/metrics.json`` and ``OUT/sway.png``; every process is stopped with SIGINT and
+must exit cleanly.  Exit code 0 on success, 1 when a step fails.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[2]
+MM = 1e3
+
+
+def _share_config() -> Path:
+    """config/ of the source tree, else of the installed package."""
+    if (ROOT / "config" / "planner.yaml").is_file():
+        return ROOT / "config"
+    from ament_index_python.packages import get_package_share_directory
+    return Path(get_package_share_directory("robust_traj")) / "config"
+
+
+class Child:
+    def __init__(self, name, args, env, log_dir: Path):
+        self.name = name
+        self.log_path = log_dir / f"{name}.log"
+        self.log = open(self.log_path, "w")
+        exe = Path(sys.executable).parent / name
+        cmd = [str(exe)] if exe.exists() else [sys.executable, "-m", f"robust_traj.ros.{name}"]
+        self.proc = subprocess.Popen(cmd + ["--ros-args", *args], env=env, stdout=self.log,
+                                     stderr=subprocess.STDOUT, start_new_session=True)
+
+    def stop(self) -> int:
+        if self.proc.poll() is None:
+            os.killpg(self.proc.pid, signal.SIGINT)
+            try:
+                self.proc.wait(10)
+            except subprocess.TimeoutExpired:
+                os.killpg(self.proc.pid, signal.SIGKILL)
+                self.proc.wait(5)
+        self.log.close()
+        return self.proc.returncode
+
+
+def run(out: Path, rate_factor: float, timeout: float) -> dict:
+    import numpy as np
+    import rclpy
+    from rclpy.node import Node
+    from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
+    from trajectory_msgs.msg import JointTrajectory
+
+    from robust_traj_interfaces.msg import MoveSummary, Sway
+    from robust_traj_interfaces.srv import PlanMotion
+
+    from ..evaluation.simulate import simulate
+    from ..evaluation.trajectory import SampledReference
+    from ..scenarios import load_scenario
+    from .convert import samples_from_msg
+    from .planner_node import SERVICE_QOS
+
+    cfg = _share_config()
+    env = dict(os.environ)
+    env["PYTHONUNBUFFERED"] = "1"
+    children = [Child("planner_node", ["--params-file", str(cfg / "planner.yaml")], env, out),
+                Child("plant_node", ["--params-file", str(cfg / "plant.yaml"), "-p",
+                                     f"rate_factor:={rate_factor}"], env, out)]
+    rclpy.init()
+    node = Node("demo_client")
+    summaries, sway = [], []
+    latched = QoSProfile(depth=50, durability=DurabilityPolicy.TRANSIENT_LOCAL,
+                         reliability=ReliabilityPolicy.RELIABLE)
+    node.create_subscription(MoveSummary, "move_summary", summaries.append, latched)
+    node.create_subscription(Sway, "sway", sway.append, qos_profile_sensor_data)
+    client = node.create_client(PlanMotion, "plan_motion", qos_profile=SERVICE_QOS)
+    pub = node.create_publisher(JointTrajectory, "trajectory", 10)
+    moves = {}
+    codes = {}
+    try:
+        if not client.wait_for_service(timeout_sec=30):
+            raise RuntimeError("the planning service did not appear")
+        deadline = time.monotonic() + 30
+        while pub.get_subscription_count() == 0:
+            if time.monotonic() > deadline:
+                raise RuntimeError("the plant node did not subscribe to the trajectory topic")
+            rclpy.spin_once(node, timeout_sec=0.1)
+        from std_srvs.srv import Trigger
+        reset = node.create_client(Trigger, "reset")
+        if not reset.wait_for_service(timeout_sec=30):
+            raise RuntimeError("the plant's reset service did not appear")
+        for label, robust in (("robust", ["L1"]), ("nominal", [])):
+            req = PlanMotion.Request()
+            req.plant = "crane"
+            req.uncertain_parameters = robust
+            t0 = time.monotonic()
+            fut = client.call_async(req)
+            rclpy.spin_until_future_complete(node, fut, timeout_sec=timeout)
+            res = fut.result()
+            if res is None or not res.success:
+                raise RuntimeError(f"{label} plan failed: {res.message if res else 'timeout'}")
+            print(f"[demo] {label} plan {res.plan_id}: {res.message} "
+                  f"(round trip {time.monotonic() - t0:.2f} s)")
+            # each move from rest: the undamped crane keeps the last move's residual sway
+            fut = reset.call_async(Trigger.Request())
+            rclpy.spin_until_future_complete(node, fut, timeout_sec=timeout)
+            pub.publish(res.trajectory)
+            moves[label] = res
+            end = time.monotonic() + timeout
+            while not any(s.plan_id == res.plan_id for s in summaries):
+                if time.monotonic() > end:
+                    raise RuntimeError(f"the plant did not report the {label} move")
+                rclpy.spin_once(node, timeout_sec=0.05)
+        for _ in range(10):
+            rclpy.spin_once(node, timeout_sec=0.05)
+    finally:
+        node.destroy_node()
+        rclpy.shutdown()
+        for c in children:
+            codes[c.name] = c.stop()
+
+    by_id = {s.plan_id: s for s in summaries}
+    sc = load_scenario("crane")
+    plant = sc.plant()
+    metrics = {"scenario": "crane", "sway_measure": None, "unit": "mm", "moves": {}}
+    curves = {}
+    for label, res in moves.items():
+        s = by_id[res.plan_id]
+        params = dict(zip(s.parameter_names, s.parameter_values))
+        pv = plant.parameter_vector(params)
+        samples = samples_from_msg(res.trajectory)
+        ref = SampledReference(samples, use_effort=False)
+        sim = simulate(plant, pv, lambda t: float(ref(t)), samples.duration,
+                       t_end=samples.duration + s.residual_window,
+                       x0=plant.rest_state(samples.positions[0], pv), dt=1e-3,
+                       breakpoints=list(samples.t))
+        offline = plant.sway_numeric(sim.x.T, s.sway_name, pv)
+        during = sim.t <= samples.duration + 1e-12
+        after = sim.t >= samples.duration - 1e-12
+        labels = list(res.perturbation_labels)
+        metrics["sway_measure"] = s.sway_name
+        metrics["plant_parameters"] = params
+        metrics["moves"][label] = {
+            "plan_id": res.plan_id,
+            "robust_to": ["L1"] if label == "robust" else [],
+            "measured": {"transient_peak_mm": s.transient_peak_sway * MM,
+                         "transient_rms_mm": s.transient_rms_sway * MM,
+                         "residual_peak_mm": s.residual_peak_sway * MM},
+            "predicted": {"transient_peak_mm": res.predicted_peak_sway * MM,
+                          "residual_peak_mm": res.predicted_residual_sway * MM,
+                          "worst_residual_peak_mm": res.predicted_worst_residual_sway * MM,
+                          "perturbed_residual_peak_mm": {
+                              k: v * MM for k, v in zip(labels, res.perturbed_residual_sway)},
+                          "model": "the planner's model (nominal L1)"},
+            "offline_on_plant": {"transient_peak_mm": float(np.max(np.abs(offline[during])))
+                                 * MM,
+                                 "residual_peak_mm": float(np.max(np.abs(offline[after]))) * MM,
+                                 "model": "solve_ivp (rtol 1e-10) of the same trajectory on "
+                                          "the plant's parameters"},
+            "solve_time_s": res.solve_time,
+        }
+        t_plot = sim.t
+        curves[label] = (t_plot, offline, s)
+    rob = metrics["moves"]["robust"]
+    metrics.update(transient_peak_mm=rob["measured"]["transient_peak_mm"],
+                   residual_peak_mm=rob["measured"]["residual_peak_mm"],
+                   predicted_transient_peak_mm=rob["predicted"]["transient_peak_mm"],
+                   predicted_residual_peak_mm=rob["predicted"]["residual_peak_mm"],
+                   process_exit_codes=codes)
+    metrics["sway_samples_received"] = len(sway)
+    _plot(out / "sway.png", curves, sway, moves, by_id)
+    return metrics
+
+
+def _plot(path, curves, sway, moves, by_id):
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    import numpy as np
+
+    fig, axes = plt.subplots(2, 1, figsize=(9, 6.5), sharex=False)
+    colors = {"robust": "tab:blue", "nominal": "tab:red"}
+    for ax, label in zip(axes, ("robust", "nominal")):
+        t, offline, s = curves[label]
+        start = s.start_time
+        # the plant node's stream, on the move's own clock
+        stamps, values = [], []
+        for m in sway:
+            tt = m.header.stamp.sec + 1e-9 * m.header.stamp.nanosec
+            stamps.append(tt)
+            values.append(m.values[list(m.names).index(s.sway_name)])
+        ax.plot(t, offline * MM, color="0.6", lw=2.5, label="offline re-simulation")
+        if stamps:
+            stamps = np.array(stamps)
+            t0 = _stamp_of(s) - (s.duration + s.residual_window)
+            keep = (stamps > t0 + 1e-9) & (stamps <= t0 + s.duration + s.residual_window)
+            ax.plot(stamps[keep] - t0, np.array(values)[keep] * MM, ".", ms=2,
+                    color=colors[label], label="plant_node /sway")
+        ax.axvspan(0, s.duration, color="0.92", zorder=-1)
+        ax.axvline(s.duration, color="k", lw=0.8)
+        ax.set_ylabel(f"{s.sway_name} sway (mm)")
+        ax.set_title(f"{label} plan on the plant with L1 + 20 %: transient peak "
+                     f"{s.transient_peak_sway * MM:.1f} mm, residual peak "
+                     f"{s.residual_peak_sway * MM:.2f} mm", fontsize=10)
+        ax.grid(alpha=0.3)
+        ax.legend(loc="upper right", fontsize=8)
+    axes[-1].set_xlabel("time since the move started (s); shaded: the move")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def _stamp_of(summary) -> float:
+    return summary.header.stamp.sec + 1e-9 * summary.header.stamp.nanosec
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--out", default="demo_output", help="output directory")
+    ap.add_argument("--rate-factor", type=float, default=0.0,
+                    help="plant speed in simulated seconds per wall second (0: fastest)")
+    ap.add_argument("--timeout", type=float, default=120.0)
+    args = ap.parse_args(argv)
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    try:
+        metrics = run(out, args.rate_factor, args.timeout)
+    except Exception as exc:  # noqa: BLE001 - report and fail the job
+        print(f"[demo] FAILED: {exc}", file=sys.stderr)
+        for log in sorted(out.glob("*_node.log")):
+            print(f"--- {log.name}\n{log.read_text()[-3000:]}", file=sys.stderr)
+        return 1
+    (out / "metrics.json").write_text(json.dumps(metrics, indent=2) + "\n")
+    print(f"\n[demo] crane 0.3 m in 3 s, plant with L1 = {metrics['plant_parameters']['L1']:g} m"
+          f" (planner's model: 0.47 m); {metrics['sway_measure']} sway in mm")
+    print(f"{'plan':8} {'':22} {'transient peak':>15} {'residual peak':>14}")
+    for label, m in metrics["moves"].items():
+        for kind, name in (("measured", "measured by plant_node"),
+                           ("offline_on_plant", "offline, same plant"),
+                           ("predicted", "predicted, model L1")):
+            print(f"{label:8} {name:22} {m[kind]['transient_peak_mm']:15.3f} "
+                  f"{m[kind]['residual_peak_mm']:14.4f}")
+        worst = m["predicted"]["worst_residual_peak_mm"]
+        print(f"{label:8} {'predicted worst +-20%':22} {'':15} {worst:14.4f}")
+    print(f"[demo] wrote {out / 'metrics.json'} and {out / 'sway.png'}; "
+          f"exit codes {metrics['process_exit_codes']}")
+    bad = {k: v for k, v in metrics["process_exit_codes"].items() if v != 0}
+    if bad:
+        print(f"[demo] FAILED: processes did not exit cleanly: {bad}", file=sys.stderr)
+        return 1
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
