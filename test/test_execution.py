@@ -1,0 +1,120 @@
+"""ROS-free parts of the service and the plant: request checks, sampling, the rebuilt
+reference, the fixed-step plant, the move monitor."""
+import math
+
+import numpy as np
+import pytest
+
+from robust_traj.errors import InputError
+from robust_traj.evaluation.move_monitor import MoveMonitor
+from robust_traj.evaluation.plant_simulator import PlantSimulator
+from robust_traj.evaluation.trajectory import SampledReference, TrajectorySamples, sample_plan
+from robust_traj.evaluation.verify import sway_peaks
+from robust_traj.models import make_plant
+from robust_traj.planning.request import MotionRequest, plan_motion, resolve_request
+from robust_traj.scenarios import load_scenario
+
+SCENARIOS = {n: load_scenario(n) for n in ("crane", "beam", "joint")}
+
+
+def test_quintic_rebuild_is_exact_for_a_quintic():
+    P = np.polynomial.Polynomial([0.1, 0.2, -0.3, 0.5, 0.7, -0.4])
+    t = np.linspace(0.0, 1.0, 11)
+    s = TrajectorySamples(t, P(t), P.deriv(1)(t), P.deriv(2)(t))
+    ref = SampledReference(s, use_effort=False)
+    tt = np.linspace(0.0, 1.0, 1001)
+    assert np.max(np.abs(ref(tt) - P.deriv(2)(tt))) < 1e-11
+    assert ref(-0.1) == 0.0 and ref(1.1) == 0.0
+
+
+def test_effort_is_linear_between_points():
+    t = np.array([0.0, 1.0, 3.0])
+    s = TrajectorySamples(t, None, None, None, np.array([0.0, 2.0, -2.0]))
+    ref = SampledReference(s, use_effort=True)
+    assert ref(0.5) == pytest.approx(1.0) and ref(2.0) == pytest.approx(0.0)
+
+
+def test_rebuild_refuses_bad_points():
+    with pytest.raises(InputError, match="increase"):
+        SampledReference(TrajectorySamples(np.array([0.0, 0.0]), np.zeros(2), np.zeros(2),
+                                           np.zeros(2)), False)
+    with pytest.raises(InputError, match="non-finite"):
+        SampledReference(TrajectorySamples(np.array([0.0, 1.0]), np.zeros(2),
+                                           np.array([0.0, np.nan]), np.zeros(2)), False)
+
+
+def test_move_monitor_on_a_sine():
+    """s = A sin(2 pi t / P) over a move of whole periods: peak A, RMS A / sqrt(2); after
+    the move s = A/10 sin(...): residual peak A/10."""
+    A, period, T, W, dt = 2.0, 0.5, 1.0, 1.0, 1e-4
+    mon = MoveMonitor(10.0, T, W)
+    t = np.arange(0.0, T + W + dt / 2, dt)
+    s = np.where(t <= T, A, A / 10) * np.sin(2 * np.pi * t / period)
+    for ti, si in zip(t, s):
+        mon.add(10.0 + ti, si)
+    assert mon.finished(10.0 + T + W)
+    f = mon.figures()
+    assert f.transient_peak == pytest.approx(A, rel=1e-6)
+    assert f.transient_rms == pytest.approx(A / math.sqrt(2), rel=1e-3)
+    assert f.residual_peak == pytest.approx(A / 10, rel=1e-6)
+
+
+@pytest.mark.parametrize("fields,named", [
+    (dict(plant="nope"), "plant"),
+    (dict(plant="crane", parameter_names=["L1"], parameter_values=[]), "parameter_values"),
+    (dict(plant="crane", parameter_names=["x"], parameter_values=[1.0]), "parameter_names"),
+    (dict(plant="crane", duration=float("nan")), "duration"),
+    (dict(plant="crane", sample_period=2.0), "sample_period"),
+    (dict(plant="crane", start_position=0.2, goal_position=0.2), "goal_position"),
+    (dict(plant="crane", uncertain_parameters=["L1", "L1"]), "uncertain_parameters"),
+])
+def test_resolve_request_names_the_bad_field(fields, named):
+    with pytest.raises(InputError) as err:
+        resolve_request(MotionRequest(**fields), SCENARIOS)
+    assert err.value.field.startswith(named)
+
+
+def test_resolve_request_defaults():
+    r = resolve_request(MotionRequest("joint", uncertain_parameters=["k"]), SCENARIOS)
+    assert (r.start, r.goal, r.duration, r.sample_period) == (0.1, 0.0, 3.75, 0.001)
+    assert r.gamma == SCENARIOS["joint"].gamma and r.u_max is None and r.beta == 0.0
+
+
+def test_failed_or_bad_request_carries_no_samples(planner):
+    out = plan_motion(planner, MotionRequest("joint", max_input=0.05), SCENARIOS)
+    assert not out.success and out.samples is None and "max_input" in out.message
+    assert math.isnan(out.predicted_worst_residual)
+
+
+def test_plant_simulator_executes_a_plan_like_the_offline_simulation(planner):
+    """The fixed-step plant driven by the rebuilt reference of the sampled plan matches
+    solve_ivp on the exact plan (beam, m_p + 50 %, two-element simulated model)."""
+    out = plan_motion(planner, MotionRequest("beam", uncertain_parameters=["m_p"]), SCENARIOS)
+    assert out.success, out.message
+    plant2 = make_plant("beam", elements=2)
+    params = dict(out.plan.parameters, m_p=out.plan.parameters["m_p"] * 1.5)
+    pv = plant2.parameter_vector(params)
+    sim = PlantSimulator(plant2, pv, window=2.0)
+    assert sim.submit(out.samples, "a") == "started"
+    assert sim.submit(out.samples, "b").startswith("queued")
+    finished = []
+    while len(finished) < 2:
+        finished += sim.step()
+    first, second = finished
+    assert (first.plan_id, second.plan_id) == ("a", "b")
+    # offline: the planning model's plan, but simulated on the two-element plant
+    plan = out.plan
+    ref = sway_peaks(plant2, pv, plan, 2.0, "tip")
+    assert first.figures.transient_peak == pytest.approx(ref["transient_peak"], rel=1e-3)
+    assert first.figures.residual_peak == pytest.approx(ref["residual_peak"], rel=1e-2)
+    assert sim.reset(0.0) == 0 and not sim.busy
+
+
+def test_plant_simulator_refuses_unexecutable_trajectories():
+    joint = make_plant("joint")
+    sim = PlantSimulator(joint, joint.parameter_vector(), window=1.0)
+    t = np.linspace(0, 1, 3)
+    with pytest.raises(InputError, match="effort"):
+        sim.submit(TrajectorySamples(t, t, t, t, None))
+    with pytest.raises(InputError, match="time_from_start 0"):
+        sim.submit(TrajectorySamples(t + 1, t, t, t, t))
