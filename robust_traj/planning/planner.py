@@ -36,19 +36,13 @@ class Problem:
         digest = hashlib.sha256(repr(self.ocp.key).encode()).hexdigest()[:10]
         name = f"rt_{plant.name}_{digest}"
         self.solver = CollocationSolver(self.ocp.rhs, self.ocp.m, self.ocp.P.shape[0], name,
-                                        compile=compile)
-        self._point = self.ocp.pointwise
-        self._point_maps = {}
+                                        compile=compile,
+                                        extra={"pointwise": self.ocp.pointwise})
         self.build_time_s = time.perf_counter() - t0
 
     def pointwise(self, Y, P):
-        n = Y.shape[0]
-        f = self._point_maps.get(n)
-        if f is None:
-            if len(self._point_maps) > 32:
-                self._point_maps.clear()
-            f = self._point_maps[n] = self._point.map(n)
-        return np.asarray(f(Y.T, P)).T  # columns: vref, L, effort, u
+        """Columns vref, L, effort, u at every row of Y (compiled with the solver)."""
+        return self.solver.evaluate("pointwise", Y, P, 4)
 
 
 class Planner:
@@ -194,22 +188,29 @@ class Planner:
         ocp = prob.ocp
         s, Y, F = sol.s, sol.Y, sol.F
         t = s * tf
-        pts = prob.pointwise(Y, P)
-        v = pts[:, 0]
-        # quadrature: Simpson with the Hermite midpoints
+        # Hermite midpoints (for Simpson's rule) and the two further quartic nodes of
+        # the cubic interpolant on every interval; pointwise values at all of them in
+        # one call
         h = np.diff(s)
         Ym = (Y[:-1] + Y[1:]) / 2 + h[:, None] / 8 * (F[:-1] - F[1:])
-        pm = prob.pointwise(Ym, P)
+        Yq = []
+        for k in (1, 3):
+            (h00, h10, h01, h11), _ = _hermite_basis(QUARTIC_NODES[k])
+            Yq.append(h00 * Y[:-1] + h10 * h[:, None] * F[:-1] + h01 * Y[1:]
+                      + h11 * h[:, None] * F[1:])
+        N = len(h)
+        allp = prob.pointwise(np.concatenate([Y, Ym, *Yq]), P)
+        pts, pm = allp[:N + 1], allp[N + 1:2 * N + 1]
+        v = pts[:, 0]
+        # quadrature: Simpson with the Hermite midpoints
         dt = np.diff(t)
         cost = float(np.sum(dt / 6 * (pts[:-1, 1] + 4 * pm[:, 1] + pts[1:, 1])))
         effort = float(np.sum(dt / 6 * (pts[:-1, 2] + 4 * pm[:, 2] + pts[1:, 2])))
         # reference: quartic per interval through v at 5 points of the cubic interpolant
-        samples = np.empty((len(h), 5))
+        samples = np.empty((N, 5))
         samples[:, 0], samples[:, 2], samples[:, 4] = v[:-1], pm[:, 0], v[1:]
-        for k in (1, 3):
-            (h00, h10, h01, h11), _ = _hermite_basis(QUARTIC_NODES[k])
-            Yk = h00 * Y[:-1] + h10 * h[:, None] * F[:-1] + h01 * Y[1:] + h11 * h[:, None] * F[1:]
-            samples[:, k] = prob.pointwise(Yk, P)[:, 0]
+        samples[:, 1] = allp[2 * N + 1:3 * N + 1, 0]
+        samples[:, 3] = allp[3 * N + 1:, 0]
         n = plant.n_states
         result.success = True
         result.message = "converged" if len(result.continuation) == 1 else \

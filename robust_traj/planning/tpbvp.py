@@ -6,9 +6,11 @@ Discretisation: 3-stage Lobatto IIIA (Hermite-Simpson) on a mesh s_0 < ... < s_N
     r_i = y_{i+1} - y_i - h/6 (F_i + 4 F(y_m) + F_{i+1}) = 0
 
 plus linear boundary conditions A_l y(0) = b_l and A_r y(1) = b_r (A_l, A_r with m
-columns and n_l + n_r = m rows in all).  Each interval's
-residual and its exact dense Jacobian with respect to (y_i, y_{i+1}) are one CasADi
-function (compiled to C where possible), mapped over the mesh.  With the left conditions
+columns and n_l + n_r = m rows in all).  F and its sparse Jacobian J = dF/dy are
+evaluated once per node (one mapped CasADi function); each interval's residual and its
+exact dense Jacobian with respect to (y_i, y_{i+1}) are a second one (SX, so straight-line
+code after common-subexpression elimination) that takes the node values as inputs; both
+are compiled to C where possible and mapped over the mesh.  With the left conditions
 first, the interval rows next and the right conditions last, the Newton matrix is banded
 (lower and upper bandwidth m - 1 + n_left and 2m - 1 - n_left); it is factored with
 LAPACK's banded LU (dgbtrf), whose factors are reused for the damped-Newton monotonicity
@@ -18,8 +20,8 @@ Error control: the C^1 cubic interpolant of the solution satisfies the ODE at th
 and the midpoints; its residual y' - F at the two interior 5-point Lobatto nodes of each
 interval, relative to 1 + max_t |F_j| per component (the component's own rate scale, so
 that a stiff lag state in quasi-equilibrium does not dominate), is the error estimate.
-Intervals above ``tol`` are split (into more parts the larger the error) and the problem
-is solved again, until every interval passes, the mesh would exceed ``max_nodes``, or the
+Intervals above ``tol`` are split (into more parts the larger the error, aiming at a
+third of ``tol`` so that one refinement usually suffices) and the problem is solved again, until every interval passes, the mesh would exceed ``max_nodes``, or the
 time limit is reached.
 """
 from __future__ import annotations
@@ -67,45 +69,60 @@ class CollocationSolver:
     """Solver for y' = rhs(y, P) with ``m`` components; functions built (and compiled)
     once, then any mesh size, parameter vector and boundary values are runtime inputs."""
 
-    def __init__(self, rhs: ca.Function, m: int, n_params: int, name: str, compile=True):
+    def __init__(self, rhs: ca.Function, m: int, n_params: int, name: str, compile=True,
+                 extra: dict | None = None):
         self.m = m
         y, P = ca.SX.sym("y", m), ca.SX.sym("P", n_params)
         F = rhs(y, P)
-        # The right-hand side alone and with its sparse Jacobian, common subexpressions
-        # eliminated; the interval functions below call them (MX), so the generated code
-        # holds each expression once.
+        Jx = ca.jacobian(F, y)
+        self.jac_sparsity = Jx.sparsity()
+        # The right-hand side alone and with its sparse Jacobian (J = dF/dy, only its
+        # structural non-zeros), common subexpressions eliminated.  F and J are
+        # evaluated once per mesh node ("node") and shared by the two intervals that
+        # meet there; the interval function gets them as inputs.
         f = ca.Function(f"{name}_f", [y, P], ca.cse([F]))
-        fj = ca.Function(f"{name}_fj", [y, P], ca.cse([F, ca.jacobian(F, y)]))
-        ya, yb = ca.MX.sym("ya", m), ca.MX.sym("yb", m)
-        h, Pm = ca.MX.sym("h"), ca.MX.sym("P", n_params)
-        fa, Ja = fj(ya, Pm)
-        fb, Jb = fj(yb, Pm)
+        fj = ca.Function(f"{name}_fj", [y, P], ca.cse([F, Jx]))
+        # The interval functions are SX (straight-line scalar code after CSE: about
+        # twice as fast as MX calls of fj with sparse matrix products).
+        ya, yb = ca.SX.sym("ya", m), ca.SX.sym("yb", m)
+        fa, fb = ca.SX.sym("fa", m), ca.SX.sym("fb", m)
+        Ja, Jb = ca.SX.sym("Ja", self.jac_sparsity), ca.SX.sym("Jb", self.jac_sparsity)
+        h = ca.SX.sym("h")
+        # Hermite-Simpson: y_m = (y_a + y_b)/2 + h/8 (F_a - F_b),
+        #                  r = y_b - y_a - h/6 (F_a + 4 F(y_m) + F_b),
+        # dr/dy_a = -I - h/6 (J_a + 4 J_m (I/2 + h/8 J_a)),
+        # dr/dy_b =  I - h/6 (J_b + 4 J_m (I/2 - h/8 J_b)).
         ym = (ya + yb) / 2 + h / 8 * (fa - fb)
-        fm, Jm = fj(ym, Pm)
+        fm, Jm = fj(ym, P)
         r = yb - ya - h / 6 * (fa + 4 * fm + fb)
-        eye = ca.MX.eye(m)
+        eye = ca.SX.eye(m)
         dya = -eye - h / 6 * (Ja + 4 * ca.mtimes(Jm, eye / 2 + h / 8 * Ja))
         dyb = eye - h / 6 * (Jb + 4 * ca.mtimes(Jm, eye / 2 - h / 8 * Jb))
         jac = ca.densify(ca.horzcat(dya, dyb))
-        fa0, fb0 = f(ya, Pm), f(yb, Pm)
-        r0 = yb - ya - h / 6 * (fa0 + 4 * f((ya + yb) / 2 + h / 8 * (fa0 - fb0), Pm) + fb0)
-        scale = ca.MX.sym("scale", m)
+        r0 = yb - ya - h / 6 * (fa + 4 * f(ym, P) + fb)
+        scale = ca.SX.sym("scale", m)
         errs = []
         for theta in LOBATTO:
             (h00, h10, h01, h11), (d00, d10, d01, d11) = _hermite_basis(theta)
-            S = h00 * ya + h10 * h * fa0 + h01 * yb + h11 * h * fb0
-            dS = (d00 * ya + d10 * h * fa0 + d01 * yb + d11 * h * fb0) / h
-            fS = f(S, Pm)
-            errs.append(ca.mmax(ca.fabs(dS - fS) / scale))
-        y1 = ca.MX.sym("y", m)
+            S = h00 * ya + h10 * h * fa + h01 * yb + h11 * h * fb
+            dS = (d00 * ya + d10 * h * fa + d01 * yb + d11 * h * fb) / h
+            errs.append(ca.mmax(ca.fabs(dS - f(S, P)) / scale))
         base = [
-            ca.Function(f"{name}_colloc", [ya, yb, h, Pm], [r, jac]),
-            ca.Function(f"{name}_resid", [ya, yb, h, Pm], [r0]),
-            ca.Function(f"{name}_error", [ya, yb, h, Pm, scale], [ca.fmax(errs[0], errs[1])]),
-            ca.Function(f"{name}_rhs", [y1, Pm], [f(y1, Pm)]),
+            ca.Function(f"{name}_node", [y, P], ca.cse([F, Jx])),
+            ca.Function(f"{name}_colloc", [ya, yb, fa, fb, Ja, Jb, h, P], ca.cse([r, jac])),
+            ca.Function(f"{name}_resid", [ya, yb, fa, fb, h, P], ca.cse([r0])),
+            ca.Function(f"{name}_error", [ya, yb, fa, fb, h, P, scale],
+                        ca.cse([ca.fmax(errs[0], errs[1])])),
+            ca.Function(f"{name}_rhs", [y, P], ca.cse([F])),
         ]
+        kinds = ["node", "colloc", "resid", "error", "rhs"]
+        for key, fun in (extra or {}).items():  # further pointwise functions of (y, P)
+            base.append(ca.Function(f"{name}_{key}", [y, P], ca.cse([fun(y, P)])))
+            kinds.append(key)
         funcs, self.codegen = compile_functions(base, name, enabled=compile)
-        self._base = dict(zip(("colloc", "resid", "error", "rhs"), funcs))
+        self._base = dict(zip(kinds, funcs))
+        # inputs that are the same at every point (not mapped): P and the error scale
+        self._first_shared = {"colloc": 7, "resid": 5, "error": 5}
         self._local = threading.local()
 
     # ------------------------------------------------------------------ evaluation
@@ -122,7 +139,7 @@ class CollocationSolver:
                 maps.clear()
             base = self._base[kind]
             # P (and the error scale) are the same for every point: not mapped
-            first_shared = 1 if kind == "rhs" else 3
+            first_shared = self._first_shared.get(kind, 1)
             shared = list(range(first_shared, base.n_in()))
             fun = base.map(f"{kind}_{n}", "serial", n, shared, [])
             entry = maps[key] = (fun, *fun.buffer())
@@ -145,29 +162,48 @@ class CollocationSolver:
         """F at every row of Y (shape (K, m))."""
         return self._call("rhs", Y.shape[0], [Y, P], [Y.shape])[0]
 
-    def _interval(self, kind, s, Y, P, out_shapes):
+    def evaluate(self, kind: str, Y: np.ndarray, P: np.ndarray, width: int) -> np.ndarray:
+        """An ``extra`` pointwise function at every row of Y: shape (K, width)."""
+        return self._call(kind, Y.shape[0], [Y, P], [(Y.shape[0], width)])[0]
+
+    def residuals(self, s, Y, P, F=None) -> np.ndarray:
+        if F is None:
+            F = self.rhs_at(Y, P)
         h = np.diff(s)
-        return self._call(kind, len(h), [Y[:-1], Y[1:], h, P], out_shapes)
+        return self._call("resid", len(h), [Y[:-1], Y[1:], F[:-1], F[1:], h, P],
+                          [(len(h), self.m)])[0]
 
-    def residuals(self, s, Y, P) -> np.ndarray:
-        return self._interval("resid", s, Y, P, [(len(s) - 1, self.m)])[0]
-
-    def errors(self, s, Y, P) -> np.ndarray:
+    def errors(self, s, Y, P, F=None) -> np.ndarray:
         """Error estimate of every interval (see the module docstring)."""
-        F = self.rhs_at(Y, P)
+        if F is None:
+            F = self.rhs_at(Y, P)
         scale = 1.0 + np.max(np.abs(F), axis=0)
         h = np.diff(s)
-        return self._call("error", len(h), [Y[:-1], Y[1:], h, P, scale],
+        return self._call("error", len(h), [Y[:-1], Y[1:], F[:-1], F[1:], h, P, scale],
                           [(len(h),)])[0]
 
     def colloc(self, s, Y, P):
         """Interval residuals (N, m) and Jacobian blocks (N, 2m, m): block i holds
-        d r_i / d(y_i, y_{i+1}) transposed (column-major from CasADi)."""
-        N = len(s) - 1
-        return self._interval("colloc", s, Y, P, [(N, self.m), (N, 2 * self.m, self.m)])
+        d r_i / d(y_i, y_{i+1}) transposed (column-major from CasADi).  F and its
+        Jacobian are evaluated once per node and passed to both neighbouring intervals."""
+        N, m = len(s) - 1, self.m
+        nnz = self.jac_sparsity.nnz()
+        F, J = self._call("node", N + 1, [Y, P], [(N + 1, m), (N + 1, nnz)])
+        h = np.diff(s)
+        return self._call("colloc", N, [Y[:-1], Y[1:], F[:-1], F[1:], J[:-1], J[1:], h, P],
+                          [(N, m), (N, 2 * m, m)])
 
     # ------------------------------------------------------------------ linear algebra
     def _layout(self, N, nl):
+        key = (N, nl)
+        cache = self.__dict__.setdefault("_layouts", {})
+        if key not in cache:
+            if len(cache) > 16:
+                cache.clear()
+            cache[key] = self._make_layout(N, nl)
+        return cache[key]
+
+    def _make_layout(self, N, nl):
         """Flat (column-major) positions of every Jacobian entry in LAPACK band storage,
         where A[i, j] sits at ab[kl + ku + i - j, j]; entries ordered as ``colloc``
         returns them, (interval, column c, row r)."""
@@ -274,11 +310,12 @@ class CollocationSolver:
             if not ok:
                 return BVPSolution(False, msg, s, Y, newton_iterations=total_it,
                                    refinements=ref, history=history)
-            err = self.errors(s, Y, P)
+            F = self.rhs_at(Y, P)
+            err = self.errors(s, Y, P, F)
             emax = float(np.max(err))
             history.append((len(s), its, emax))
             if emax <= tol:
-                return BVPSolution(True, "converged", s, Y, self.rhs_at(Y, P), emax,
+                return BVPSolution(True, "converged", s, Y, F, emax,
                                    total_it, ref, history)
             if time.perf_counter() > deadline:
                 return BVPSolution(False, "time limit reached during mesh refinement", s, Y,
@@ -290,7 +327,7 @@ class CollocationSolver:
                                    f"(error {emax:.2e} > tol {tol:.1e})", s, Y,
                                    max_error=emax, newton_iterations=total_it,
                                    refinements=ref, history=history)
-            Y = interpolate(s, Y, self.rhs_at(Y, P), s_new)
+            Y = interpolate(s, Y, F, s_new)
             s = s_new
         return BVPSolution(False, f"error {emax:.2e} above tol {tol:.1e} after "
                            f"{max_refinements} mesh refinements", s, Y, max_error=emax,
@@ -298,10 +335,12 @@ class CollocationSolver:
                            history=history)
 
 
-def refine(s, err, tol):
+def refine(s, err, tol, target=1 / 3, max_split=16):
     """Split every interval whose error exceeds tol into k equal parts, k from the
-    residual's O(h^3) decay: k = ceil(1.2 (err/tol)^(1/3)), between 2 and 8."""
-    k = np.where(err > tol, np.clip(np.ceil(1.2 * np.cbrt(err / tol)), 2, 8), 1).astype(int)
+    residual's O(h^3) decay aimed at ``target * tol`` (a margin, so that one refinement
+    usually suffices): k = ceil((err / (target tol))^(1/3)), between 2 and max_split."""
+    k = np.where(err > tol, np.clip(np.ceil(np.cbrt(err / (target * tol))), 2, max_split),
+                 1).astype(int)
     pieces = [s[:1]]
     for i in range(len(s) - 1):
         if k[i] == 1:
