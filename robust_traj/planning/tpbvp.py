@@ -335,7 +335,7 @@ class CollocationSolver:
                            history=history)
 
 
-def refine(s, err, tol, target=1 / 3, max_split=16):
+def refine(s, err, tol, target=1 / 3, max_split=32):
     """Split every interval whose error exceeds tol into k equal parts, k from the
     residual's O(h^3) decay aimed at ``target * tol`` (a margin, so that one refinement
     usually suffices): k = ceil((err / (target tol))^(1/3)), between 2 and max_split."""
