@@ -14,7 +14,7 @@ from the on-disk cache) once, outside the timings.  Then, in this one process:
 * solve_bvp: ``scipy.integrate.solve_bvp`` on the same TPBVP (the same CasADi right-hand
   side, its exact Jacobian, the same linear boundary conditions and the same initial
   guess), tol=1e-7, max_nodes=20000; median of 3 runs, or a single run when one run
-  takes more than 10 s.
+  takes more than 10 s; BLAS limited to one thread for both solvers.
 
 Both solvers are given the same tolerance (TOL); the two error measures are alike (the
 collocation residual relative to 1 + |f|) though not identical.  The effort
@@ -49,6 +49,7 @@ from scipy.integrate import solve_bvp  # noqa: E402
 from robust_traj.models import Beam, Crane, Joint  # noqa: E402
 from robust_traj.planning.codegen import cache_dir  # noqa: E402
 from robust_traj.planning.planner import Planner  # noqa: E402
+from robust_traj.planning.tpbvp import single_threaded_blas  # noqa: E402
 
 TOL = 1e-7            # for both solvers
 DEFAULT_TOL = 1e-6    # the planner's default, timed as well for reference
@@ -122,8 +123,10 @@ class ScipyTPBVP:
         return self.dbc_a, self.dbc_b
 
     def solve(self, s, Y):
-        return solve_bvp(self.fun, self.bc, s, Y.T.copy(), fun_jac=self.fun_jac,
-                         bc_jac=self.bc_jac, tol=TOL, max_nodes=BVP_MAX_NODES)
+        # with BLAS limited to one thread, as our solver runs (see single_threaded_blas)
+        with single_threaded_blas():
+            return solve_bvp(self.fun, self.bc, s, Y.T.copy(), fun_jac=self.fun_jac,
+                             bc_jac=self.bc_jac, tol=TOL, max_nodes=BVP_MAX_NODES)
 
     def effort(self, sol, tf, n_gauss=5):
         """integral(1/2 v^2 dt), v from ocp.pointwise on sol.sol: Gauss-Legendre with

@@ -26,6 +26,7 @@ time limit is reached.
 """
 from __future__ import annotations
 
+import contextlib
 import math
 import threading
 import time
@@ -37,6 +38,25 @@ from scipy.interpolate import CubicHermiteSpline
 from scipy.linalg import lapack
 
 from .codegen import compile_functions
+
+try:  # optional: without it BLAS keeps its own thread count
+    from threadpoolctl import ThreadpoolController
+except ImportError:  # pragma: no cover
+    ThreadpoolController = None
+_blas_controller = None
+
+
+def single_threaded_blas():
+    """Context manager: BLAS/LAPACK limited to one thread (a no-op without
+    threadpoolctl).  The banded LU and the small vector operations here are too small
+    to gain from threads; on a busy machine OpenBLAS's threads waiting for a core made
+    the factorisation two to three times slower."""
+    global _blas_controller
+    if ThreadpoolController is None:
+        return contextlib.nullcontext()
+    if _blas_controller is None:
+        _blas_controller = ThreadpoolController()
+    return _blas_controller.limit(limits=1, user_api="blas")
 
 LOBATTO = (0.5 - 0.5 * math.sqrt(3.0 / 7.0), 0.5 + 0.5 * math.sqrt(3.0 / 7.0))
 
@@ -300,10 +320,18 @@ class CollocationSolver:
     # ------------------------------------------------------------------ driver
     def solve(self, s, Y, P, bc, tol=1e-6, max_nodes=20000, max_iter=30,
               max_refinements=12, deadline=math.inf) -> BVPSolution:
+        with single_threaded_blas():
+            return self._solve_meshes(s, Y, P, bc, tol, max_nodes, max_iter,
+                                      max_refinements, deadline)
+
+    def _solve_meshes(self, s, Y, P, bc, tol, max_nodes, max_iter, max_refinements,
+                      deadline) -> BVPSolution:
         P = np.asarray(P, float)
         s = np.asarray(s, float)
         total_it = 0
         history = []
+        order = 3.0
+        lineage = None  # (parent interval's error, its number of parts) per interval
         for ref in range(max_refinements + 1):
             ok, Y, its, msg = self.newton(s, Y, P, bc, max_iter=max_iter, deadline=deadline)
             total_it += its
@@ -321,7 +349,10 @@ class CollocationSolver:
                 return BVPSolution(False, "time limit reached during mesh refinement", s, Y,
                                    max_error=emax, newton_iterations=total_it,
                                    refinements=ref, history=history)
-            s_new = refine(s, err, tol)
+            if lineage is not None:
+                order = observed_order(err, *lineage)
+            s_new, parent, split = refine(s, err, tol, order)
+            lineage = (err[parent], split)
             if len(s_new) > max_nodes:
                 return BVPSolution(False, f"the mesh would need more than {max_nodes} nodes "
                                    f"(error {emax:.2e} > tol {tol:.1e})", s, Y,
@@ -335,19 +366,35 @@ class CollocationSolver:
                            history=history)
 
 
-def refine(s, err, tol, target=1 / 3, max_split=32):
+def refine(s, err, tol, order=3.0, target=1 / 3, max_split=32):
     """Split every interval whose error exceeds tol into k equal parts, k from the
-    residual's O(h^3) decay aimed at ``target * tol`` (a margin, so that one refinement
-    usually suffices): k = ceil((err / (target tol))^(1/3)), between 2 and max_split."""
-    k = np.where(err > tol, np.clip(np.ceil(np.cbrt(err / (target * tol))), 2, max_split),
-                 1).astype(int)
-    pieces = [s[:1]]
-    for i in range(len(s) - 1):
-        if k[i] == 1:
-            pieces.append(s[i + 1:i + 2])
-        else:
-            pieces.append(np.linspace(s[i], s[i + 1], k[i] + 1)[1:])
-    return np.concatenate(pieces)
+    residual's decay err ~ h^p aimed at ``target * tol`` (a margin, so that one
+    refinement usually suffices): k = ceil((err / (target tol))^(1/p)), between 2 and
+    ``max_split``.  ``order`` is p, per interval or for all (3 for the cubic
+    interpolant's residual where the solution is smooth).
+
+    Returns (s_new, parent, k): for every new interval the index of the old interval it
+    came from and that interval's number of parts."""
+    k = np.where(err > tol, np.clip(np.ceil((err / (target * tol)) ** (1.0 / order)), 2,
+                                    max_split), 1).astype(int)
+    parent = np.repeat(np.arange(len(k)), k)
+    first = np.cumsum(k) - k                       # index of each parent's first child
+    j = np.arange(len(parent)) - first[parent] + 1  # child number 1..k within its parent
+    h = np.diff(s)
+    ends = s[parent] + h[parent] * j / k[parent]
+    ends[np.cumsum(k) - 1] = s[1:]                  # the old nodes exactly
+    return np.concatenate([s[:1], ends]), parent, k[parent]
+
+
+def observed_order(err, parent_err, split, default=3.0):
+    """Per-interval decay order p from the last refinement, err = parent_err / split^p,
+    within [1, default]; ``default`` where the interval was not split.  Near a kink
+    (e.g. a saturated control) the residual decays more slowly than h^3, and the
+    next refinement then splits more."""
+    with np.errstate(divide="ignore", invalid="ignore"):
+        p = np.log(parent_err / np.maximum(err, 1e-300)) / np.log(split)
+    return np.where(split > 1, np.clip(np.nan_to_num(p, nan=default), 1.0, default),
+                    default)
 
 
 def interpolate(s, Y, F, s_new):
