@@ -29,7 +29,7 @@ class Simulation:
         return self.t[keep], self.x[keep]
 
 
-def _integrate(rhs, reference, breakpoints, x0, t_out, rtol, atol, method):
+def _integrate(rhs, reference, breakpoints, x0, t_out, rtol, atol, method, reduce=None):
     x = np.asarray(x0, float)
     out_t, out_x = [], []
     edges = sorted(set(breakpoints))
@@ -44,9 +44,10 @@ def _integrate(rhs, reference, breakpoints, x0, t_out, rtol, atol, method):
             raise RuntimeError(f"integration failed on [{a}, {b}]: {sol.message}")
         ts = t_out[inside]
         out_t.append(ts)
-        out_x.append(sol.sol(ts).T if len(ts) else np.zeros((0, len(x))))
+        block = sol.sol(ts).T if len(ts) else np.zeros((0, len(x)))
+        out_x.append(reduce(block) if reduce is not None else block)
         x = sol.y[:, -1]
-    return np.concatenate(out_t), np.vstack(out_x), x
+    return np.concatenate(out_t), np.concatenate(out_x, axis=0), x
 
 
 def simulate(plant: Plant, pvals, reference, duration, t_end=None, x0=None, dt=1e-3,
@@ -82,3 +83,40 @@ def simulate_sensitivities(plant: Plant, robust, pvals, reference, duration, x0=
     rhs = lambda x, v: np.asarray(fun(x, v, pvals)).ravel()
     t, xr, _ = _integrate(rhs, reference, [0.0, duration], xr0, t_out, rtol, atol, "DOP853")
     return t, {name: aug.full_sensitivity(xr, name) for name in aug.robust}
+
+
+def simulate_batch(plant: Plant, P, reference, duration, t_end=None, x0=None, dt=1e-3,
+                   breakpoints=(), rtol=1e-10, atol=1e-12, method="DOP853", outputs=None):
+    """Simulate one reference through ``len(P)`` copies of the plant at once, one per row
+    of parameter values ``P`` (N, n_params): the stacked system ``X' = f(X, v(t), P)``
+    (``plant.batch_rhs``) is integrated like ``simulate`` (split at the breakpoints,
+    v = 0 after ``duration``); the error control sees every copy.
+
+    ``outputs(X)``, if given, maps states X (N, n_states, T) to an array (N, k, T) of
+    what is kept (e.g. the sway), so that big batches do not store every state.
+    Returns (t, Y) with Y of shape (N, n_states or k, len(t)).
+    """
+    P = np.atleast_2d(np.asarray(P, float))
+    N, n = P.shape[0], plant.n_states
+    t_end = duration if t_end is None else t_end
+    f = plant.batch_rhs(P.T)
+    if x0 is None:
+        X0 = np.stack([plant.rest_state(0.0, p) for p in P], axis=1)
+    else:
+        X0 = np.tile(np.asarray(x0, float)[:, None], (1, N))
+    m = max(1, int(round(t_end / dt)))
+    t_out = np.union1d(np.linspace(0.0, t_end, m + 1), [duration])
+    bps = [0.0, duration, t_end] + [b for b in breakpoints if 0 < b < duration]
+    bps = [b for b in bps if b <= t_end]
+    ref = lambda t: reference(t) if t <= duration else 0.0
+
+    def rhs(y, v):
+        return f(y.reshape(N, n).T, v).T.ravel()
+
+    def reduce(block):  # (T, N*n) -> (T, N, k)
+        X = block.reshape(len(block), N, n).transpose(1, 2, 0)
+        Y = X if outputs is None else np.asarray(outputs(X))
+        return Y.transpose(2, 0, 1)
+
+    t, y, _ = _integrate(rhs, ref, bps, X0.T.ravel(), t_out, rtol, atol, method, reduce)
+    return t, y.transpose(1, 2, 0)

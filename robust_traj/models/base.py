@@ -137,6 +137,14 @@ class Plant:
     def rhs_numeric(self, x: np.ndarray, v: float, pvals: np.ndarray) -> np.ndarray:
         raise NotImplementedError
 
+    def batch_rhs(self, P):
+        """``rhs(X, v)`` for N copies of the plant at once: X (n_states, N), parameter
+        values P (n_params, N) fixed for the copies, v a scalar; returns (n_states, N).
+        The default maps the CasADi ``f``; models override it with numpy."""
+        P = np.asarray(P, float)
+        f = self.function().map(P.shape[1])
+        return lambda X, v: np.asarray(f(X, v, P))
+
     def sway_numeric(self, x: np.ndarray, name: str, pvals, reference=None) -> np.ndarray:
         """Sway ``name`` for states ``x`` of shape (n,) or (n, T)."""
         raise NotImplementedError

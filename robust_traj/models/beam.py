@@ -131,6 +131,27 @@ class Beam(Plant):
             out[2 * nd + 2] = (v - a) / pvals[6]
         return out
 
+    def batch_rhs(self, P):
+        """``rhs_numeric`` vectorised over the columns of X (n, N) and P (n_params, N)."""
+        P = np.asarray(P, float)
+        mats = [self.matrices(P[:, k]) for k in range(P.shape[1])]
+        A = np.stack([m[0] for m in mats])          # (N, nd, nd)
+        B = np.stack([m[1] for m in mats]).T        # (nd, N)
+        nd = 2 * self.elements
+        inv_tau = 1.0 / P[6] if self.lag else None
+
+        def rhs(X, v):
+            a = X[2 * nd + 2] if self.lag else v
+            out = np.empty_like(X)
+            out[:nd] = X[nd:2 * nd]
+            out[nd:2 * nd] = -(np.einsum("kij,jk->ik", A, X[:nd]) + B * a)
+            out[2 * nd] = X[2 * nd + 1]
+            out[2 * nd + 1] = a
+            if self.lag:
+                out[2 * nd + 2] = (v - a) * inv_tau
+            return out
+        return rhs
+
     def sway_numeric(self, x, name, pvals, reference=None):
         if name != "tip":
             raise KeyError(name)

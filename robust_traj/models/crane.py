@@ -112,6 +112,32 @@ class Crane(Plant):
             out.append((v - a) / pvals[5])
         return np.array(out)
 
+    def batch_rhs(self, P):
+        """``rhs_numeric`` vectorised over the columns of X (n, N) and P (n_params, N)."""
+        L1, L2, m1, m2, g = (np.asarray(P[i], float) for i in range(5))
+        M = m1 + m2
+        inv_tau = 1.0 / np.asarray(P[5], float) if self.lag else None
+
+        def rhs(X, v):
+            th1, th2, w1, w2 = X[0], X[1], X[2], X[3]
+            a = X[6] if self.lag else v
+            d1, d2 = w1, w1 + w2
+            cd, sd = np.cos(th2), -np.sin(th2)  # phi1 - phi2 = -th2
+            p1, p2 = th1, th1 + th2
+            a12, a21 = m2 * L2 * cd, L1 * cd
+            b1 = -M * np.cos(p1) * a - m2 * L2 * sd * d2 * d2 - M * g * np.sin(p1)
+            b2 = -np.cos(p2) * a + L1 * sd * d1 * d1 - g * np.sin(p2)
+            det = M * L1 * L2 - a12 * a21
+            dd1 = (b1 * L2 - a12 * b2) / det
+            dd2 = (M * L1 * b2 - a21 * b1) / det
+            out = np.empty_like(X)
+            out[0], out[1], out[2], out[3] = w1, w2, dd1, dd2 - dd1
+            out[4], out[5] = X[5], a
+            if self.lag:
+                out[6] = (v - a) * inv_tau
+            return out
+        return rhs
+
     def sway_numeric(self, x, name, pvals, reference=None):
         x = np.asarray(x)
         ref = pvals if reference is None else reference

@@ -79,6 +79,23 @@ class Joint(Plant):
             out.append((v - u) / pvals[3])
         return np.array(out)
 
+    def batch_rhs(self, P):
+        """``rhs_numeric`` vectorised over the columns of X (n, N) and P (n_params, N)."""
+        J1, J2, k = (np.asarray(P[i], float) for i in range(3))
+        inv_tau = 1.0 / np.asarray(P[3], float) if self.lag else None
+
+        def rhs(X, v):
+            d = X[1] - X[0]
+            spring = k * d + k * d**3
+            u = X[4] if self.lag else v
+            out = np.empty_like(X)
+            out[0], out[1] = X[2], X[3]
+            out[2], out[3] = (spring + u) / J1, -spring / J2
+            if self.lag:
+                out[4] = (v - u) * inv_tau
+            return out
+        return rhs
+
     def sway_numeric(self, x, name, pvals, reference=None):
         if name != "deflection":
             raise KeyError(name)
