@@ -3,6 +3,9 @@
     robust-traj plan SCENARIO [--robust NAME ...] [--nominal] [--beta B] [--gamma G]
                      [--u-max U] [--tf T] [--start X0] [--goal X1] [--set NAME=VALUE ...]
                      [--smooth] [--cost-form squared|paper] [--json] [--out FILE.csv]
+    robust-traj compare crane|beam|joint [--out DIR] [--json] [--points N]
+    robust-traj sweep crane|beam|joint [--profile LABEL] (--grid NAME=LO:HI:N ... |
+                     --monte-carlo N [--spread NAME=REL ...]) [--out DIR] [--workers N]
 
 Exit codes: 0 plan found and verified, 1 the solve failed, 2 bad input.
 """
@@ -13,6 +16,8 @@ import csv
 import json
 import math
 import sys
+
+import numpy as np
 
 from .errors import InputError, RobustTrajError
 
@@ -120,6 +125,47 @@ def _print_summary(out):
               f"({out['sensitivity_ratio_tf']:.2g} of max |S|)")
 
 
+def cmd_compare(args) -> int:
+    from .evaluation.compare import Comparison
+    cmp = Comparison(args.case, points=args.points).run()
+    rows = cmp.rows()
+    if args.out:
+        from pathlib import Path
+        from .evaluation.plots import comparison_figures
+        out = Path(args.out)
+        out.mkdir(parents=True, exist_ok=True)
+        (out / f"{args.case}_tables.md").write_text(cmp.markdown())
+        (out / f"{args.case}_rows.json").write_text(json.dumps(_json_safe({"rows": rows}),
+                                                               indent=2))
+        figures = comparison_figures(cmp, out)
+    if args.json:
+        print(json.dumps(_json_safe({"rows": rows}), indent=2))
+    else:
+        print(cmp.markdown())
+        if args.out:
+            print(f"wrote {args.out}/{args.case}_tables.md, {args.case}_rows.json and "
+                  f"{len(figures)} figures")
+    return 0
+
+
+def cmd_sweep(args) -> int:
+    from .evaluation.sweeps import run_sweep, write_outputs
+    res = run_sweep(args.case, args.profile, grid=args.grid or (),
+                    montecarlo=args.monte_carlo or 0, spread=args.spread or (),
+                    sway=args.sway, seed=args.seed, workers=args.workers, dt=args.dt,
+                    progress=not args.quiet)
+    files = write_outputs(res, args.out) if args.out else []
+    scale, unit = (1e3, "mm") if res.unit == "m" else (1.0, res.unit)
+    for key in ("transient_peak", "residual_peak"):
+        v = res.values[key] * scale
+        print(f"{res.profile}, {key.replace('_', ' ')} '{res.sway}' [{unit}]: "
+              f"min {v.min():.4g}, median {np.median(v):.4g}, p95 {np.percentile(v, 95):.4g}, "
+              f"max {v.max():.4g}")
+    print(f"{len(res.samples)} samples in {res.elapsed_s:.1f} s on {res.workers} workers"
+          + (f"; wrote {', '.join(files)}" if files else ""))
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     ap = argparse.ArgumentParser(prog="robust-traj", description="Robust rest-to-rest "
                                  "motion planning for underactuated machines.")
@@ -144,6 +190,31 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", metavar="FILE.csv", help="write the sampled profile")
     p.add_argument("--dt", type=float, default=0.001, help="sample period of --out, s")
     p.set_defaults(func=cmd_plan)
+
+    c = sub.add_parser("compare", help="the papers' comparisons: shapers vs TPBVP, tables "
+                       "and figures")
+    c.add_argument("case", choices=("crane", "beam", "joint"))
+    c.add_argument("--out", metavar="DIR", help="write tables (markdown, JSON) and PNG figures")
+    c.add_argument("--json", action="store_true", help='print {"rows": [...]}')
+    c.add_argument("--points", type=int, help="points of the sensitivity curves")
+    c.set_defaults(func=cmd_compare)
+
+    w = sub.add_parser("sweep", help="sensitivity curves / Monte Carlo of one profile")
+    w.add_argument("case", choices=("crane", "beam", "joint"))
+    w.add_argument("--profile", help="a row label of `compare` (default: the last one)")
+    w.add_argument("--grid", action="append", metavar="NAME=LO:HI:N",
+                   help="sweep a parameter (repeatable: the full grid)")
+    w.add_argument("--monte-carlo", type=int, metavar="N", help="N random samples")
+    w.add_argument("--spread", action="append", metavar="NAME=REL",
+                   help="uniform +-REL around nominal (default: every parameter but tau, "
+                   "g at 0.1)")
+    w.add_argument("--sway", help="sway measure (crane default: paper)")
+    w.add_argument("--seed", type=int, default=0)
+    w.add_argument("--workers", type=int, help="processes (default: all cores)")
+    w.add_argument("--dt", type=float, default=1e-3, help="output sample period, s")
+    w.add_argument("--out", metavar="DIR", help="write CSV and PNG")
+    w.add_argument("--quiet", action="store_true", help="no progress bar")
+    w.set_defaults(func=cmd_sweep)
     return ap
 
 

@@ -6,7 +6,9 @@ can be given by path.  Keys (all checked; unknown keys are errors):
     name, description, model, model_options, parameters,
     move: {start, goal, duration, duration_robust (optional)},
     planner: {robust, beta, gamma, u_max, cost_form, smooth},
-    evaluation: {residual_window, perturbation: {name: factor}, sample_period}
+    evaluation: {residual_window, perturbation: {name: factor}, sample_period,
+                 model_options (optional: the evaluation model's structure, e.g. more
+                 beam elements; the planning model's by default)}
 """
 from __future__ import annotations
 
@@ -24,7 +26,7 @@ _KEYS = {"name", "description", "model", "model_options", "parameters", "move", 
          "evaluation"}
 _MOVE = {"start", "goal", "duration", "duration_robust"}
 _PLANNER = {"robust", "beta", "gamma", "u_max", "cost_form", "smooth"}
-_EVAL = {"residual_window", "perturbation", "sample_period"}
+_EVAL = {"residual_window", "perturbation", "sample_period", "model_options"}
 
 
 def scenario_dirs() -> list[Path]:
@@ -68,9 +70,17 @@ class Scenario:
     residual_window: float = 3.0
     perturbation: dict = field(default_factory=dict)
     sample_period: float = 0.001
+    evaluation_options: dict | None = None
 
     def plant(self) -> Plant:
         return make_plant(self.model, **self.model_options)
+
+    def evaluation_plant(self) -> Plant:
+        """The model moves are evaluated on (``evaluation.model_options``; by default the
+        planning model)."""
+        if self.evaluation_options is None:
+            return self.plant()
+        return make_plant(self.model, **{**self.model_options, **self.evaluation_options})
 
     def duration_for(self, robust) -> float:
         """The move time: ``duration_robust`` for a robust plan when the scenario has one."""
@@ -143,8 +153,12 @@ def load_scenario(name_or_path: str) -> Scenario:
                       for k, v in (ev.get("perturbation") or {}).items()},
         sample_period=_number(ev.get("sample_period", 0.001), "evaluation.sample_period",
                               positive=True),
+        evaluation_options=ev.get("model_options"),
     )
+    if sc.evaluation_options is not None and not isinstance(sc.evaluation_options, dict):
+        raise InputError(f"{where}.evaluation.model_options", "must be a mapping")
     plant = sc.plant()  # checks the model name and options
+    sc.evaluation_plant()
     plant.parameter_vector(sc.parameters)  # checks names and values
     for name in list(sc.robust) + list(sc.perturbation):
         plant.parameter(name)

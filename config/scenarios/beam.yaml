@@ -12,3 +12,4 @@ evaluation:
   residual_window: 2.0
   perturbation: {m_p: 1.5}      # the paper's m_p + 50 %
   sample_period: 0.001
+  model_options: {elements: 2}   # the paper evaluates on a two-element model

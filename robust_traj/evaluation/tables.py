@@ -1,0 +1,71 @@
+"""Markdown tables shaped like the papers' Tables 1-4 (and a joint table for the 2016
+paper), with the paper's printed value beside each of ours where the paper has one:
+``ours (paper)``."""
+from __future__ import annotations
+
+
+def _fmt(x, digits=3):
+    from .compare import fmt
+    return fmt(x, digits)
+
+
+def _cell(ours, paper, digits=3):
+    if paper is None:
+        return _fmt(ours, digits)
+    return f"{_fmt(ours, digits)} ({_fmt(paper, digits)})"
+
+
+def comparison_tables(cmp) -> str:
+    from .compare import PAPER
+    paper = PAPER.get(cmp.case, {})
+    plant = cmp.eval_plant
+    lines = [f"# {cmp.case}: {cmp.sc.description}", ""]
+    lines.append(f"Planning model `{cmp.plant.structure}`, evaluation model "
+                 f"`{plant.structure}`; modes (rad/s): "
+                 + ", ".join(f"{w:.4g}" for w, _ in cmp.modes)
+                 + f"; residual window {cmp.window:g} s after tf; perturbed: "
+                 + ", ".join(f"{k} x {v:g}" for k, v in cmp.sc.perturbation.items())
+                 + ". Cells: ours (paper).")
+    lines.append("")
+    unit = plant.input_unit
+    jerk_unit = unit.replace("s^2", "s^3") if unit.endswith("s^2") else f"{unit}/s"
+    lines += [f"## Reference ({cmp.plant.input_name}) and actual input", "",
+              f"| Test | v max [{unit}] | v RMS [{unit}] | jerk max [{jerk_unit}] | "
+              f"jerk RMS [{jerk_unit}] | actual max [{unit}] | actual RMS [{unit}] | "
+              "shaper delay [s] |", "|---|---|---|---|---|---|---|---|"]
+    ta = paper.get("table_a", {})
+    for ev in cmp.results:
+        p = ta.get(ev.label, (None,) * 4)
+        m = ev.metrics
+        lines.append(f"| {ev.label} | {_cell(m['v_max'], p[0])} | {_cell(m['v_rms'], p[1])} | "
+                     f"{_cell(m['jerk_max'], p[2])} | {_cell(m['jerk_rms'], p[3])} | "
+                     f"{_fmt(m.get('a_max'))} | {_fmt(m.get('a_rms'))} | {_fmt(ev.delay)} |")
+    ts = paper.get("table_s", {})
+    for name in cmp.measures():
+        sw = plant.sways[name]
+        scale, u = (1e3, "mm") if sw.unit == "m" else (1.0, sw.unit)
+        lines += ["", f"## Sway `{name}` [{u}]: {sw.label}", "",
+                  f"| Test | Transient peak | Transient RMS | Residual peak | "
+                  f"Residual peak, perturbed | Residual p-p, perturbed |",
+                  "|---|---|---|---|---|---|"]
+        use_paper = name == "paper" or (cmp.case == "beam")
+        for ev in cmp.results:
+            a, b = cmp.sway_figures(ev, name, 0), cmp.sway_figures(ev, name, 1)
+            p = ts.get(ev.label, (None,) * 4) if use_paper else (None,) * 4
+            lines.append(f"| {ev.label} | {_cell(a['transient_peak'] * scale, p[0])} | "
+                         f"{_cell(a['transient_rms'] * scale, p[1])} | "
+                         f"{_cell(a['residual_peak'] * scale, p[2])} | "
+                         f"{_cell(b['residual_peak'] * scale, p[3])} | "
+                         f"{_fmt(b['residual_p2p'] * scale, 4)} |")
+    if cmp.case == "joint":
+        p2p = paper.get("p2p_perturbed", {})
+        lines += ["", "## Residual energy E = T + k (d^2/2 + d^4/4) at tf [J]", "",
+                  "| Test | duration [s] | E nominal | E perturbed | "
+                  "residual p-p perturbed [rad] (paper) |", "|---|---|---|---|---|"]
+        for ev in cmp.results:
+            b = cmp.sway_figures(ev, "deflection", 1)
+            lines.append(f"| {ev.label} | {ev.ref.duration:g} | "
+                         f"{cmp.residual_energy(ev, 0):.3e} | {cmp.residual_energy(ev, 1):.3e} | "
+                         f"{_cell(b['residual_p2p'], p2p.get(ev.label), 4)} |")
+    lines.append("")
+    return "\n".join(lines)

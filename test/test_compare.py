@@ -1,0 +1,149 @@
+"""The papers' comparisons: the crane's Table 2 shaper rows, the TPBVP checks of issue 3,
+the JSON schema of `compare`, the joint and beam tables, sweeps."""
+import json
+
+import numpy as np
+import pytest
+
+from robust_traj.cli import main
+from robust_traj.evaluation.compare import PAPER, Comparison
+from robust_traj.models import Beam, Crane, Joint
+from robust_traj.scenarios import load_scenario
+
+REQUIRED = {"profile", "metric", "v_max", "v_rms", "jerk_max", "jerk_rms", "transient_peak_mm",
+            "transient_rms_mm", "residual_peak_mm", "residual_peak_perturbed_mm"}
+
+
+@pytest.fixture(scope="module")
+def crane(planner):
+    return Comparison("crane", planner=planner, points=2).run()
+
+
+def rows_by(cmp, metric):
+    return {r["profile"]: r for r in cmp.rows() if r["metric"] == metric}
+
+
+@pytest.mark.parametrize("label", ["NZV, harmonic", "NZV, poly5", "ZVD, harmonic",
+                                   "ZVD, poly5"])
+def test_crane_table2_shaper_rows_in_the_papers_measure(crane, label):
+    row = rows_by(crane, "paper")[label]
+    peak, rms, _, perturbed = PAPER["crane"]["table_s"][label]
+    assert row["transient_peak_mm"] == pytest.approx(peak, rel=0.02)
+    assert row["transient_rms_mm"] == pytest.approx(rms, rel=0.02)
+    assert row["residual_peak_perturbed_mm"] == pytest.approx(perturbed, rel=0.05)
+    assert row["v_max"] == pytest.approx(PAPER["crane"]["table_a"][label][0], rel=0.01)
+
+
+def test_crane_tpbvp_checks(crane):
+    """beta=0: residual with L1 + 20 % no larger than the ZVD rows', transient peak below
+    them; beta = 20, 50: transient peak below both ZVD rows and residual with L1 + 20 % at
+    most half of the better NZV row's (the paper's measure)."""
+    r = rows_by(crane, "paper")
+    zvd = [r["ZVD, harmonic"], r["ZVD, poly5"]]
+    nzv_best = min(r["NZV, harmonic"]["residual_peak_perturbed_mm"],
+                   r["NZV, poly5"]["residual_peak_perturbed_mm"])
+    b0 = r["TPBVP, beta=0"]
+    assert b0["residual_peak_perturbed_mm"] <= min(z["residual_peak_perturbed_mm"] for z in zvd)
+    assert b0["transient_peak_mm"] < min(z["transient_peak_mm"] for z in zvd)
+    for label in ("TPBVP, beta=20", "TPBVP, beta=50"):
+        assert r[label]["transient_peak_mm"] < min(z["transient_peak_mm"] for z in zvd)
+        assert r[label]["residual_peak_perturbed_mm"] <= 0.5 * nzv_best
+    for label in ("TPBVP, beta=0", "TPBVP, beta=20", "TPBVP, beta=50"):
+        assert r[label]["residual_peak_mm"] < 1e-3  # nominal plant: re-simulated, ~0
+
+
+def test_crane_rows_have_both_measures_labelled(crane):
+    rows = crane.rows()
+    assert len(rows) == 14
+    assert {r["metric"] for r in rows} == {"paper", "physical"}
+    phys, pap = rows_by(crane, "physical"), rows_by(crane, "paper")
+    for label in pap:  # the physical sway of mass 2 is 1.6-1.75x the paper's measure
+        assert 1.3 < phys[label]["transient_peak_mm"] / pap[label]["transient_peak_mm"] < 2.0
+    md = crane.markdown()
+    assert "| NZV, harmonic |" in md and "Transient peak" in md and "(12.798)" in md
+
+
+def test_compare_json_schema(capsys):
+    assert main(["compare", "joint", "--json", "--points", "3"]) == 0
+    data = json.loads(capsys.readouterr().out)
+    assert set(data) == {"rows"}
+    rows = data["rows"]
+    assert [r["profile"] for r in rows] == ["nominal", "nominal bounded", "robust",
+                                            "robust bounded"]
+    for r in rows:
+        assert REQUIRED <= set(r)
+        assert r["metric"] == "physical" and r["sway"] == "deflection"
+        assert r["sway_unit"] == "rad" and r["transient_peak_mm"] is None
+        assert r["residual_energy"] < 1e-12 < r["residual_energy_perturbed"]
+    nom, rob = rows[0], rows[2]
+    # robustness to k: a 30 % stiffer spring leaves far less (2016 paper: 3.4x)
+    assert rob["residual_p2p_perturbed"] < nom["residual_p2p_perturbed"] / 3
+    assert rows[1]["v_max"] == pytest.approx(2.5, abs=1e-6)
+
+
+def test_compare_writes_tables_and_figures(tmp_path, capsys):
+    assert main(["compare", "joint", "--out", str(tmp_path), "--points", "3"]) == 0
+    names = {p.name for p in tmp_path.iterdir()}
+    assert {"joint_tables.md", "joint_rows.json", "joint_residual_energy.png",
+            "joint_profiles.png"} <= names
+    assert "Residual energy" in (tmp_path / "joint_tables.md").read_text()
+
+
+@pytest.mark.parametrize("argv,msg", [
+    (["compare", "tower"], "invalid choice"),
+    (["sweep", "crane", "--grid", "L9=0:1:3"], "L9"),
+    (["sweep", "crane", "--grid", "L1=0.4:0.5:1"], "N must be"),
+    (["sweep", "crane", "--profile", "ZV, cubic", "--monte-carlo", "3"], "unknown profile"),
+    (["sweep", "crane"], "either"),
+])
+def test_bad_input_exits_2(argv, msg, capsys):
+    try:
+        code = main(argv)
+    except SystemExit as exc:  # argparse
+        code = exc.code
+    assert code == 2
+    assert msg in capsys.readouterr().err
+
+
+def test_evaluation_model_and_batch_rhs():
+    sc = load_scenario("beam")
+    assert sc.plant().elements == 1 and sc.evaluation_plant().elements == 2
+    rng = np.random.default_rng(0)
+    for plant in (Crane(), Beam(2), Joint(), Joint(lag=True)):
+        p = plant.parameter_vector()
+        P = np.tile(p, (4, 1)) * rng.uniform(0.9, 1.1, size=(4, len(p)))
+        X = rng.normal(scale=0.3, size=(plant.n_states, 4))
+        got = plant.batch_rhs(P.T)(X, 0.7)
+        want = np.stack([plant.rhs_numeric(X[:, k], 0.7, P[k]) for k in range(4)], axis=1)
+        assert np.allclose(got, want, rtol=1e-12, atol=1e-9)
+
+
+def test_sweep_grid_on_two_spawned_workers(tmp_path):
+    from robust_traj.evaluation.sweeps import run_sweep, write_outputs
+    res = run_sweep("crane", "NZV, harmonic", grid=["L1=0.376:0.564:3"], workers=2,
+                    chunk=2, progress=False)
+    assert res.samples[:, 0].tolist() == pytest.approx([0.376, 0.47, 0.564])
+    r = res.values["residual_peak"]
+    assert r[1] < 0.1 * min(r[0], r[2])  # the nominal L1 is the shaper's design point
+    files = write_outputs(res, tmp_path)
+    assert len(open(files[0]).read().splitlines()) == 4
+
+
+def test_monte_carlo_is_seeded():
+    from robust_traj.evaluation.sweeps import run_sweep
+    a = run_sweep("joint", "nominal", montecarlo=4, seed=3, workers=1, progress=False, dt=0.01)
+    b = run_sweep("joint", "nominal", montecarlo=4, seed=3, workers=1, progress=False, dt=0.01)
+    assert np.array_equal(a.samples, b.samples) and a.names == ["J1", "J2", "k"]
+    assert np.all(np.abs(a.samples / [1, 1, 1] - 1) <= 0.1)
+
+
+@pytest.mark.slow
+def test_beam_table(planner):
+    cmp = Comparison("beam", planner=planner, points=2).run()
+    r = {row["profile"]: row for row in cmp.rows()}
+    assert len(r) == 7
+    assert r["ZVD, poly5"]["v_max"] == pytest.approx(12.824, rel=0.01)
+    assert r["NZV, harmonic"]["v_max"] == pytest.approx(3.422, rel=0.01)
+    for label in ("TPBVP, beta=0", "TPBVP, beta=20", "TPBVP, beta=50"):
+        assert r[label]["residual_peak_perturbed_mm"] < 0.5 * r["NZV, harmonic"][
+            "residual_peak_perturbed_mm"]
