@@ -105,8 +105,8 @@ def test_plant_simulator_executes_a_plan_like_the_offline_simulation(planner):
     # offline: the planning model's plan, but simulated on the two-element plant
     plan = out.plan
     ref = sway_peaks(plant2, pv, plan, 2.0, "tip")
-    assert first.figures.transient_peak == pytest.approx(ref["transient_peak"], rel=1e-3)
-    assert first.figures.residual_peak == pytest.approx(ref["residual_peak"], rel=1e-2)
+    assert first.figures['tip'].transient_peak == pytest.approx(ref["transient_peak"], rel=1e-3)
+    assert first.figures['tip'].residual_peak == pytest.approx(ref["residual_peak"], rel=1e-2)
     assert sim.reset(0.0) == 0 and not sim.busy
 
 

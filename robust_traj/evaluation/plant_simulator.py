@@ -16,13 +16,13 @@ puts the plant back at rest (an undamped crane never settles by itself).
 from __future__ import annotations
 
 from collections import deque
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
 from ..errors import InputError
 from ..models.base import Plant
-from .move_monitor import MoveFigures, MoveMonitor
+from .move_monitor import MoveMonitor
 from .stepper import FixedStepPlant
 from .trajectory import SampledReference, TrajectorySamples, acceleration_driven
 
@@ -31,17 +31,17 @@ from .trajectory import SampledReference, TrajectorySamples, acceleration_driven
 class Move:
     reference: SampledReference
     plan_id: str
-    sway: str
     start: float = float("nan")
-    monitor: MoveMonitor | None = None
+    monitors: dict = field(default_factory=dict)  # sway name -> MoveMonitor
     k: int = 0  # next trajectory interval
 
 
 @dataclass
 class FinishedMove:
+    """A move's figures for every sway measure of the plant."""
+
     plan_id: str
-    sway: str
-    figures: MoveFigures
+    figures: dict  # sway name -> MoveFigures
 
 
 class PlantSimulator:
@@ -72,7 +72,7 @@ class PlantSimulator:
     def busy(self) -> bool:
         return self.active is not None or bool(self.queue)
 
-    def submit(self, samples: TrajectorySamples, plan_id: str = "", sway: str = "") -> str:
+    def submit(self, samples: TrajectorySamples, plan_id: str = "") -> str:
         """Queue a trajectory; returns "started" or "queued (n ahead)".  InputError when the
         points cannot be executed or the queue is full."""
         if self.use_effort and samples.effort is None:
@@ -84,12 +84,9 @@ class PlantSimulator:
         if abs(samples.t[0]) > 1e-9:
             raise InputError("trajectory", f"must start at time_from_start 0, "
                                            f"not {samples.t[0]}")
-        sway = sway or self.plant.cost_sway
-        if sway not in self.plant.sways:
-            raise InputError("sway", f"unknown sway measure {sway!r}")
         if len(self.queue) >= self.queue_size:
             raise InputError("trajectory", f"queue full ({self.queue_size} waiting)")
-        move = Move(SampledReference(samples, self.use_effort), plan_id, sway)
+        move = Move(SampledReference(samples, self.use_effort), plan_id)
         ahead = len(self.queue) + (self.active is not None)
         self.queue.append(move)
         if self.active is None:
@@ -109,9 +106,14 @@ class PlantSimulator:
     def _start_next(self):
         move = self.queue.popleft()
         move.start = self.t
-        move.monitor = MoveMonitor(self.t, move.reference.end, self.window)
-        move.monitor.add(self.t, self.sways()[move.sway])
+        move.monitors = {n: MoveMonitor(self.t, move.reference.end, self.window)
+                         for n in self.plant.sways}
+        self._record(move)
         self.active = move
+
+    def _record(self, move: Move):
+        for name, value in self.sways().items():
+            move.monitors[name].add(self.t, value)
 
     def step(self) -> list[FinishedMove]:
         """Advance one segment; returns the moves whose residual window ended."""
@@ -128,9 +130,11 @@ class PlantSimulator:
             self.x = self.stepper.advance(self.x, np.zeros(4), self.idle_step)
             self.t += self.idle_step
         if move is not None:
-            move.monitor.add(self.t, self.sways()[move.sway])
-            if move.k >= len(ref.coefficients) and move.monitor.finished(self.t):
-                done.append(FinishedMove(move.plan_id, move.sway, move.monitor.figures()))
+            self._record(move)
+            first = next(iter(move.monitors.values()))
+            if move.k >= len(ref.coefficients) and first.finished(self.t):
+                done.append(FinishedMove(move.plan_id, {n: m.figures() for n, m in
+                                                        move.monitors.items()}))
                 self.active = None
                 if self.queue:
                     self._start_next()

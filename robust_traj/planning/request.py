@@ -19,7 +19,8 @@ import numpy as np
 
 from ..errors import InputError, check_number
 from ..evaluation.trajectory import TrajectorySamples, sample_plan
-from ..evaluation.verify import sway_peaks
+from ..evaluation.simulate import simulate_batch
+from ..evaluation.verify import plan_reference
 from ..models.base import Plant
 from ..scenarios import Scenario
 from .planner import Planner
@@ -159,21 +160,34 @@ def resolve_request(req: MotionRequest, scenarios: dict) -> ResolvedRequest:
 
 
 def predict(plant: Plant, plan: PlanResult, sway: str, window: float,
-            perturbation: float = PERTURBATION) -> dict:
-    """Re-simulated figures of a plan: on the planning model, and with each uncertain
-    parameter scaled by 1 -+ ``perturbation`` (labels like ``"L1*1.2"``)."""
+            perturbation: float = PERTURBATION, dt: float = 2.5e-4) -> dict:
+    """Re-simulated figures of a plan (solve_ivp, DOP853, rtol 1e-10): on the planning
+    model, and with each uncertain parameter scaled by 1 -+ ``perturbation`` (labels like
+    ``"L1*1.2"``), all plants in one batched integration.  The sway of a perturbed plant
+    is measured as on the planning model (``reference``: the paper's crane measure uses
+    the nominal lengths)."""
     pvals = plant.parameter_vector(plan.parameters)
-    nominal = sway_peaks(plant, pvals, plan, window, sway)
-    perturbed = {}
+    rows, labels = [pvals], []
     for name in plan.robust:
         for factor in (1.0 - perturbation, 1.0 + perturbation):
             changed = dict(plan.parameters)
             changed[name] *= factor
-            p1 = plant.parameter_vector(changed)
-            perturbed[f"{name}*{factor:g}"] = sway_peaks(
-                plant, p1, plan, window, sway, reference=pvals)["residual_peak"]
-    return {"peak": nominal["transient_peak"], "rms": nominal["transient_rms"],
-            "residual": nominal["residual_peak"], "perturbed": perturbed}
+            rows.append(plant.parameter_vector(changed))
+            labels.append(f"{name}*{factor:g}")
+    P = np.array(rows)
+    x0 = plant.rest_state(plan.start, pvals)
+    t, S = simulate_batch(
+        plant, P, plan_reference(plan), plan.duration, t_end=plan.duration + window, x0=x0,
+        dt=dt, outputs=lambda X: np.stack([plant.sway_numeric(X[i], sway, P[i], pvals)
+                                           for i in range(len(P))])[:, None, :])
+    s = S[:, 0, :]
+    during = t <= plan.duration + 1e-12
+    after = t >= plan.duration - 1e-12
+    residual = np.max(np.abs(s[:, after]), axis=1)
+    return {"peak": float(np.max(np.abs(s[0, during]))),
+            "rms": float(np.sqrt(np.mean(s[0, during] ** 2))),
+            "residual": float(residual[0]),
+            "perturbed": {k: float(r) for k, r in zip(labels, residual[1:])}}
 
 
 def plan_motion(planner: Planner, req: MotionRequest, scenarios: dict,

@@ -1,6 +1,8 @@
 """Conversions between the core's objects and ROS messages (no logic of their own)."""
 from __future__ import annotations
 
+from array import array
+
 import numpy as np
 from builtin_interfaces.msg import Duration
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
@@ -43,6 +45,44 @@ def duration_msg(t: float) -> Duration:
     return Duration(sec=sec, nanosec=nanosec)
 
 
+def _point_fast(pos, vel, acc, eff, sec, nanosec):
+    """A JointTrajectoryPoint filled through its slots: the generated setters check and
+    convert every field, which for thousands of points costs more than the solve's
+    sampling.  ``_FAST_POINTS`` is only True when this gives the same message as the
+    public constructor (checked once at import)."""
+    d = Duration.__new__(Duration)
+    d._sec, d._nanosec, d._check_fields = sec, nanosec, False
+    p = JointTrajectoryPoint.__new__(JointTrajectoryPoint)
+    p._positions = array("d", (pos,))
+    p._velocities = array("d", (vel,))
+    p._accelerations = array("d", (acc,))
+    p._effort = array("d", () if eff is None else (eff,))
+    p._time_from_start = d
+    p._check_fields = False
+    return p
+
+
+def _point_public(pos, vel, acc, eff, sec, nanosec):
+    return JointTrajectoryPoint(positions=[pos], velocities=[vel], accelerations=[acc],
+                                effort=[] if eff is None else [eff],
+                                time_from_start=Duration(sec=sec, nanosec=nanosec))
+
+
+def _fast_points_work() -> bool:
+    try:
+        from rclpy.serialization import deserialize_message, serialize_message
+        args = (0.25, -1.5, 3.0, 0.5, 2, 125)
+        a, b = _point_fast(*args), _point_public(*args)
+        # (the serialised bytes may differ in their alignment padding)
+        return a == b and deserialize_message(serialize_message(a),
+                                              JointTrajectoryPoint) == b
+    except Exception:  # noqa: BLE001 - another message layout: use the public path
+        return False
+
+
+_FAST_POINTS = _fast_points_work()
+
+
 def trajectory_msg(samples: TrajectorySamples, joint_name: str, stamp=None,
                    frame_id: str = "") -> JointTrajectory:
     """One-joint JointTrajectory of ``samples`` (``effort`` only when torque-driven)."""
@@ -51,18 +91,19 @@ def trajectory_msg(samples: TrajectorySamples, joint_name: str, stamp=None,
         msg.header.stamp = stamp
     msg.header.frame_id = frame_id
     msg.joint_names = [joint_name]
-    eff = samples.effort
-    points = []
-    for k, t in enumerate(samples.t.tolist()):
-        pt = JointTrajectoryPoint()
-        pt.positions = [float(samples.positions[k])]
-        pt.velocities = [float(samples.velocities[k])]
-        pt.accelerations = [float(samples.accelerations[k])]
-        if eff is not None:
-            pt.effort = [float(eff[k])]
-        pt.time_from_start = duration_msg(t)
-        points.append(pt)
-    msg.points = points
+    t = np.asarray(samples.t, float)
+    sec = np.floor(t).astype(np.int64)
+    nanosec = np.round((t - sec) * 1e9).astype(np.int64)
+    carry = nanosec >= 1_000_000_000
+    sec[carry] += 1
+    nanosec[carry] -= 1_000_000_000
+    eff = [None] * len(t) if samples.effort is None else np.asarray(samples.effort).tolist()
+    make = _point_fast if _FAST_POINTS else _point_public
+    msg.points = [make(p, v, a, e, s, n) for p, v, a, e, s, n in zip(
+        np.asarray(samples.positions, float).tolist(),
+        np.asarray(samples.velocities, float).tolist(),
+        np.asarray(samples.accelerations, float).tolist(), eff, sec.tolist(),
+        nanosec.tolist())]
     return msg
 
 

@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import itertools
 import os
+import queue
 import socket
 import threading
 
@@ -71,7 +72,9 @@ class PlannerNode(Node):
         self.planner = Planner()
         self._ids = itertools.count(1)
         self._id_prefix = f"{socket.gethostname()}-{os.getpid()}"
-        self._publish_lock = threading.Lock()
+        self._plans = queue.Queue()
+        self._publisher = threading.Thread(target=self._publish_plans, name="plans",
+                                           daemon=True)
         qos = QoSProfile(depth=int(gp("plan_history")),
                          durability=DurabilityPolicy.TRANSIENT_LOCAL,
                          reliability=ReliabilityPolicy.RELIABLE)
@@ -81,9 +84,24 @@ class PlannerNode(Node):
         self.service = self.create_service(PlanMotion, gp("service_name"), self.on_request,
                                            qos_profile=SERVICE_QOS,
                                            callback_group=ReentrantCallbackGroup())
+        self._publisher.start()
         self.get_logger().info(
             f"serving {self.service.srv_name} for plants {', '.join(sorted(self.scenarios))};"
             f" plans on {self.plan_pub.topic_name}")
+
+    def _publish_plans(self):
+        while True:
+            msg = self._plans.get()
+            if msg is None:
+                return
+            try:
+                self.plan_pub.publish(msg)
+            except Exception as exc:  # noqa: BLE001 - e.g. during shutdown
+                self.get_logger().warn(f"plan {msg.plan_id} not published: {exc!r}")
+
+    def stop(self):
+        self._plans.put(None)
+        self._publisher.join(timeout=5.0)
 
     def on_request(self, request, response):
         try:
@@ -135,8 +153,8 @@ class PlannerNode(Node):
                   "perturbed_residual_sway"):
             setattr(msg, f, getattr(response, f))
         msg.predicted_rms_sway = float(result.predicted_rms)
-        with self._publish_lock:
-            self.plan_pub.publish(msg)
+        # published after the response is sent (off the caller's critical path)
+        self._plans.put(msg)
         self.get_logger().info(f"plan {plan_id}: {result.message} "
                                f"({result.solve_time * 1e3:.0f} ms)")
         return response
@@ -155,6 +173,7 @@ def main(args=None):
         pass
     finally:
         if node is not None:
+            node.stop()
             node.destroy_node()
         if rclpy.ok():
             rclpy.shutdown()

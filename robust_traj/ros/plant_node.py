@@ -134,9 +134,7 @@ class PlantNode(Node):
         try:
             samples = samples_from_msg(msg)
             with self.lock:
-                plan = self.plans.get(plan_id)
-                sway = plan.sway_name if plan is not None else ""
-                status = self.sim.submit(samples, plan_id, sway)
+                status = self.sim.submit(samples, plan_id)
                 start = self.sim.position
         except (ValueError, InputError) as exc:
             self.get_logger().error(f"trajectory {plan_id or '(no id)'} refused: {exc}")
@@ -210,21 +208,24 @@ class PlantNode(Node):
         self.state_pub.publish(js)
 
     def publish_summary(self, done: FinishedMove):
-        f = done.figures
-        unit = self.plant.sways[done.sway].unit
+        with self.lock:
+            plan = self.plans.get(done.plan_id)
+        # the plan's sway measure when the plan is known, else the plant's default
+        sway = plan.sway_name if plan is not None and plan.sway_name in done.figures \
+            else self.plant.cost_sway
+        f = done.figures[sway]
+        unit = self.plant.sways[sway].unit
         msg = MoveSummary()
         msg.header.stamp = self.stamp(f.start + f.duration + f.window)
         msg.plan_id = done.plan_id
         msg.plant = self.scenario.name
         msg.parameter_names = list(self.params)
         msg.parameter_values = [float(v) for v in self.params.values()]
-        msg.sway_name, msg.sway_unit = done.sway, unit
+        msg.sway_name, msg.sway_unit = sway, unit
         msg.start_time, msg.duration, msg.residual_window = f.start, f.duration, f.window
         msg.transient_peak_sway = f.transient_peak
         msg.transient_rms_sway = f.transient_rms
         msg.residual_peak_sway = f.residual_peak
-        with self.lock:
-            plan = self.plans.get(done.plan_id)
         note = ""
         if plan is not None:
             msg.has_prediction = True
@@ -236,7 +237,7 @@ class PlantNode(Node):
                     f"{plan.predicted_worst_residual_sway:.3g})")
         self.summary_pub.publish(msg)
         self.get_logger().info(
-            f"move {done.plan_id or '(no id)'} done: {done.sway} sway transient peak "
+            f"move {done.plan_id or '(no id)'} done: {sway} sway transient peak "
             f"{f.transient_peak:.4g} {unit}, RMS {f.transient_rms:.4g} {unit}, residual peak "
             f"{f.residual_peak:.4g} {unit} over {f.window:g} s{note}")
 
