@@ -35,6 +35,7 @@ test-all: venv
 
 bench: venv
 	$(PY) bench/planner.py
+	$(PY) bench/service.py
 
 clean:
 	rm -rf $(VENV) build install log demo_output

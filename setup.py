@@ -28,5 +28,6 @@ setup(
         "robust-traj = robust_traj.cli:main",
         "planner_node = robust_traj.ros.planner_node:main",
         "plant_node = robust_traj.ros.plant_node:main",
+        "execute_plan = robust_traj.ros.execute_plan:main",
     ]},
 )

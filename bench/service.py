@@ -10,7 +10,8 @@ sampling and the re-simulated predictions, exactly what the node runs) REPEATS t
 median; and the node's own ``solve_time`` (the same work, timed inside the node) is
 reported too.  The service's cost is round trip minus the node's ``solve_time`` (the
 transport and the messages: building the 3001-point trajectory and the Plan message,
-serialising, publishing the Plan, sending the response).
+serialising, publishing the Plan, sending the response, and this Python client
+deserialising the response into 3001 point objects, which is timed separately).
 
 Run from the repository root:  .venv/bin/python bench/service.py   (or: make bench)
 Target (issue "ROS 2: the planning service"): the service adds at most 20 ms.
@@ -90,6 +91,14 @@ def main() -> int:
             assert res.success, res.message
             inside.append(res.solve_time)
             points = len(res.trajectory.points)
+        # what this Python client alone pays per response: deserialising it
+        from rclpy.serialization import deserialize_message, serialize_message
+        raw = serialize_message(res)
+        deser = []
+        for _ in range(REPEATS):
+            t0 = time.perf_counter()
+            deserialize_message(raw, PlanMotion.Response)
+            deser.append(time.perf_counter() - t0)
     finally:
         node.destroy_node()
         rclpy.shutdown()
@@ -107,6 +116,10 @@ def main() -> int:
     print(f"{'service round trip':44} {med(trips) * 1e3:10.1f} {min(trips) * 1e3:8.1f}")
     print(f"{'round trip - solve_time (the service)':44} {med(overhead) * 1e3:10.1f} "
           f"{min(overhead) * 1e3:8.1f}")
+    print(f"{'  of which: this client deserialising':44} {med(deser) * 1e3:10.1f} "
+          f"{min(deser) * 1e3:8.1f}   ({len(raw) / 1e3:.0f} kB response)")
+    print(f"{'  the rest (node, transport)':44} "
+          f"{(med(overhead) - med(deser)) * 1e3:10.1f}")
     print(f"round_trip_over_in_process: {med(trips) / med(local):.3f}")
     print(f"planner_node exit code: {code}")
     print(f"service_adds_ms: {med(overhead) * 1e3:.1f}")

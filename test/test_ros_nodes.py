@@ -151,3 +151,29 @@ def test_twenty_concurrent_requests_are_all_answered(ros_system):
     assert all(r.success for r in results), [r.message for r in results if not r.success]
     assert first_quick["slow_done"] is False  # answered while the robust solve ran
     assert len({r.plan_id for r in results}) == 20
+
+
+def test_execute_plan_command_sends_a_published_plan(ros_system):
+    """`execute_plan PLAN_ID --wait` (the path from `ros2 service call` to a move) takes
+    the plan from the latched topic, the plant executes it and the summary is printed."""
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    from ros_support import ros_env
+    res = call(ros_system.node, ros_system.client, ros_system.request(plant="crane"))
+    assert res.success, res.message
+    exe = Path(sys.executable).parent / "execute_plan"
+    out = subprocess.run([str(exe), res.plan_id, "--wait", "--timeout", "60"],
+                         env=ros_env(ros_system.domain_id), capture_output=True, text=True,
+                         timeout=120)
+    assert out.returncode == 0, out.stdout + out.stderr
+    assert f"sent plan {res.plan_id}" in out.stdout
+    assert "residual peak" in out.stdout
+    summary = spin_until(ros_system.node, lambda: next(
+        (m for m in ros_system.summaries if m.plan_id == res.plan_id), None), 30)
+    assert summary is not None
+    missing = subprocess.run([str(exe), "no-such-plan", "--timeout", "3"],
+                             env=ros_env(ros_system.domain_id), capture_output=True,
+                             text=True, timeout=60)
+    assert missing.returncode == 1 and "no plan" in missing.stderr
