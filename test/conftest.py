@@ -51,10 +51,30 @@ class RosSystem:
         self.node.create_subscription(MoveSummary, "move_summary", self.summaries.append,
                                       latched)
         self.node.create_subscription(Plan, "plans", self.plans.append, latched)
+        from rclpy.qos import qos_profile_sensor_data
+        from sensor_msgs.msg import JointState
+
+        from robust_traj_interfaces.msg import Sway
+        self.sway, self.joint_states = [], []
+        self.node.create_subscription(Sway, "sway", self.sway.append, qos_profile_sensor_data)
+        self.node.create_subscription(JointState, "joint_states", self.joint_states.append,
+                                      qos_profile_sensor_data)
         if not self.client.wait_for_service(timeout_sec=20):
             raise RuntimeError("planner_node's service did not appear:\n"
                                + self.planner.output())
         self.PlanMotion = PlanMotion
+
+    def reset_plant(self):
+        """The plant at rest at its initial position, nothing queued: each move test
+        starts from the same state whatever ran before."""
+        from std_srvs.srv import Trigger
+
+        from ros_support import call
+        if not hasattr(self, "_reset"):
+            self._reset = self.node.create_client(Trigger, "reset")
+            assert self._reset.wait_for_service(timeout_sec=20)
+        res = call(self.node, self._reset, Trigger.Request(), timeout=30)
+        assert res.success, res.message
 
     def request(self, **fields):
         req = self.PlanMotion.Request()

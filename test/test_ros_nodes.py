@@ -75,6 +75,7 @@ def test_plant_node_matches_offline_simulation(ros_system):
                ros_system.request(plant="crane", uncertain_parameters=["L1"]))
     assert res.success, res.message
     before = len(ros_system.summaries)
+    ros_system.reset_plant()
     ros_system.trajectory_pub.publish(res.trajectory)
     summary = spin_until(ros_system.node, lambda: next(
         (m for m in ros_system.summaries[before:] if m.plan_id == res.plan_id), None), 60)
@@ -164,6 +165,7 @@ def test_execute_plan_command_sends_a_published_plan(ros_system):
     res = call(ros_system.node, ros_system.client, ros_system.request(plant="crane"))
     assert res.success, res.message
     exe = Path(sys.executable).parent / "execute_plan"
+    ros_system.reset_plant()
     out = subprocess.run([str(exe), res.plan_id, "--wait", "--timeout", "60"],
                          env=ros_env(ros_system.domain_id), capture_output=True, text=True,
                          timeout=120)
@@ -177,3 +179,38 @@ def test_execute_plan_command_sends_a_published_plan(ros_system):
                              env=ros_env(ros_system.domain_id), capture_output=True,
                              text=True, timeout=60)
     assert missing.returncode == 1 and "no plan" in missing.stderr
+
+
+def test_plant_streams_sway_and_joint_states(ros_system):
+    """During a move the plant publishes every sway measure with its unit and every
+    coordinate, stamped with simulation time."""
+    res = call(ros_system.node, ros_system.client, ros_system.request(plant="crane"))
+    assert res.success, res.message
+    ros_system.reset_plant()
+    n_sway, n_js = len(ros_system.sway), len(ros_system.joint_states)
+    ros_system.trajectory_pub.publish(res.trajectory)
+    spin_until(ros_system.node, lambda: any(m.plan_id == res.plan_id
+                                            for m in ros_system.summaries), 60)
+    sway = ros_system.sway[n_sway:]
+    js = ros_system.joint_states[n_js:]
+    assert len(sway) > 100 and len(js) > 100
+    assert list(sway[-1].names) == ["physical", "paper"] and list(sway[-1].units) == ["m", "m"]
+    assert list(js[-1].name) == ["th1", "th2", "cart"]
+    stamps = [m.header.stamp.sec + 1e-9 * m.header.stamp.nanosec for m in sway]
+    assert all(b > a for a, b in zip(stamps, stamps[1:]))
+    peak = max(abs(m.values[0]) for m in sway)
+    assert 0.02 < peak < 0.04  # the nominal plan's transient on the L1 + 20 % crane
+    assert max(m.actuated_position for m in sway) == pytest.approx(0.3, abs=1e-3)
+
+
+def test_plant_refuses_a_malformed_trajectory_and_keeps_running(ros_system):
+    from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
+    bad = JointTrajectory()
+    bad.joint_names = ["cart"]
+    bad.points = [JointTrajectoryPoint(positions=[0.0], velocities=[0.0],
+                                       accelerations=[0.0])]
+    bad.header.frame_id = "malformed-1"
+    ros_system.trajectory_pub.publish(bad)
+    assert spin_until(ros_system.node, lambda: "malformed-1 refused" in
+                      ros_system.plant.output(), 15), ros_system.plant.output()
+    assert ros_system.plant.alive()

@@ -6,7 +6,7 @@
 ``h_step * rho <= STEP_RHO`` with ``rho`` the spectral radius of the Jacobian at rest (the
 actuator lag ``1/tau`` or the highest beam mode): well inside RK4's stability region and
 accurate to about 1e-6 of the response.  The function is one CasADi SX expression per m,
-so a step costs one call.
+compiled to C and cached on disk, so a step costs one call.
 """
 from __future__ import annotations
 
@@ -16,6 +16,7 @@ import casadi as ca
 import numpy as np
 
 from ..models.base import Plant
+from ..planning.codegen import compile_functions
 
 STEP_RHO = 0.1
 
@@ -35,7 +36,9 @@ class FixedStepPlant:
     def substeps(self, h: float) -> int:
         return max(1, math.ceil(h * self.rho / STEP_RHO))
 
-    def _function(self, m: int) -> ca.Function:
+    def _function(self, m: int):
+        """(evaluate, x, c, h, out) for ``m`` substeps: the compiled function bound to
+        fixed numpy buffers (CasADi's buffer API: no conversion per call)."""
         if m not in self._functions:
             pl = self.plant
             f = ca.Function("f", [pl.x, pl.v, pl.p], [pl.f])
@@ -52,11 +55,24 @@ class FixedStepPlant:
                 k3 = f(x + dt / 2 * k2, v(s + dt / 2), p)
                 k4 = f(x + dt * k3, v(s + dt), p)
                 x = x + dt / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
-            self._functions[m] = ca.Function(f"advance{m}", [x0, c, h, p], [x],
-                                             {"cse": True})
+            fun = ca.Function(f"advance{m}", [x0, c, h, p], [x], {"cse": True})
+            # compiled to C once and cached on disk (planning.codegen); interpreted
+            # when there is no compiler
+            (fun,), _ = compile_functions([fun], f"{pl.name}_{pl.n_states}_advance{m}")
+            buf, evaluate = fun.buffer()
+            arrays = (np.zeros(pl.n_states), np.zeros(4), np.zeros(1), self.pvals.copy(),
+                      np.zeros(pl.n_states))
+            for i, a in enumerate(arrays[:4]):
+                buf.set_arg(i, memoryview(a))
+            buf.set_res(0, memoryview(arrays[4]))
+            self._functions[m] = (buf, evaluate, *arrays)
         return self._functions[m]
 
     def advance(self, x, coefficients, h: float) -> np.ndarray:
         """The state after an interval of length ``h`` under the cubic ``coefficients``."""
-        fun = self._function(self.substeps(h))
-        return np.array(fun(x, coefficients, h, self.pvals)).ravel()
+        _, evaluate, xb, cb, hb, _, out = self._function(self.substeps(h))
+        xb[:] = x
+        cb[:] = coefficients
+        hb[0] = h
+        evaluate()
+        return out.copy()
