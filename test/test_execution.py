@@ -8,7 +8,7 @@ import pytest
 from robust_traj.errors import InputError
 from robust_traj.evaluation.move_monitor import MoveMonitor
 from robust_traj.evaluation.plant_simulator import PlantSimulator
-from robust_traj.evaluation.trajectory import SampledReference, TrajectorySamples, sample_plan
+from robust_traj.evaluation.trajectory import SampledReference, TrajectorySamples
 from robust_traj.evaluation.verify import sway_peaks
 from robust_traj.models import make_plant
 from robust_traj.planning.request import MotionRequest, plan_motion, resolve_request

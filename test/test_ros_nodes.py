@@ -1,6 +1,5 @@
 """The planning service and the simulated plant as real nodes in separate processes."""
 import math
-import threading
 import time
 
 import numpy as np
@@ -8,7 +7,6 @@ import pytest
 
 from ros_support import call, spin_until
 
-from robust_traj.evaluation.trajectory import SampledReference
 from robust_traj.evaluation.verify import sway_peaks
 from robust_traj.planning.planner import Planner
 from robust_traj.planning.request import MotionRequest, plan_motion

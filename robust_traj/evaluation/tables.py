@@ -45,8 +45,8 @@ def comparison_tables(cmp) -> str:
         sw = plant.sways[name]
         scale, u = (1e3, "mm") if sw.unit == "m" else (1.0, sw.unit)
         lines += ["", f"## Sway `{name}` [{u}]: {sw.label}", "",
-                  f"| Test | Transient peak | Transient RMS | Residual peak | "
-                  f"Residual peak, perturbed | Residual p-p, perturbed |",
+                  "| Test | Transient peak | Transient RMS | Residual peak | "
+                  "Residual peak, perturbed | Residual p-p, perturbed |",
                   "|---|---|---|---|---|---|"]
         use_paper = name == "paper" or (cmp.case == "beam")
         for ev in cmp.results:

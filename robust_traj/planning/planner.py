@@ -19,7 +19,7 @@ from ..errors import InputError, check_number as _finite
 from ..models.base import Plant
 from .pmp import COST_FORMS, OptimalControlProblem
 from .result import QUARTIC_NODES, PlanResult, build_v_poly
-from .tpbvp import CollocationSolver, graded_mesh, interpolate, _hermite_basis
+from .tpbvp import CollocationSolver, graded_mesh, _hermite_basis
 
 def poly5(s):
     """Rest-to-rest quintic on [0, 1]: value, first and second derivative."""

@@ -188,7 +188,6 @@ def _plot(path, curves, sway, moves, by_id):
     colors = {"robust": "tab:blue", "nominal": "tab:red"}
     for ax, label in zip(axes, ("robust", "nominal")):
         t, offline, s = curves[label]
-        start = s.start_time
         # the plant node's stream, on the move's own clock
         stamps, values = [], []
         for m in sway:

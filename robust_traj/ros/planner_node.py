@@ -21,9 +21,7 @@ import queue
 import socket
 import threading
 
-import rclpy
 from rclpy.callback_groups import ReentrantCallbackGroup
-from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 
@@ -34,6 +32,7 @@ from ..planning.planner import Planner
 from ..planning.request import plan_motion
 from ..scenarios import builtin_names, load_scenario
 from .convert import fill_request_msg, request_from_msg, trajectory_msg
+from .spin import run_node
 
 SERVICE_QOS = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE,
                          durability=DurabilityPolicy.VOLATILE)
@@ -161,22 +160,8 @@ class PlannerNode(Node):
 
 
 def main(args=None):
-    rclpy.init(args=args)
-    node = None
-    try:
-        node = PlannerNode()
-        threads = int(node.declare_parameter("threads", 4).value)
-        executor = MultiThreadedExecutor(num_threads=max(2, threads))
-        executor.add_node(node)
-        executor.spin()
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        if node is not None:
-            node.stop()
-            node.destroy_node()
-        if rclpy.ok():
-            rclpy.shutdown()
+    run_node(PlannerNode, args,
+             threads=lambda node: node.declare_parameter("threads", 4).value)
 
 
 if __name__ == "__main__":

@@ -33,7 +33,6 @@ import time
 import rclpy
 from rclpy.duration import Duration
 from rclpy.callback_groups import MutuallyExclusiveCallbackGroup
-from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
 from sensor_msgs.msg import JointState
@@ -47,6 +46,7 @@ from ..evaluation.plant_simulator import FinishedMove, PlantSimulator
 from ..models import make_plant
 from ..scenarios import load_scenario
 from .convert import samples_from_msg
+from .spin import run_node
 
 MAX_LAG = 0.5  # s of simulation behind the wall clock before real-time pacing restarts
 
@@ -247,21 +247,7 @@ class PlantNode(Node):
 
 
 def main(args=None):
-    rclpy.init(args=args)
-    node = None
-    try:
-        node = PlantNode()
-        executor = MultiThreadedExecutor(num_threads=2)
-        executor.add_node(node)
-        executor.spin()
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        if node is not None:
-            node.stop()
-            node.destroy_node()
-        if rclpy.ok():
-            rclpy.shutdown()
+    run_node(PlantNode, args)
 
 
 if __name__ == "__main__":
