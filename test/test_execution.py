@@ -27,11 +27,18 @@ def test_quintic_rebuild_is_exact_for_a_quintic():
     assert ref(-0.1) == 0.0 and ref(1.1) == 0.0
 
 
-def test_effort_is_linear_between_points():
-    t = np.array([0.0, 1.0, 3.0])
-    s = TrajectorySamples(t, None, None, None, np.array([0.0, 2.0, -2.0]))
-    ref = SampledReference(s, use_effort=True)
-    assert ref(0.5) == pytest.approx(1.0) and ref(2.0) == pytest.approx(0.0)
+def test_effort_is_a_cubic_spline_through_the_points():
+    """A cubic torque profile is reproduced exactly (not-a-knot spline); three points
+    are joined linearly."""
+    t = np.linspace(0.0, 2.0, 9)
+    cubic = np.polynomial.Polynomial([0.5, -1.0, 2.0, -0.7])
+    ref = SampledReference(TrajectorySamples(t, None, None, None, cubic(t)), True)
+    tt = np.linspace(0.0, 2.0, 401)
+    assert np.max(np.abs(ref(tt) - cubic(tt))) < 1e-12
+    t3 = np.array([0.0, 1.0, 3.0])
+    ref3 = SampledReference(TrajectorySamples(t3, None, None, None,
+                                              np.array([0.0, 2.0, -2.0])), True)
+    assert ref3(0.5) == pytest.approx(1.0) and ref3(2.0) == pytest.approx(0.0)
 
 
 def test_rebuild_refuses_bad_points():

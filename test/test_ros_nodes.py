@@ -51,6 +51,7 @@ def test_round_trip(ros_system, plant, robust):
         assert s.effort is None
     # predictions are re-simulated figures
     assert math.isfinite(res.predicted_peak_sway) and res.predicted_peak_sway > 0
+    # nominal residual: below 1e-3 mm (crane, beam), 1e-6 rad (joint)
     assert res.predicted_residual_sway < 1e-6
     if robust:
         assert len(res.perturbed_residual_sway) == 2

@@ -141,3 +141,18 @@ class PlantSimulator:
         if not np.all(np.isfinite(self.x)):
             raise FloatingPointError("the simulated state is no longer finite")
         return done
+
+
+def execute(plant: Plant, pvals, samples: TrajectorySamples, window: float,
+            start=None) -> dict:
+    """The figures of every sway measure (name -> MoveFigures) when a plant with
+    parameters ``pvals``, at rest at ``start`` (default: the first point's position),
+    executes ``samples`` and is watched for ``window`` s after the move: exactly what the
+    plant node measures."""
+    x0 = samples.positions[0] if start is None and samples.positions is not None else \
+        (start or 0.0)
+    sim = PlantSimulator(plant, pvals, window, initial_position=x0)
+    sim.submit(samples)
+    while True:
+        for done in sim.step():
+            return done.figures

@@ -12,7 +12,8 @@ from the planned states, and ``effort`` is the torque reference.
 Rebuilding (``SampledReference``): between two points with position, velocity and
 acceleration the position is the quintic that matches all six values (as ros2_control's
 joint trajectory controller does), so the applied acceleration is its cubic second
-derivative; a torque reference (``effort``) is interpolated linearly.  Outside [t_0, t_N]
+derivative; a torque reference (``effort``) is the not-a-knot cubic spline through the
+points (linear with fewer than four).  Outside [t_0, t_N]
 the reference is zero.
 """
 from __future__ import annotations
@@ -20,7 +21,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.interpolate import PPoly
+from scipy.interpolate import CubicSpline, PPoly
 
 from ..errors import InputError
 from ..models.base import Plant
@@ -80,8 +81,11 @@ class SampledReference:
         c = np.zeros((len(h), 4))
         if use_effort:
             e = np.asarray(samples.effort, float)
-            c[:, 0] = e[:-1]
-            c[:, 1] = np.diff(e) / h
+            if len(e) >= 4 and np.all(np.isfinite(e)):
+                c[:] = CubicSpline(t, e, bc_type="not-a-knot").c[::-1].T
+            else:
+                c[:, 0] = e[:-1]
+                c[:, 1] = np.diff(e) / h
         else:
             p, w, a = (np.asarray(x, float) for x in
                        (samples.positions, samples.velocities, samples.accelerations))

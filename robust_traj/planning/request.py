@@ -4,10 +4,11 @@ sampled and verified: the ROS-free body of the planner node.
 Conventions of the service (``PlanMotion.srv``): ``duration``, ``sample_period`` and
 ``gamma`` equal to 0 take the scenario's values; ``max_input = 0`` is unbounded;
 ``start_position = goal_position = 0`` takes the scenario's move; ``beta`` is used as given.
-Every returned plan is re-simulated through the nonlinear model before it is returned:
-on the planning model (transient peak and RMS, residual peak over the scenario's residual
-window) and with each uncertain parameter at ``1 - PERTURBATION`` and ``1 + PERTURBATION``
-times its value (the worst residual).
+Every returned plan is re-simulated through the nonlinear model before it is returned,
+as the plant node would execute its sampled trajectory: on the planning model (transient
+peak and RMS, residual peak over the scenario's residual window) and with each uncertain
+parameter at ``1 - PERTURBATION`` and ``1 + PERTURBATION`` times its value (the worst
+residual).
 """
 from __future__ import annotations
 
@@ -19,8 +20,7 @@ import numpy as np
 
 from ..errors import InputError, check_number
 from ..evaluation.trajectory import TrajectorySamples, sample_plan
-from ..evaluation.simulate import simulate_batch
-from ..evaluation.verify import plan_reference
+from ..evaluation.plant_simulator import execute
 from ..models.base import Plant
 from ..scenarios import Scenario
 from .planner import Planner
@@ -159,35 +159,25 @@ def resolve_request(req: MotionRequest, scenarios: dict) -> ResolvedRequest:
                            u_max, dt, bool(req.smooth), sway)
 
 
-def predict(plant: Plant, plan: PlanResult, sway: str, window: float,
-            perturbation: float = PERTURBATION, dt: float = 2.5e-4) -> dict:
-    """Re-simulated figures of a plan (solve_ivp, DOP853, rtol 1e-10): on the planning
-    model, and with each uncertain parameter scaled by 1 -+ ``perturbation`` (labels like
-    ``"L1*1.2"``), all plants in one batched integration.  The sway of a perturbed plant
-    is measured as on the planning model (``reference``: the paper's crane measure uses
-    the nominal lengths)."""
+def predict(plant: Plant, plan: PlanResult, samples: TrajectorySamples, sway: str,
+            window: float, perturbation: float = PERTURBATION) -> dict:
+    """Figures of executing the sampled plan, re-simulated through the nonlinear model
+    with the actuator lag as the plant node does (``plant_simulator.execute``: the quintic
+    rebuild of the points, compiled RK4 steps; it agrees with solve_ivp at rtol 1e-10 to
+    about 1e-6 of the sway): on the planning model, and with each uncertain parameter
+    scaled by 1 -+ ``perturbation`` (labels like ``"L1*1.2"``)."""
     pvals = plant.parameter_vector(plan.parameters)
-    rows, labels = [pvals], []
+    nominal = execute(plant, pvals, samples, window, plan.start)[sway]
+    perturbed = {}
     for name in plan.robust:
         for factor in (1.0 - perturbation, 1.0 + perturbation):
             changed = dict(plan.parameters)
             changed[name] *= factor
-            rows.append(plant.parameter_vector(changed))
-            labels.append(f"{name}*{factor:g}")
-    P = np.array(rows)
-    x0 = plant.rest_state(plan.start, pvals)
-    t, S = simulate_batch(
-        plant, P, plan_reference(plan), plan.duration, t_end=plan.duration + window, x0=x0,
-        dt=dt, outputs=lambda X: np.stack([plant.sway_numeric(X[i], sway, P[i], pvals)
-                                           for i in range(len(P))])[:, None, :])
-    s = S[:, 0, :]
-    during = t <= plan.duration + 1e-12
-    after = t >= plan.duration - 1e-12
-    residual = np.max(np.abs(s[:, after]), axis=1)
-    return {"peak": float(np.max(np.abs(s[0, during]))),
-            "rms": float(np.sqrt(np.mean(s[0, during] ** 2))),
-            "residual": float(residual[0]),
-            "perturbed": {k: float(r) for k, r in zip(labels, residual[1:])}}
+            figures = execute(plant, plant.parameter_vector(changed), samples, window,
+                              plan.start)
+            perturbed[f"{name}*{factor:g}"] = figures[sway].residual_peak
+    return {"peak": nominal.transient_peak, "rms": nominal.transient_rms,
+            "residual": nominal.residual_peak, "perturbed": perturbed}
 
 
 def plan_motion(planner: Planner, req: MotionRequest, scenarios: dict,
@@ -208,8 +198,8 @@ def plan_motion(planner: Planner, req: MotionRequest, scenarios: dict,
     if not plan.success:
         return MotionPlan(False, plan.message, r, solve_time=time.perf_counter() - t0)
     window = r.scenario.residual_window
-    pred = predict(r.plant, plan, r.sway, window)
     samples = sample_plan(r.plant, plan, r.sample_period)
+    pred = predict(r.plant, plan, samples, r.sway, window)
     if not np.all(np.isfinite(samples.accelerations)) or \
             not all(math.isfinite(v) for v in [pred["peak"], pred["residual"]]):
         return MotionPlan(False, "the plan did not verify: non-finite values in its "
