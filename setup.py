@@ -28,5 +28,6 @@ setup(
         "robust-traj = robust_traj.cli:main",
         "planner_node = robust_traj.ros.planner_node:main",
         "plant_node = robust_traj.ros.plant_node:main",
+        "bag_recorder = robust_traj.ros.recorder_node:main",
     ]},
 )

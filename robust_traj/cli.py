@@ -144,7 +144,39 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", metavar="FILE.csv", help="write the sampled profile")
     p.add_argument("--dt", type=float, default=0.001, help="sample period of --out, s")
     p.set_defaults(func=cmd_plan)
+    add_analyze_bag_parser(sub)
     return ap
+
+
+def cmd_analyze_bag(args) -> int:
+    from .bag_analysis import analyze_bag, format_report
+
+    result = analyze_bag(args.bag, topics=args.topics, sway=args.sway, settle=args.settle,
+                         window=args.window, motion_tol=args.motion_tol, hold=args.hold,
+                         plot=args.plot)
+    print(json.dumps(_json_safe(result), indent=2) if args.json else format_report(result))
+    if result["skipped_messages"]:
+        print(f"robust-traj: warning: skipped {result['skipped_messages']} bad message(s)",
+              file=sys.stderr)
+    return 0
+
+
+def add_analyze_bag_parser(sub):
+    p = sub.add_parser("analyze-bag", help="per-move sway figures of a recorded ROS 2 bag")
+    p.add_argument("bag", help="bag directory (metadata.yaml) or .mcap / .db3 file")
+    p.add_argument("--json", action="store_true", help='print {"moves": [...], ...}')
+    p.add_argument("--plot", metavar="FILE.png", help="draw sway against time, moves marked")
+    p.add_argument("--topics", nargs="+", metavar="TOPIC",
+                   help="use only these topics (default: found by message type)")
+    p.add_argument("--sway", metavar="NAME", help="sway measure (default: the plan's)")
+    p.add_argument("--settle", type=float, help="settling threshold in the sway's unit "
+                   "(default 0.001: 1 mm, 1 mrad)")
+    p.add_argument("--window", type=float, help="residual window, s (default: the "
+                   "summary's or plan's, else 3)")
+    p.add_argument("--motion-tol", type=float, default=1e-5, help="actuated-coordinate "
+                   "change that counts as motion (moves found without MoveSummary)")
+    p.add_argument("--hold", type=float, default=0.5, help="s at rest that end a motion")
+    p.set_defaults(func=cmd_analyze_bag)
 
 
 def main(argv=None) -> int:

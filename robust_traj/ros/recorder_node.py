@@ -1,0 +1,204 @@
+"""``bag_recorder``: records topics to a ROS 2 bag (rosbag2 format version 9, cdr, mcap or
+sqlite3) with the ``rosbags`` library, for installs without rosbag2 (the PyPI wheels).
+
+Like ``ros2 bag record TOPIC ...``: each topic is subscribed once a publisher of it is
+discovered, raw (``raw=True``: the serialized bytes are written as received, never
+deserialised), with the publishers' QoS: best effort when any publisher is best effort,
+transient local when every publisher is (so latched plans and summaries published before
+the recorder started are recorded too).  Best-effort (sensor-data) subscriptions keep a
+deep history (``depth``, default 20000 samples) so that bursts from a plant running as
+fast as it can wait in the reader's queue instead of being dropped while this Python
+process writes.  The bag's metadata holds each topic's message definition and type hash
+(``RIHS01``), robust_traj_interfaces' read from its .msg files, so other tools
+(``ros2 bag``, ``rosbags``, Foxglove) read the custom types.  The log time of a message is
+its receive time (as ``ros2 bag record``).
+
+Stop with SIGINT (or SIGTERM): the recorder stops discovering, takes what is still queued
+(until nothing arrives for ``drain_time`` s, at most 5 s), closes the bag (the mcap
+summary/footer or the sqlite3 metadata) and exits 0.
+
+Parameters: ``output`` (bag directory, must not exist; default ``rosbag2_<date>``),
+``storage`` (``mcap`` or ``sqlite3``), ``topics`` (default plans, sway, joint_states,
+move_summary, relative to the node's namespace), ``depth``, ``drain_time``.
+"""
+from __future__ import annotations
+
+import importlib
+import signal
+import threading
+import time
+from pathlib import Path
+
+import rclpy
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.node import Node
+from rclpy.qos import (DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy)
+from rclpy.signals import SignalHandlerOptions
+
+DEFAULT_TOPICS = ["plans", "sway", "joint_states", "move_summary"]
+INFINITE = (2147483647, 4294967295)  # rosbag2's "infinite" duration
+
+
+def _qos_time(d):
+    ns = int(getattr(d, "nanoseconds", 0))
+    if ns <= 0:
+        return (0, 0)
+    if ns >= 2**62:
+        return INFINITE
+    return divmod(ns, 1_000_000_000)
+
+
+def rosbags_qos(profile):
+    """A rosbags ``Qos`` of an rclpy QoSProfile (the bag's offered_qos_profiles)."""
+    from rosbags.interfaces import (Qos, QosDurability, QosHistory, QosLiveliness,
+                                    QosReliability, QosTime)
+    return Qos(QosHistory[profile.history.name], int(profile.depth),
+               QosReliability[profile.reliability.name],
+               QosDurability[profile.durability.name],
+               QosTime(*_qos_time(profile.deadline)), QosTime(*_qos_time(profile.lifespan)),
+               QosLiveliness[profile.liveliness.name],
+               QosTime(*_qos_time(profile.liveliness_lease_duration)),
+               bool(profile.avoid_ros_namespace_conventions))
+
+
+def message_class(msgtype: str):
+    """``pkg/msg/Name`` -> the generated Python class."""
+    pkg, kind, name = msgtype.split("/")
+    return getattr(importlib.import_module(f"{pkg}.{kind}"), name)
+
+
+class RecorderNode(Node):
+    def __init__(self, **kwargs):
+        super().__init__("bag_recorder", **kwargs)
+        d = self.declare_parameter
+        d("output", "")
+        d("storage", "mcap")
+        d("topics", DEFAULT_TOPICS)
+        d("depth", 20000)
+        d("drain_time", 0.3)
+        gp = lambda n: self.get_parameter(n).value  # noqa: E731
+        from rosbags.rosbag2 import StoragePlugin, Writer
+
+        from ..bag_analysis import make_typestore
+        storage = str(gp("storage")).lower()
+        plugins = {"mcap": StoragePlugin.MCAP, "sqlite3": StoragePlugin.SQLITE3}
+        if storage not in plugins:
+            raise ValueError(f"storage must be mcap or sqlite3, got {storage!r}")
+        out = gp("output") or time.strftime("rosbag2_%Y_%m_%d-%H_%M_%S")
+        self.path = Path(out)
+        self.depth = int(gp("depth"))
+        self.drain_time = float(gp("drain_time"))
+        self.typestore = make_typestore()
+        self.writer = Writer(self.path, version=9, storage_plugin=plugins[storage])
+        self.writer.open()
+        self.lock = threading.Lock()
+        self.pending = {self.resolve_topic_name(t): None for t in gp("topics") if t}
+        self.counts = {}
+        self.received = 0
+        self.subscriptions_ = []
+        self.closed = False
+        self.timer = self.create_timer(0.1, self.discover)
+        self.get_logger().info(f"recording {', '.join(self.pending)} to {self.path} "
+                               f"({storage}, rosbag2 version 9)")
+        self.discover()
+
+    def discover(self):
+        """Subscribe to every wanted topic that now has a publisher."""
+        waiting = [t for t, c in self.pending.items() if c is None]
+        if not waiting:
+            self.timer.cancel()
+            return
+        types = dict(self.get_topic_names_and_types())
+        for topic in waiting:
+            if topic not in types:
+                continue
+            infos = self.get_publishers_info_by_topic(topic)
+            if not infos:
+                continue
+            msgtype = types[topic][0]
+            if msgtype not in self.typestore.fielddefs:
+                self.get_logger().error(f"{topic}: type {msgtype} has no definition here; "
+                                        f"not recorded")
+                self.pending[topic] = False
+                continue
+            qos = [i.qos_profile for i in infos]
+            best_effort = any(q.reliability == ReliabilityPolicy.BEST_EFFORT for q in qos)
+            latched = all(q.durability == DurabilityPolicy.TRANSIENT_LOCAL for q in qos)
+            profile = QoSProfile(
+                history=HistoryPolicy.KEEP_LAST,
+                depth=self.depth if best_effort else max(100, max(q.depth for q in qos)),
+                reliability=(ReliabilityPolicy.BEST_EFFORT if best_effort
+                             else ReliabilityPolicy.RELIABLE),
+                durability=(DurabilityPolicy.TRANSIENT_LOCAL if latched
+                            else DurabilityPolicy.VOLATILE))
+            with self.lock:
+                conn = self.writer.add_connection(
+                    topic, msgtype, typestore=self.typestore, serialization_format="cdr",
+                    offered_qos_profiles=[rosbags_qos(q) for q in qos[:1]])
+            self.pending[topic] = conn
+            self.counts[topic] = 0
+            sub = self.create_subscription(message_class(msgtype), topic,
+                                           lambda raw, c=conn, t=topic: self.on_message(c, t,
+                                                                                        raw),
+                                           profile, raw=True)
+            self.subscriptions_.append(sub)
+            self.get_logger().info(f"subscribed to {topic} [{msgtype}] "
+                                   f"({profile.reliability.name.lower()}, "
+                                   f"{profile.durability.name.lower()}, depth {profile.depth})")
+
+    def on_message(self, conn, topic, raw: bytes):
+        now = time.time_ns()
+        with self.lock:
+            if self.closed:
+                return
+            self.writer.write(conn, now, raw)
+        self.counts[topic] += 1
+        self.received += 1
+
+    def close(self):
+        with self.lock:
+            if self.closed:
+                return
+            self.closed = True
+            self.writer.close()
+        total = sum(self.counts.values())
+        self.get_logger().info(f"closed {self.path}: {total} messages ("
+                               + ", ".join(f"{t}: {n}" for t, n in self.counts.items()) + ")")
+
+
+def main(args=None):
+    # our own SIGINT/SIGTERM handling: drain the queues and close the bag before shutdown
+    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    stop = threading.Event()
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(sig, lambda *_: stop.set())
+    node = None
+    code = 0
+    try:
+        node = RecorderNode()
+        executor = SingleThreadedExecutor()
+        executor.add_node(node)
+        while not stop.is_set() and rclpy.ok():
+            executor.spin_once(timeout_sec=0.1)
+        # drain: take what is still queued until nothing arrives for drain_time
+        node.timer.cancel()
+        end = time.monotonic() + 5.0
+        last, quiet_since = node.received, time.monotonic()
+        while time.monotonic() < end and time.monotonic() - quiet_since < node.drain_time:
+            executor.spin_once(timeout_sec=0.02)
+            if node.received != last:
+                last, quiet_since = node.received, time.monotonic()
+    except Exception as exc:  # noqa: BLE001 - say why, exit non-zero, still close the bag
+        print(f"bag_recorder: error: {exc}", flush=True)
+        code = 1
+    finally:
+        if node is not None:
+            node.close()
+            node.destroy_node()
+        if rclpy.ok():
+            rclpy.shutdown()
+    return code
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
