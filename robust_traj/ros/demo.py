@@ -2,14 +2,18 @@
 robust and a nominal crane plan executed on a plant whose upper cable is 20 % longer than
 the planner's model, the measured sway printed beside the predictions.
 
-Writes ``OUT/metrics.json`` and ``OUT/sway.png``; every process is stopped with SIGINT and
-must exit cleanly.  Exit code 0 on success, 1 when a step fails.
+Writes ``OUT/metrics.json`` and ``OUT/sway.png``, and records the run (``bag_recorder``, a
+third child process) to the bag ``OUT/bag/``, whose ``robust-traj analyze-bag`` figures are
+printed beside the plant's.  The plant publishes every 1 ms simulation step (publish_rate
+2000 Hz > the step rate, so no step is skipped), the samples its own summary uses.  Every
+process is stopped with SIGINT and must exit cleanly.  Exit code 0 on success, 1 when a step fails.
 """
 from __future__ import annotations
 
 import argparse
 import json
 import os
+import shutil
 import signal
 import subprocess
 import sys
@@ -29,11 +33,11 @@ def _share_config() -> Path:
 
 
 class Child:
-    def __init__(self, name, args, env, log_dir: Path):
+    def __init__(self, name, args, env, log_dir: Path, exe_name=None):
         self.name = name
         self.log_path = log_dir / f"{name}.log"
         self.log = open(self.log_path, "w")
-        exe = Path(sys.executable).parent / name
+        exe = Path(sys.executable).parent / (exe_name or name)
         cmd = [str(exe)] if exe.exists() else [sys.executable, "-m", f"robust_traj.ros.{name}"]
         self.proc = subprocess.Popen(cmd + ["--ros-args", *args], env=env, stdout=self.log,
                                      stderr=subprocess.STDOUT, start_new_session=True)
@@ -71,7 +75,12 @@ def run(out: Path, rate_factor: float, timeout: float) -> dict:
     env["PYTHONUNBUFFERED"] = "1"
     children = [Child("planner_node", ["--params-file", str(cfg / "planner.yaml")], env, out),
                 Child("plant_node", ["--params-file", str(cfg / "plant.yaml"), "-p",
-                                     f"rate_factor:={rate_factor}"], env, out)]
+                                     f"rate_factor:={rate_factor}", "-p",
+                                     "publish_rate:=2000.0"], env, out)]
+    bag = out / "bag"
+    shutil.rmtree(bag, ignore_errors=True)
+    children.append(Child("recorder_node", ["-p", f"output:={bag}", "-p", "storage:=mcap"],
+                          env, out, exe_name="bag_recorder"))
     rclpy.init()
     node = Node("demo_client")
     summaries, sway = [], []
@@ -95,6 +104,13 @@ def run(out: Path, rate_factor: float, timeout: float) -> dict:
         reset = node.create_client(Trigger, "reset")
         if not reset.wait_for_service(timeout_sec=30):
             raise RuntimeError("the plant's reset service did not appear")
+        deadline = time.monotonic() + 30
+        while not all(any(i.node_name == "bag_recorder"
+                          for i in node.get_subscriptions_info_by_topic(t))
+                      for t in ("/sway", "/joint_states", "/plans", "/move_summary")):
+            if time.monotonic() > deadline:
+                raise RuntimeError("the recorder did not subscribe to every topic")
+            rclpy.spin_once(node, timeout_sec=0.1)
         for label, robust in (("robust", ["L1"]), ("nominal", [])):
             req = PlanMotion.Request()
             req.plant = "crane"
@@ -174,6 +190,13 @@ def run(out: Path, rate_factor: float, timeout: float) -> dict:
                    predicted_residual_peak_mm=rob["predicted"]["residual_peak_mm"],
                    process_exit_codes=codes)
     metrics["sway_samples_received"] = len(sway)
+    from ..bag_analysis import analyze_bag
+    analysed = {m["plan_id"]: m for m in analyze_bag(bag)["moves"]}
+    metrics["bag"] = str(bag)
+    for label, m in metrics["moves"].items():
+        a = analysed[m["plan_id"]]
+        m["analyze_bag"] = {k: a[k] for k in ("transient_peak_mm", "transient_rms_mm",
+                                              "residual_peak_mm", "settling_time_s")}
     _plot(out / "sway.png", curves, sway, moves, by_id)
     return metrics
 
@@ -243,12 +266,13 @@ def main(argv=None) -> int:
     for label, m in metrics["moves"].items():
         for kind, name in (("measured", "measured by plant_node"),
                            ("offline_on_plant", "offline, same plant"),
+                           ("analyze_bag", "analyze-bag, the bag"),
                            ("predicted", "predicted, model L1")):
             print(f"{label:8} {name:22} {m[kind]['transient_peak_mm']:15.3f} "
                   f"{m[kind]['residual_peak_mm']:14.4f}")
         worst = m["predicted"]["worst_residual_peak_mm"]
         print(f"{label:8} {'predicted worst +-20%':22} {'':15} {worst:14.4f}")
-    print(f"[demo] wrote {out / 'metrics.json'} and {out / 'sway.png'}; "
+    print(f"[demo] wrote {out / 'metrics.json'}, {out / 'sway.png'} and {metrics['bag']}; "
           f"exit codes {metrics['process_exit_codes']}")
     bad = {k: v for k, v in metrics["process_exit_codes"].items() if v != 0}
     if bad:
