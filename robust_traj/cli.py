@@ -3,8 +3,11 @@
     robust-traj plan SCENARIO [--robust NAME ...] [--nominal] [--beta B] [--gamma G]
                      [--u-max U] [--tf T] [--start X0] [--goal X1] [--set NAME=VALUE ...]
                      [--smooth] [--cost-form squared|paper] [--json] [--out FILE.csv]
+    robust-traj analyze-bag BAG [--json] [--plot FILE.png] [--topics TOPIC ...] [--settle X]
+                     [--window W]
 
-Exit codes: 0 plan found and verified, 1 the solve failed, 2 bad input.
+Exit codes: 0 plan found and verified (analyze-bag: analysed), 1 the solve failed, 2 bad
+input (analyze-bag: a bag that cannot be analysed).
 """
 from __future__ import annotations
 
