@@ -29,5 +29,6 @@ setup(
         "planner_node = robust_traj.ros.planner_node:main",
         "plant_node = robust_traj.ros.plant_node:main",
         "execute_plan = robust_traj.ros.execute_plan:main",
+        "bag_recorder = robust_traj.ros.recorder_node:main",
     ]},
 )
