@@ -172,7 +172,7 @@ class PlantNode(Node):
                     with self.lock:
                         finished = self.sim.step()
                         t, x = self.sim.t, self.sim.x.copy()
-                        sways = self.sim.sways() if t >= next_pub else None
+                        sways = self.sim.sways() if t >= next_pub - 1e-9 else None
                     for f in finished:
                         self.publish_summary(f)
                     if sways is not None:
