@@ -4,8 +4,11 @@ the planner's model, the measured sway printed beside the predictions.
 
 Writes ``OUT/metrics.json`` and ``OUT/sway.png``, and records the run (``bag_recorder``, a
 third child process) to the bag ``OUT/bag/``, whose ``robust-traj analyze-bag`` figures are
-printed beside the plant's.  The plant publishes every 1 ms simulation step (publish_rate
-2000 Hz > the step rate, so no step is skipped), the samples its own summary uses.  Every
+printed beside the plant's.  The plant runs at 10x real time (``--rate-factor``) and
+publishes at its default 100 Hz of simulation time (its summary uses every 1 ms step).
+As fast as it can, it publishes a move's samples in bursts that overrun the best-effort
+stream's transport queue when the recorder is slow to take them (the demo warns if the
+bag has gaps).  Every
 process is stopped with SIGINT and must exit cleanly.  Exit code 0 on success, 1 when a step fails.
 """
 from __future__ import annotations
@@ -75,8 +78,7 @@ def run(out: Path, rate_factor: float, timeout: float) -> dict:
     env["PYTHONUNBUFFERED"] = "1"
     children = [Child("planner_node", ["--params-file", str(cfg / "planner.yaml")], env, out),
                 Child("plant_node", ["--params-file", str(cfg / "plant.yaml"), "-p",
-                                     f"rate_factor:={rate_factor}", "-p",
-                                     "publish_rate:=2000.0"], env, out)]
+                                     f"rate_factor:={rate_factor}"], env, out)]
     bag = out / "bag"
     shutil.rmtree(bag, ignore_errors=True)
     children.append(Child("recorder_node", ["-p", f"output:={bag}", "-p", "storage:=mcap"],
@@ -196,7 +198,14 @@ def run(out: Path, rate_factor: float, timeout: float) -> dict:
     for label, m in metrics["moves"].items():
         a = analysed[m["plan_id"]]
         m["analyze_bag"] = {k: a[k] for k in ("transient_peak_mm", "transient_rms_mm",
-                                              "residual_peak_mm", "settling_time_s")}
+                                              "residual_peak_mm", "settling_time_s",
+                                              "samples_transient", "samples_residual",
+                                              "max_gap_s", "covered_residual_s")}
+        if a["max_gap_s"] > 1.5 / 100 or \
+                a["covered_residual_s"] < a["residual_window_s"] - 1.5 / 100:
+            print(f"[demo] warning: the bag misses sway samples of the {label} move (largest "
+                  f"gap {a['max_gap_s'] * 1e3:.1f} ms, residual window covered "
+                  f"{a['covered_residual_s']:.3f} of {a['residual_window_s']:.3f} s)")
     _plot(out / "sway.png", curves, sway, moves, by_id)
     return metrics
 
@@ -245,7 +254,7 @@ def _stamp_of(summary) -> float:
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--out", default="demo_output", help="output directory")
-    ap.add_argument("--rate-factor", type=float, default=0.0,
+    ap.add_argument("--rate-factor", type=float, default=10.0,
                     help="plant speed in simulated seconds per wall second (0: fastest)")
     ap.add_argument("--timeout", type=float, default=120.0)
     args = ap.parse_args(argv)
