@@ -30,3 +30,74 @@ def test_observed_order():
     p = observed_order(np.array([1.0, 4.0, 5.0]), np.array([8.0, 8.0, 5.0]),
                        np.array([2, 2, 1]))
     assert np.allclose(p, [3.0, 1.0, 3.0])
+
+
+# ---------------------------------------------------------------------- real solves
+import casadi as ca  # noqa: E402
+import pytest  # noqa: E402
+
+from robust_traj.planning.tpbvp import CollocationSolver  # noqa: E402
+
+W = 3 * np.pi
+
+
+def _known_solution_problem(scheme):
+    """u'' = -sin(u) + g(s) on [0, 1] with the exact solution u = sin(W s) + s (s is a
+    state, s' = 1, to keep the right-hand side autonomous); u(0) = 0, s(0) = 0,
+    u(1) = 1 + sin(W)."""
+    y, P = ca.SX.sym("y", 3), ca.SX.sym("P", 1)
+    u, du, s = y[0], y[1], y[2]
+    exact = ca.sin(W * s) + s
+    g = -W**2 * ca.sin(W * s) + ca.sin(exact)
+    rhs = ca.Function("rhs", [y, P], [ca.vertcat(du, -ca.sin(u) + g, 1)])
+    solver = CollocationSolver(rhs, 3, 1, "known_" + scheme.replace("-", ""), compile=False, scheme=scheme)
+    bc = ((np.array([[1.0, 0, 0], [0, 0, 1.0]]), np.zeros(2)),
+          (np.array([[1.0, 0, 0]]), np.array([1 + np.sin(W)])))
+    return solver, bc
+
+
+def _exact(s):
+    return np.column_stack([np.sin(W * s) + s, W * np.cos(W * s) + 1, s])
+
+
+@pytest.mark.parametrize("scheme,order", [("mirk6", 6), ("hermite-simpson", 4)])
+def test_empirical_order_on_a_problem_with_known_solution(scheme, order):
+    solver, bc = _known_solution_problem(scheme)
+    P = np.zeros(1)
+    errs, est = [], []
+    ns = (16, 32, 64)
+    for n in ns:
+        s = np.linspace(0, 1, n + 1)
+        ok, Y, _, msg = solver.newton(s, _exact(s) * 0.9, P, bc)
+        assert ok, msg
+        errs.append(np.max(np.abs(Y - _exact(s))))
+        F, G = solver.derivatives(Y, P)
+        est.append(np.max(solver.errors(s, Y, P, F, G)))  # (scaled: ratios only)
+        # the interpolant between the nodes is as accurate as the nodes' order allows
+        fine = np.linspace(0, 1, 2001)
+        between = np.max(np.abs(solver.interpolant(s, Y, F, G)(fine) - _exact(fine)))
+        assert between < 50 * (W / n) ** (order - 2)
+    p = np.log2(np.array(errs[:-1]) / np.array(errs[1:]))
+    assert np.all(np.abs(p - order) < 0.3), p
+    q = np.log2(np.array(est[:-1]) / np.array(est[1:]))  # the estimate's decay: order - 1
+    assert np.all(np.abs(q - (order - 1)) < 0.4), q
+
+
+@pytest.mark.parametrize("scheme", ["mirk6", "hermite-simpson"])
+def test_interval_jacobian_matches_finite_differences(scheme):
+    solver, bc = _known_solution_problem(scheme)
+    P = np.zeros(1)
+    s = np.array([0.0, 0.13, 0.3])
+    rng = np.random.default_rng(0)
+    Y = _exact(s) + 0.1 * rng.standard_normal((3, 3))
+    r, J = solver.colloc(s, Y, P)
+    assert np.allclose(r, solver.residuals(s, Y, P), atol=1e-13)
+    eps = 1e-6
+    for i in range(2):          # interval
+        for side in range(2):   # d/dy_i, d/dy_{i+1}
+            for c in range(3):
+                Yp, Ym = Y.copy(), Y.copy()
+                Yp[i + side, c] += eps
+                Ym[i + side, c] -= eps
+                fd = (solver.residuals(s, Yp, P)[i] - solver.residuals(s, Ym, P)[i]) / (2 * eps)
+                assert np.allclose(J[i, side * 3 + c], fd, atol=1e-7), (i, side, c)

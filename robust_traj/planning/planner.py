@@ -13,13 +13,12 @@ import threading
 import time
 
 import numpy as np
-from scipy.interpolate import CubicHermiteSpline
 
 from ..errors import InputError, check_number as _finite
 from ..models.base import Plant
 from .pmp import COST_FORMS, OptimalControlProblem
 from .result import QUARTIC_NODES, PlanResult, build_v_poly
-from .tpbvp import CollocationSolver, graded_mesh, interpolate, _hermite_basis
+from .tpbvp import DEFAULT_SCHEME, CollocationSolver, graded_mesh, hermite_ppoly
 
 def poly5(s):
     """Rest-to-rest quintic on [0, 1]: value, first and second derivative."""
@@ -30,14 +29,16 @@ def poly5(s):
 class Problem:
     """One problem structure: the optimal control problem and its compiled solver."""
 
-    def __init__(self, plant: Plant, robust, bounded, smooth, cost_form, sway, compile):
+    def __init__(self, plant: Plant, robust, bounded, smooth, cost_form, sway, compile,
+                 scheme=DEFAULT_SCHEME):
         t0 = time.perf_counter()
         self.ocp = OptimalControlProblem(plant, robust, bounded, smooth, cost_form, sway)
         digest = hashlib.sha256(repr(self.ocp.key).encode()).hexdigest()[:10]
         name = f"rt_{plant.name}_{digest}"
         self.solver = CollocationSolver(self.ocp.rhs, self.ocp.m, self.ocp.P.shape[0], name,
                                         compile=compile,
-                                        extra={"pointwise": self.ocp.pointwise})
+                                        extra={"pointwise": self.ocp.pointwise},
+                                        scheme=scheme)
         self.build_time_s = time.perf_counter() - t0
 
     def pointwise(self, Y, P):
@@ -46,10 +47,13 @@ class Problem:
 
 
 class Planner:
-    """Plans rest-to-rest motions.  Keeps every built problem structure for reuse."""
+    """Plans rest-to-rest motions.  Keeps every built problem structure for reuse.
+    ``scheme`` selects the collocation scheme of the solver ("mirk6", the default, or
+    "hermite-simpson"; see ``tpbvp``)."""
 
-    def __init__(self, compile: bool = True):
+    def __init__(self, compile: bool = True, scheme: str = DEFAULT_SCHEME):
         self.compile = compile
+        self.scheme = scheme
         self._problems: dict = {}
         self._lock = threading.Lock()
 
@@ -61,7 +65,8 @@ class Planner:
             prob = self._problems.get(key)
             if prob is None:
                 prob = self._problems[key] = Problem(plant, robust, bounded, smooth,
-                                                     cost_form, sway, self.compile)
+                                                     cost_form, sway, self.compile,
+                                                     self.scheme)
         return prob
 
     # ------------------------------------------------------------------ plan
@@ -144,7 +149,10 @@ class Planner:
         layer = pvals[plant.parameter_names.index("tau")] if plant.lag else 0.0
         if smooth:
             layer = min(layer, 0.02 * tf) if layer > 0 else 0.02 * tf
-        s = graded_mesh(tf, layer, n_mid=n_mid or 150)
+        mesh = dict(prob.solver.initial_mesh)
+        if n_mid:
+            mesh["n_mid"] = n_mid
+        s = graded_mesh(tf, layer, **mesh)
         p, dp, ddp = poly5(s)
         D = goal - start
         Y = np.zeros((len(s), ocp.m))
@@ -185,32 +193,34 @@ class Planner:
                 lam += step
 
     def _fill(self, result, prob, plant, sol, P, tf):
+        """The result from the solution: v, cost and effort from the pointwise functions
+        at the nodes and at theta = 1/4, 1/2, 3/4 of every interval on the solver's
+        interpolant (quintic Hermite for MIRK6, cubic for Hermite-Simpson, whose value at
+        1/2 is the Hermite-Simpson midpoint stage).  Quadrature: Boole's rule on the five
+        points (MIRK6's weights, h/90 (7, 32, 12, 32, 7)) or Simpson's rule on the
+        nodes and the midpoint (Hermite-Simpson's).  The reference is the quartic per
+        interval through v at the five points; the states are the interpolant itself."""
         ocp = prob.ocp
-        s, Y, F = sol.s, sol.Y, sol.F
+        s, Y, F, G = sol.s, sol.Y, sol.F, sol.G
+        quintic = prob.solver.quintic
         t = s * tf
-        # Hermite midpoints (for Simpson's rule) and the two further quartic nodes of
-        # the cubic interpolant on every interval; pointwise values at all of them in
-        # one call
-        h = np.diff(s)
-        Ym = (Y[:-1] + Y[1:]) / 2 + h[:, None] / 8 * (F[:-1] - F[1:])
-        Yq = []
-        for k in (1, 3):
-            (h00, h10, h01, h11), _ = _hermite_basis(QUARTIC_NODES[k])
-            Yq.append(h00 * Y[:-1] + h10 * h[:, None] * F[:-1] + h01 * Y[1:]
-                      + h11 * h[:, None] * F[1:])
-        N = len(h)
-        allp = prob.pointwise(np.concatenate([Y, Ym, *Yq]), P)
-        pts, pm = allp[:N + 1], allp[N + 1:2 * N + 1]
+        N = len(s) - 1
+        spline = prob.solver.interpolant(s, Y, F, G)
+        inner = (s[:-1, None] + np.diff(s)[:, None] * QUARTIC_NODES[None, 1:4])
+        Yq = spline(inner.T.ravel())  # theta = 1/4 (N rows), 1/2, 3/4
+        allp = prob.pointwise(np.concatenate([Y, Yq]), P)
+        pts = allp[:N + 1]
+        q1, q2, q3 = allp[N + 1:2 * N + 1], allp[2 * N + 1:3 * N + 1], allp[3 * N + 1:]
         v = pts[:, 0]
-        # quadrature: Simpson with the Hermite midpoints
         dt = np.diff(t)
-        cost = float(np.sum(dt / 6 * (pts[:-1, 1] + 4 * pm[:, 1] + pts[1:, 1])))
-        effort = float(np.sum(dt / 6 * (pts[:-1, 2] + 4 * pm[:, 2] + pts[1:, 2])))
-        # reference: quartic per interval through v at 5 points of the cubic interpolant
-        samples = np.empty((N, 5))
-        samples[:, 0], samples[:, 2], samples[:, 4] = v[:-1], pm[:, 0], v[1:]
-        samples[:, 1] = allp[2 * N + 1:3 * N + 1, 0]
-        samples[:, 3] = allp[3 * N + 1:, 0]
+        if quintic:
+            w = np.array([7.0, 32.0, 12.0, 32.0, 7.0]) / 90
+        else:
+            w = np.array([1.0, 0.0, 4.0, 0.0, 1.0]) / 6
+        cost, effort = (float(np.sum(dt * (w[0] * pts[:-1, k] + w[1] * q1[:, k]
+                                           + w[2] * q2[:, k] + w[3] * q3[:, k]
+                                           + w[4] * pts[1:, k]))) for k in (1, 2))
+        samples = np.column_stack([v[:-1], q1[:, 0], q2[:, 0], q3[:, 0], v[1:]])
         n = plant.n_states
         result.success = True
         result.message = "converged" if len(result.continuation) == 1 else \
@@ -222,7 +232,8 @@ class Planner:
                                 for name in ocp.robust}
         result.cost, result.effort = cost, effort
         result.mesh_nodes = len(s)
-        result._state_spline = CubicHermiteSpline(t, Y[:, :n], F[:, :n] / tf, axis=0)
+        result._state_spline = hermite_ppoly(t, Y[:, :n], F[:, :n] / tf,
+                                             G[:, :n] / tf**2 if quintic else None)
         result._v_poly = build_v_poly(t, samples)
         result._solution = (s, Y)
         return result

@@ -6,7 +6,7 @@ import math
 from dataclasses import dataclass, field
 
 import numpy as np
-from scipy.interpolate import CubicHermiteSpline, PPoly
+from scipy.interpolate import PPoly
 
 from ..errors import PlanningError
 
@@ -43,7 +43,7 @@ class PlanResult:
     continuation: list = field(default_factory=list)
     state_names: tuple = ()
     input_unit: str = ""
-    _state_spline: CubicHermiteSpline | None = field(default=None, repr=False)
+    _state_spline: PPoly | None = field(default=None, repr=False)  # the states
     _v_poly: PPoly | None = field(default=None, repr=False)
     _solution: object = field(default=None, repr=False)  # (s, Y) for warm starts
     _key: tuple = field(default=(), repr=False)

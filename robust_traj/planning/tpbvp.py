@@ -1,9 +1,28 @@
 """A collocation solver for two-point boundary value problems y' = F(y, P), s in [0, 1].
 
-Discretisation: 3-stage Lobatto IIIA (Hermite-Simpson) on a mesh s_0 < ... < s_N:
+Two discretisations on a mesh s_0 < ... < s_N, both mono-implicit (every stage explicit in
+the two end nodes of its interval, so no interior unknowns and no condensation), chosen
+with ``scheme``:
+
+``"mirk6"`` (default): the 6th-order, 5-stage MIRK scheme (Cash & Singhal; the MIRK6 of
+MIRKDC), c = (0, 1, 1/4, 3/4, 1/2), with F_a = F(y_i), F_b = F(y_{i+1}):
+
+    y_3 = 27/32 y_i +  5/32 y_{i+1} + h (9/64 F_a - 3/64 F_b)          (s_i + h/4)
+    y_4 =  5/32 y_i + 27/32 y_{i+1} + h (3/64 F_a - 9/64 F_b)          (s_i + 3h/4)
+    y_5 = (y_i + y_{i+1})/2 + h (-5/24 F_a + 5/24 F_b + 2/3 F_3 - 2/3 F_4)   (s_i + h/2)
+    r_i = y_{i+1} - y_i - h (7/90 (F_a + F_b) + 16/45 (F_3 + F_4) + 2/15 F_5) = 0
+
+(F_k = F(y_k); the weights are Boole's rule).  Its Jacobian blocks follow by the chain
+rule from J = dF/dy at the nodes and the three stages (``_mirk6_interval``).  The
+solution's interpolant is the C^2 quintic Hermite spline through y, y' = F and
+y'' = J F at the nodes (O(h^6), like the nodal values).
+
+``"hermite-simpson"``: 3-stage Lobatto IIIA (Hermite-Simpson), 4th order:
 
     y_m = (y_i + y_{i+1})/2 + h/8 (F_i - F_{i+1})
     r_i = y_{i+1} - y_i - h/6 (F_i + 4 F(y_m) + F_{i+1}) = 0
+
+with the C^1 cubic Hermite interpolant through y and F.
 
 plus linear boundary conditions A_l y(0) = b_l and A_r y(1) = b_r (A_l, A_r with m
 columns and n_l + n_r = m rows in all).  F and its sparse Jacobian J = dF/dy are
@@ -16,13 +35,16 @@ first, the interval rows next and the right conditions last, the Newton matrix i
 LAPACK's banded LU (dgbtrf), whose factors are reused for the damped-Newton monotonicity
 test (Deuflhard's simplified step).
 
-Error control: the C^1 cubic interpolant of the solution satisfies the ODE at the nodes
-and the midpoints; its residual y' - F at the two interior 5-point Lobatto nodes of each
-interval, relative to 1 + max_t |F_j| per component (the component's own rate scale, so
-that a stiff lag state in quasi-equilibrium does not dominate), is the error estimate.
-Intervals above ``tol`` are split (into more parts the larger the error, aiming at a
-third of ``tol`` so that one refinement usually suffices) and the problem is solved again, until every interval passes, the mesh would exceed ``max_nodes``, or the
-time limit is reached.
+Error control: the residual y' - F of the scheme's interpolant (cubic: O(h^3); quintic:
+O(h^5), with double zeros at both nodes) at interior points of each interval (the two
+interior 5-point Lobatto nodes, and for the quintic also the midpoint), relative to
+1 + max_t |F_j| per component (the component's own rate scale, so that a stiff lag
+state in quasi-equilibrium does not dominate), is the error estimate.  Intervals above
+``tol`` are split (into more parts the larger the error, aiming at a third of ``tol``
+so that one refinement usually suffices) and the problem is solved again, until every
+interval passes, the mesh would exceed ``max_nodes``, or the time limit is reached.
+For MIRK6 the estimate is multiplied by ``MIRK6_ERROR_FACTOR`` = 10, calibrated so that a
+given tol yields about the accuracy Hermite-Simpson reaches at that tol.
 """
 from __future__ import annotations
 
@@ -34,7 +56,7 @@ from dataclasses import dataclass, field
 
 import casadi as ca
 import numpy as np
-from scipy.interpolate import CubicHermiteSpline
+from scipy.interpolate import CubicHermiteSpline, PPoly
 from scipy.linalg import lapack
 
 from .codegen import compile_functions
@@ -59,11 +81,17 @@ def single_threaded_blas():
     return _blas_controller.limit(limits=1, user_api="blas")
 
 LOBATTO = (0.5 - 0.5 * math.sqrt(3.0 / 7.0), 0.5 + 0.5 * math.sqrt(3.0 / 7.0))
+SCHEMES = ("mirk6", "hermite-simpson")
+DEFAULT_SCHEME = "mirk6"
+# where the quintic interpolant's residual is checked (it vanishes doubly at both ends)
+QUINTIC_ERROR_POINTS = (LOBATTO[0], 0.5, LOBATTO[1])
+MIRK6_ERROR_FACTOR = 10.0  # see CollocationSolver.__init__
 
 
 @dataclass
 class BVPSolution:
-    """What a solve produced; ``success`` False means ``Y`` must not be used as a plan."""
+    """What a solve produced; ``success`` False means ``Y`` must not be used as a plan.
+    ``F`` = y' and (for the quintic interpolant) ``G`` = y'' = J F at the nodes."""
 
     success: bool
     message: str
@@ -74,6 +102,7 @@ class BVPSolution:
     newton_iterations: int = 0
     refinements: int = 0
     history: list = field(default_factory=list)
+    G: np.ndarray | None = None
 
 
 def _hermite_basis(theta):
@@ -85,12 +114,103 @@ def _hermite_basis(theta):
     return (h00, h10, h01, h11), (d00, d10, d01, d11)
 
 
+def _quintic_matrix():
+    """Coefficients (increasing powers of theta in [0, 1]) of the quintic with value,
+    first and second derivative d0 = (p(0), p'(0), p''(0), p(1), p'(1), p''(1)):
+    coefficients = Q @ d0."""
+    A = np.zeros((6, 6))
+    k = np.arange(6)
+    for row, (t, d) in enumerate([(0, 0), (0, 1), (0, 2), (1, 0), (1, 1), (1, 2)]):
+        fac = np.array([math.factorial(j) / math.factorial(j - d) if j >= d else 0.0
+                        for j in k])
+        A[row] = fac * (float(t) ** np.maximum(k - d, 0)) * (k >= d)
+    return np.linalg.inv(A)
+
+
+QUINTIC = _quintic_matrix()
+
+
+def quintic_basis(theta):
+    """Weights of (y_a, h F_a, h^2 G_a, y_b, h F_b, h^2 G_b) in the quintic Hermite
+    interpolant at theta (value) and in h times its derivative."""
+    k = np.arange(6)
+    val = theta ** k @ QUINTIC
+    der = np.where(k > 0, k * theta ** np.maximum(k - 1, 0), 0.0) @ QUINTIC
+    return val, der
+
+
+def hermite_ppoly(x, Y, D1, D2=None):
+    """Piecewise-polynomial interpolant (scipy PPoly, axis 0 along x) through Y with
+    derivative D1 (cubic Hermite) and, when given, second derivative D2 (quintic)."""
+    if D2 is None:
+        return CubicHermiteSpline(x, Y, D1, axis=0)
+    h = np.diff(x)[:, None]
+    data = np.stack([Y[:-1], h * D1[:-1], h**2 * D2[:-1],
+                     Y[1:], h * D1[1:], h**2 * D2[1:]])      # (6, N, m)
+    a = np.einsum("kj,jnm->knm", QUINTIC, data)             # theta powers 0..5
+    c = a / h[None] ** np.arange(6)[:, None, None]
+    return PPoly(c[::-1].copy(), x)
+
+
+def _mirk6_interval(fj, ya, yb, fa, fb, Ja, Jb, h, P, m):
+    """MIRK6 residual and its Jacobian blocks (see the module docstring):
+    dy_3/dy_a = 27/32 I + 9h/64 J_a,  dy_3/dy_b = 5/32 I - 3h/64 J_b,
+    dy_4/dy_a = 5/32 I + 3h/64 J_a,   dy_4/dy_b = 27/32 I - 9h/64 J_b,
+    dy_5/dy_x = dy_5/dy_x|explicit + 2h/3 (J_3 dy_3/dy_x - J_4 dy_4/dy_x),
+    dr/dy_x = -+I - h (7/90 J_x + 16/45 (J_3 dy_3/dy_x + J_4 dy_4/dy_x) + 2/15 J_5 dy_5/dy_x)."""
+    eye = ca.SX.eye(m)
+    y3 = 27 / 32 * ya + 5 / 32 * yb + h * (9 / 64 * fa - 3 / 64 * fb)
+    y4 = 5 / 32 * ya + 27 / 32 * yb + h * (3 / 64 * fa - 9 / 64 * fb)
+    f3, J3 = fj(y3, P)
+    f4, J4 = fj(y4, P)
+    y5 = (ya + yb) / 2 + h * (-5 / 24 * fa + 5 / 24 * fb + 2 / 3 * f3 - 2 / 3 * f4)
+    f5, J5 = fj(y5, P)
+    r = yb - ya - h * (7 / 90 * (fa + fb) + 16 / 45 * (f3 + f4) + 2 / 15 * f5)
+    blocks = []
+    for sign, Jx, c3, d3, c4, d4, c5 in ((-1, Ja, 27 / 32, 9 / 64, 5 / 32, 3 / 64, -5 / 24),
+                                         (1, Jb, 5 / 32, -3 / 64, 27 / 32, -9 / 64, 5 / 24)):
+        D3 = c3 * eye + (h * d3) * Jx
+        D4 = c4 * eye + (h * d4) * Jx
+        J3D3, J4D4 = ca.mtimes(J3, D3), ca.mtimes(J4, D4)
+        D5 = eye / 2 + h * (c5 * Jx + 2 / 3 * (J3D3 - J4D4))
+        blocks.append(sign * eye - h * (7 / 90 * Jx + 16 / 45 * (J3D3 + J4D4)
+                                        + 2 / 15 * ca.mtimes(J5, D5)))
+    return r, ca.densify(ca.horzcat(*blocks))
+
+
+def _mirk6_residual(f, ya, yb, fa, fb, h, P):
+    y3 = 27 / 32 * ya + 5 / 32 * yb + h * (9 / 64 * fa - 3 / 64 * fb)
+    y4 = 5 / 32 * ya + 27 / 32 * yb + h * (3 / 64 * fa - 9 / 64 * fb)
+    f3, f4 = f(y3, P), f(y4, P)
+    y5 = (ya + yb) / 2 + h * (-5 / 24 * fa + 5 / 24 * fb + 2 / 3 * f3 - 2 / 3 * f4)
+    return yb - ya - h * (7 / 90 * (fa + fb) + 16 / 45 * (f3 + f4) + 2 / 15 * f(y5, P))
+
+
 class CollocationSolver:
     """Solver for y' = rhs(y, P) with ``m`` components; functions built (and compiled)
-    once, then any mesh size, parameter vector and boundary values are runtime inputs."""
+    once, then any mesh size, parameter vector and boundary values are runtime inputs.
+    ``scheme``: "mirk6" (6th order, quintic interpolant) or "hermite-simpson" (4th
+    order, cubic interpolant)."""
 
     def __init__(self, rhs: ca.Function, m: int, n_params: int, name: str, compile=True,
-                 extra: dict | None = None):
+                 extra: dict | None = None, scheme: str = DEFAULT_SCHEME):
+        if scheme not in SCHEMES:
+            raise ValueError(f"scheme must be one of {SCHEMES}, got {scheme!r}")
+        self.scheme = scheme
+        self.quintic = scheme == "mirk6"
+        # decay order of the interpolant's residual, err ~ h^order (for refinement)
+        self.order = 5.0 if self.quintic else 3.0
+        # The residual of the quintic interpolant (O(h^5)) bounds the solution's error
+        # (O(h^6)) less conservatively than the cubic's (O(h^3) vs O(h^4)) on the meshes
+        # each needs: at equal tol, MIRK6's effort and re-simulated |S(tf)| were about
+        # ten times less accurate than Hermite-Simpson's (robust crane and beam; see
+        # bench/README.md).  Its estimate is therefore scaled by ERROR_FACTOR, so that a
+        # tol means about the same accuracy with either scheme.
+        self.error_factor = MIRK6_ERROR_FACTOR if self.quintic else 1.0
+        # the default initial mesh (``graded_mesh``): the 6th-order scheme needs far
+        # fewer intervals, and refinement adds them where its error estimate asks
+        self.initial_mesh = dict(n_mid=40, h_first=0.5, growth=1.4) if self.quintic else \
+            dict(n_mid=150, h_first=0.25, growth=1.25)
         self.m = m
         y, P = ca.SX.sym("y", m), ca.SX.sym("P", n_params)
         F = rhs(y, P)
@@ -106,43 +226,61 @@ class CollocationSolver:
         # twice as fast as MX calls of fj with sparse matrix products).
         ya, yb = ca.SX.sym("ya", m), ca.SX.sym("yb", m)
         fa, fb = ca.SX.sym("fa", m), ca.SX.sym("fb", m)
+        ga, gb = ca.SX.sym("ga", m), ca.SX.sym("gb", m)
         Ja, Jb = ca.SX.sym("Ja", self.jac_sparsity), ca.SX.sym("Jb", self.jac_sparsity)
         h = ca.SX.sym("h")
-        # Hermite-Simpson: y_m = (y_a + y_b)/2 + h/8 (F_a - F_b),
-        #                  r = y_b - y_a - h/6 (F_a + 4 F(y_m) + F_b),
-        # dr/dy_a = -I - h/6 (J_a + 4 J_m (I/2 + h/8 J_a)),
-        # dr/dy_b =  I - h/6 (J_b + 4 J_m (I/2 - h/8 J_b)).
-        ym = (ya + yb) / 2 + h / 8 * (fa - fb)
-        fm, Jm = fj(ym, P)
-        r = yb - ya - h / 6 * (fa + 4 * fm + fb)
-        eye = ca.SX.eye(m)
-        dya = -eye - h / 6 * (Ja + 4 * ca.mtimes(Jm, eye / 2 + h / 8 * Ja))
-        dyb = eye - h / 6 * (Jb + 4 * ca.mtimes(Jm, eye / 2 - h / 8 * Jb))
-        jac = ca.densify(ca.horzcat(dya, dyb))
-        r0 = yb - ya - h / 6 * (fa + 4 * f(ym, P) + fb)
         scale = ca.SX.sym("scale", m)
         errs = []
-        for theta in LOBATTO:
-            (h00, h10, h01, h11), (d00, d10, d01, d11) = _hermite_basis(theta)
-            S = h00 * ya + h10 * h * fa + h01 * yb + h11 * h * fb
-            dS = (d00 * ya + d10 * h * fa + d01 * yb + d11 * h * fb) / h
-            errs.append(ca.mmax(ca.fabs(dS - f(S, P)) / scale))
+        if self.quintic:
+            r, jac = _mirk6_interval(fj, ya, yb, fa, fb, Ja, Jb, h, P, m)
+            r0 = _mirk6_residual(f, ya, yb, fa, fb, h, P)
+            for theta in QUINTIC_ERROR_POINTS:
+                wv, wd = quintic_basis(theta)
+                data = [ya, h * fa, h**2 * ga, yb, h * fb, h**2 * gb]
+                S = sum(float(w) * d for w, d in zip(wv, data))
+                dS = sum(float(w) * d for w, d in zip(wd, data)) / h
+                errs.append(ca.mmax(ca.fabs(dS - f(S, P)) / scale))
+        else:
+            # Hermite-Simpson: y_m = (y_a + y_b)/2 + h/8 (F_a - F_b),
+            #                  r = y_b - y_a - h/6 (F_a + 4 F(y_m) + F_b),
+            # dr/dy_a = -I - h/6 (J_a + 4 J_m (I/2 + h/8 J_a)),
+            # dr/dy_b =  I - h/6 (J_b + 4 J_m (I/2 - h/8 J_b)).
+            ym = (ya + yb) / 2 + h / 8 * (fa - fb)
+            fm, Jm = fj(ym, P)
+            r = yb - ya - h / 6 * (fa + 4 * fm + fb)
+            eye = ca.SX.eye(m)
+            dya = -eye - h / 6 * (Ja + 4 * ca.mtimes(Jm, eye / 2 + h / 8 * Ja))
+            dyb = eye - h / 6 * (Jb + 4 * ca.mtimes(Jm, eye / 2 - h / 8 * Jb))
+            jac = ca.densify(ca.horzcat(dya, dyb))
+            r0 = yb - ya - h / 6 * (fa + 4 * f(ym, P) + fb)
+            for theta in LOBATTO:
+                (h00, h10, h01, h11), (d00, d10, d01, d11) = _hermite_basis(theta)
+                S = h00 * ya + h10 * h * fa + h01 * yb + h11 * h * fb
+                dS = (d00 * ya + d10 * h * fa + d01 * yb + d11 * h * fb) / h
+                errs.append(ca.mmax(ca.fabs(dS - f(S, P)) / scale))
+        emax = errs[0]
+        for e in errs[1:]:
+            emax = ca.fmax(emax, e)
         base = [
             ca.Function(f"{name}_node", [y, P], ca.cse([F, Jx])),
             ca.Function(f"{name}_colloc", [ya, yb, fa, fb, Ja, Jb, h, P], ca.cse([r, jac])),
             ca.Function(f"{name}_resid", [ya, yb, fa, fb, h, P], ca.cse([r0])),
-            ca.Function(f"{name}_error", [ya, yb, fa, fb, h, P, scale],
-                        ca.cse([ca.fmax(errs[0], errs[1])])),
+            ca.Function(f"{name}_error", [ya, yb, fa, fb, ga, gb, h, P, scale],
+                        ca.cse([emax])),
             ca.Function(f"{name}_rhs", [y, P], ca.cse([F])),
+            # y' and y'' = J F along a solution (for the quintic interpolant)
+            ca.Function(f"{name}_rhs2", [y, P],
+                        ca.cse([ca.densify(F), ca.densify(ca.mtimes(Jx, F))])),
         ]
-        kinds = ["node", "colloc", "resid", "error", "rhs"]
+        kinds = ["node", "colloc", "resid", "error", "rhs", "rhs2"]
         for key, fun in (extra or {}).items():  # further pointwise functions of (y, P)
             base.append(ca.Function(f"{name}_{key}", [y, P], ca.cse([fun(y, P)])))
             kinds.append(key)
-        funcs, self.codegen = compile_functions(base, name, enabled=compile)
+        funcs, self.codegen = compile_functions(base, f"{name}_{scheme.replace('-', '')}",
+                                                enabled=compile)
         self._base = dict(zip(kinds, funcs))
         # inputs that are the same at every point (not mapped): P and the error scale
-        self._first_shared = {"colloc": 7, "resid": 5, "error": 5}
+        self._first_shared = {"colloc": 7, "resid": 5, "error": 7}
         self._local = threading.local()
 
     # ------------------------------------------------------------------ evaluation
@@ -193,14 +331,29 @@ class CollocationSolver:
         return self._call("resid", len(h), [Y[:-1], Y[1:], F[:-1], F[1:], h, P],
                           [(len(h), self.m)])[0]
 
-    def errors(self, s, Y, P, F=None) -> np.ndarray:
+    def derivatives(self, Y, P):
+        """(F, G) at every row of Y: y' = F and y'' = J F (G None for the cubic
+        interpolant, which does not use it)."""
+        if not self.quintic:
+            return self.rhs_at(Y, P), None
+        return self._call("rhs2", Y.shape[0], [Y, P], [Y.shape, Y.shape])
+
+    def errors(self, s, Y, P, F=None, G=None) -> np.ndarray:
         """Error estimate of every interval (see the module docstring)."""
-        if F is None:
-            F = self.rhs_at(Y, P)
+        if F is None or (self.quintic and G is None):
+            F, G = self.derivatives(Y, P)
+        if G is None:
+            G = np.zeros_like(F)  # not used by the cubic interpolant's estimate
         scale = 1.0 + np.max(np.abs(F), axis=0)
         h = np.diff(s)
-        return self._call("error", len(h), [Y[:-1], Y[1:], F[:-1], F[1:], h, P, scale],
-                          [(len(h),)])[0]
+        return self.error_factor * self._call(
+            "error", len(h), [Y[:-1], Y[1:], F[:-1], F[1:], G[:-1], G[1:], h, P, scale],
+            [(len(h),)])[0]
+
+    def interpolant(self, s, Y, F, G=None):
+        """The solution's interpolant on the mesh s (PPoly): quintic Hermite (y, F, G)
+        for MIRK6, cubic Hermite (y, F) for Hermite-Simpson."""
+        return hermite_ppoly(s, Y, F, G if self.quintic else None)
 
     def colloc(self, s, Y, P):
         """Interval residuals (N, m) and Jacobian blocks (N, 2m, m): block i holds
@@ -330,7 +483,7 @@ class CollocationSolver:
         s = np.asarray(s, float)
         total_it = 0
         history = []
-        order = 3.0
+        order = self.order
         lineage = None  # (parent interval's error, its number of parts) per interval
         for ref in range(max_refinements + 1):
             ok, Y, its, msg = self.newton(s, Y, P, bc, max_iter=max_iter, deadline=deadline)
@@ -338,19 +491,19 @@ class CollocationSolver:
             if not ok:
                 return BVPSolution(False, msg, s, Y, newton_iterations=total_it,
                                    refinements=ref, history=history)
-            F = self.rhs_at(Y, P)
-            err = self.errors(s, Y, P, F)
+            F, G = self.derivatives(Y, P)
+            err = self.errors(s, Y, P, F, G)
             emax = float(np.max(err))
             history.append((len(s), its, emax))
             if emax <= tol:
                 return BVPSolution(True, "converged", s, Y, F, emax,
-                                   total_it, ref, history)
+                                   total_it, ref, history, G=G)
             if time.perf_counter() > deadline:
                 return BVPSolution(False, "time limit reached during mesh refinement", s, Y,
                                    max_error=emax, newton_iterations=total_it,
                                    refinements=ref, history=history)
             if lineage is not None:
-                order = observed_order(err, *lineage)
+                order = observed_order(err, *lineage, default=self.order)
             s_new, parent, split = refine(s, err, tol, order)
             lineage = (err[parent], split)
             if len(s_new) > max_nodes:
@@ -358,7 +511,7 @@ class CollocationSolver:
                                    f"(error {emax:.2e} > tol {tol:.1e})", s, Y,
                                    max_error=emax, newton_iterations=total_it,
                                    refinements=ref, history=history)
-            Y = interpolate(s, Y, F, s_new)
+            Y = self.interpolant(s, Y, F, G)(s_new)
             s = s_new
         return BVPSolution(False, f"error {emax:.2e} above tol {tol:.1e} after "
                            f"{max_refinements} mesh refinements", s, Y, max_error=emax,
@@ -397,9 +550,10 @@ def observed_order(err, parent_err, split, default=3.0):
                     default)
 
 
-def interpolate(s, Y, F, s_new):
-    """C^1 cubic (Hermite) interpolation of the collocation solution."""
-    return CubicHermiteSpline(s, Y, F, axis=0)(s_new)
+def interpolate(s, Y, F, s_new, G=None):
+    """Hermite interpolation of the collocation solution: C^1 cubic through (y, F), or
+    C^2 quintic through (y, F, G) when G = y'' is given."""
+    return hermite_ppoly(s, Y, F, G)(s_new)
 
 
 def graded_mesh(tf: float, layer: float, n_mid: int = 150, h_first: float = 0.25,
