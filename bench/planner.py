@@ -142,7 +142,18 @@ class ScipyTPBVP:
 
 
 # ---------------------------------------------------------------------- the benchmark
-def run_problem(pl, name, make_plant, robust, start, goal, tf, beta, u_max):
+def time_plans(pl, plant, kw, tol, repeats=REPEATS):
+    """Median ms of ``repeats`` cold plans after one untimed call, and the last result."""
+    r = pl.plan(plant, None, tol=tol, **kw)
+    times = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        r = pl.plan(plant, None, tol=tol, **kw)
+        times.append(time.perf_counter() - t0)
+    return median_ms(times), r
+
+
+def run_problem(pl, pl_hs, name, make_plant, robust, start, goal, tf, beta, u_max):
     plant = make_plant()
     bounded = u_max is not None
     row = dict(name=name)
@@ -194,6 +205,12 @@ def run_problem(pl, name, make_plant, robust, start, goal, tf, beta, u_max):
             r = pl.plan(plant, None, tol=DEFAULT_TOL, **kw)
             dflt.append(time.perf_counter() - t0)
         row.update(default_ms=median_ms(dflt), default_ok=r.success, default_nodes=r.mesh_nodes)
+        # the previous default scheme (Hermite-Simpson), same planner code and options
+        pl_hs.problem(plant, robust, bounded, smooth=False)  # build/compile: not timed
+        for tol, key in ((TOL, "hs"), (DEFAULT_TOL, "hs_default")):
+            ms, r = time_plans(pl_hs, plant, kw, tol)
+            row.update({f"{key}_ms": ms, f"{key}_ok": r.success, f"{key}_nodes": r.mesh_nodes,
+                        f"{key}_effort": r.effort})
 
     # solve_bvp on the same TPBVP from the same initial guess
     ocp = prob.ocp
@@ -236,10 +253,13 @@ def main():
     print(f"compiled-function cache: {cache_dir()} "
           f"(ROBUST_TRAJ_CACHE={'set' if os.environ.get('ROBUST_TRAJ_CACHE') else 'unset, default'})")
     print()
-    pl = Planner()
+    pl = Planner()  # the default scheme
+    pl_hs = Planner(scheme="hermite-simpson")
+    print(f"ours: scheme {pl.scheme}; for comparison also scheme {pl_hs.scheme}")
+    print()
     rows = []
     for spec in PROBLEMS:
-        row = run_problem(pl, *spec)
+        row = run_problem(pl, pl_hs, *spec)
         rows.append(row)
         cg = row["codegen"]
         if row["reused"]:
@@ -265,6 +285,10 @@ def main():
                       f"FAILED ({row['warm_msg']})"))
             print(f"  ours at the default tol {DEFAULT_TOL:g}: median {row['default_ms']:.1f} ms, "
                   f"{row['default_nodes']} nodes" + ("" if row["default_ok"] else " (FAILED)"))
+            for key, tol in (("hs", TOL), ("hs_default", DEFAULT_TOL)):
+                print(f"  {pl_hs.scheme} at tol {tol:g}: median {row[key + '_ms']:.1f} ms, "
+                      f"{row[key + '_nodes']} nodes, effort {row[key + '_effort']:.9g}"
+                      + ("" if row[key + "_ok"] else " (FAILED)"))
         else:
             print(f"  ours: FAILED ({row['ours_msg']})")
         if row["bvp_ok"]:
@@ -303,6 +327,18 @@ def main():
             speedups.append(r["speedup"])
         print("| " + " | ".join([r["name"], *ours, *bvp, fmt(r.get("effort"), ".6g"),
                                  fmt(r.get("bvp_effort"), ".6g"), rel, sp]) + " |")
+    print()
+    print(f"| problem | {pl.scheme} ms, tol {TOL:g} | nodes | {pl.scheme} ms, tol {DEFAULT_TOL:g} "
+          f"| nodes | {pl_hs.scheme} ms, tol {TOL:g} | nodes | {pl_hs.scheme} ms, tol "
+          f"{DEFAULT_TOL:g} | nodes |")
+    print("|---|---:|---:|---:|---:|---:|---:|---:|---:|")
+    for r in rows:
+        if r["ours_ok"]:
+            print("| " + " | ".join([r["name"], fmt(r["ours_ms"], ".1f"), str(r["nodes"]),
+                                     fmt(r["default_ms"], ".1f"), str(r["default_nodes"]),
+                                     fmt(r["hs_ms"], ".1f"), str(r["hs_nodes"]),
+                                     fmt(r["hs_default_ms"], ".1f"),
+                                     str(r["hs_default_nodes"])]) + " |")
     print()
     bad_warm = [r["name"] for r in rows if r["ours_ok"] and r["warm_status"] != "direct"]
     if bad_warm:

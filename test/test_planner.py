@@ -211,3 +211,19 @@ def test_warm_start_from_the_converged_solution_itself(planner, plans):
     b, bplan = plans["beam_robust"]
     assert planner.plan(b, **BEAM, robust=("m_p",), tol=1e-7, warm_start=planner.plan(
         b, **BEAM, robust=("m_p",), tol=1e-7)).success
+
+
+def test_both_collocation_schemes_agree():
+    """MIRK6 (the default) and Hermite-Simpson reach the same optimum (interpreted
+    functions: the joint is small)."""
+    from robust_traj.planning.planner import Planner
+    j = Joint()
+    costs = {}
+    for scheme in ("mirk6", "hermite-simpson"):
+        plan = Planner(compile=False, scheme=scheme).plan(j, **JOINT, duration=3.75,
+                                                            robust=("k",))
+        assert plan.success, (scheme, plan.message)
+        costs[scheme] = plan.cost
+    assert costs["mirk6"] == pytest.approx(costs["hermite-simpson"], rel=1e-6)
+    with pytest.raises(ValueError):
+        Planner(scheme="rk4").problem(j)

@@ -111,7 +111,7 @@ class OptimalControlProblem:
         Al = np.hstack([np.eye(nX), np.zeros((nX, nX))])
         bl = self.boundary_state(start, pvals)
         x1 = self.boundary_state(goal, pvals)
-        conserved = conserved_combinations(self.aug, pvals) if self.robust else {}
+        conserved = self._conserved(pvals) if self.robust else {}
         rows, rhs = [], []
         n = self.plant.n_states
         block = {}
@@ -144,6 +144,18 @@ class OptimalControlProblem:
                 rows.append(e)
                 rhs.append(0.0)
         return (Al, bl), (np.array(rows), np.array(rhs))
+
+    def _conserved(self, pvals):
+        """``conserved_combinations`` at these parameter values, memoised (a few ms of
+        sampling and SVDs, otherwise repeated by every plan of the same plant)."""
+        key = tuple(np.asarray(pvals, float).tolist())
+        memo = self.__dict__.setdefault("_conserved_memo", {})
+        out = memo.get(key)
+        if out is None:
+            if len(memo) > 256:
+                memo.clear()
+            out = memo[key] = conserved_combinations(self.aug, pvals)
+        return out
 
     def boundary_state(self, position, pvals) -> np.ndarray:
         """X at rest: plant at rest at ``position``, sensitivities (and z) zero."""
