@@ -11,6 +11,9 @@ from the on-disk cache) once, outside the timings.  Then, in this one process:
 * ours, warm: ``plan(..., warm_start=<the cold result>)``, median over REPEATS runs; the
   script reports whether the warm-started solve converged by itself, or failed and
   ``plan`` recovered by its continuation from the default guess, or failed outright;
+* for comparison, the same cold plans with the previous default collocation scheme,
+  ``Planner(scheme="hermite-simpson")``, at TOL and at the planner's default tol
+  (printed, not used in the speedup);
 * solve_bvp: ``scipy.integrate.solve_bvp`` on the same TPBVP (the same CasADi right-hand
   side, its exact Jacobian, the same linear boundary conditions and the same initial
   guess), tol=1e-7, max_nodes=20000; median of 3 runs, or a single run when one run
