@@ -83,10 +83,16 @@ def main() -> int:
         req.plant = "crane"
         req.uncertain_parameters = ["L1"]
         call(node, client, req)  # first call: builds the problem inside the node
+        # a client keeps its executor (rclpy.spin_until_future_complete makes one per call)
+        from rclpy.executors import SingleThreadedExecutor
+        executor = SingleThreadedExecutor()
+        executor.add_node(node)
         trips, inside, points = [], [], 0
         for _ in range(REPEATS):
             t0 = time.perf_counter()
-            res = call(node, client, req)
+            future = client.call_async(req)
+            executor.spin_until_future_complete(future, timeout_sec=120)
+            res = future.result()
             trips.append(time.perf_counter() - t0)
             assert res.success, res.message
             inside.append(res.solve_time)

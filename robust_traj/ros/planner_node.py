@@ -20,6 +20,7 @@ import os
 import queue
 import socket
 import threading
+import time
 
 from rclpy.callback_groups import ReentrantCallbackGroup
 from rclpy.node import Node
@@ -34,6 +35,7 @@ from ..scenarios import builtin_names, load_scenario
 from .convert import fill_request_msg, request_from_msg, trajectory_msg
 from .spin import run_node
 
+PLAN_DELAY = 0.02  # s between a response and its Plan message
 SERVICE_QOS = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE,
                          durability=DurabilityPolicy.VOLATILE)
 DEFAULT_JOINTS = {"crane": "cart", "beam": "cart", "joint": "motor"}
@@ -93,6 +95,8 @@ class PlannerNode(Node):
             msg = self._plans.get()
             if msg is None:
                 return
+            # let the response go out first: serialising the Plan holds the interpreter
+            time.sleep(PLAN_DELAY)
             try:
                 self.plan_pub.publish(msg)
             except Exception as exc:  # noqa: BLE001 - e.g. during shutdown
