@@ -97,6 +97,17 @@ def main() -> int:
             assert res.success, res.message
             inside.append(res.solve_time)
             points = len(res.trajectory.points)
+        # the same plan with a tenth of the points: what of the cost is per point
+        coarse = PlanMotion.Request()
+        coarse.plant, coarse.uncertain_parameters, coarse.sample_period = "crane", ["L1"], 0.01
+        coarse_over, coarse_points = [], 0
+        for _ in range(REPEATS // 2):
+            t0 = time.perf_counter()
+            future = client.call_async(coarse)
+            executor.spin_until_future_complete(future, timeout_sec=120)
+            r = future.result()
+            coarse_over.append(time.perf_counter() - t0 - r.solve_time)
+            coarse_points = len(r.trajectory.points)
         # what this Python client alone pays per response: deserialising it
         from rclpy.serialization import deserialize_message, serialize_message
         raw = serialize_message(res)
@@ -126,6 +137,8 @@ def main() -> int:
           f"{min(deser) * 1e3:8.1f}   ({len(raw) / 1e3:.0f} kB response)")
     print(f"{'  the rest (node, transport)':44} "
           f"{(med(overhead) - med(deser)) * 1e3:10.1f}")
+    print(f"{'same, sample_period 0.01 s (%d points)' % coarse_points:44} "
+          f"{med(coarse_over) * 1e3:10.1f} {min(coarse_over) * 1e3:8.1f}")
     print(f"round_trip_over_in_process: {med(trips) / med(local):.3f}")
     print(f"planner_node exit code: {code}")
     print(f"service_adds_ms: {med(overhead) * 1e3:.1f}")
