@@ -51,14 +51,18 @@ class RosSystem:
         self.node.create_subscription(MoveSummary, "move_summary", self.summaries.append,
                                       latched)
         self.node.create_subscription(Plan, "plans", self.plans.append, latched)
-        from rclpy.qos import qos_profile_sensor_data
+        from rclpy.qos import HistoryPolicy
         from sensor_msgs.msg import JointState
 
         from robust_traj_interfaces.msg import Sway
         self.sway, self.joint_states = [], []
-        self.node.create_subscription(Sway, "sway", self.sway.append, qos_profile_sensor_data)
+        # best effort like the plant's publisher, with a deep history: a plant running as
+        # fast as it can publishes a move in a fraction of a second
+        sensor = QoSProfile(depth=20000, history=HistoryPolicy.KEEP_LAST,
+                            reliability=ReliabilityPolicy.BEST_EFFORT)
+        self.node.create_subscription(Sway, "sway", self.sway.append, sensor)
         self.node.create_subscription(JointState, "joint_states", self.joint_states.append,
-                                      qos_profile_sensor_data)
+                                      sensor)
         if not self.client.wait_for_service(timeout_sec=20):
             raise RuntimeError("planner_node's service did not appear:\n"
                                + self.planner.output())

@@ -2,7 +2,6 @@
 with figures known by hand, every bad input, a long bag with bounded memory, the demo."""
 import json
 import math
-import os
 import re
 import shutil
 import struct

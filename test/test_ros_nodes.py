@@ -190,6 +190,14 @@ def test_plant_streams_sway_and_joint_states(ros_system):
     ros_system.trajectory_pub.publish(res.trajectory)
     spin_until(ros_system.node, lambda: any(m.plan_id == res.plan_id
                                             for m in ros_system.summaries), 60)
+    # the stream's samples may still be queued behind the summary: take them too
+    count = [-1]
+
+    def settled():
+        done = len(ros_system.sway) == count[0]
+        count[0] = len(ros_system.sway)
+        return done and count[0] > n_sway
+    spin_until(ros_system.node, settled, 10)
     sway = ros_system.sway[n_sway:]
     js = ros_system.joint_states[n_js:]
     assert len(sway) > 100 and len(js) > 100

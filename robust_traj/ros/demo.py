@@ -61,7 +61,7 @@ def run(out: Path, rate_factor: float, timeout: float) -> dict:
     import numpy as np
     import rclpy
     from rclpy.node import Node
-    from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
+    from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
     from trajectory_msgs.msg import JointTrajectory
 
     from robust_traj_interfaces.msg import MoveSummary, Sway
@@ -89,7 +89,10 @@ def run(out: Path, rate_factor: float, timeout: float) -> dict:
     latched = QoSProfile(depth=50, durability=DurabilityPolicy.TRANSIENT_LOCAL,
                          reliability=ReliabilityPolicy.RELIABLE)
     node.create_subscription(MoveSummary, "move_summary", summaries.append, latched)
-    node.create_subscription(Sway, "sway", sway.append, qos_profile_sensor_data)
+    # best effort like the plant's stream, with a deep history (for the plot)
+    node.create_subscription(Sway, "sway", sway.append,
+                             QoSProfile(depth=20000,
+                                        reliability=ReliabilityPolicy.BEST_EFFORT))
     client = node.create_client(PlanMotion, "plan_motion", qos_profile=SERVICE_QOS)
     pub = node.create_publisher(JointTrajectory, "trajectory", 10)
     moves = {}
