@@ -4,14 +4,12 @@ from __future__ import annotations
 
 import os
 import random
-import signal
-import subprocess
-import sys
 import time
 from pathlib import Path
 
+from robust_traj.ros.processes import NodeProcess as _NodeProcess
+
 ROOT = Path(__file__).resolve().parent.parent
-BIN = Path(sys.executable).parent
 
 
 def ros_env(domain_id: int) -> dict:
@@ -27,34 +25,11 @@ def pick_domain_id() -> int:
     return random.Random(os.getpid() ^ time.time_ns()).randint(1, 100)
 
 
-class NodeProcess:
-    """``executable`` (a console script of the venv) with ROS arguments; its output goes
-    to ``log_path``."""
+class NodeProcess(_NodeProcess):
+    """The package's NodeProcess, run from the repository root."""
 
     def __init__(self, executable: str, ros_args: list, env: dict, log_path: Path):
-        self.log_path = Path(log_path)
-        self.log = open(self.log_path, "w")
-        self.proc = subprocess.Popen([str(BIN / executable), "--ros-args", *ros_args],
-                                     env=env, stdout=self.log, stderr=subprocess.STDOUT,
-                                     start_new_session=True, cwd=str(ROOT))
-
-    def alive(self) -> bool:
-        return self.proc.poll() is None
-
-    def output(self) -> str:
-        self.log.flush()
-        return self.log_path.read_text()
-
-    def stop(self, timeout: float = 10.0) -> int:
-        if self.alive():
-            os.killpg(self.proc.pid, signal.SIGINT)
-            try:
-                self.proc.wait(timeout)
-            except subprocess.TimeoutExpired:
-                os.killpg(self.proc.pid, signal.SIGKILL)
-                self.proc.wait(5)
-        self.log.close()
-        return self.proc.returncode
+        super().__init__(executable, ros_args, env, log_path, cwd=str(ROOT))
 
 
 def spin_until(node, predicate, timeout: float):

@@ -17,11 +17,11 @@ import argparse
 import json
 import os
 import shutil
-import signal
-import subprocess
 import sys
 import time
 from pathlib import Path
+
+from .processes import NodeProcess
 
 ROOT = Path(__file__).resolve().parents[2]
 MM = 1e3
@@ -33,28 +33,6 @@ def _share_config() -> Path:
         return ROOT / "config"
     from ament_index_python.packages import get_package_share_directory
     return Path(get_package_share_directory("robust_traj")) / "config"
-
-
-class Child:
-    def __init__(self, name, args, env, log_dir: Path, exe_name=None):
-        self.name = name
-        self.log_path = log_dir / f"{name}.log"
-        self.log = open(self.log_path, "w")
-        exe = Path(sys.executable).parent / (exe_name or name)
-        cmd = [str(exe)] if exe.exists() else [sys.executable, "-m", f"robust_traj.ros.{name}"]
-        self.proc = subprocess.Popen(cmd + ["--ros-args", *args], env=env, stdout=self.log,
-                                     stderr=subprocess.STDOUT, start_new_session=True)
-
-    def stop(self) -> int:
-        if self.proc.poll() is None:
-            os.killpg(self.proc.pid, signal.SIGINT)
-            try:
-                self.proc.wait(10)
-            except subprocess.TimeoutExpired:
-                os.killpg(self.proc.pid, signal.SIGKILL)
-                self.proc.wait(5)
-        self.log.close()
-        return self.proc.returncode
 
 
 def run(out: Path, rate_factor: float, timeout: float) -> dict:
@@ -76,13 +54,18 @@ def run(out: Path, rate_factor: float, timeout: float) -> dict:
     cfg = _share_config()
     env = dict(os.environ)
     env["PYTHONUNBUFFERED"] = "1"
-    children = [Child("planner_node", ["--params-file", str(cfg / "planner.yaml")], env, out),
-                Child("plant_node", ["--params-file", str(cfg / "plant.yaml"), "-p",
-                                     f"rate_factor:={rate_factor}"], env, out)]
+    children = {  # by module name: the keys of the exit codes and of the logs
+        "planner_node": NodeProcess("planner_node", ["--params-file",
+                                                     str(cfg / "planner.yaml")], env,
+                                    out / "planner_node.log", module="planner_node"),
+        "plant_node": NodeProcess("plant_node", ["--params-file", str(cfg / "plant.yaml"),
+                                                 "-p", f"rate_factor:={rate_factor}"], env,
+                                  out / "plant_node.log", module="plant_node")}
     bag = out / "bag"
     shutil.rmtree(bag, ignore_errors=True)
-    children.append(Child("recorder_node", ["-p", f"output:={bag}", "-p", "storage:=mcap"],
-                          env, out, exe_name="bag_recorder"))
+    children["recorder_node"] = NodeProcess(
+        "bag_recorder", ["-p", f"output:={bag}", "-p", "storage:=mcap"], env,
+        out / "recorder_node.log", module="recorder_node")
     rclpy.init()
     node = Node("demo_client")
     summaries, sway = [], []
@@ -143,8 +126,8 @@ def run(out: Path, rate_factor: float, timeout: float) -> dict:
     finally:
         node.destroy_node()
         rclpy.shutdown()
-        for c in children:
-            codes[c.name] = c.stop()
+        for name, child in children.items():
+            codes[name] = child.stop()
 
     by_id = {s.plan_id: s for s in summaries}
     sc = load_scenario("crane")
@@ -219,6 +202,8 @@ def _plot(path, curves, sway, moves, by_id):
     import matplotlib.pyplot as plt
     import numpy as np
 
+    from .convert import seconds
+
     fig, axes = plt.subplots(2, 1, figsize=(9, 6.5), sharex=False)
     colors = {"robust": "tab:blue", "nominal": "tab:red"}
     for ax, label in zip(axes, ("robust", "nominal")):
@@ -226,13 +211,13 @@ def _plot(path, curves, sway, moves, by_id):
         # the plant node's stream, on the move's own clock
         stamps, values = [], []
         for m in sway:
-            tt = m.header.stamp.sec + 1e-9 * m.header.stamp.nanosec
+            tt = seconds(m.header.stamp)
             stamps.append(tt)
             values.append(m.values[list(m.names).index(s.sway_name)])
         ax.plot(t, offline * MM, color="0.6", lw=2.5, label="offline re-simulation")
         if stamps:
             stamps = np.array(stamps)
-            t0 = _stamp_of(s) - (s.duration + s.residual_window)
+            t0 = seconds(s.header.stamp) - (s.duration + s.residual_window)
             keep = (stamps > t0 + 1e-9) & (stamps <= t0 + s.duration + s.residual_window)
             ax.plot(stamps[keep] - t0, np.array(values)[keep] * MM, ".", ms=2,
                     color=colors[label], label="plant_node /sway")
@@ -248,10 +233,6 @@ def _plot(path, curves, sway, moves, by_id):
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
-
-
-def _stamp_of(summary) -> float:
-    return summary.header.stamp.sec + 1e-9 * summary.header.stamp.nanosec
 
 
 def main(argv=None) -> int:
