@@ -10,7 +10,7 @@ from ros_support import call, spin_until
 from robust_traj.evaluation.verify import sway_peaks
 from robust_traj.planning.planner import Planner
 from robust_traj.planning.request import MotionRequest, plan_motion
-from robust_traj.ros.convert import samples_from_msg
+from robust_traj.ros.convert import samples_from_msg, seconds
 from robust_traj.scenarios import load_scenario
 
 ROBUST = {"crane": ["L1"], "beam": ["m_p"], "joint": ["k"]}
@@ -203,7 +203,7 @@ def test_plant_streams_sway_and_joint_states(ros_system):
     assert len(sway) > 100 and len(js) > 100
     assert list(sway[-1].names) == ["physical", "paper"] and list(sway[-1].units) == ["m", "m"]
     assert list(js[-1].name) == ["th1", "th2", "cart"]
-    stamps = [m.header.stamp.sec + 1e-9 * m.header.stamp.nanosec for m in sway]
+    stamps = [seconds(m.header.stamp) for m in sway]
     assert all(b > a for a, b in zip(stamps, stamps[1:]))
     peak = max(abs(m.values[0]) for m in sway)
     assert 0.02 < peak < 0.04  # the nominal plan's transient on the L1 + 20 % crane

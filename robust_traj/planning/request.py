@@ -18,7 +18,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..errors import InputError, check_number
+from ..errors import InputError, check_number as _finite
 from ..evaluation.trajectory import TrajectorySamples, sample_plan
 from ..evaluation.plant_simulator import execute
 from ..models.base import Plant
@@ -100,10 +100,6 @@ class MotionPlan:
     def predicted_worst_residual(self) -> float:
         values = [self.predicted_residual] + list(self.perturbed.values())
         return float(max(values)) if self.success else math.nan
-
-
-def _finite(name, value, nonnegative=False):
-    return check_number(name, value, nonnegative=nonnegative)
 
 
 def resolve_request(req: MotionRequest, scenarios: dict) -> ResolvedRequest:

@@ -14,6 +14,9 @@ REQUEST_FIELDS = ("plant", "parameter_names", "parameter_values", "uncertain_par
                   "start_position", "goal_position", "duration", "beta", "gamma",
                   "max_input", "sample_period", "smooth", "sway_measure")
 _LISTS = ("parameter_names", "parameter_values", "uncertain_parameters")
+# the trajectory's joint per built-in plant (planner_node's joint_names, plant_node's
+# joint_name override it)
+DEFAULT_JOINTS = {"crane": "cart", "beam": "cart", "joint": "motor"}
 
 
 def request_from_msg(msg) -> MotionRequest:
@@ -35,6 +38,11 @@ def fill_request_msg(msg, req: MotionRequest):
             value = float(value)
         setattr(msg, f, value)
     return msg
+
+
+def seconds(stamp) -> float:
+    """A builtin_interfaces Time or Duration in seconds."""
+    return stamp.sec + 1e-9 * stamp.nanosec
 
 
 def duration_msg(t: float) -> Duration:
@@ -114,7 +122,7 @@ def samples_from_msg(msg: JointTrajectory) -> TrajectorySamples:
     pts = msg.points
     if len(pts) < 2:
         raise ValueError(f"needs at least two points, got {len(pts)}")
-    t = np.array([p.time_from_start.sec + 1e-9 * p.time_from_start.nanosec for p in pts])
+    t = np.array([seconds(p.time_from_start) for p in pts])
 
     def column(name, required):
         rows = [getattr(p, name) for p in pts]

@@ -32,13 +32,12 @@ from robust_traj_interfaces.srv import PlanMotion
 from ..planning.planner import Planner
 from ..planning.request import plan_motion
 from ..scenarios import builtin_names, load_scenario
-from .convert import fill_request_msg, request_from_msg, trajectory_msg
+from .convert import DEFAULT_JOINTS, fill_request_msg, request_from_msg, trajectory_msg
 from .spin import run_node
 
 PLAN_DELAY = 0.02  # s between a response and its Plan message
 SERVICE_QOS = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE,
                          durability=DurabilityPolicy.VOLATILE)
-DEFAULT_JOINTS = {"crane": "cart", "beam": "cart", "joint": "motor"}
 
 
 def parse_joint_names(items) -> dict:

@@ -45,7 +45,7 @@ from ..errors import InputError
 from ..evaluation.plant_simulator import FinishedMove, PlantSimulator
 from ..models import make_plant
 from ..scenarios import load_scenario
-from .convert import samples_from_msg
+from .convert import DEFAULT_JOINTS, samples_from_msg
 from .spin import run_node
 
 MAX_LAG = 0.5  # s of simulation behind the wall clock before real-time pacing restarts
@@ -94,7 +94,6 @@ class PlantNode(Node):
                                   x0, int(gp("queue_size")))
         self.rate_factor = float(gp("rate_factor"))
         self.publish_period = 1.0 / float(gp("publish_rate"))
-        from .planner_node import DEFAULT_JOINTS
         self.joint_name = gp("joint_name") or DEFAULT_JOINTS.get(sc.name, "actuated")
         self.coordinates = self.plant.coordinates()
         self.plans = {}
