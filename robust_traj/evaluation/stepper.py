@@ -11,6 +11,7 @@ compiled to C and cached on disk, so a step costs one call.
 from __future__ import annotations
 
 import math
+import threading
 
 import casadi as ca
 import numpy as np
@@ -19,6 +20,36 @@ from ..models.base import Plant
 from ..planning.codegen import compile_functions
 
 STEP_RHO = 0.1
+
+_ADVANCE: dict = {}  # (plant name, structure, m) -> compiled function; parameters are inputs
+_ADVANCE_LOCK = threading.Lock()
+
+
+def advance_function(plant: Plant, m: int) -> ca.Function:
+    """``advance(x, c, h, p)``: ``m`` RK4 steps over [0, h] under the cubic ``c``, built
+    and compiled once per plant structure (the parameters are an input), cached on disk
+    (planning.codegen); interpreted when there is no compiler."""
+    key = (plant.name, plant.structure, m)
+    with _ADVANCE_LOCK:
+        if key not in _ADVANCE:
+            f = ca.Function("f", [plant.x, plant.v, plant.p], [plant.f])
+            x0 = ca.SX.sym("x", plant.n_states)
+            c = ca.SX.sym("c", 4)
+            h = ca.SX.sym("h")
+            p = ca.SX.sym("p", plant.p.numel())
+            v = lambda s: c[0] + s * (c[1] + s * (c[2] + s * c[3]))
+            x, dt = x0, h / m
+            for i in range(m):
+                s = i * dt
+                k1 = f(x, v(s), p)
+                k2 = f(x + dt / 2 * k1, v(s + dt / 2), p)
+                k3 = f(x + dt / 2 * k2, v(s + dt / 2), p)
+                k4 = f(x + dt * k3, v(s + dt), p)
+                x = x + dt / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+            fun = ca.Function(f"advance{m}", [x0, c, h, p], [x], {"cse": True})
+            (fun,), _ = compile_functions([fun], f"{plant.name}_{plant.n_states}_advance{m}")
+            _ADVANCE[key] = fun
+        return _ADVANCE[key]
 
 
 class FixedStepPlant:
@@ -37,29 +68,12 @@ class FixedStepPlant:
         return max(1, math.ceil(h * self.rho / STEP_RHO))
 
     def _function(self, m: int):
-        """(evaluate, x, c, h, out) for ``m`` substeps: the compiled function bound to
-        fixed numpy buffers (CasADi's buffer API: no conversion per call)."""
+        """(buffer, evaluate, x, c, h, p, out) for ``m`` substeps: the compiled function
+        bound to this instance's numpy buffers (CasADi's buffer API: no conversion per
+        call)."""
         if m not in self._functions:
             pl = self.plant
-            f = ca.Function("f", [pl.x, pl.v, pl.p], [pl.f])
-            x0 = ca.SX.sym("x", pl.n_states)
-            c = ca.SX.sym("c", 4)
-            h = ca.SX.sym("h")
-            p = ca.SX.sym("p", pl.p.numel())
-            v = lambda s: c[0] + s * (c[1] + s * (c[2] + s * c[3]))
-            x, dt = x0, h / m
-            for i in range(m):
-                s = i * dt
-                k1 = f(x, v(s), p)
-                k2 = f(x + dt / 2 * k1, v(s + dt / 2), p)
-                k3 = f(x + dt / 2 * k2, v(s + dt / 2), p)
-                k4 = f(x + dt * k3, v(s + dt), p)
-                x = x + dt / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
-            fun = ca.Function(f"advance{m}", [x0, c, h, p], [x], {"cse": True})
-            # compiled to C once and cached on disk (planning.codegen); interpreted
-            # when there is no compiler
-            (fun,), _ = compile_functions([fun], f"{pl.name}_{pl.n_states}_advance{m}")
-            buf, evaluate = fun.buffer()
+            buf, evaluate = advance_function(pl, m).buffer()
             arrays = (np.zeros(pl.n_states), np.zeros(4), np.zeros(1), self.pvals.copy(),
                       np.zeros(pl.n_states))
             for i, a in enumerate(arrays[:4]):
