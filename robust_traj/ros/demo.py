@@ -36,7 +36,6 @@ def _share_config() -> Path:
 
 
 def run(out: Path, rate_factor: float, timeout: float) -> dict:
-    import numpy as np
     import rclpy
     from rclpy.node import Node
     from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
@@ -45,6 +44,7 @@ def run(out: Path, rate_factor: float, timeout: float) -> dict:
     from robust_traj_interfaces.msg import MoveSummary, Sway
     from robust_traj_interfaces.srv import PlanMotion
 
+    from ..evaluation.metrics import sway_metrics
     from ..evaluation.simulate import simulate
     from ..evaluation.trajectory import SampledReference
     from ..scenarios import load_scenario
@@ -145,8 +145,7 @@ def run(out: Path, rate_factor: float, timeout: float) -> dict:
                        x0=plant.rest_state(samples.positions[0], pv), dt=1e-3,
                        breakpoints=list(samples.t))
         offline = plant.sway_numeric(sim.x.T, s.sway_name, pv)
-        during = sim.t <= samples.duration + 1e-12
-        after = sim.t >= samples.duration - 1e-12
+        figures = sway_metrics(sim.t, offline, samples.duration, s.residual_window)
         labels = list(res.perturbation_labels)
         metrics["sway_measure"] = s.sway_name
         metrics["plant_parameters"] = params
@@ -162,15 +161,13 @@ def run(out: Path, rate_factor: float, timeout: float) -> dict:
                           "perturbed_residual_peak_mm": {
                               k: v * MM for k, v in zip(labels, res.perturbed_residual_sway)},
                           "model": "the planner's model (nominal L1)"},
-            "offline_on_plant": {"transient_peak_mm": float(np.max(np.abs(offline[during])))
-                                 * MM,
-                                 "residual_peak_mm": float(np.max(np.abs(offline[after]))) * MM,
+            "offline_on_plant": {"transient_peak_mm": figures["transient_peak"] * MM,
+                                 "residual_peak_mm": figures["residual_peak"] * MM,
                                  "model": "solve_ivp (rtol 1e-10) of the same trajectory on "
                                           "the plant's parameters"},
             "solve_time_s": res.solve_time,
         }
-        t_plot = sim.t
-        curves[label] = (t_plot, offline, s)
+        curves[label] = (sim.t, offline, s)
     rob = metrics["moves"]["robust"]
     metrics.update(transient_peak_mm=rob["measured"]["transient_peak_mm"],
                    residual_peak_mm=rob["measured"]["residual_peak_mm"],
