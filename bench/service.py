@@ -53,7 +53,7 @@ def main() -> int:
 
     from robust_traj.planning.planner import Planner
     from robust_traj.planning.request import MotionRequest, plan_motion
-    from robust_traj.ros.planner_node import SERVICE_QOS
+    from robust_traj.ros.qos import SERVICE_QOS
     from robust_traj.scenarios import load_scenario
     from robust_traj_interfaces.srv import PlanMotion
 

@@ -22,7 +22,6 @@ class RosSystem:
     def __init__(self, tmp: Path):
         import rclpy
         from rclpy.node import Node
-        from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
         from trajectory_msgs.msg import JointTrajectory
 
         from robust_traj_interfaces.msg import MoveSummary, Plan
@@ -42,27 +41,20 @@ class RosSystem:
                                  env, tmp / "plant.log")
         rclpy.init()
         self.node = Node("test_client")
-        from robust_traj.ros.planner_node import SERVICE_QOS
+        from robust_traj.ros.qos import LATCHED_QOS, SERVICE_QOS, STREAM_QOS
         self.client = self.node.create_client(PlanMotion, "plan_motion", qos_profile=SERVICE_QOS)
         self.trajectory_pub = self.node.create_publisher(JointTrajectory, "trajectory", 10)
-        latched = QoSProfile(depth=50, durability=DurabilityPolicy.TRANSIENT_LOCAL,
-                             reliability=ReliabilityPolicy.RELIABLE)
         self.summaries, self.plans = [], []
         self.node.create_subscription(MoveSummary, "move_summary", self.summaries.append,
-                                      latched)
-        self.node.create_subscription(Plan, "plans", self.plans.append, latched)
-        from rclpy.qos import HistoryPolicy
+                                      LATCHED_QOS)
+        self.node.create_subscription(Plan, "plans", self.plans.append, LATCHED_QOS)
         from sensor_msgs.msg import JointState
 
         from robust_traj_interfaces.msg import Sway
         self.sway, self.joint_states = [], []
-        # best effort like the plant's publisher, with a deep history: a plant running as
-        # fast as it can publishes a move in a fraction of a second
-        sensor = QoSProfile(depth=20000, history=HistoryPolicy.KEEP_LAST,
-                            reliability=ReliabilityPolicy.BEST_EFFORT)
-        self.node.create_subscription(Sway, "sway", self.sway.append, sensor)
+        self.node.create_subscription(Sway, "sway", self.sway.append, STREAM_QOS)
         self.node.create_subscription(JointState, "joint_states", self.joint_states.append,
-                                      sensor)
+                                      STREAM_QOS)
         if not self.client.wait_for_service(timeout_sec=20):
             raise RuntimeError("planner_node's service did not appear:\n"
                                + self.planner.output())

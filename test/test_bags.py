@@ -378,11 +378,10 @@ class LiveRun:
         import rclpy
         from rclpy.executors import SingleThreadedExecutor
         from rclpy.node import Node
-        from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
         from std_srvs.srv import Trigger
         from trajectory_msgs.msg import JointTrajectory
 
-        from robust_traj.ros.planner_node import SERVICE_QOS
+        from robust_traj.ros.qos import LATCHED_QOS, SERVICE_QOS
         from robust_traj_interfaces.msg import MoveSummary
         from robust_traj_interfaces.srv import PlanMotion
         from ros_support import NodeProcess, pick_domain_id, ros_env
@@ -408,10 +407,8 @@ class LiveRun:
         self.executor = SingleThreadedExecutor(context=self.ctx)
         self.executor.add_node(self.node)
         self.summaries, self.plans = [], {}
-        latched = QoSProfile(depth=50, durability=DurabilityPolicy.TRANSIENT_LOCAL,
-                             reliability=ReliabilityPolicy.RELIABLE)
         self.node.create_subscription(MoveSummary, "move_summary", self.summaries.append,
-                                      latched)
+                                      LATCHED_QOS)
         client = self.node.create_client(PlanMotion, "plan_motion", qos_profile=SERVICE_QOS)
         reset = self.node.create_client(Trigger, "reset")
         pub = self.node.create_publisher(JointTrajectory, "trajectory", 10)

@@ -38,7 +38,6 @@ def _share_config() -> Path:
 def run(out: Path, rate_factor: float, timeout: float) -> dict:
     import rclpy
     from rclpy.node import Node
-    from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
     from trajectory_msgs.msg import JointTrajectory
 
     from robust_traj_interfaces.msg import MoveSummary, Sway
@@ -49,7 +48,7 @@ def run(out: Path, rate_factor: float, timeout: float) -> dict:
     from ..evaluation.trajectory import SampledReference
     from ..scenarios import load_scenario
     from .convert import samples_from_msg
-    from .planner_node import SERVICE_QOS
+    from .qos import LATCHED_QOS, SERVICE_QOS, STREAM_QOS
 
     cfg = _share_config()
     env = dict(os.environ)
@@ -69,13 +68,8 @@ def run(out: Path, rate_factor: float, timeout: float) -> dict:
     rclpy.init()
     node = Node("demo_client")
     summaries, sway = [], []
-    latched = QoSProfile(depth=50, durability=DurabilityPolicy.TRANSIENT_LOCAL,
-                         reliability=ReliabilityPolicy.RELIABLE)
-    node.create_subscription(MoveSummary, "move_summary", summaries.append, latched)
-    # best effort like the plant's stream, with a deep history (for the plot)
-    node.create_subscription(Sway, "sway", sway.append,
-                             QoSProfile(depth=20000,
-                                        reliability=ReliabilityPolicy.BEST_EFFORT))
+    node.create_subscription(MoveSummary, "move_summary", summaries.append, LATCHED_QOS)
+    node.create_subscription(Sway, "sway", sway.append, STREAM_QOS)  # for the plot
     client = node.create_client(PlanMotion, "plan_motion", qos_profile=SERVICE_QOS)
     pub = node.create_publisher(JointTrajectory, "trajectory", 10)
     moves = {}

@@ -14,11 +14,12 @@ import time
 
 import rclpy
 from rclpy.node import Node
-from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.utilities import remove_ros_args
 from trajectory_msgs.msg import JointTrajectory
 
 from robust_traj_interfaces.msg import MoveSummary, Plan
+
+from .qos import LATCHED_QOS
 
 
 def main(argv=None) -> int:
@@ -30,11 +31,9 @@ def main(argv=None) -> int:
     args = ap.parse_args(remove_ros_args(["execute_plan", *argv])[1:])
     rclpy.init(args=["execute_plan", *argv])
     node = Node("execute_plan")
-    latched = QoSProfile(depth=50, durability=DurabilityPolicy.TRANSIENT_LOCAL,
-                         reliability=ReliabilityPolicy.RELIABLE)
     plans, summaries = [], []
-    node.create_subscription(Plan, "plans", plans.append, latched)
-    node.create_subscription(MoveSummary, "move_summary", summaries.append, latched)
+    node.create_subscription(Plan, "plans", plans.append, LATCHED_QOS)
+    node.create_subscription(MoveSummary, "move_summary", summaries.append, LATCHED_QOS)
     pub = node.create_publisher(JointTrajectory, "trajectory", 10)
     code = 1
     try:

@@ -33,11 +33,10 @@ from ..planning.planner import Planner
 from ..planning.request import plan_motion
 from ..scenarios import builtin_names, load_scenario
 from .convert import DEFAULT_JOINTS, fill_request_msg, request_from_msg, trajectory_msg
+from .qos import SERVICE_QOS
 from .spin import run_node
 
 PLAN_DELAY = 0.02  # s between a response and its Plan message
-SERVICE_QOS = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE,
-                         durability=DurabilityPolicy.VOLATILE)
 
 
 def parse_joint_names(items) -> dict:
@@ -79,8 +78,6 @@ class PlannerNode(Node):
                          durability=DurabilityPolicy.TRANSIENT_LOCAL,
                          reliability=ReliabilityPolicy.RELIABLE)
         self.plan_pub = self.create_publisher(Plan, gp("plan_topic"), qos)
-        # the default service QoS keeps only the last 10 requests: more concurrent
-        # callers would lose theirs
         self.service = self.create_service(PlanMotion, gp("service_name"), self.on_request,
                                            qos_profile=SERVICE_QOS,
                                            callback_group=ReentrantCallbackGroup())

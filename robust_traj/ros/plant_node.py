@@ -34,7 +34,7 @@ import rclpy
 from rclpy.duration import Duration
 from rclpy.callback_groups import MutuallyExclusiveCallbackGroup
 from rclpy.node import Node
-from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
+from rclpy.qos import qos_profile_sensor_data
 from sensor_msgs.msg import JointState
 from std_srvs.srv import Trigger
 from trajectory_msgs.msg import JointTrajectory
@@ -46,6 +46,7 @@ from ..evaluation.plant_simulator import FinishedMove, PlantSimulator
 from ..models import make_plant
 from ..scenarios import load_scenario
 from .convert import DEFAULT_JOINTS, samples_from_msg
+from .qos import LATCHED_QOS
 from .spin import run_node
 
 MAX_LAG = 0.5  # s of simulation behind the wall clock before real-time pacing restarts
@@ -103,14 +104,12 @@ class PlantNode(Node):
         group = MutuallyExclusiveCallbackGroup()
         self.create_subscription(JointTrajectory, gp("trajectory_topic"), self.on_trajectory,
                                  10, callback_group=group)
-        latched = QoSProfile(depth=50, durability=DurabilityPolicy.TRANSIENT_LOCAL,
-                             reliability=ReliabilityPolicy.RELIABLE)
-        self.create_subscription(Plan, gp("plan_topic"), self.on_plan, latched,
+        self.create_subscription(Plan, gp("plan_topic"), self.on_plan, LATCHED_QOS,
                                  callback_group=group)
         self.sway_pub = self.create_publisher(Sway, gp("sway_topic"), qos_profile_sensor_data)
         self.state_pub = self.create_publisher(JointState, gp("joint_state_topic"),
                                                qos_profile_sensor_data)
-        self.summary_pub = self.create_publisher(MoveSummary, gp("summary_topic"), latched)
+        self.summary_pub = self.create_publisher(MoveSummary, gp("summary_topic"), LATCHED_QOS)
         self.initial_position = x0
         self.create_service(Trigger, gp("reset_service"), self.on_reset, callback_group=group)
         self._running = True

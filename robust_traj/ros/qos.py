@@ -1,0 +1,14 @@
+"""The QoS profiles the nodes and their clients share."""
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+# Service requests and replies: ROS's default keeps only the last 10, so more concurrent
+# callers would lose theirs.
+SERVICE_QOS = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE,
+                         durability=DurabilityPolicy.VOLATILE)
+# Subscribing to a latched topic (plans, move_summary): what was published before.
+LATCHED_QOS = QoSProfile(depth=50, durability=DurabilityPolicy.TRANSIENT_LOCAL,
+                         reliability=ReliabilityPolicy.RELIABLE)
+# Subscribing to the plant's best-effort streams (sway, joint_states) with a deep history:
+# a plant running as fast as it can publishes a move in a fraction of a second.
+STREAM_QOS = QoSProfile(depth=20000, history=HistoryPolicy.KEEP_LAST,
+                        reliability=ReliabilityPolicy.BEST_EFFORT)
