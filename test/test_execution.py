@@ -125,3 +125,29 @@ def test_plant_simulator_refuses_unexecutable_trajectories():
         sim.submit(TrajectorySamples(t, t, t, t, None))
     with pytest.raises(InputError, match="time_from_start 0"):
         sim.submit(TrajectorySamples(t + 1, t, t, t, t))
+
+
+def test_long_intervals_step_in_bounded_blocks():
+    """A 20 ms interval of the crane needs 100 RK4 steps (tau = 2 ms): it runs as 13
+    calls of the 8-step block, not one 100-step function, and lands where twenty 1 ms
+    intervals (5 steps each) land."""
+    from robust_traj.evaluation import stepper
+    plant = SCENARIOS["crane"].plant()
+    pv = plant.parameter_vector(SCENARIOS["crane"].parameters)
+    fp = stepper.FixedStepPlant(plant, pv)
+    assert fp.substeps(0.02) == 100 and stepper.blocks(100) == (13, 8)
+    assert stepper.blocks(5) == (1, 5)
+    c = np.array([0.4, -3.0, 20.0, -150.0])  # v(s) on [0, 20 ms]
+    x0 = plant.rest_state(0.0, pv)
+    long = fp.advance(x0, c, 0.02)
+    x = x0
+    for k in range(20):
+        s0 = 1e-3 * k  # the same cubic, re-expanded about s0
+        ck = np.array([c[0] + s0 * (c[1] + s0 * (c[2] + s0 * c[3])),
+                       c[1] + s0 * (2 * c[2] + 3 * s0 * c[3]), c[2] + 3 * s0 * c[3], c[3]])
+        x = fp.advance(x, ck, 1e-3)
+    assert np.max(np.abs(long - x)) <= 1e-9 * np.max(np.abs(x))
+    assert np.max(np.abs(x - x0)) > 1e-6  # it moved
+    assert all(k[2] <= stepper.MAX_BLOCK for k in stepper._ADVANCE)
+    with pytest.raises(ValueError):
+        stepper.advance_function(plant, stepper.MAX_BLOCK + 1)

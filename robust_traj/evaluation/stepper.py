@@ -5,8 +5,12 @@
 ``m`` classical Runge-Kutta steps.  ``m`` is chosen so that each step satisfies
 ``h_step * rho <= STEP_RHO`` with ``rho`` the spectral radius of the Jacobian at rest (the
 actuator lag ``1/tau`` or the highest beam mode): well inside RK4's stability region and
-accurate to about 1e-6 of the response.  The function is one CasADi SX expression per m,
-compiled to C and cached on disk, so a step costs one call.
+accurate to about 1e-6 of the response.  The compiled unit is a block of ``B <= MAX_BLOCK``
+steps of size ``dt`` from local time ``s0`` (one CasADi SX expression per B, compiled to C
+and cached on disk): ``m <= MAX_BLOCK`` is one call; a longer interval takes
+``ceil(m / MAX_BLOCK)`` calls of ``MAX_BLOCK`` steps.  So any sample period needs at most
+``MAX_BLOCK`` compiled functions per plant structure (unrolling all m steps of a 20 ms
+interval of the crane, m = 100, took about a minute to compile).
 """
 from __future__ import annotations
 
@@ -20,36 +24,49 @@ from ..models.base import Plant
 from ..planning.codegen import compile_functions
 
 STEP_RHO = 0.1
+MAX_BLOCK = 8
 
 _ADVANCE: dict = {}  # (plant name, structure, m) -> compiled function; parameters are inputs
 _ADVANCE_LOCK = threading.Lock()
 
 
 def advance_function(plant: Plant, m: int) -> ca.Function:
-    """``advance(x, c, h, p)``: ``m`` RK4 steps over [0, h] under the cubic ``c``, built
-    and compiled once per plant structure (the parameters are an input), cached on disk
-    (planning.codegen); interpreted when there is no compiler."""
+    """``block(x, c, s0, dt, p)``: ``m`` RK4 steps of size ``dt`` from local time ``s0``
+    under the cubic ``c``, built and compiled once per plant structure (the parameters
+    are an input), cached on disk (planning.codegen); interpreted when there is no
+    compiler."""
+    if not 1 <= m <= MAX_BLOCK:
+        raise ValueError(f"a block has 1..{MAX_BLOCK} steps, got {m}")
     key = (plant.name, plant.structure, m)
     with _ADVANCE_LOCK:
         if key not in _ADVANCE:
             f = ca.Function("f", [plant.x, plant.v, plant.p], [plant.f])
             x0 = ca.SX.sym("x", plant.n_states)
             c = ca.SX.sym("c", 4)
-            h = ca.SX.sym("h")
+            s0 = ca.SX.sym("s0")
+            dt = ca.SX.sym("dt")
             p = ca.SX.sym("p", plant.p.numel())
             v = lambda s: c[0] + s * (c[1] + s * (c[2] + s * c[3]))
-            x, dt = x0, h / m
+            x = x0
             for i in range(m):
-                s = i * dt
+                s = s0 + i * dt
                 k1 = f(x, v(s), p)
                 k2 = f(x + dt / 2 * k1, v(s + dt / 2), p)
                 k3 = f(x + dt / 2 * k2, v(s + dt / 2), p)
                 k4 = f(x + dt * k3, v(s + dt), p)
                 x = x + dt / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
-            fun = ca.Function(f"advance{m}", [x0, c, h, p], [x], {"cse": True})
-            (fun,), _ = compile_functions([fun], f"{plant.name}_{plant.n_states}_advance{m}")
+            fun = ca.Function(f"block{m}", [x0, c, s0, dt, p], [x], {"cse": True})
+            (fun,), _ = compile_functions([fun], f"{plant.name}_{plant.n_states}_block{m}")
             _ADVANCE[key] = fun
         return _ADVANCE[key]
+
+
+def blocks(m: int) -> tuple[int, int]:
+    """(calls, steps per call) covering at least ``m`` steps with blocks of at most
+    ``MAX_BLOCK`` steps."""
+    if m <= MAX_BLOCK:
+        return 1, m
+    return math.ceil(m / MAX_BLOCK), MAX_BLOCK
 
 
 class FixedStepPlant:
@@ -68,25 +85,32 @@ class FixedStepPlant:
         return max(1, math.ceil(h * self.rho / STEP_RHO))
 
     def _function(self, m: int):
-        """(buffer, evaluate, x, c, h, p, out) for ``m`` substeps: the compiled function
-        bound to this instance's numpy buffers (CasADi's buffer API: no conversion per
-        call)."""
+        """(buffer, evaluate, x, c, s0, dt, p, out) for blocks of ``m`` steps: the compiled
+        function bound to this instance's numpy buffers (CasADi's buffer API: no
+        conversion per call)."""
         if m not in self._functions:
             pl = self.plant
             buf, evaluate = advance_function(pl, m).buffer()
-            arrays = (np.zeros(pl.n_states), np.zeros(4), np.zeros(1), self.pvals.copy(),
-                      np.zeros(pl.n_states))
-            for i, a in enumerate(arrays[:4]):
+            arrays = (np.zeros(pl.n_states), np.zeros(4), np.zeros(1), np.zeros(1),
+                      self.pvals.copy(), np.zeros(pl.n_states))
+            for i, a in enumerate(arrays[:5]):
                 buf.set_arg(i, memoryview(a))
-            buf.set_res(0, memoryview(arrays[4]))
+            buf.set_res(0, memoryview(arrays[5]))
             self._functions[m] = (buf, evaluate, *arrays)
         return self._functions[m]
 
     def advance(self, x, coefficients, h: float) -> np.ndarray:
         """The state after an interval of length ``h`` under the cubic ``coefficients``."""
-        _, evaluate, xb, cb, hb, _, out = self._function(self.substeps(h))
+        calls, m = blocks(self.substeps(h))
+        _, evaluate, xb, cb, sb, db, _, out = self._function(m)
         xb[:] = x
         cb[:] = coefficients
-        hb[0] = h
+        dt = h / (calls * m)
+        db[0] = dt
+        sb[0] = 0.0
         evaluate()
+        for j in range(1, calls):
+            xb[:] = out
+            sb[0] = j * m * dt
+            evaluate()
         return out.copy()
