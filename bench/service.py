@@ -7,11 +7,15 @@ domain id of its own); this process calls ``plan_motion`` for the robust crane p
 trip (call to response, response deserialised).  As the baseline, the same request is
 answered in this process by ``robust_traj.planning.request.plan_motion`` (solve,
 sampling and the re-simulated predictions, exactly what the node runs) REPEATS times,
-median; and the node's own ``solve_time`` (the same work, timed inside the node) is
-reported too.  The service's cost is round trip minus the node's ``solve_time`` (the
-transport and the messages: building the 3001-point trajectory and the Plan message,
+median; the node also reports its own ``solve_time`` for that work.  The service's cost
+is the round trip minus the in-process median (the target's definition) and, per call,
+the round trip minus the node's ``solve_time`` (which takes out the difference between
+the two processes' solve times): building the trajectory and the Plan message,
 serialising, publishing the Plan, sending the response, and this Python client
-deserialising the response into 3001 point objects, which is timed separately).
+deserialising the response into point objects (timed separately).
+
+Both spacings are measured: the default request (the scenario's ``move.sample_period``,
+10 ms: 301 points; the target's figure) and ``sample_period = 0.001`` (3001 points).
 
 Run from the repository root:  .venv/bin/python bench/service.py   (or: make bench)
 Target (issue "ROS 2: the planning service"): the service adds at most 20 ms.
@@ -31,6 +35,7 @@ sys.path.insert(0, str(ROOT / "test"))
 os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
 
 REPEATS = 20
+TARGET_MS = 20.0
 
 
 def cpu_model() -> str:
@@ -43,31 +48,54 @@ def cpu_model() -> str:
     return platform.processor() or "unknown"
 
 
+def in_process(planner, req, scenarios) -> list:
+    from robust_traj.planning.request import plan_motion
+    plan_motion(planner, req, scenarios)  # builds and loads the functions
+    times = []
+    for _ in range(REPEATS):
+        t0 = time.perf_counter()
+        out = plan_motion(planner, req, scenarios)
+        times.append(time.perf_counter() - t0)
+        assert out.success, out.message
+    return times
+
+
+def through_service(executor, client, req) -> tuple:
+    """(round trips, the node's solve_time per call, points, the last response)"""
+    trips, inside, res = [], [], None
+    for _ in range(REPEATS):
+        t0 = time.perf_counter()
+        future = client.call_async(req)
+        executor.spin_until_future_complete(future, timeout_sec=120)
+        res = future.result()
+        trips.append(time.perf_counter() - t0)
+        assert res is not None and res.success, res.message if res else "no answer"
+        inside.append(res.solve_time)
+    return trips, inside, len(res.trajectory.points), res
+
+
 def main() -> int:
     from ros_support import NodeProcess, call, pick_domain_id, ros_env
 
     domain = pick_domain_id()
     os.environ["ROS_DOMAIN_ID"] = str(domain)
     import rclpy
+    from rclpy.executors import SingleThreadedExecutor
     from rclpy.node import Node
+    from rclpy.serialization import deserialize_message, serialize_message
 
     from robust_traj.planning.planner import Planner
-    from robust_traj.planning.request import MotionRequest, plan_motion
+    from robust_traj.planning.request import MotionRequest
     from robust_traj.ros.qos import SERVICE_QOS
     from robust_traj.scenarios import load_scenario
     from robust_traj_interfaces.srv import PlanMotion
 
-    # baseline in this process
+    cases = [("default spacing", 0.0), ("sample_period 0.001", 0.001)]
     scenarios = {"crane": load_scenario("crane")}
     planner = Planner()
-    req_core = MotionRequest("crane", uncertain_parameters=["L1"])
-    plan_motion(planner, req_core, scenarios)  # builds and loads the functions
-    local = []
-    for _ in range(REPEATS):
-        t0 = time.perf_counter()
-        out = plan_motion(planner, req_core, scenarios)
-        local.append(time.perf_counter() - t0)
-        assert out.success, out.message
+    local = {name: in_process(planner, MotionRequest("crane", uncertain_parameters=["L1"],
+                                                     sample_period=dt), scenarios)
+             for name, dt in cases}
 
     log = Path(os.environ.get("TMPDIR", "/tmp")) / "bench_service_planner.log"
     proc = NodeProcess("planner_node", ["--params-file", str(ROOT / "config/planner.yaml")],
@@ -75,73 +103,57 @@ def main() -> int:
     rclpy.init()
     node = Node("bench_client")
     client = node.create_client(PlanMotion, "plan_motion", qos_profile=SERVICE_QOS)
+    served = {}
     try:
         if not client.wait_for_service(timeout_sec=30):
             print("planner_node did not come up:\n" + proc.output())
             return 1
-        req = PlanMotion.Request()
-        req.plant = "crane"
-        req.uncertain_parameters = ["L1"]
-        call(node, client, req)  # first call: builds the problem inside the node
         # a client keeps its executor (rclpy.spin_until_future_complete makes one per call)
-        from rclpy.executors import SingleThreadedExecutor
         executor = SingleThreadedExecutor()
-        executor.add_node(node)
-        trips, inside, points = [], [], 0
-        for _ in range(REPEATS):
-            t0 = time.perf_counter()
-            future = client.call_async(req)
-            executor.spin_until_future_complete(future, timeout_sec=120)
-            res = future.result()
-            trips.append(time.perf_counter() - t0)
-            assert res.success, res.message
-            inside.append(res.solve_time)
-            points = len(res.trajectory.points)
-        # the same plan with a tenth of the points: what of the cost is per point
-        coarse = PlanMotion.Request()
-        coarse.plant, coarse.uncertain_parameters, coarse.sample_period = "crane", ["L1"], 0.01
-        coarse_over, coarse_points = [], 0
-        for _ in range(REPEATS // 2):
-            t0 = time.perf_counter()
-            future = client.call_async(coarse)
-            executor.spin_until_future_complete(future, timeout_sec=120)
-            r = future.result()
-            coarse_over.append(time.perf_counter() - t0 - r.solve_time)
-            coarse_points = len(r.trajectory.points)
-        # what this Python client alone pays per response: deserialising it
-        from rclpy.serialization import deserialize_message, serialize_message
-        raw = serialize_message(res)
-        deser = []
-        for _ in range(REPEATS):
-            t0 = time.perf_counter()
-            deserialize_message(raw, PlanMotion.Response)
-            deser.append(time.perf_counter() - t0)
+        for name, dt in cases:
+            req = PlanMotion.Request()
+            req.plant, req.uncertain_parameters, req.sample_period = "crane", ["L1"], dt
+            call(node, client, req)  # first call: builds the problem inside the node
+            executor.add_node(node)
+            trips, inside, points, res = through_service(executor, client, req)
+            executor.remove_node(node)
+            # what this Python client alone pays per response: deserialising it
+            raw = serialize_message(res)
+            deser = []
+            for _ in range(REPEATS):
+                t0 = time.perf_counter()
+                deserialize_message(raw, PlanMotion.Response)
+                deser.append(time.perf_counter() - t0)
+            served[name] = (trips, inside, points, deser, len(raw))
     finally:
         node.destroy_node()
         rclpy.shutdown()
         code = proc.stop()
     med = statistics.median
-    overhead = [a - b for a, b in zip(trips, inside)]
+    ms = lambda x: f"{x * 1e3:8.1f}"
     print(f"CPU: {cpu_model()} ({os.cpu_count()} cores); python {platform.python_version()}")
-    print(f"robust crane plan (0.3 m in 3 s, robust to L1), {points} trajectory points, "
-          f"{REPEATS} calls each")
-    print(f"{'':44} {'median ms':>10} {'min ms':>8}")
-    print(f"{'in-process plan_motion (baseline)':44} {med(local) * 1e3:10.1f} "
-          f"{min(local) * 1e3:8.1f}")
-    print(f"{'node: solve_time (same work, in the node)':44} {med(inside) * 1e3:10.1f} "
-          f"{min(inside) * 1e3:8.1f}")
-    print(f"{'service round trip':44} {med(trips) * 1e3:10.1f} {min(trips) * 1e3:8.1f}")
-    print(f"{'round trip - solve_time (the service)':44} {med(overhead) * 1e3:10.1f} "
-          f"{min(overhead) * 1e3:8.1f}")
-    print(f"{'  of which: this client deserialising':44} {med(deser) * 1e3:10.1f} "
-          f"{min(deser) * 1e3:8.1f}   ({len(raw) / 1e3:.0f} kB response)")
-    print(f"{'  the rest (node, transport)':44} "
-          f"{(med(overhead) - med(deser)) * 1e3:10.1f}")
-    print(f"{'same, sample_period 0.01 s (%d points)' % coarse_points:44} "
-          f"{med(coarse_over) * 1e3:10.1f} {min(coarse_over) * 1e3:8.1f}")
-    print(f"round_trip_over_in_process: {med(trips) / med(local):.3f}")
+    print(f"robust crane plan (0.3 m in 3 s, robust to L1), {REPEATS} calls each; "
+          f"medians (min) in ms")
+    adds = {}
+    for name, _ in cases:
+        trips, inside, points, deser, size = served[name]
+        per_call = [a - b for a, b in zip(trips, inside)]
+        adds[name] = med(trips) - med(local[name])
+        print(f"{name}: {points} points, {size / 1e3:.0f} kB response")
+        rows = [("in-process plan_motion (baseline)", local[name]),
+                ("node: solve_time (same work, in the node)", inside),
+                ("service round trip", trips),
+                ("per call: round trip - solve_time", per_call),
+                ("  of which: this client deserialising", deser)]
+        for label, xs in rows:
+            print(f"  {label:44} {ms(med(xs))} ({ms(min(xs)).strip()})")
+        print(f"  {'round trip - in-process (the service adds)':44} {ms(adds[name])}")
+    main_case = cases[0][0]
+    print(f"round_trip_over_in_process: "
+          f"{med(served[main_case][0]) / med(local[main_case]):.3f}")
     print(f"planner_node exit code: {code}")
-    print(f"service_adds_ms: {med(overhead) * 1e3:.1f}")
+    print(f"service_adds_ms: {adds[main_case] * 1e3:.1f} (target {TARGET_MS:g}; "
+          f"{adds[cases[1][0]] * 1e3:.1f} with 1 ms points)")
     return 0 if code == 0 else 1
 
 

@@ -6,7 +6,7 @@ plant:
     parameter_values: [0.564]       #   from the scenario's: here the crane's L1 + 20 %
     elements: 0                     # beam elements of the simulated model (0 = scenario's)
     residual_window: 0.0            # s after each move (0 = the scenario's)
-    idle_step: 0.001                # s, integration step at rest
+    step: 0.001                     # s, the plant's time step (at rest; longer trajectory intervals are split)
     publish_rate: 100.0             # Hz of simulation time, sway and joint_states
     rate_factor: 1.0                # simulated seconds per wall second (0 = as fast as possible)
     queue_size: 10                  # trajectories waiting while a move runs

@@ -20,7 +20,10 @@ and its motion ends at the last sample that moved by more than ``motion_tol`` be
 coordinate stays within ``motion_tol`` for ``hold`` seconds; segments shorter than
 ``MIN_MOVE`` are jumps (a reset), not moves.  Each such motion is matched to the most
 recent earlier Plan (by log time) not matched yet whose start and goal agree with it
-(within ``max(10 motion_tol, 1 % of the stroke)``) and whose duration is consistent; a
+(within ``max(10 motion_tol, 1 % of the stroke)``) and whose duration is consistent, or,
+when no earlier one fits, to the first such Plan logged up to ``PLAN_LAG`` after the
+motion started (the planner publishes a Plan just after its response, so a trajectory
+executed at once can start moving before its Plan is recorded); a
 matched move ends at ``t0 + T_plan``, an unmatched one where the motion ended.  The
 residual window is ``window`` if given, else the summary's or plan's, else 3 s, cut at the
 next move's start.
@@ -69,6 +72,7 @@ REQUIRED_FIELDS = {SWAY: ("header", "names", "values", "actuated_position"),
 EDGE_NS = 1000          # a sample within 1 us of a boundary counts on both sides of it
 DEFAULT_WINDOW = 3.0    # s, residual window when neither a summary nor a plan gives one
 MIN_MOVE = 0.05         # s, shorter motion segments are jumps (a reset), not moves
+PLAN_LAG = 1.0          # s, a Plan logged this long after its motion started still matches
 PLOT_BUCKETS = 2000
 MAX_REPORTED_BAD = 10
 
@@ -508,17 +512,20 @@ def _match_plan(seg, plans, used, tol):
     stroke = abs(x1 - x0)
     ptol = max(10 * tol, 0.01 * stroke)
     observed = (end - start) * 1e-9
-    best = None
+    before, after = None, None
     for p in plans:
-        if p.plan_id in used or p.log_ns > log_ns:
+        if p.plan_id in used or p.log_ns > log_ns + int(PLAN_LAG * 1e9):
             continue
         if abs(p.start - x0) > ptol or abs(p.goal - x1) > ptol:
             continue
         if not (0.5 * p.duration <= observed <= p.duration + 0.05):
             continue
-        if best is None or p.log_ns > best.log_ns:
-            best = p
-    return best
+        if p.log_ns <= log_ns:
+            if before is None or p.log_ns > before.log_ns:
+                before = p
+        elif after is None or p.log_ns < after.log_ns:
+            after = p
+    return before if before is not None else after
 
 
 def analyze_bag(path, topics=None, sway=None, settle=None, window=None,

@@ -4,9 +4,11 @@ Built-in scenarios live in ``config/scenarios/<name>.yaml``; any file of the sam
 can be given by path.  Keys (all checked; unknown keys are errors):
 
     name, description, model, model_options, parameters,
-    move: {start, goal, duration, duration_robust (optional)},
+    move: {start, goal, duration, duration_robust (optional), sample_period (optional:
+           the spacing of the points the service returns by default, 0.01 s)},
     planner: {robust, beta, gamma, u_max, cost_form, smooth},
-    evaluation: {residual_window, perturbation: {name: factor}, sample_period,
+    evaluation: {residual_window, perturbation: {name: factor}, sample_period (the
+                 offline evaluation's: shaper impulse times are rounded to it),
                  model_options (optional: the evaluation model's structure, e.g. more
                  beam elements; the planning model's by default)}
 """
@@ -24,7 +26,7 @@ from .models.base import Plant
 SCENARIO_DIR = Path(__file__).resolve().parent.parent / "config" / "scenarios"
 _KEYS = {"name", "description", "model", "model_options", "parameters", "move", "planner",
          "evaluation"}
-_MOVE = {"start", "goal", "duration", "duration_robust"}
+_MOVE = {"start", "goal", "duration", "duration_robust", "sample_period"}
 _PLANNER = {"robust", "beta", "gamma", "u_max", "cost_form", "smooth"}
 _EVAL = {"residual_window", "perturbation", "sample_period", "model_options"}
 
@@ -69,7 +71,8 @@ class Scenario:
     smooth: bool = False
     residual_window: float = 3.0
     perturbation: dict = field(default_factory=dict)
-    sample_period: float = 0.001
+    sample_period: float = 0.001  # offline evaluation (shaper impulse times)
+    trajectory_sample_period: float = 0.01  # the returned trajectory's points
     evaluation_options: dict | None = None
 
     def plant(self) -> Plant:
@@ -141,6 +144,8 @@ def load_scenario(name_or_path: str) -> Scenario:
         duration=_number(move.get("duration"), "move.duration", positive=True),
         duration_robust=_number(move.get("duration_robust"), "move.duration_robust",
                                 positive=True, optional=True),
+        trajectory_sample_period=_number(move.get("sample_period", 0.01),
+                                         "move.sample_period", positive=True),
         robust=tuple(plan.get("robust") or ()),
         beta=_number(plan.get("beta", 0.0), "planner.beta"),
         gamma=_number(plan.get("gamma", 500.0), "planner.gamma"),

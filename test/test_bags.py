@@ -109,14 +109,14 @@ def plan_raw(plan_id="synthetic-1"):
 
 
 def write_bag(path, storage="mcap", sway=True, plan=True, summary=True, extra=None,
-              bad_sway=0, samples=6500):
+              bad_sway=0, samples=6500, plan_log_ns=BASE_NS):
     """The synthetic run as a bag; ``extra(writer)`` adds connections and messages."""
     with Writer(path, version=9, storage_plugin=STORAGES[storage]) as w:
         c_plan = w.add_connection("/plans", PLAN_T, typestore=TS) if plan else None
         c_sway = w.add_connection("/sway", SWAY_T, typestore=TS) if sway else None
         c_sum = w.add_connection("/move_summary", SUMMARY_T, typestore=TS) if summary else None
         if plan:
-            w.write(c_plan, BASE_NS, plan_raw())
+            w.write(c_plan, plan_log_ns, plan_raw())
         for k in range(samples):
             ns = BASE_NS + k * 10**6
             if sway:
@@ -180,6 +180,19 @@ def test_synthetic_moves_found_without_summary(tmp_path):
     assert m["transient_peak_mm"] == pytest.approx(A * 1e3, rel=1e-3)
     assert m["transient_rms_mm"] == pytest.approx(A * 1e3 / math.sqrt(2), rel=0.02)
     assert "predicted_residual_peak_mm" not in m
+
+
+def test_plan_recorded_just_after_its_motion_started_still_matches(tmp_path):
+    """The planner publishes a Plan just after its response; a trajectory executed at
+    once moves before the Plan is recorded.  Logged 20 ms after the motion started it
+    still matches; logged 1.5 s after (beyond PLAN_LAG) it does not."""
+    late = write_bag(tmp_path / "late", plan_log_ns=BASE_NS + 1_020_000_000)
+    (m,) = analyze_bag(late, topics=["/sway", "/plans"])["moves"]
+    assert m["source"] == "plan+motion" and m["plan_id"] == "synthetic-1"
+    assert m["duration_s"] == pytest.approx(2.0)
+    too_late = write_bag(tmp_path / "too_late", plan_log_ns=BASE_NS + 2_500_000_000)
+    (m,) = analyze_bag(too_late, topics=["/sway", "/plans"])["moves"]
+    assert m["source"] == "motion" and m["plan_id"] == ""
 
 
 def test_cli_json_text_and_plot(tmp_path, capsys):

@@ -83,7 +83,7 @@ def test_resolve_request_names_the_bad_field(fields, named):
 
 def test_resolve_request_defaults():
     r = resolve_request(MotionRequest("joint", uncertain_parameters=["k"]), SCENARIOS)
-    assert (r.start, r.goal, r.duration, r.sample_period) == (0.1, 0.0, 3.75, 0.001)
+    assert (r.start, r.goal, r.duration, r.sample_period) == (0.1, 0.0, 3.75, 0.01)
     assert r.gamma == SCENARIOS["joint"].gamma and r.u_max is None and r.beta == 0.0
 
 
@@ -151,3 +151,20 @@ def test_long_intervals_step_in_bounded_blocks():
     assert all(k[2] <= stepper.MAX_BLOCK for k in stepper._ADVANCE)
     with pytest.raises(ValueError):
         stepper.advance_function(plant, stepper.MAX_BLOCK + 1)
+
+
+def test_default_point_spacing_executes_like_1ms_points(planner):
+    """The service's default spacing (move.sample_period, 10 ms) against 1 ms points of
+    the same robust crane plan, both executed by the plant on its 1 ms grid: transient
+    peak and worst perturbed residual agree within 1e-5 (measured: 0 and 1.5e-6)."""
+    sc = SCENARIOS["crane"]
+    assert sc.trajectory_sample_period == 0.01
+    coarse = plan_motion(planner, MotionRequest("crane", uncertain_parameters=["L1"]),
+                         SCENARIOS)
+    fine = plan_motion(planner, MotionRequest("crane", uncertain_parameters=["L1"],
+                                              sample_period=0.001), SCENARIOS)
+    assert coarse.success and fine.success
+    assert len(coarse.samples.t) == 301 and len(fine.samples.t) == 3001
+    assert coarse.predicted_peak == pytest.approx(fine.predicted_peak, rel=1e-5)
+    assert coarse.predicted_worst_residual == pytest.approx(fine.predicted_worst_residual,
+                                                            rel=1e-5)

@@ -27,7 +27,7 @@ def test_round_trip(ros_system, plant, robust):
     traj = res.trajectory
     s = samples_from_msg(traj)
     duration = sc.duration_for(robust)
-    dt = sc.sample_period
+    dt = sc.trajectory_sample_period
     # points every sample_period from 0 to the duration, strictly increasing
     assert s.t[0] == 0.0 and s.t[-1] == pytest.approx(duration, abs=1e-9)
     assert np.all(np.diff(s.t) > 0)
@@ -36,15 +36,22 @@ def test_round_trip(ros_system, plant, robust):
     assert s.positions[0] == pytest.approx(sc.start, abs=1e-9)
     assert s.positions[-1] == pytest.approx(sc.goal, abs=1e-6)
     assert abs(s.velocities[-1]) < 1e-6 and abs(s.velocities[0]) < 1e-9
-    # positions, velocities, accelerations consistent: trapezoid integrals agree to O(h^2)
-    # away from the ends (where the reference has boundary layers of the lag's width)
+    # positions, velocities, accelerations consistent, by fourth-order rules away from
+    # the ends (where the reference has boundary layers of the lag's width, 2 ms, finer
+    # than the points): Simpson's for v over pairs of intervals, Hermite's corrected
+    # trapezoid for p (measured at 10 ms: 2e-4 and 1.4e-7 for the beam, whose 14 Hz mode
+    # is the fastest content; an off-by-one point gives about 1e-2)
+    a, v, p = s.accelerations, s.velocities, s.positions
+    distance = abs(sc.goal - sc.start)
+    inner2 = (s.t[:-2] > 0.05) & (s.t[2:] < duration - 0.05)
+    dv = v[2:] - v[:-2]
+    simpson = dt / 3 * (a[:-2] + 4 * a[1:-1] + a[2:])
+    assert np.max(np.abs(dv - simpson)[inner2]) < 1e-3 * np.max(np.abs(dv))
     inner = (s.t[:-1] > 0.05) & (s.t[1:] < duration - 0.05)
-    dv = np.diff(s.velocities)
-    trap_a = 0.5 * (s.accelerations[1:] + s.accelerations[:-1]) * dt
-    assert np.max(np.abs(dv - trap_a)[inner]) < 1e-4 * np.max(np.abs(dv))
-    dp = np.diff(s.positions)
-    trap_v = 0.5 * (s.velocities[1:] + s.velocities[:-1]) * dt
-    assert np.max(np.abs(dp - trap_v)) < 1e-6 * abs(sc.goal - sc.start)
+    hermite_error = np.abs(np.diff(p) - (dt / 2 * (v[1:] + v[:-1])
+                                         + dt**2 / 12 * (a[:-1] - a[1:])))
+    assert np.max(hermite_error[inner]) < 1e-6 * distance
+    assert np.max(hermite_error) < 3e-5 * distance
     if plant == "joint":
         assert s.effort is not None and len(s.effort) == len(s.t)
     else:

@@ -6,7 +6,9 @@ description: cantilever on a cart, 0.4 m in 1 s, robust to the tip mass m_p
 model: beam
 model_options: {elements: 1}
 parameters: {E: 7.0e10, rho: 3500.0, L: 0.915, b: 0.023, h: 0.002, m_p: 0.010, tau: 0.020}
-move: {start: 0.0, goal: 0.4, duration: 1.0}
+move: {start: 0.0, goal: 0.4, duration: 1.0, sample_period: 0.01}
+# (move.sample_period: the returned trajectory's point spacing; evaluation.sample_period: the
+#  offline evaluation's, to which shaper impulse times are rounded)
 planner: {robust: [m_p], beta: 0.0, gamma: 500.0, u_max: null, cost_form: squared, smooth: false}
 evaluation:
   residual_window: 2.0

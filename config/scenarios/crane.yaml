@@ -4,7 +4,9 @@ description: double pendulum on a cart, 0.3 m in 3 s, robust to the upper cable 
 model: crane
 model_options: {}
 parameters: {L1: 0.47, L2: 0.391, m1: 0.192, m2: 0.203, g: 9.81, tau: 0.002}
-move: {start: 0.0, goal: 0.3, duration: 3.0}
+move: {start: 0.0, goal: 0.3, duration: 3.0, sample_period: 0.01}
+# (move.sample_period: the returned trajectory's point spacing; evaluation.sample_period: the
+#  offline evaluation's, to which shaper impulse times are rounded)
 planner: {robust: [L1], beta: 0.0, gamma: 500.0, u_max: null, cost_form: squared, smooth: false}
 evaluation:
   residual_window: 3.0          # s after the move (the paper's 3-6 s)

@@ -6,7 +6,9 @@ description: elastic joint, 0.1 rad to 0 in 2 s (robust to k in 3.75 s)
 model: joint
 model_options: {lag: false}
 parameters: {J1: 1.0, J2: 1.0, k: 1.0}
-move: {start: 0.1, goal: 0.0, duration: 2.0, duration_robust: 3.75}
+move: {start: 0.1, goal: 0.0, duration: 2.0, duration_robust: 3.75, sample_period: 0.01}
+# (move.sample_period: the returned trajectory's point spacing; evaluation.sample_period: the
+#  offline evaluation's, to which shaper impulse times are rounded)
 planner: {robust: [k], beta: 0.0, gamma: 500.0, u_max: null, cost_form: squared, smooth: false}
 evaluation:
   residual_window: 10.0

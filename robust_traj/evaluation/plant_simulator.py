@@ -3,9 +3,11 @@ the plant node.
 
 The plant integrates its nonlinear model with the actuator lag (``stepper.FixedStepPlant``)
 driven by the reference rebuilt from the received points (``trajectory.SampledReference``:
-the quintic through positions, velocities and accelerations; linear torque for a
-torque-driven plant).  Time advances in segments: one trajectory interval at a time during
-a move, ``idle_step`` at rest.
+the quintic through positions, velocities and accelerations; a cubic spline of the torque
+for a torque-driven plant).  Time advances in segments of at most ``step``: at rest one
+step, during a move one trajectory interval, split into equal segments no longer than
+``step`` when the points are further apart, so the sway is sampled (and published) on the
+same time grid whatever the points' spacing.
 
 Moves never overlap: a trajectory that arrives while a move or its residual window is
 running is queued (at most ``queue_size``) and starts when the window ends, so every move
@@ -15,6 +17,7 @@ puts the plant back at rest (an undamped crane never settles by itself).
 """
 from __future__ import annotations
 
+import math
 from collections import deque
 from dataclasses import dataclass, field
 
@@ -33,7 +36,8 @@ class Move:
     plan_id: str
     start: float = float("nan")
     monitors: dict = field(default_factory=dict)  # sway name -> MoveMonitor
-    k: int = 0  # next trajectory interval
+    k: int = 0  # current trajectory interval
+    j: int = 0  # segments of it done
 
 
 @dataclass
@@ -45,13 +49,15 @@ class FinishedMove:
 
 
 class PlantSimulator:
-    def __init__(self, plant: Plant, pvals, window: float, idle_step: float = 1e-3,
+    def __init__(self, plant: Plant, pvals, window: float, step: float = 1e-3,
                  initial_position: float = 0.0, queue_size: int = 10):
         self.plant = plant
         self.pvals = np.asarray(pvals, float)
         self.stepper = FixedStepPlant(plant, self.pvals)
         self.window = float(window)
-        self.idle_step = float(idle_step)
+        self.step_length = float(step)
+        if not self.step_length > 0.0:
+            raise InputError("step", f"must be positive, got {step}")
         self.queue_size = int(queue_size)
         self.t = 0.0
         self.x = plant.rest_state(initial_position, self.pvals)
@@ -121,14 +127,21 @@ class PlantSimulator:
         move = self.active
         ref = move.reference if move else None
         if move is not None and move.k < len(ref.coefficients):
-            h = ref.t[move.k + 1] - ref.t[move.k]
-            self.x = self.stepper.advance(self.x, ref.coefficients[move.k], h)
-            move.k += 1
-            # land exactly on the trajectory's point times (no round-off drift)
-            self.t = move.start + ref.t[move.k]
+            k = move.k
+            h = ref.t[k + 1] - ref.t[k]
+            parts = max(1, math.ceil(h / self.step_length - 1e-9))
+            self.x = self.stepper.advance(self.x, ref.coefficients[k], h / parts,
+                                          move.j * h / parts)
+            move.j += 1
+            if move.j == parts:
+                move.k, move.j = k + 1, 0
+                # land exactly on the trajectory's point times (no round-off drift)
+                self.t = move.start + ref.t[k + 1]
+            else:
+                self.t = move.start + ref.t[k] + move.j * h / parts
         else:
-            self.x = self.stepper.advance(self.x, np.zeros(4), self.idle_step)
-            self.t += self.idle_step
+            self.x = self.stepper.advance(self.x, np.zeros(4), self.step_length)
+            self.t += self.step_length
         if move is not None:
             self._record(move)
             first = next(iter(move.monitors.values()))

@@ -99,18 +99,19 @@ class FixedStepPlant:
             self._functions[m] = (buf, evaluate, *arrays)
         return self._functions[m]
 
-    def advance(self, x, coefficients, h: float) -> np.ndarray:
-        """The state after an interval of length ``h`` under the cubic ``coefficients``."""
+    def advance(self, x, coefficients, h: float, s0: float = 0.0) -> np.ndarray:
+        """The state after the segment [s0, s0 + h] (local time of the cubic
+        ``coefficients``)."""
         calls, m = blocks(self.substeps(h))
         _, evaluate, xb, cb, sb, db, _, out = self._function(m)
         xb[:] = x
         cb[:] = coefficients
         dt = h / (calls * m)
         db[0] = dt
-        sb[0] = 0.0
+        sb[0] = s0
         evaluate()
         for j in range(1, calls):
             xb[:] = out
-            sb[0] = j * m * dt
+            sb[0] = s0 + j * m * dt
             evaluate()
         return out.copy()

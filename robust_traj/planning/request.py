@@ -141,7 +141,8 @@ def resolve_request(req: MotionRequest, scenarios: dict) -> ResolvedRequest:
     beta = _finite("beta", req.beta, nonnegative=True)
     gamma = _finite("gamma", req.gamma, nonnegative=True) or sc.gamma
     u_max = _finite("max_input", req.max_input, nonnegative=True) or None
-    dt = _finite("sample_period", req.sample_period, nonnegative=True) or sc.sample_period
+    dt = (_finite("sample_period", req.sample_period, nonnegative=True)
+          or sc.trajectory_sample_period)
     if dt > duration / 2:
         raise InputError("sample_period", f"{dt} s leaves fewer than 2 intervals in the "
                                           f"{duration} s move")

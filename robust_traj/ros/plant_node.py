@@ -22,7 +22,7 @@ it can while a move runs, paused at rest).  Stamps are simulation time: the node
 seconds.  Parameters: plant (scenario name or file), parameter_names/parameter_values
 (the simulated plant's parameters, which may differ from the planner's), elements (beam
 elements of the simulated model; 0 = the scenario's), residual_window (0 = the
-scenario's), initial_position, idle_step, publish_rate, rate_factor, queue_size,
+scenario's), initial_position, step, publish_rate, rate_factor, queue_size,
 topic names.
 """
 from __future__ import annotations
@@ -62,7 +62,7 @@ class PlantNode(Node):
         d("elements", 0)
         d("residual_window", 0.0)
         d("initial_position", float("nan"))
-        d("idle_step", 0.001)
+        d("step", 0.001)
         d("publish_rate", 100.0)
         d("rate_factor", 1.0)
         d("queue_size", 10)
@@ -91,7 +91,7 @@ class PlantNode(Node):
         window = float(gp("residual_window")) or sc.residual_window
         x0 = float(gp("initial_position"))
         x0 = sc.start if x0 != x0 else x0
-        self.sim = PlantSimulator(self.plant, self.pvals, window, float(gp("idle_step")),
+        self.sim = PlantSimulator(self.plant, self.pvals, window, float(gp("step")),
                                   x0, int(gp("queue_size")))
         self.rate_factor = float(gp("rate_factor"))
         self.publish_period = 1.0 / float(gp("publish_rate"))
