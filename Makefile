@@ -36,6 +36,7 @@ test-all: venv
 bench: venv
 	$(PY) bench/planner.py
 	$(PY) bench/service.py
+	$(PY) bench/point_spacing.py
 
 clean:
 	rm -rf $(VENV) build install log demo_output

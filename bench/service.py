@@ -10,9 +10,10 @@ sampling and the re-simulated predictions, exactly what the node runs) REPEATS t
 median; the node also reports its own ``solve_time`` for that work.  The service's cost
 is the round trip minus the in-process median (the target's definition) and, per call,
 the round trip minus the node's ``solve_time`` (which takes out the difference between
-the two processes' solve times): building the trajectory and the Plan message,
-serialising, publishing the Plan, sending the response, and this Python client
-deserialising the response into point objects (timed separately).
+the two processes' solve times); ``service_adds_ms`` is the larger of the two.  Both
+cover building the trajectory and the Plan message, serialising, publishing the Plan,
+sending the response, and this Python client deserialising the response into point
+objects (timed separately).
 
 Both spacings are measured: the default request (the scenario's ``move.sample_period``,
 10 ms: 301 points; the target's figure) and ``sample_period = 0.001`` (3001 points).
@@ -138,7 +139,8 @@ def main() -> int:
     for name, _ in cases:
         trips, inside, points, deser, size = served[name]
         per_call = [a - b for a, b in zip(trips, inside)]
-        adds[name] = med(trips) - med(local[name])
+        # the larger of the two definitions (they differ by the processes' solve times)
+        adds[name] = max(med(trips) - med(local[name]), med(per_call))
         print(f"{name}: {points} points, {size / 1e3:.0f} kB response")
         rows = [("in-process plan_motion (baseline)", local[name]),
                 ("node: solve_time (same work, in the node)", inside),
@@ -147,7 +149,7 @@ def main() -> int:
                 ("  of which: this client deserialising", deser)]
         for label, xs in rows:
             print(f"  {label:44} {ms(med(xs))} ({ms(min(xs)).strip()})")
-        print(f"  {'round trip - in-process (the service adds)':44} {ms(adds[name])}")
+        print(f"  {'round trip - in-process':44} {ms(med(trips) - med(local[name]))}")
     main_case = cases[0][0]
     print(f"round_trip_over_in_process: "
           f"{med(served[main_case][0]) / med(local[main_case]):.3f}")
