@@ -228,3 +228,28 @@ def test_plant_refuses_a_malformed_trajectory_and_keeps_running(ros_system):
     assert spin_until(ros_system.node, lambda: "malformed-1 refused" in
                       ros_system.plant.output(), 15), ros_system.plant.output()
     assert ros_system.plant.alive()
+
+
+@pytest.mark.parametrize("executable, params, named", [
+    ("plant_node", ["-p", "publish_rate:=0.0"], "publish_rate"),
+    ("plant_node", ["-p", "step:=-0.001"], "step"),
+    ("plant_node", ["-p", "rate_factor:=-1.0"], "rate_factor"),
+    ("plant_node", ["-p", "plant:=no_such_plant"], "no_such_plant"),
+    ("planner_node", ["-p", "joint_names:=['crane']"], "joint_names"),
+], ids=["publish_rate", "step", "rate_factor", "plant", "joint_names"])
+def test_node_with_unusable_parameters_exits_2_with_one_line(tmp_path, executable, params,
+                                                             named):
+    """A node whose parameters cannot work says which one, without a traceback, and exits
+    with status 2 (a separate process on a domain of its own)."""
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    from ros_support import pick_domain_id, ros_env
+    exe = Path(sys.executable).parent / executable
+    out = subprocess.run([str(exe), "--ros-args", *params], env=ros_env(pick_domain_id()),
+                         capture_output=True, text=True, timeout=120)
+    text = out.stdout + out.stderr
+    assert out.returncode == 2, text
+    assert "cannot start" in text and named in text, text
+    assert "Traceback" not in text, text

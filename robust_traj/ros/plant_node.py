@@ -41,7 +41,7 @@ from trajectory_msgs.msg import JointTrajectory
 
 from robust_traj_interfaces.msg import MoveSummary, Plan, Sway
 
-from ..errors import InputError
+from ..errors import InputError, check_number
 from ..evaluation.plant_simulator import FinishedMove, PlantSimulator
 from ..models import make_plant
 from ..scenarios import load_scenario
@@ -88,13 +88,18 @@ class PlantNode(Node):
         self.pvals = self.plant.parameter_vector(params)
         self.params = self.plant.parameter_dict(self.pvals)
         self.scenario = sc
-        window = float(gp("residual_window")) or sc.residual_window
+        window = check_number("residual_window", gp("residual_window"),
+                              nonnegative=True) or sc.residual_window
         x0 = float(gp("initial_position"))
         x0 = sc.start if x0 != x0 else x0
-        self.sim = PlantSimulator(self.plant, self.pvals, window, float(gp("step")),
+        if int(gp("queue_size")) < 1:
+            raise InputError("queue_size", f"must be at least 1, got {gp('queue_size')}")
+        self.sim = PlantSimulator(self.plant, self.pvals, window,
+                                  check_number("step", gp("step"), positive=True),
                                   x0, int(gp("queue_size")))
-        self.rate_factor = float(gp("rate_factor"))
-        self.publish_period = 1.0 / float(gp("publish_rate"))
+        self.rate_factor = check_number("rate_factor", gp("rate_factor"), nonnegative=True)
+        self.publish_period = 1.0 / check_number("publish_rate", gp("publish_rate"),
+                                                 positive=True)
         self.joint_name = gp("joint_name") or DEFAULT_JOINTS.get(sc.name, "actuated")
         self.coordinates = self.plant.coordinates()
         self.plans = {}
