@@ -168,3 +168,40 @@ def test_default_point_spacing_executes_like_1ms_points(planner):
     assert coarse.predicted_peak == pytest.approx(fine.predicted_peak, rel=1e-5)
     assert coarse.predicted_worst_residual == pytest.approx(fine.predicted_worst_residual,
                                                             rel=1e-5)
+
+
+@pytest.mark.parametrize("name, robust, spacing", [
+    ("crane", ["L1"], 0.01), ("beam", ["m_p"], 0.0025), ("joint", ["k"], 0.0075)])
+def test_one_pass_execution_equals_stepping(planner, name, robust, spacing):
+    """``finish_move`` (the predictions' path) gives the states, time and figures that
+    calling ``step`` until the move is reported (the node's path) gives: spacings that
+    split into 1 ms segments evenly (crane), unevenly (joint: 7.5 ms in 8 pieces) and
+    not at all (beam: 2.5 ms in 3 pieces), a queued second move started from the first's
+    end state."""
+    out = plan_motion(planner, MotionRequest(name, uncertain_parameters=robust,
+                                             sample_period=spacing), SCENARIOS)
+    assert out.success, out.message
+    plant = out.resolved.plant
+    pv = plant.parameter_vector(dict(out.plan.parameters,
+                                     **{robust[0]: out.plan.parameters[robust[0]] * 1.2}))
+    sims = [PlantSimulator(plant, pv, window=1.5, initial_position=out.plan.start)
+            for _ in range(2)]
+    for sim in sims:
+        sim.submit(out.samples, "a")
+        sim.submit(out.samples, "b")
+    stepped = []
+    while not stepped:
+        stepped = sims[0].step()
+    passed = sims[1].finish_move()
+    assert passed.plan_id == stepped[0].plan_id == "a"
+    assert sims[1].t == sims[0].t
+    assert np.max(np.abs(sims[1].x - sims[0].x)) <= 1e-12 * np.max(np.abs(sims[0].x))
+    for sway, fig in stepped[0].figures.items():
+        other = passed.figures[sway]
+        assert other.samples == fig.samples
+        assert (other.transient_peak, other.residual_peak) == (fig.transient_peak,
+                                                                fig.residual_peak)
+        assert other.transient_rms == pytest.approx(fig.transient_rms, rel=1e-12)
+    # the queued move runs from where the first ended, by either path
+    assert sims[0].active.plan_id == sims[1].active.plan_id == "b"
+    assert sims[1].finish_move().figures[plant.cost_sway].residual_peak > 0

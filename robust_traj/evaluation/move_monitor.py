@@ -10,6 +10,8 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+import numpy as np
+
 EDGE = 1e-9  # s: a sample this close to a boundary counts on both sides of it
 
 
@@ -53,6 +55,21 @@ class MoveMonitor:
         if self.end - EDGE <= t <= self.window_end + EDGE:
             self._residual = max(self._residual, s)
             self._n_res += 1
+
+    def add_many(self, t, sway):
+        """``add`` for arrays of samples in time order (vectorised; the same figures up to
+        the order of the sum of squares)."""
+        t = np.asarray(t, float)
+        s = np.abs(np.asarray(sway, float))
+        during = (t >= self.start - EDGE) & (t <= self.end + EDGE)
+        if during.any():
+            self._peak = max(self._peak, float(s[during].max()))
+            self._sum2 += float(np.sum(s[during] ** 2))
+            self._n_move += int(during.sum())
+        after = (t >= self.end - EDGE) & (t <= self.window_end + EDGE)
+        if after.any():
+            self._residual = max(self._residual, float(s[after].max()))
+            self._n_res += int(after.sum())
 
     def finished(self, t: float) -> bool:
         return t >= self.window_end - EDGE

@@ -115,3 +115,22 @@ class FixedStepPlant:
             sb[0] = s0 + j * m * dt
             evaluate()
         return out.copy()
+
+    def advance_at_rest(self, x, h: float, n: int) -> np.ndarray:
+        """The states after each of ``n`` steps of length ``h`` with the reference at
+        zero, shape (n, n_states): ``advance(x, 0, h)`` n times, without the per-call
+        set-up."""
+        calls, m = blocks(self.substeps(h))
+        _, evaluate, xb, cb, sb, db, _, out = self._function(m)
+        states = np.empty((n, len(xb)))
+        xb[:] = x
+        cb[:] = 0.0
+        dt = h / (calls * m)
+        db[0] = dt
+        for i in range(n):
+            for j in range(calls):
+                sb[0] = j * m * dt
+                evaluate()
+                xb[:] = out
+            states[i] = out
+        return states
