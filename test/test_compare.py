@@ -147,3 +147,20 @@ def test_beam_table(planner):
     for label in ("TPBVP, beta=0", "TPBVP, beta=20", "TPBVP, beta=50"):
         assert r[label]["residual_peak_perturbed_mm"] < 0.5 * r["NZV, harmonic"][
             "residual_peak_perturbed_mm"]
+
+
+def test_beam_paper_forcing_reproduces_table4_transients(planner):
+    """With the paper's reduced forcing on one element (case ``beam-paper``) the
+    transient sway matches Table 4: TPBVP rows within 1 %, shapers within 5 % (the
+    physically consistent model gives 1.2x in every row); the TPBVP's actual peak
+    accelerations match the paper's y'' max within 1 %."""
+    from robust_traj.evaluation.compare import PAPER
+    cmp = Comparison("beam-paper", planner=planner, points=2).run()
+    rows = {row["profile"]: row for row in cmp.rows()}
+    paper_s, paper_a = PAPER["beam"]["table_s"], PAPER["beam"]["table_a"]
+    for label, row in rows.items():
+        tol = 0.01 if label.startswith("TPBVP") else 0.05
+        assert row["transient_peak_mm"] == pytest.approx(paper_s[label][0], rel=tol), label
+        if label.startswith("TPBVP"):
+            assert row["a_max"] == pytest.approx(paper_a[label][0], rel=0.01), label
+    assert cmp.eval_plant.structure == ("beam", 1, True, "clamped")

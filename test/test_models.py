@@ -27,6 +27,30 @@ def test_beam_frequencies_one_and_two_elements():
     assert np.all(f2[:2] <= f1 + 1e-9)
 
 
+def test_beam_forcings_static_tip_compliance():
+    """Tip deflection per unit cart acceleration at rest, K_ff^-1 c (tip dof): the
+    consistent coupling gives the exact cantilever value rho A L^4 / 8EI + m_p L^3 / 3EI
+    (15.52 mm per m/s^2) on any mesh; the paper's reduced form M_ff J_f gives 0.8145 of it
+    on one element, with the same frequencies."""
+    from robust_traj.models.beam import element_matrices
+    E, rho, L, b, h, m_p = (Beam(1).parameter_vector()[:6])
+    EI, rA = E * b * h**3 / 12, rho * b * h
+    exact = rA * L**4 / (8 * EI) + m_p * L**3 / (3 * EI)
+    assert exact == pytest.approx(15.52e-3, abs=0.01e-3)
+
+    def compliance(n, forcing):
+        M, K, c = element_matrices(E, rho, L, b, h, m_p, n, forcing=forcing)
+        return np.linalg.solve(K, c)[-2]
+    for n in (1, 2, 4):
+        assert compliance(n, "consistent") == pytest.approx(exact, rel=1e-12)
+    assert compliance(1, "clamped") / exact == pytest.approx(0.8145, abs=5e-4)
+    assert 0.8145 < compliance(2, "clamped") / exact < 1.0  # closer as the mesh refines
+    assert np.allclose(Beam(1, forcing="clamped").frequencies_hz(), Beam(1).frequencies_hz())
+    assert Beam(1, forcing="clamped").structure != Beam(1).structure
+    with pytest.raises(InputError, match="forcing"):
+        Beam(1, forcing="lumped")
+
+
 @pytest.mark.parametrize("plant", [Crane(), Crane(lag=False), Beam(1), Beam(3), Joint(),
                                    Joint(lag=True)], ids=lambda p: str(p.structure))
 def test_numeric_rhs_matches_casadi(plant):

@@ -20,7 +20,7 @@ from __future__ import annotations
 
 import math
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -82,6 +82,10 @@ class CaseSpec:
     sensitivity: tuple = ("", 1.0, 1.0)   # (parameter, low factor, high factor)
     bars: dict = field(default_factory=dict)  # parameter -> relative perturbation
     points: int = 11
+    paper: str = ""                       # key of PAPER (default: the case's name)
+    model_options: dict = field(default_factory=dict)       # over both models' options
+    evaluation_options: dict = field(default_factory=dict)  # over the evaluation model's
+    note: str = ""                        # what the case changes, for the tables
 
 
 SHAPED = (("NZV", "harmonic"), ("NZV", "poly5"), ("ZVD", "harmonic"), ("ZVD", "poly5"))
@@ -92,6 +96,14 @@ CASES = {
                       {"m1": 0.1, "m2": 0.1, "L1": 0.1, "L2": 0.1}),
     "beam": CaseSpec("beam", SHAPED, TPBVP_2023, ("m_p", 0.5, 1.5),
                      {"L": 0.05, "m_p": 0.1, "E": 0.1}),
+    # the beam with the paper's reduced forcing c = M_ff J_f, planned and evaluated on one
+    # element (models/beam.py): the form that reproduces Table 4's transient sway
+    "beam-paper": CaseSpec("beam", SHAPED, TPBVP_2023, ("m_p", 0.5, 1.5),
+                           {"L": 0.05, "m_p": 0.1, "E": 0.1}, paper="beam",
+                           model_options={"forcing": "clamped"},
+                           evaluation_options={"elements": 1},
+                           note="the paper's reduced forcing c = M_ff J_f (models/beam.py), "
+                                "planned and evaluated on one element"),
     "joint": CaseSpec("joint", (), (("nominal", False, {}),
                                     ("nominal bounded", False, {"u_max": 2.5}),
                                     ("robust", True, {}),
@@ -122,6 +134,13 @@ class Comparison:
             raise InputError("case", f"unknown case {case!r}; known: {', '.join(CASES)}")
         self.case, self.spec = case, CASES[case]
         self.sc = load_scenario(self.spec.scenario)
+        if self.spec.model_options or self.spec.evaluation_options:
+            sc = self.sc
+            self.sc = replace(sc, model_options={**sc.model_options, **self.spec.model_options},
+                              evaluation_options={**(sc.evaluation_options or {}),
+                                                  **self.spec.model_options,
+                                                  **self.spec.evaluation_options})
+        self.paper_key = self.spec.paper or case
         self.plant = self.sc.plant()
         self.eval_plant = self.sc.evaluation_plant()
         self.p0 = self.plant.parameter_vector(self.sc.parameters)

@@ -17,7 +17,7 @@ def _cell(ours, paper, digits=3):
 
 def comparison_tables(cmp) -> str:
     from .compare import PAPER
-    paper = PAPER.get(cmp.case, {})
+    paper = PAPER.get(cmp.paper_key, {})
     plant = cmp.eval_plant
     lines = [f"# {cmp.case}: {cmp.sc.description}", ""]
     lines.append(f"Planning model `{cmp.plant.structure}`, evaluation model "
@@ -25,7 +25,8 @@ def comparison_tables(cmp) -> str:
                  + ", ".join(f"{w:.4g}" for w, _ in cmp.modes)
                  + f"; residual window {cmp.window:g} s after tf; perturbed: "
                  + ", ".join(f"{k} x {v:g}" for k, v in cmp.sc.perturbation.items())
-                 + ". Cells: ours (paper).")
+                 + ". Cells: ours (paper)."
+                 + (f" This case: {cmp.spec.note}." if cmp.spec.note else ""))
     lines.append("")
     unit = plant.input_unit
     jerk_unit = unit.replace("s^2", "s^3") if unit.endswith("s^2") else f"{unit}/s"
@@ -48,7 +49,7 @@ def comparison_tables(cmp) -> str:
                   "| Test | Transient peak | Transient RMS | Residual peak | "
                   "Residual peak, perturbed | Residual p-p, perturbed |",
                   "|---|---|---|---|---|---|"]
-        use_paper = name == "paper" or (cmp.case == "beam")
+        use_paper = name == "paper" or (cmp.paper_key == "beam")
         for ev in cmp.results:
             a, b = cmp.sway_figures(ev, name, 0), cmp.sway_figures(ev, name, 1)
             p = ts.get(ev.label, (None,) * 4) if use_paper else (None,) * 4

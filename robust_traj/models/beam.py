@@ -16,6 +16,15 @@ u (the clamped node removed) T = 1/2 (u' + J y')^T M (u' + J y') and
     M_ff u'' + K_ff u = -c y'',   c = M[free, :] J   (J = 1 on every lateral dof)
 
 (2023 paper, Eq. 38).  State ``x = [u, u', y, y', a]``; the sway is the tip deflection.
+
+``forcing="clamped"`` builds the coupling from the clamped matrices instead,
+``c = M_ff J_f``: Eq. 38's ``M u'' + K u = -M J y''`` read with M and J both reduced to
+the free dofs.  It drops the inertia coupling between the free dofs and the clamped node
+(which moves with the cart), so the inertial load is too small (one element: static tip
+compliance 12.64 instead of the exact rho A L^4 / 8EI + m_p L^3 / 3EI = 15.52 mm per
+m/s^2, a factor 0.8145) while every natural frequency stays the same.  On one element it
+reproduces the paper's tabulated transient sway (Table 4) within 0.5 % for the TPBVP rows;
+the default ``"consistent"`` is the physically right model.
 """
 from __future__ import annotations
 
@@ -36,8 +45,12 @@ PARAMETERS = (
 )
 
 
-def element_matrices(E, rho, L, b, h, m_p, n, lib=np):
-    """Assembled clamped (free-dof) mass and stiffness matrices and the coupling c."""
+FORCINGS = ("consistent", "clamped")
+
+
+def element_matrices(E, rho, L, b, h, m_p, n, lib=np, forcing="consistent"):
+    """Assembled clamped (free-dof) mass and stiffness matrices and the coupling c
+    (``forcing``: module docstring)."""
     le = L / n
     EI = E * b * h**3 / 12.0
     rA = rho * b * h
@@ -60,11 +73,11 @@ def element_matrices(E, rho, L, b, h, m_p, n, lib=np):
     M[nd - 2, nd - 2] += m_p
     J = np.zeros(nd)
     J[0::2] = 1.0
-    free = list(range(2, nd))
-    if lib is np:
-        c = M[free, :] @ J
-        return M[2:, 2:], K[2:, 2:], c
-    c = ca.mtimes(M[2:, :], ca.DM(J))
+    if forcing == "clamped":  # M_ff J_f
+        rows, J = M[2:, 2:], J[2:]
+    else:  # M[free, :] J
+        rows = M[2:, :]
+    c = rows @ J if lib is np else ca.mtimes(rows, ca.DM(J))
     return M[2:, 2:], K[2:, 2:], c
 
 
@@ -72,18 +85,21 @@ class Beam(Plant):
     name = "beam"
     cost_sway = "tip"
 
-    def __init__(self, elements: int = 1, lag: bool = True):
+    def __init__(self, elements: int = 1, lag: bool = True, forcing: str = "consistent"):
+        from ..errors import InputError
         if int(elements) != elements or elements < 1:
-            from ..errors import InputError
             raise InputError("elements", f"must be a whole number >= 1, got {elements!r}")
+        if forcing not in FORCINGS:
+            raise InputError("forcing", f"one of {', '.join(FORCINGS)}, got {forcing!r}")
         n = int(elements)
-        self.elements, self.lag = n, lag
-        self.structure = ("beam", n, lag)
+        self.elements, self.lag, self.forcing = n, lag, forcing
+        self.structure = ("beam", n, lag) if forcing == "consistent" else \
+            ("beam", n, lag, forcing)
         self.parameters = PARAMETERS if lag else PARAMETERS[:-1]
         self.p = ca.SX.sym("p", len(self.parameters))
         E, rho, L, b, h, m_p = (self.p[i] for i in range(6))
         tau = self.p[6] if lag else None
-        M, K, c = element_matrices(E, rho, L, b, h, m_p, n, lib=ca)
+        M, K, c = element_matrices(E, rho, L, b, h, m_p, n, lib=ca, forcing=forcing)
         nd = 2 * n
         u = ca.SX.sym("u", nd)
         du = ca.SX.sym("du", nd)
@@ -108,7 +124,7 @@ class Beam(Plant):
         """Numeric (M^-1 K, M^-1 c) for parameter values ``pvals``."""
         key = tuple(float(q) for q in pvals[:6])
         if key not in self._cache:
-            M, K, c = element_matrices(*key, self.elements)
+            M, K, c = element_matrices(*key, self.elements, forcing=self.forcing)
             self._cache = {key: (np.linalg.solve(M, K), np.linalg.solve(M, c))}
         return self._cache[key]
 
