@@ -51,7 +51,8 @@ def test_beam_forcings_static_tip_compliance():
         Beam(1, forcing="lumped")
 
 
-@pytest.mark.parametrize("plant", [Crane(), Crane(lag=False), Beam(1), Beam(3), Joint(),
+@pytest.mark.parametrize("plant", [Crane(), Crane(lag=False), Beam(1), Beam(3),
+                                   Beam(2, forcing="clamped"), Joint(),
                                    Joint(lag=True)], ids=lambda p: str(p.structure))
 def test_numeric_rhs_matches_casadi(plant):
     f = plant.function()
