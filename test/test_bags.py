@@ -90,7 +90,7 @@ def plan_raw(plan_id="synthetic-1"):
         plant="crane", parameter_names=[], parameter_values=np.array([], float),
         uncertain_parameters=[], start_position=0.0, goal_position=STROKE, duration=T_MOVE,
         beta=0.0, gamma=0.0, max_input=0.0, sample_period=0.01, smooth=False,
-        sway_measure="physical")
+        sway_measure="physical", method="")
     pts = [T["trajectory_msgs/msg/JointTrajectoryPoint"](
         positions=np.array([position(1.0 + k * 0.01)]), velocities=np.array([0.0]),
         accelerations=np.array([0.0]), effort=np.array([], float),
@@ -565,10 +565,10 @@ def test_demo_bag_residual_is_the_demo_report(tmp_path):
                        env=env, capture_output=True, text=True, timeout=240, cwd=str(ROOT))
     assert p.returncode == 0, p.stdout + p.stderr
     demo = {m.group(1): m.group(2) for m in re.finditer(
-        r"^(robust|nominal)\s+measured by plant_node\s+\S+\s+(\S+)$", p.stdout, re.M)}
+        r"^(robust|zvd|nominal)\s+measured by plant_node\s+\S+\s+(\S+)$", p.stdout, re.M)}
     beside = {m.group(1): m.group(2) for m in re.finditer(
-        r"^(robust|nominal)\s+analyze-bag, the bag\s+\S+\s+(\S+)$", p.stdout, re.M)}
-    assert set(demo) == {"robust", "nominal"} and set(beside) == set(demo), p.stdout
+        r"^(robust|zvd|nominal)\s+analyze-bag, the bag\s+\S+\s+(\S+)$", p.stdout, re.M)}
+    assert set(demo) == {"robust", "zvd", "nominal"} and set(beside) == set(demo), p.stdout
     for label in demo:
         assert float(beside[label]) == pytest.approx(float(demo[label]), rel=0.01), p.stdout
     a = subprocess.run([str(BIN / "robust-traj"), "analyze-bag", str(out / "bag")],

@@ -74,6 +74,9 @@ def test_move_monitor_on_a_sine():
     (dict(plant="crane", sample_period=2.0), "sample_period"),
     (dict(plant="crane", start_position=0.2, goal_position=0.2), "goal_position"),
     (dict(plant="crane", uncertain_parameters=["L1", "L1"]), "uncertain_parameters"),
+    (dict(plant="crane", method="zvd/cubic"), "method"),
+    (dict(plant="crane", method="pid"), "method"),
+    (dict(plant="joint", method="zvd"), "method"),
 ])
 def test_resolve_request_names_the_bad_field(fields, named):
     with pytest.raises(InputError) as err:
@@ -205,3 +208,49 @@ def test_one_pass_execution_equals_stepping(planner, name, robust, spacing):
     # the queued move runs from where the first ended, by either path
     assert sims[0].active.plan_id == sims[1].active.plan_id == "b"
     assert sims[1].finish_move().figures[plant.cost_sway].residual_peak > 0
+
+
+
+def test_shaped_baseline_through_the_service_body(planner):
+    """method="zvd" returns the ZVD-shaped poly5 move, sampled exactly (goal reached at
+    rest) and verified like a plan: its predictions (1 ms points, the plant's execution)
+    match solve_ivp on the exact shaped profile within 0.2 % (transient) and 1 % (residual
+    with L1 + 20 %); the robust plan beats it on both the transient and the worst
+    residual at +-20 %."""
+    from robust_traj.baselines.profiles import shaped_profile
+    from robust_traj.evaluation.simulate import simulate
+    from robust_traj.models.modes import linearised_modes
+    req = dict(plant="crane", uncertain_parameters=["L1"], sample_period=0.001)
+    zvd = plan_motion(planner, MotionRequest(**req, method="zvd"), SCENARIOS)
+    assert zvd.success, zvd.message
+    assert "ZVD-shaped poly5" in zvd.message and zvd.resolved.as_request().method == "zvd/poly5"
+    s = zvd.samples
+    assert s.positions[-1] == pytest.approx(0.3, abs=1e-12) and abs(s.velocities[-1]) < 1e-12
+    assert zvd.plan.cost == zvd.plan.effort > 0
+    sc, plant = SCENARIOS["crane"], zvd.resolved.plant
+    p0 = plant.parameter_vector(sc.parameters)
+    ref = shaped_profile("poly5", "ZVD", linearised_modes(plant, p0), 0.3, 3.0)
+    # effort: 1/2 int v^2 on a fine trapezoid grid
+    tt = np.linspace(0.0, 3.0, 300001)
+    assert zvd.plan.effort == pytest.approx(0.5 * np.trapezoid(ref.accel(tt) ** 2, tt),
+                                            rel=1e-6)
+    p1 = plant.parameter_vector(dict(sc.parameters, L1=0.47 * 1.2))
+    for pv, key, figure, rel in ((p0, "transient_peak", zvd.predicted_peak, 2e-3),
+                                 (p1, "residual_peak", zvd.perturbed["L1*1.2"], 1e-2)):
+        sim = simulate(plant, pv, ref, 3.0, t_end=6.0, dt=5e-4, breakpoints=ref.breakpoints)
+        sway = plant.sway_numeric(sim.x.T, "physical", pv)
+        window = sim.t >= 3.0 if key == "residual_peak" else sim.t <= 3.0
+        assert figure == pytest.approx(np.max(np.abs(sway[window])), rel=rel), key
+    robust = plan_motion(planner, MotionRequest(**req), SCENARIOS)
+    assert robust.predicted_peak < zvd.predicted_peak
+    assert robust.predicted_worst_residual < zvd.predicted_worst_residual
+
+
+@pytest.mark.parametrize("fields, named", [
+    (dict(method="zvd", max_input=0.5), "max_input"),
+    (dict(method="zvd", duration=2.4), "duration"),
+])
+def test_shaped_baseline_refusals(planner, fields, named):
+    """A shaper cannot respect a bound or fit its delay into a short move: refused."""
+    out = plan_motion(planner, MotionRequest("crane", **fields), SCENARIOS)
+    assert not out.success and out.samples is None and f"{named}:" in out.message

@@ -119,6 +119,9 @@ BAD = [
     (dict(plant="crane", uncertain_parameters=["nope"]), "uncertain_parameters"),
     (dict(plant="crane", parameter_names=["L1"], parameter_values=[-0.4]), "L1"),
     (dict(plant="crane", sway_measure="angle"), "sway_measure"),
+    (dict(plant="crane", method="zvd/trapezoid"), "method"),
+    (dict(plant="joint", method="zvd"), "method"),
+    (dict(plant="crane", method="zvd", max_input=0.5), "max_input"),
 ]
 
 
@@ -129,6 +132,32 @@ def test_bad_request_is_refused_and_node_keeps_serving(ros_system, fields, named
     assert named in res.message, res.message
     assert len(res.trajectory.points) == 0 and res.plan_id == ""
     assert ros_system.planner.alive()
+
+
+@pytest.mark.parametrize("plant, robust", [("crane", ["L1"]), ("beam", ["m_p"])])
+def test_shaper_baseline_round_trip_and_plan_message(ros_system, plant, robust):
+    """method="zvd": the ZVD-shaped poly5 move comes back like a plan (points every
+    sample period, at the goal at rest, predictions with the perturbed parameter) and
+    its Plan message records the method; the robust plan's transient peak is smaller
+    (and, for the crane, its worst residual at +-20 %)."""
+    sc = load_scenario(plant)
+    res = call(ros_system.node, ros_system.client,
+               ros_system.request(plant=plant, uncertain_parameters=robust, method="zvd"))
+    assert res.success, res.message
+    assert "ZVD-shaped poly5" in res.message
+    s = samples_from_msg(res.trajectory)
+    assert np.allclose(np.diff(s.t), sc.trajectory_sample_period, atol=1e-9)
+    assert s.positions[-1] == pytest.approx(sc.goal, abs=1e-9) and abs(s.velocities[-1]) < 1e-9
+    assert len(res.perturbed_residual_sway) == 2 and res.cost == res.effort > 0
+    plan = spin_until(ros_system.node, lambda: next(
+        (m for m in ros_system.plans if m.plan_id == res.plan_id), None), 10)
+    assert plan is not None and plan.resolved.method == "zvd/poly5"
+    assert plan.request.method == "zvd"
+    rob = call(ros_system.node, ros_system.client,
+               ros_system.request(plant=plant, uncertain_parameters=robust))
+    assert rob.success and rob.predicted_peak_sway < res.predicted_peak_sway
+    if plant == "crane":  # (the beam's ZVD, robust to both modes, leaves less at +-20 %)
+        assert rob.predicted_worst_residual_sway < res.predicted_worst_residual_sway
 
 
 def test_valid_request_after_bad_ones(ros_system):

@@ -9,6 +9,13 @@ as the plant node would execute its sampled trajectory: on the planning model (t
 peak and RMS, residual peak over the scenario's residual window) and with each uncertain
 parameter at ``1 - PERTURBATION`` and ``1 + PERTURBATION`` times its value (the worst
 residual).
+
+``method``: ``""`` or ``"tpbvp"`` is the planner (robust to ``uncertain_parameters``,
+nominal when empty); a shaper, e.g. ``"zvd"`` or ``"nzv/harmonic"``, returns that
+input-shaped baseline instead (``baselines.shaped_plan``; acceleration-driven plants),
+verified the same way, so both can be executed and compared on the plant;
+``uncertain_parameters`` then only choose the perturbed predictions, and beta, gamma and
+smooth do not apply.
 """
 from __future__ import annotations
 
@@ -18,8 +25,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from ..baselines.shaped_plan import ShapedPlan, method_name, parse_method, shaped_plan
 from ..errors import InputError, check_number as _finite
-from ..evaluation.trajectory import TrajectorySamples, sample_plan
+from ..evaluation.trajectory import TrajectorySamples, acceleration_driven, sample_plan
 from ..evaluation.plant_simulator import execute
 from ..models.base import Plant
 from ..scenarios import Scenario
@@ -48,6 +56,7 @@ class MotionRequest:
     sample_period: float = 0.0
     smooth: bool = False
     sway_measure: str = ""
+    method: str = ""
 
 
 @dataclass
@@ -67,6 +76,7 @@ class ResolvedRequest:
     sample_period: float
     smooth: bool
     sway: str
+    method: tuple | None = None  # None: the planner; (SHAPER, profile): a shaped baseline
 
     def as_request(self) -> MotionRequest:
         """The resolved values in the request's own form (for the Plan message)."""
@@ -76,7 +86,7 @@ class ResolvedRequest:
             uncertain_parameters=list(self.robust), start_position=self.start,
             goal_position=self.goal, duration=self.duration, beta=self.beta,
             gamma=self.gamma, max_input=self.u_max or 0.0, sample_period=self.sample_period,
-            smooth=self.smooth, sway_measure=self.sway)
+            smooth=self.smooth, sway_measure=self.sway, method=method_name(self.method))
 
 
 @dataclass
@@ -87,7 +97,7 @@ class MotionPlan:
     success: bool
     message: str
     resolved: ResolvedRequest | None = None
-    plan: PlanResult | None = None
+    plan: PlanResult | ShapedPlan | None = None
     samples: TrajectorySamples | None = None
     predicted_peak: float = math.nan
     predicted_rms: float = math.nan
@@ -152,8 +162,12 @@ def resolve_request(req: MotionRequest, scenarios: dict) -> ResolvedRequest:
     if sway not in plant.sways:
         raise InputError("sway_measure", f"unknown sway measure {sway!r} of {plant.name}; "
                                          f"known: {', '.join(plant.sways)}")
+    method = parse_method(req.method)
+    if method is not None and not acceleration_driven(plant):
+        raise InputError("method", f"{plant.name} is torque-driven: the shapers shape an "
+                                   f"acceleration profile; use the planner ('')")
     return ResolvedRequest(sc, plant, params, robust, start, goal, duration, beta, gamma,
-                           u_max, dt, bool(req.smooth), sway)
+                           u_max, dt, bool(req.smooth), sway, method)
 
 
 def predict(plant: Plant, plan: PlanResult, samples: TrajectorySamples, sway: str,
@@ -184,10 +198,15 @@ def plan_motion(planner: Planner, req: MotionRequest, scenarios: dict,
     t0 = time.perf_counter()
     try:
         r = resolve_request(req, scenarios)
-        plan = planner.plan(r.plant, r.parameters, start=r.start, goal=r.goal,
-                            duration=r.duration, robust=r.robust, beta=r.beta, gamma=r.gamma,
-                            u_max=r.u_max, smooth=r.smooth, cost_form=r.scenario.cost_form,
-                            sway=r.sway, tol=tol, time_limit=time_limit)
+        if r.method is None:
+            plan = planner.plan(r.plant, r.parameters, start=r.start, goal=r.goal,
+                                duration=r.duration, robust=r.robust, beta=r.beta,
+                                gamma=r.gamma, u_max=r.u_max, smooth=r.smooth,
+                                cost_form=r.scenario.cost_form, sway=r.sway, tol=tol,
+                                time_limit=time_limit)
+        else:
+            plan = shaped_plan(r.plant, r.parameters, r.start, r.goal, r.duration, r.method,
+                               r.robust, r.scenario.sample_period, r.u_max)
     except InputError as exc:
         name = _REQUEST_FIELD.get(exc.field, exc.field)
         return MotionPlan(False, f"bad request: {name}: {exc.message}",
@@ -195,7 +214,8 @@ def plan_motion(planner: Planner, req: MotionRequest, scenarios: dict,
     if not plan.success:
         return MotionPlan(False, plan.message, r, solve_time=time.perf_counter() - t0)
     window = r.scenario.residual_window
-    samples = sample_plan(r.plant, plan, r.sample_period)
+    samples = sample_plan(r.plant, plan, r.sample_period) if r.method is None else \
+        plan.samples(r.sample_period)
     pred = predict(r.plant, plan, samples, r.sway, window)
     if not np.all(np.isfinite(samples.accelerations)) or \
             not all(math.isfinite(v) for v in [pred["peak"], pred["residual"]]):
@@ -204,7 +224,9 @@ def plan_motion(planner: Planner, req: MotionRequest, scenarios: dict,
     unit = r.plant.sways[r.sway].unit
     out = MotionPlan(True, "", r, plan, samples, pred["peak"], pred["rms"], pred["residual"],
                      pred["perturbed"], window, time.perf_counter() - t0)
-    out.message = (f"{r.scenario.name}: {'robust to ' + ', '.join(r.robust) if r.robust else 'nominal'}"
+    kind = ('robust to ' + ', '.join(r.robust) if r.robust else 'nominal') \
+        if r.method is None else f"{r.method[0]}-shaped {r.method[1]}"
+    out.message = (f"{r.scenario.name}: {kind}"
                    f" plan of {r.start:g} -> {r.goal:g} in {r.duration:g} s; predicted "
                    f"{r.sway} sway: peak {pred['peak']:.4g} {unit}, residual "
                    f"{pred['residual']:.3g} {unit}, worst residual at +-20 % "

@@ -12,7 +12,7 @@ from ..planning.request import MotionRequest
 
 REQUEST_FIELDS = ("plant", "parameter_names", "parameter_values", "uncertain_parameters",
                   "start_position", "goal_position", "duration", "beta", "gamma",
-                  "max_input", "sample_period", "smooth", "sway_measure")
+                  "max_input", "sample_period", "smooth", "sway_measure", "method")
 _LISTS = ("parameter_names", "parameter_values", "uncertain_parameters")
 # the trajectory's joint per built-in plant (planner_node's joint_names, plant_node's
 # joint_name override it)

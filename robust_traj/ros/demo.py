@@ -1,6 +1,7 @@
 """The end-to-end demo (``make demo``): planner and plant nodes as separate processes, a
-robust and a nominal crane plan executed on a plant whose upper cable is 20 % longer than
-the planner's model, the measured sway printed beside the predictions.
+robust crane plan, the ZVD-shaped move users run today (``method: zvd``) and a nominal
+plan, executed one after another on a plant whose upper cable is 20 % longer than the
+planner's model, the measured sway printed beside the predictions.
 
 Writes ``OUT/metrics.json`` and ``OUT/sway.png``, and records the run (``bag_recorder``, a
 third child process) to the bag ``OUT/bag/``, whose ``robust-traj analyze-bag`` figures are
@@ -25,6 +26,9 @@ from .processes import NodeProcess
 
 ROOT = Path(__file__).resolve().parents[2]
 MM = 1e3
+# (label, uncertain parameters, method): the moves, in order
+MOVES = (("robust", ["L1"], ""), ("zvd", ["L1"], "zvd"), ("nominal", [], ""))
+COLORS = {"robust": "tab:blue", "zvd": "tab:green", "nominal": "tab:red"}
 
 
 def _share_config() -> Path:
@@ -93,10 +97,11 @@ def run(out: Path, rate_factor: float, timeout: float) -> dict:
             if time.monotonic() > deadline:
                 raise RuntimeError("the recorder did not subscribe to every topic")
             rclpy.spin_once(node, timeout_sec=0.1)
-        for label, robust in (("robust", ["L1"]), ("nominal", [])):
+        for label, robust, method in MOVES:
             req = PlanMotion.Request()
             req.plant = "crane"
             req.uncertain_parameters = robust
+            req.method = method
             t0 = time.monotonic()
             fut = client.call_async(req)
             rclpy.spin_until_future_complete(node, fut, timeout_sec=timeout)
@@ -145,6 +150,7 @@ def run(out: Path, rate_factor: float, timeout: float) -> dict:
         metrics["plant_parameters"] = params
         metrics["moves"][label] = {
             "plan_id": res.plan_id,
+            "method": next(m for lab, _, m in MOVES if lab == label) or "tpbvp",
             "robust_to": ["L1"] if label == "robust" else [],
             "measured": {"transient_peak_mm": s.transient_peak_sway * MM,
                          "transient_rms_mm": s.transient_rms_sway * MM,
@@ -195,9 +201,10 @@ def _plot(path, curves, sway, moves, by_id):
 
     from .convert import seconds
 
-    fig, axes = plt.subplots(2, 1, figsize=(9, 6.5), sharex=False)
-    colors = {"robust": "tab:blue", "nominal": "tab:red"}
-    for ax, label in zip(axes, ("robust", "nominal")):
+    labels = [m[0] for m in MOVES]
+    fig, axes = plt.subplots(len(labels), 1, figsize=(9, 3.1 * len(labels)), sharex=True,
+                             sharey=True)
+    for ax, label in zip(axes, labels):
         t, offline, s = curves[label]
         # the plant node's stream, on the move's own clock
         stamps, values = [], []
@@ -211,11 +218,12 @@ def _plot(path, curves, sway, moves, by_id):
             t0 = seconds(s.header.stamp) - (s.duration + s.residual_window)
             keep = (stamps > t0 + 1e-9) & (stamps <= t0 + s.duration + s.residual_window)
             ax.plot(stamps[keep] - t0, np.array(values)[keep] * MM, ".", ms=2,
-                    color=colors[label], label="plant_node /sway")
+                    color=COLORS[label], label="plant_node /sway")
         ax.axvspan(0, s.duration, color="0.92", zorder=-1)
         ax.axvline(s.duration, color="k", lw=0.8)
         ax.set_ylabel(f"{s.sway_name} sway (mm)")
-        ax.set_title(f"{label} plan on the plant with L1 + 20 %: transient peak "
+        name = {"zvd": "ZVD-shaped poly5 move (method zvd)"}.get(label, f"{label} plan")
+        ax.set_title(f"{name} on the plant with L1 + 20 %: transient peak "
                      f"{s.transient_peak_sway * MM:.1f} mm, residual peak "
                      f"{s.residual_peak_sway * MM:.2f} mm", fontsize=10)
         ax.grid(alpha=0.3)

@@ -12,3 +12,4 @@ float64 max_input
 float64 sample_period
 bool smooth
 string sway_measure
+string method

@@ -1,0 +1,107 @@
+"""An input-shaped move as a plan the service can return: the baseline users compare the
+robust planner with, executed and verified the same way.
+
+``method = "<shaper>[/<profile>]"`` (shaper zv, zvd, ei, nzv; profile poly5 by default, or
+harmonic): the profile moving ``goal - start`` in ``duration`` s, shaped by one such shaper
+per linearised mode of the plant at the given parameters (impulse times rounded to the
+scenario's evaluation sample period, ``profiles.shaped_profile``), compressed so that the
+shaped move still takes ``duration``.  Its samples are exact: accelerations the shaped
+v(t), velocities and positions its integrals (the profile's own closed forms).  ``effort``
+is ``1/2 int v^2 dt`` (Gauss-Legendre on every smooth piece, exact to round-off for
+these polynomial and cosine pieces); a shaper has no sway term, so ``cost`` is the effort.
+"""
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..errors import InputError
+from ..evaluation.trajectory import TrajectorySamples
+from ..models.base import Plant
+from ..models.modes import linearised_modes
+from .profiles import PROFILES, ShapedProfile, shaped_profile
+from .shapers import SHAPERS
+
+DEFAULT_PROFILE = "poly5"
+
+
+def parse_method(method: str):
+    """None for the robust planner (``""`` or ``"tpbvp"``), else (SHAPER, profile);
+    InputError naming ``method`` otherwise."""
+    text = str(method or "").strip().lower()
+    if text in ("", "tpbvp"):
+        return None
+    shaper, _, profile = text.partition("/")
+    profile = profile or DEFAULT_PROFILE
+    if shaper.upper() not in SHAPERS or profile not in PROFILES:
+        raise InputError("method", f"unknown method {method!r}; use '' or 'tpbvp' (the "
+                                   f"planner) or a shaper ({', '.join(s.lower() for s in SHAPERS)})"
+                                   f" with an optional profile (/{', /'.join(PROFILES)}), "
+                                   f"e.g. 'zvd/poly5'")
+    return shaper.upper(), profile
+
+
+def method_name(parsed) -> str:
+    """The canonical method string of ``parse_method``'s result."""
+    return "tpbvp" if parsed is None else f"{parsed[0].lower()}/{parsed[1]}"
+
+
+@dataclass
+class ShapedPlan:
+    """What the service needs of a plan (the attributes ``PlanResult`` also has)."""
+
+    reference: ShapedProfile
+    parameters: dict
+    robust: tuple
+    start: float
+    goal: float
+    duration: float
+    effort: float
+    cost: float
+    solve_time_s: float
+    success: bool = True
+    message: str = ""
+
+    def samples(self, dt: float) -> TrajectorySamples:
+        """Points every ``dt`` from 0 to the duration (the planner's grid)."""
+        n = max(1, int(round(self.duration / dt)))
+        t = np.linspace(0.0, self.duration, n + 1)
+        ref = self.reference  # (its v is one-sided at the ends, where harmonic jumps)
+        return TrajectorySamples(t, self.start + ref.position(t), ref.velocity(t),
+                                 ref.accel(t))
+
+
+def _effort(ref: ShapedProfile) -> float:
+    x, w = np.polynomial.legendre.leggauss(12)
+    total = 0.0
+    for a, b in zip(ref.breakpoints[:-1], ref.breakpoints[1:]):
+        if b - a <= 0:
+            continue
+        t = 0.5 * (b - a) * x + 0.5 * (a + b)
+        total += 0.5 * (b - a) * float(np.dot(w, ref.accel(t) ** 2))
+    return 0.5 * total
+
+
+def shaped_plan(plant: Plant, parameters: dict, start: float, goal: float, duration: float,
+                method, robust=(), impulse_period: float = 0.001,
+                u_max: float | None = None) -> ShapedPlan:
+    """The shaped move of ``method`` (``parse_method``'s result); InputError when it
+    cannot be built (a duration shorter than the shaper's delay, a bound it exceeds)."""
+    t0 = time.perf_counter()
+    shaper, profile = method
+    pvals = plant.parameter_vector(parameters)
+    modes = linearised_modes(plant, pvals, position=start)
+    ref = shaped_profile(profile, shaper, modes, goal - start, duration, impulse_period)
+    v_max = float(np.max(np.abs(ref.accel(np.linspace(0.0, duration, 20001)))))
+    if u_max is not None and v_max > u_max:
+        raise InputError("max_input", f"the {shaper}-shaped {profile} move peaks at "
+                                      f"{v_max:.4g} {plant.input_unit} > {u_max:g}; a "
+                                      f"shaper cannot respect a bound, the planner can")
+    effort = _effort(ref)
+    if not math.isfinite(effort):
+        raise InputError("method", "the shaped profile is not finite")
+    return ShapedPlan(ref, dict(parameters), tuple(robust), start, goal, duration, effort,
+                      effort, time.perf_counter() - t0)
