@@ -249,6 +249,7 @@ def test_shaped_baseline_through_the_service_body(planner):
 @pytest.mark.parametrize("fields, named", [
     (dict(method="zvd", max_input=0.5), "max_input"),
     (dict(method="zvd", duration=2.4), "duration"),
+    (dict(method="zvd", duration=3.0005), "duration"),
 ])
 def test_shaped_baseline_refusals(planner, fields, named):
     """A shaper cannot respect a bound or fit its delay into a short move: refused."""

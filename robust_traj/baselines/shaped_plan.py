@@ -94,6 +94,10 @@ def shaped_plan(plant: Plant, parameters: dict, start: float, goal: float, durat
     shaper, profile = method
     pvals = plant.parameter_vector(parameters)
     modes = linearised_modes(plant, pvals, position=start)
+    n = duration / impulse_period
+    if abs(n - round(n)) > 1e-6:
+        raise InputError("duration", f"{duration:g} s is not a multiple of the shapers' "
+                                     f"{impulse_period:g} s impulse grid")
     ref = shaped_profile(profile, shaper, modes, goal - start, duration, impulse_period)
     v_max = float(np.max(np.abs(ref.accel(np.linspace(0.0, duration, 20001)))))
     if u_max is not None and v_max > u_max:
