@@ -196,8 +196,9 @@ def build_parser() -> argparse.ArgumentParser:
 
     c = sub.add_parser("compare", help="the papers' comparisons: shapers vs TPBVP, tables "
                        "and figures")
-    c.add_argument("case", choices=("crane", "beam", "beam-paper", "joint"),
-                   help="beam-paper: the beam with the paper's reduced forcing, on one "
+    c.add_argument("case", choices=("crane", "crane-paper", "beam", "beam-paper", "joint"),
+                   help="crane-paper: TPBVP rows smooth with a fitted jerk weight; "
+                        "beam-paper: the beam with the paper's reduced forcing, on one "
                         "element (docs/reproduction.md)")
     c.add_argument("--out", metavar="DIR", help="write tables (markdown, JSON) and PNG figures")
     c.add_argument("--json", action="store_true", help='print {"rows": [...]}')

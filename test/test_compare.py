@@ -164,3 +164,37 @@ def test_beam_paper_forcing_reproduces_table4_transients(planner):
         if label.startswith("TPBVP"):
             assert row["a_max"] == pytest.approx(paper_a[label][0], rel=0.01), label
     assert cmp.eval_plant.structure == ("beam", 1, True, "clamped")
+
+
+def test_shaped_rms_over_tf_plus_tc_is_the_papers(crane):
+    """The paper's RMS of the shaped references (Table 1) is the integral averaged over
+    tf + Tc (a full-length convolution), not over tf: three of the four rows within 0.7 %
+    or the printed rounding for v, and both poly5 rows for the jerk (NZV, harmonic is
+    5.6 % off: unexplained)."""
+    from robust_traj.evaluation.compare import PAPER
+    table = PAPER["crane"]["table_a"]
+    rows = {r["profile"]: r for r in crane.rows() if r["metric"] == "paper"}
+    for label in ("NZV, poly5", "ZVD, harmonic", "ZVD, poly5"):
+        assert rows[label]["v_rms_conv"] == pytest.approx(table[label][1], rel=7e-3,
+                                                          abs=7e-4), label
+        assert rows[label]["v_rms"] > 1.05 * table[label][1]  # over tf: well above
+    for label in ("NZV, poly5", "ZVD, poly5"):
+        assert rows[label]["jerk_rms_conv"] == pytest.approx(table[label][3], rel=7e-3)
+    assert rows["TPBVP, beta=0"]["v_rms_conv"] is None
+
+
+def test_crane_paper_case_reproduces_the_tpbvp_rows(planner):
+    """crane-paper: the TPBVP rows solved smooth with the jerk weight 0.28^2 (fitted)
+    reproduce Tables 1-2: v max, v RMS, jerk RMS, transient peak and RMS (paper measure)
+    within 4 %, the residual with L1 + 20 % within 6 % (it is 2-5 % low in every row)."""
+    from robust_traj.evaluation.compare import PAPER
+    cmp = Comparison("crane-paper", planner=planner, points=2).run()
+    ta, ts = PAPER["crane"]["table_a"], PAPER["crane"]["table_s"]
+    for r in cmp.rows():
+        if r["metric"] != "paper" or not r["profile"].startswith("TPBVP"):
+            continue
+        a, s = ta[r["profile"]], ts[r["profile"]]
+        for ours, paper in ((r["v_max"], a[0]), (r["v_rms"], a[1]), (r["jerk_rms"], a[3]),
+                            (r["transient_peak_mm"], s[0]), (r["transient_rms_mm"], s[1])):
+            assert ours == pytest.approx(paper, rel=0.04), (r["profile"], ours, paper)
+        assert r["residual_peak_perturbed_mm"] == pytest.approx(s[3], rel=0.06)

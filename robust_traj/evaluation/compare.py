@@ -94,6 +94,14 @@ TPBVP_2023 = (("TPBVP, beta=0", True, {"beta": 0.0}), ("TPBVP, beta=20", True, {
 CASES = {
     "crane": CaseSpec("crane", SHAPED, TPBVP_2023, ("L1", 0.75, 1.25),
                       {"m1": 0.1, "m2": 0.1, "L1": 0.1, "L2": 0.1}),
+    # the crane with the TPBVP rows solved smooth (reference zero at both ends) with a jerk
+    # weight smooth_time^2, smooth_time = 0.28 s fitted to the paper's rows
+    "crane-paper": CaseSpec("crane", SHAPED, tuple(
+        (label, robust, {**opts, "smooth": True, "smooth_time": 0.28})
+        for label, robust, opts in TPBVP_2023), ("L1", 0.75, 1.25),
+        {"m1": 0.1, "m2": 0.1, "L1": 0.1, "L2": 0.1}, paper="crane",
+        note="TPBVP rows smooth (v = 0 at both ends) with the jerk weight smooth_time^2, "
+             "smooth_time = 0.28 s fitted to the paper's rows"),
     "beam": CaseSpec("beam", SHAPED, TPBVP_2023, ("m_p", 0.5, 1.5),
                      {"L": 0.05, "m_p": 0.1, "E": 0.1}),
     # the beam with the paper's reduced forcing c = M_ff J_f, planned and evaluated on one
@@ -274,6 +282,8 @@ class Comparison:
                 row = {"profile": ev.label, "metric": metric, "sway": name, "sway_unit": unit,
                        "v_max": ev.metrics["v_max"], "v_rms": ev.metrics["v_rms"],
                        "jerk_max": ev.metrics["jerk_max"], "jerk_rms": ev.metrics["jerk_rms"],
+                       "v_rms_conv": ev.metrics.get("v_rms_conv"),
+                       "jerk_rms_conv": ev.metrics.get("jerk_rms_conv"),
                        "a_max": ev.metrics.get("a_max"), "a_rms": ev.metrics.get("a_rms"),
                        "a_jerk_max": ev.metrics.get("a_jerk_max"),
                        "a_jerk_rms": ev.metrics.get("a_jerk_rms"),

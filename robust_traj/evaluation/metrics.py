@@ -67,12 +67,22 @@ def peak_rms_of(fun, pieces):
 
 
 def reference_metrics(ref) -> dict:
-    """Peak and RMS of the reference and of its jerk (None when v jumps inside the move)."""
+    """Peak and RMS of the reference and of its jerk (None when v jumps inside the move).
+    For a shaped profile also ``v_rms_conv`` / ``jerk_rms_conv``: the same integral
+    averaged over ``tf + Tc`` (Tc the compressed profile's length) instead of tf, i.e.
+    the RMS of a full-length discrete convolution of the impulses with the profile; the
+    2023 paper's Tables 1 and 3 RMS columns of the shaped rows follow it
+    (docs/reproduction.md)."""
     pieces = np.union1d(ref.pieces, ref.breakpoints)
     v_max, v_rms = peak_rms_of(ref.accel, pieces)
     out = {"v_max": v_max, "v_rms": v_rms, "jerk_max": None, "jerk_rms": None}
     if ref.continuous:
         out["jerk_max"], out["jerk_rms"] = peak_rms_of(ref.jerk, pieces)
+    tc = getattr(ref, "compressed", None)
+    if tc is not None:
+        scale = math.sqrt(ref.duration / (ref.duration + tc))
+        out["v_rms_conv"] = v_rms * scale
+        out["jerk_rms_conv"] = None if out["jerk_rms"] is None else out["jerk_rms"] * scale
     return out
 
 

@@ -32,14 +32,17 @@ def comparison_tables(cmp) -> str:
     jerk_unit = unit.replace("s^2", "s^3") if unit.endswith("s^2") else f"{unit}/s"
     lines += [f"## Reference ({cmp.plant.input_name}) and actual input", "",
               f"| Test | v max [{unit}] | v RMS [{unit}] | jerk max [{jerk_unit}] | "
-              f"jerk RMS [{jerk_unit}] | actual max [{unit}] | actual RMS [{unit}] | "
-              "shaper delay [s] |", "|---|---|---|---|---|---|---|---|"]
+              f"jerk RMS [{jerk_unit}] | v RMS over tf+Tc | jerk RMS over tf+Tc | "
+              f"actual max [{unit}] | actual RMS [{unit}] | "
+              "shaper delay [s] |", "|---|---|---|---|---|---|---|---|---|---|"]
     ta = paper.get("table_a", {})
     for ev in cmp.results:
         p = ta.get(ev.label, (None,) * 4)
         m = ev.metrics
         lines.append(f"| {ev.label} | {_cell(m['v_max'], p[0])} | {_cell(m['v_rms'], p[1])} | "
                      f"{_cell(m['jerk_max'], p[2])} | {_cell(m['jerk_rms'], p[3])} | "
+                     f"{_cell(m.get('v_rms_conv'), p[1] if m.get('v_rms_conv') else None)} | "
+                     f"{_cell(m.get('jerk_rms_conv'), p[3] if m.get('jerk_rms_conv') else None)} | "
                      f"{_fmt(m.get('a_max'))} | {_fmt(m.get('a_rms'))} | {_fmt(ev.delay)} |")
     ts = paper.get("table_s", {})
     for name in cmp.measures():
