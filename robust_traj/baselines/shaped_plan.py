@@ -7,18 +7,19 @@ per linearised mode of the plant at the given parameters (impulse times rounded 
 scenario's evaluation sample period, ``profiles.shaped_profile``), compressed so that the
 shaped move still takes ``duration``.  Its samples are exact: accelerations the shaped
 v(t), velocities and positions its integrals (the profile's own closed forms).  ``effort``
-is ``1/2 int v^2 dt`` (Gauss-Legendre on every smooth piece, exact to round-off for
-these polynomial and cosine pieces); a shaper has no sway term, so ``cost`` is the effort.
+is ``1/2 int v^2 dt = 1/2 tf RMS(v)^2`` and the bound is checked against the peak of v,
+both from ``metrics.reference_metrics`` (piecewise quadrature, refined peak); a shaper has
+no sway term, so ``cost`` is the effort.
 """
 from __future__ import annotations
 
 import math
-import time
 from dataclasses import dataclass
 
 import numpy as np
 
 from ..errors import InputError
+from ..evaluation.metrics import reference_metrics
 from ..evaluation.trajectory import TrajectorySamples
 from ..models.base import Plant
 from ..models.modes import linearised_modes
@@ -61,7 +62,6 @@ class ShapedPlan:
     duration: float
     effort: float
     cost: float
-    solve_time_s: float
     success: bool = True
     message: str = ""
 
@@ -74,23 +74,11 @@ class ShapedPlan:
                                  ref.accel(t))
 
 
-def _effort(ref: ShapedProfile) -> float:
-    x, w = np.polynomial.legendre.leggauss(12)
-    total = 0.0
-    for a, b in zip(ref.breakpoints[:-1], ref.breakpoints[1:]):
-        if b - a <= 0:
-            continue
-        t = 0.5 * (b - a) * x + 0.5 * (a + b)
-        total += 0.5 * (b - a) * float(np.dot(w, ref.accel(t) ** 2))
-    return 0.5 * total
-
-
 def shaped_plan(plant: Plant, parameters: dict, start: float, goal: float, duration: float,
                 method, robust=(), impulse_period: float = 0.001,
                 u_max: float | None = None) -> ShapedPlan:
     """The shaped move of ``method`` (``parse_method``'s result); InputError when it
     cannot be built (a duration shorter than the shaper's delay, a bound it exceeds)."""
-    t0 = time.perf_counter()
     shaper, profile = method
     pvals = plant.parameter_vector(parameters)
     modes = linearised_modes(plant, pvals, position=start)
@@ -99,13 +87,14 @@ def shaped_plan(plant: Plant, parameters: dict, start: float, goal: float, durat
         raise InputError("duration", f"{duration:g} s is not a multiple of the shapers' "
                                      f"{impulse_period:g} s impulse grid")
     ref = shaped_profile(profile, shaper, modes, goal - start, duration, impulse_period)
-    v_max = float(np.max(np.abs(ref.accel(np.linspace(0.0, duration, 20001)))))
+    figures = reference_metrics(ref)
+    v_max = figures["v_max"]
     if u_max is not None and v_max > u_max:
         raise InputError("max_input", f"the {shaper}-shaped {profile} move peaks at "
                                       f"{v_max:.4g} {plant.input_unit} > {u_max:g}; a "
                                       f"shaper cannot respect a bound, the planner can")
-    effort = _effort(ref)
+    effort = 0.5 * duration * figures["v_rms"] ** 2
     if not math.isfinite(effort):
         raise InputError("method", "the shaped profile is not finite")
     return ShapedPlan(ref, dict(parameters), tuple(robust), start, goal, duration, effort,
-                      effort, time.perf_counter() - t0)
+                      effort)
