@@ -16,13 +16,13 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-import numpy as np
 
 from ..errors import InputError
 from ..evaluation.metrics import reference_metrics
 from ..evaluation.trajectory import TrajectorySamples
 from ..models.base import Plant
 from ..models.modes import linearised_modes
+from ..planning.result import sample_times
 from .profiles import PROFILES, ShapedProfile, shaped_profile
 from .shapers import SHAPERS
 
@@ -67,8 +67,7 @@ class ShapedPlan:
 
     def samples(self, dt: float) -> TrajectorySamples:
         """Points every ``dt`` from 0 to the duration (the planner's grid)."""
-        n = max(1, int(round(self.duration / dt)))
-        t = np.linspace(0.0, self.duration, n + 1)
+        t = sample_times(self.duration, dt)
         ref = self.reference  # (its v is one-sided at the ends, where harmonic jumps)
         return TrajectorySamples(t, self.start + ref.position(t), ref.velocity(t),
                                  ref.accel(t))

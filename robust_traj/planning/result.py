@@ -15,6 +15,12 @@ QUARTIC_NODES = np.linspace(0.0, 1.0, 5)
 _VINV = np.linalg.inv(np.vander(QUARTIC_NODES, 5, increasing=True))
 
 
+
+def sample_times(duration: float, dt: float) -> np.ndarray:
+    """Times every ``dt`` (rounded to divide the duration) from 0 to ``duration``."""
+    n = max(1, int(round(duration / dt)))
+    return np.linspace(0.0, duration, n + 1)
+
 @dataclass
 class PlanResult:
     """A plan.  When ``success`` is False every array is None and evaluating it raises."""
@@ -73,8 +79,7 @@ class PlanResult:
     def sample(self, dt: float):
         """Samples every ``dt`` from 0 to the duration (the last one at the duration)."""
         self._require()
-        n = max(1, int(round(self.duration / dt)))
-        t = np.linspace(0.0, self.duration, n + 1)
+        t = sample_times(self.duration, dt)
         return t, self.at_time(t)
 
     def summary(self) -> dict:
