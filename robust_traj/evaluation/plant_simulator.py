@@ -48,22 +48,23 @@ class FinishedMove:
 
 
 def segments(ref: SampledReference, start: float, step: float):
-    """The move's integration segments, in order: each trajectory interval
-    ``[t_k, t_k+1]`` split into ``parts_k = ceil(h_k / step)`` equal pieces; yields
-    ``(coefficients, length, s0, time after it)`` with ``s0`` the piece's start in the
-    interval's local time.  Returns the number of segments first (a generator's first
-    value), then the segments."""
+    """(count, iterator) of the move's integration segments, in order: each trajectory
+    interval ``[t_k, t_k+1]`` split into ``parts_k = ceil(h_k / step)`` equal pieces; the
+    iterator yields ``(coefficients, length, s0, time after it)`` with ``s0`` the piece's
+    start in the interval's local time."""
     t = ref.t
     h = np.diff(t)
     parts = np.maximum(1, np.ceil(h / step - 1e-9)).astype(int)
-    yield int(parts.sum())
-    for k, (hk, n) in enumerate(zip(h.tolist(), parts.tolist())):
-        c = ref.coefficients[k]
-        piece = hk / n
-        for j in range(n - 1):
-            yield c, piece, j * piece, start + t[k] + (j + 1) * piece
-        # the last piece lands exactly on the point's time (no round-off drift)
-        yield c, piece, (n - 1) * piece, start + t[k + 1]
+
+    def pieces():
+        for k, (hk, n) in enumerate(zip(h.tolist(), parts.tolist())):
+            c = ref.coefficients[k]
+            piece = hk / n
+            for j in range(n - 1):
+                yield c, piece, j * piece, start + t[k] + (j + 1) * piece
+            # the last piece lands exactly on the point's time (no round-off drift)
+            yield c, piece, (n - 1) * piece, start + t[k + 1]
+    return int(parts.sum()), pieces()
 
 
 class PlantSimulator:
@@ -130,8 +131,8 @@ class PlantSimulator:
     def _start_next(self):
         move = self.queue.popleft()
         move.start = self.t
-        move.segments = segments(move.reference, move.start, self.step_length)
-        move.remaining = next(move.segments)
+        move.remaining, move.segments = segments(move.reference, move.start,
+                                                 self.step_length)
         move.monitors = {n: MoveMonitor(self.t, move.reference.end, self.window)
                          for n in self.plant.sways}
         self._record(move)
