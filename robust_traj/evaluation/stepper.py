@@ -99,20 +99,26 @@ class FixedStepPlant:
             self._functions[m] = (buf, evaluate, *arrays)
         return self._functions[m]
 
-    def advance(self, x, coefficients, h: float, s0: float = 0.0) -> np.ndarray:
-        """The state after the segment [s0, s0 + h] (local time of the cubic
-        ``coefficients``)."""
+    def _bind(self, x, coefficients, h: float):
+        """Load ``x`` and the cubic into the buffers of the block function for an
+        interval of length ``h``; returns (evaluate, s0 buffer, out, calls, block span)."""
         calls, m = blocks(self.substeps(h))
         _, evaluate, xb, cb, sb, db, _, out = self._function(m)
         xb[:] = x
         cb[:] = coefficients
         dt = h / (calls * m)
         db[0] = dt
+        return evaluate, xb, sb, out, calls, m * dt
+
+    def advance(self, x, coefficients, h: float, s0: float = 0.0) -> np.ndarray:
+        """The state after the segment [s0, s0 + h] (local time of the cubic
+        ``coefficients``)."""
+        evaluate, xb, sb, out, calls, span = self._bind(x, coefficients, h)
         sb[0] = s0
         evaluate()
         for j in range(1, calls):
             xb[:] = out
-            sb[0] = s0 + j * m * dt
+            sb[0] = s0 + j * span
             evaluate()
         return out.copy()
 
@@ -120,16 +126,11 @@ class FixedStepPlant:
         """The states after each of ``n`` steps of length ``h`` with the reference at
         zero, shape (n, n_states): ``advance(x, 0, h)`` n times, without the per-call
         set-up."""
-        calls, m = blocks(self.substeps(h))
-        _, evaluate, xb, cb, sb, db, _, out = self._function(m)
+        evaluate, xb, sb, out, calls, span = self._bind(x, 0.0, h)
         states = np.empty((n, len(xb)))
-        xb[:] = x
-        cb[:] = 0.0
-        dt = h / (calls * m)
-        db[0] = dt
         for i in range(n):
             for j in range(calls):
-                sb[0] = j * m * dt
+                sb[0] = j * span
                 evaluate()
                 xb[:] = out
             states[i] = out
