@@ -94,30 +94,30 @@ TPBVP_2023 = (("TPBVP, beta=0", True, {"beta": 0.0}), ("TPBVP, beta=20", True, {
 CASES = {
     "crane": CaseSpec("crane", SHAPED, TPBVP_2023, ("L1", 0.75, 1.25),
                       {"m1": 0.1, "m2": 0.1, "L1": 0.1, "L2": 0.1}),
-    # the crane with the TPBVP rows solved smooth (reference zero at both ends) with a jerk
-    # weight smooth_time^2, smooth_time = 0.28 s fitted to the paper's rows
-    "crane-paper": CaseSpec("crane", SHAPED, tuple(
-        (label, robust, {**opts, "smooth": True, "smooth_time": 0.28})
-        for label, robust, opts in TPBVP_2023), ("L1", 0.75, 1.25),
-        {"m1": 0.1, "m2": 0.1, "L1": 0.1, "L2": 0.1}, paper="crane",
-        note="TPBVP rows smooth (v = 0 at both ends) with the jerk weight smooth_time^2, "
-             "smooth_time = 0.28 s fitted to the paper's rows"),
     "beam": CaseSpec("beam", SHAPED, TPBVP_2023, ("m_p", 0.5, 1.5),
                      {"L": 0.05, "m_p": 0.1, "E": 0.1}),
-    # the beam with the paper's reduced forcing c = M_ff J_f, planned and evaluated on one
-    # element (models/beam.py): the form that reproduces Table 4's transient sway
-    "beam-paper": CaseSpec("beam", SHAPED, TPBVP_2023, ("m_p", 0.5, 1.5),
-                           {"L": 0.05, "m_p": 0.1, "E": 0.1}, paper="beam",
-                           model_options={"forcing": "clamped"},
-                           evaluation_options={"elements": 1},
-                           note="the paper's reduced forcing c = M_ff J_f (models/beam.py), "
-                                "planned and evaluated on one element"),
     "joint": CaseSpec("joint", (), (("nominal", False, {}),
                                     ("nominal bounded", False, {"u_max": 2.5}),
                                     ("robust", True, {}),
                                     ("robust bounded", True, {"u_max": 2.5})),
                       ("k", 0.3, 1.7), {"J1": 0.1, "J2": 0.1, "k": 0.1}, points=15),
 }
+# the readings that reproduce the paper's tables (docs/reproduction.md), as variants:
+# the crane with the TPBVP rows solved smooth (reference zero at both ends) with a jerk
+# weight smooth_time^2, smooth_time = 0.28 s fitted to the paper's rows
+CASES["crane-paper"] = replace(
+    CASES["crane"], paper="crane",
+    tpbvp=tuple((label, robust, {**opts, "smooth": True, "smooth_time": 0.28})
+                for label, robust, opts in TPBVP_2023),
+    note="TPBVP rows smooth (v = 0 at both ends) with the jerk weight smooth_time^2, "
+         "smooth_time = 0.28 s fitted to the paper's rows")
+# the beam with the paper's reduced forcing c = M_ff J_f, planned and evaluated on one
+# element (models/beam.py): the form that reproduces Table 4's transient sway
+CASES["beam-paper"] = replace(
+    CASES["beam"], paper="beam", model_options={"forcing": "clamped"},
+    evaluation_options={"elements": 1},
+    note="the paper's reduced forcing c = M_ff J_f (models/beam.py), planned and "
+         "evaluated on one element")
 
 
 @dataclass
