@@ -78,6 +78,8 @@ class PlantSimulator:
         if not self.step_length > 0.0:
             raise InputError("step", f"must be positive, got {step}")
         self.queue_size = int(queue_size)
+        if self.queue_size < 1:
+            raise InputError("queue_size", f"must be at least 1, got {queue_size}")
         self.t = 0.0
         self.x = plant.rest_state(initial_position, self.pvals)
         self.active: Move | None = None

@@ -92,8 +92,6 @@ class PlantNode(Node):
                               nonnegative=True) or sc.residual_window
         x0 = float(gp("initial_position"))
         x0 = sc.start if x0 != x0 else x0
-        if int(gp("queue_size")) < 1:
-            raise InputError("queue_size", f"must be at least 1, got {gp('queue_size')}")
         self.sim = PlantSimulator(self.plant, self.pvals, window,
                                   check_number("step", gp("step"), positive=True),
                                   x0, int(gp("queue_size")))
