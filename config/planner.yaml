@@ -1,11 +1,20 @@
-# Parameters of planner_node (ros2 run robust_traj planner_node --ros-args --params-file ...)
+# Parameters of planner_node (ros2 run robust_traj planner_node --ros-args --params-file ...).
+# "live": may be set while the node runs (ros2 param set), the next request uses it; the
+# others are read-only (set them here or with -p at start-up).
 planner:
   ros__parameters:
     service_name: plan_motion       # robust_traj_interfaces/srv/PlanMotion
     plan_topic: plans               # robust_traj_interfaces/msg/Plan, transient local
-    plan_history: 10                # plans a late subscriber receives
+    plan_history: 1                 # plans a late subscriber receives (the newest ones), >= 1
     scenario_files: [""]            # extra scenario YAML files, served under their name
-    joint_names: ["crane:cart", "beam:cart", "joint:motor"]   # trajectory joint per plant
-    tolerance: 1.0e-6               # TPBVP collocation tolerance
-    time_limit: 60.0                # s per solve
-    threads: 4                      # executor threads (concurrent requests)
+    joint_names: ["crane:cart", "beam:beam_cart", "joint:motor"]   # trajectory joint per plant
+    tolerance: 1.0e-6               # live: TPBVP collocation tolerance, > 0
+    time_limit: 60.0                # live: s per solve, > 0
+    # the verification gate: every plan is re-simulated on its planning model before it is
+    # returned, and refused (success: false, with the figures) beyond these
+    goal_tolerance: 1.0e-4          # live: m or rad, |end position - goal| at the window's end
+    rest_tolerance: 1.0e-4          # live: m/s or rad/s, |end velocity|
+    residual_tolerance: 0.01        # live: nominal residual / transient peak of a plan
+    shaped_residual_tolerance: 0.5  # live: the same for a shaped baseline (EI leaves 5 % of
+                                    #   the unshaped residual by design)
+    threads: 4                      # executor threads (requests served at once), >= 1

@@ -13,8 +13,11 @@ What is read (topics found by their type; ``topics`` restricts the search to giv
   window and predictions.  Other topics are ignored (``sensor_msgs/msg/JointState`` too:
   the Sway message carries the actuated coordinate at the same instants).
 
-Moves.  With MoveSummary messages, one move per summary (``[t0, t0 + T]``, residual window
-``W`` from the summary).  Without them, moves are found from the motion of the actuated
+Moves.  With MoveSummary messages, one move per summary of an executed move (status
+"done"; refusals are counted, not moves) that started in the recording, at or after the
+first sway sample (``[t0, t0 + T]``, residual window ``W`` from the summary): the latched
+summary topic hands a new bag the last summary of a move made before it started, and that
+move is not in the bag (counted as ``earlier_summaries``).  Without them, moves are found from the motion of the actuated
 coordinate: a move starts at the last sample at rest before ``|x - x_rest| > motion_tol``
 and its motion ends at the last sample that moved by more than ``motion_tol`` before the
 coordinate stays within ``motion_tol`` for ``hold`` seconds; segments shorter than
@@ -56,7 +59,7 @@ from dataclasses import dataclass, field
 from functools import lru_cache
 from pathlib import Path
 
-from .errors import InputError
+from .errors import InputError, require
 
 SWAY = "robust_traj_interfaces/msg/Sway"
 PLAN = "robust_traj_interfaces/msg/Plan"
@@ -354,7 +357,10 @@ def _plan_info(msg, log_ns) -> PlanInfo:
                     float(getattr(msg, "predicted_worst_residual_sway", math.nan)), early)
 
 
-def _summary_info(msg) -> SummaryInfo:
+def _summary_info(msg) -> SummaryInfo | None:
+    """The summary of an executed move, None for a refusal (or a failed move)."""
+    if getattr(msg, "status", "") not in ("", "done"):  # "" : summaries before status
+        return None
     duration, window = float(msg.duration), float(msg.residual_window)
     start_ns = _stamp_ns(msg) - int(round((duration + window) * 1e9))
     return SummaryInfo(msg.plan_id, start_ns, duration, window, msg.sway_name,
@@ -533,6 +539,9 @@ def analyze_bag(path, topics=None, sway=None, settle=None, window=None,
     """The per-move figures of the bag at ``path`` as a dict (``moves`` a list, one dict
     per move; see the module docstring).  ``plot``: a PNG path for sway against time with
     the moves marked.  BagError (an InputError) for a bag that cannot be analysed."""
+    require("rosbags", "analyze-bag")
+    if plot:
+        require("matplotlib", "analyze-bag --plot")
     path = Path(path)
     for name, value in (("--settle", settle), ("--window", window),
                         ("--motion-tol", motion_tol), ("--hold", hold)):
@@ -552,7 +561,7 @@ def analyze_bag(path, topics=None, sway=None, settle=None, window=None,
 def _analyze(path, reader, topics, sway, settle, window, motion_tol, hold, plot):
     sel = select_topics(path, reader, topics)
     stream = _Stream(path, reader)
-    plans, summaries, seen = [], [], set()
+    plans, summaries, seen, refusals = [], [], set(), 0
     if sel["plan"] is not None or sel["summary"] is not None:
         for topic, log_ns, msg in stream.iterate([sel["plan"], sel["summary"]]):
             if topic.msgtype == PLAN:
@@ -560,7 +569,11 @@ def _analyze(path, reader, topics, sway, settle, window, motion_tol, hold, plot)
                     seen.add(msg.plan_id)
                     plans.append(_plan_info(msg, log_ns))
             else:
-                summaries.append(_summary_info(msg))
+                info = _summary_info(msg)
+                if info is None:
+                    refusals += 1
+                else:
+                    summaries.append(info)
     plan_by_id = {p.plan_id: p for p in plans}
     if sway is None:
         sway = next((s.sway_name for s in summaries if s.sway_name),
@@ -582,6 +595,10 @@ def _analyze(path, reader, topics, sway, settle, window, motion_tol, hold, plot)
     units = list(getattr(m0, "units", []) or [])
     unit = units[names.index(sway)] if len(units) == len(names) else ""
     use_log = _stamp_ns(m0) == 0
+    # moves made before the recording started (the latched topic's last summary)
+    first_ns = first[1] if use_log else _stamp_ns(m0)
+    earlier = [sm for sm in summaries if sm.start_ns < first_ns - EDGE_NS]
+    summaries = [sm for sm in summaries if sm.start_ns >= first_ns - EDGE_NS]
     if settle is None:
         settle = 1e-3  # 1 mm for metres, 1 mrad for radians
 
@@ -706,6 +723,7 @@ def _analyze(path, reader, topics, sway, settle, window, motion_tol, hold, plot)
               "time_origin_ns": t_first, "samples": n_samples,
               "span_s": (t_last - t_first) * 1e-9,
               "plans": len(plans), "summaries": len(summaries),
+              "earlier_summaries": len(earlier), "refused_summaries": refusals,
               "skipped_messages": sum(stream.bad.values()), "skipped_by_topic": stream.bad,
               "skipped_examples": stream.bad_examples, "moves": out_moves}
     if plot:
@@ -716,7 +734,7 @@ def _analyze(path, reader, topics, sway, settle, window, motion_tol, hold, plot)
 
 def plot_sway(path, env: Envelope, result: dict, t_first: int):
     """Sway (min/max envelope) and actuated coordinate against time, moves shaded."""
-    import matplotlib
+    matplotlib = require("matplotlib", "analyze-bag --plot")
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 

@@ -1,6 +1,7 @@
 """ROS-free parts of the service and the plant: request checks, sampling, the rebuilt
 reference, the fixed-step plant, the move monitor."""
 import math
+import re
 
 import numpy as np
 import pytest
@@ -11,7 +12,7 @@ from robust_traj.evaluation.plant_simulator import PlantSimulator
 from robust_traj.evaluation.trajectory import SampledReference, TrajectorySamples
 from robust_traj.evaluation.verify import sway_peaks
 from robust_traj.models import make_plant
-from robust_traj.planning.request import MotionRequest, plan_motion, resolve_request
+from robust_traj.planning.request import Gate, MotionRequest, plan_motion, resolve_request
 from robust_traj.scenarios import load_scenario
 
 SCENARIOS = {n: load_scenario(n) for n in ("crane", "beam", "joint")}
@@ -96,6 +97,13 @@ def test_failed_or_bad_request_carries_no_samples(planner):
     assert math.isnan(out.predicted_worst_residual)
 
 
+def _back(s: TrajectorySamples) -> TrajectorySamples:
+    """The mirror image of a move: from its goal back to its start."""
+    return TrajectorySamples(s.t, s.positions[0] + s.positions[-1] - s.positions,
+                             -s.velocities, -s.accelerations,
+                             None if s.effort is None else -s.effort)
+
+
 def test_plant_simulator_executes_a_plan_like_the_offline_simulation(planner):
     """The fixed-step plant driven by the rebuilt reference of the sampled plan matches
     solve_ivp on the exact plan (beam, m_p + 50 %, two-element simulated model)."""
@@ -106,7 +114,10 @@ def test_plant_simulator_executes_a_plan_like_the_offline_simulation(planner):
     pv = plant2.parameter_vector(params)
     sim = PlantSimulator(plant2, pv, window=2.0)
     assert sim.submit(out.samples, "a") == "started"
-    assert sim.submit(out.samples, "b").startswith("queued")
+    # the same move again would start at 0 while the plant will be at the goal
+    with pytest.raises(InputError, match="starts at 0, the plant will be at 0.4"):
+        sim.submit(out.samples, "again")
+    assert sim.submit(_back(out.samples), "b").startswith("queued")
     finished = []
     while len(finished) < 2:
         finished += sim.step()
@@ -128,6 +139,49 @@ def test_plant_simulator_refuses_unexecutable_trajectories():
         sim.submit(TrajectorySamples(t, t, t, t, None))
     with pytest.raises(InputError, match="time_from_start 0"):
         sim.submit(TrajectorySamples(t + 1, t, t, t, t))
+
+
+def _ramp(start=0.0, n=5, duration=1.0):
+    """Points of a smooth rest-to-rest move by 0.1 from ``start`` (positions, velocities,
+    accelerations of 0.1 (10 s^3 - 15 s^4 + 6 s^5))."""
+    t = np.linspace(0.0, duration, n)
+    s = t / duration
+    p = start + 0.1 * (10 * s**3 - 15 * s**4 + 6 * s**5)
+    v = 0.1 * (30 * s**2 - 60 * s**3 + 30 * s**4) / duration
+    a = 0.1 * (60 * s - 180 * s**2 + 120 * s**3) / duration**2
+    return TrajectorySamples(t, p, v, a)
+
+
+@pytest.mark.parametrize("change, words", [
+    (dict(positions=lambda p: p + 0.1), "starts at 0.1, the plant will be at 0"),
+    (dict(velocities=lambda v: v + 0.01), "starts with velocity 0.01"),
+    (dict(t=lambda t: t[[0, 2, 1, 3, 4]]), "increase strictly (point 2"),
+    (dict(t=lambda t: np.r_[t[:2], t[1], t[3:]]), "increase strictly (point 2"),
+    (dict(accelerations=lambda a: np.r_[a[:3], np.nan, a[4:]]),
+     "non-finite accelerations at point 3"),
+    (dict(positions=lambda p: np.r_[p[:4], np.inf]), "non-finite positions at point 4"),
+    (dict(t=lambda t: np.r_[t[:4], np.nan]), "non-finite time_from_start at point 4"),
+], ids=["start", "moving", "order", "repeated time", "nan", "inf", "nan time"])
+def test_plant_simulator_refuses_what_a_drive_would_not_run(change, words):
+    """A trajectory that does not start where the plant stands (beyond start_tolerance,
+    1 mm), does not start at rest, whose times do not increase strictly or whose values
+    are not finite is refused with the reason, and nothing is queued."""
+    crane = make_plant("crane")
+    sim = PlantSimulator(crane, crane.parameter_vector(), window=1.0)
+    good = _ramp()
+    fields = {k: getattr(good, k) for k in ("t", "positions", "velocities", "accelerations")}
+    for k, f in change.items():
+        fields[k] = f(np.array(fields[k], float))
+    with pytest.raises(InputError, match=re.escape(words)):
+        sim.submit(TrajectorySamples(**fields))
+    assert not sim.busy
+    # within the tolerance it runs; the next one must start where this one ends
+    assert sim.submit(_ramp(0.0009)) == "started"
+    with pytest.raises(InputError, match="will be at 0.1009"):
+        sim.submit(_ramp(0.0))
+    assert sim.submit(_ramp(0.1009)).startswith("queued")
+    sim.start_tolerance = 0.25  # the node's live start_tolerance
+    assert sim.submit(_ramp(0.0)).startswith("queued")
 
 
 def test_long_intervals_step_in_bounded_blocks():
@@ -191,7 +245,7 @@ def test_one_pass_execution_equals_stepping(planner, name, robust, spacing):
             for _ in range(2)]
     for sim in sims:
         sim.submit(out.samples, "a")
-        sim.submit(out.samples, "b")
+        sim.submit(_back(out.samples), "b")
     stepped = []
     while not stepped:
         stepped = sims[0].step()
@@ -255,3 +309,84 @@ def test_shaped_baseline_refusals(planner, fields, named):
     """A shaper cannot respect a bound or fit its delay into a short move: refused."""
     out = plan_motion(planner, MotionRequest("crane", **fields), SCENARIOS)
     assert not out.success and out.samples is None and f"{named}:" in out.message
+
+
+class CorruptingPlanner:
+    """A real planner whose plans come back with the reference times 1.05 over the first
+    half of the move: a plan that no longer ends at the goal, as a bug would leave it."""
+
+    def __init__(self, planner):
+        self.planner = planner
+
+    def plan(self, *args, **kwargs):
+        import dataclasses
+
+        from scipy.interpolate import PPoly
+        plan = self.planner.plan(*args, **kwargs)
+        poly = plan._v_poly
+        c = poly.c.copy()
+        c[:, poly.x[:-1] < plan.duration / 2] *= 1.05
+        return dataclasses.replace(plan, _v_poly=PPoly(c, poly.x))
+
+
+def test_verification_gate_refuses_a_corrupted_plan(planner):
+    """The service body re-simulates every plan and refuses one that misses the goal,
+    with the figures; the same request uncorrupted passes.  The reported end is the
+    closed form of the lagged double integrator: with ``W = int v`` over the move, at the
+    window's end ``x' = W`` and ``x = start + int int v + W window - tau W``."""
+    req = MotionRequest("crane", uncertain_parameters=["L1"])
+    good = plan_motion(planner, req, SCENARIOS)
+    assert good.success, good.message
+    corrupting = CorruptingPlanner(planner)
+    bad = plan_motion(corrupting, req, SCENARIOS)
+    assert not bad.success and bad.samples is None
+    assert "did not verify" in bad.message and "from the goal 0.3" in bad.message, bad.message
+    assert math.isnan(bad.predicted_worst_residual)
+    plan = corrupting.plan(good.resolved.plant, good.plan.parameters, start=0.0, goal=0.3,
+                           duration=3.0, robust=("L1",))
+    v = plan._v_poly
+    w = float(v.antiderivative(1)(3.0))
+    window, tau = SCENARIOS["crane"].residual_window, good.plan.parameters["tau"]
+    expected = float(v.antiderivative(2)(3.0)) + w * window - tau * w
+    reported = float(re.search(r"ends at ([0-9.]+)", bad.message).group(1))
+    assert reported == pytest.approx(expected, abs=2e-6)  # the message's 6 digits
+    assert reported - 0.3 > 100 * Gate().goal_tolerance
+
+
+@pytest.mark.parametrize("gate, named", [
+    (dict(residual_tolerance=1e-8), "residual_tolerance 1e-08"),
+    (dict(goal_tolerance=1e-13), "goal_tolerance"),
+    (dict(rest_tolerance=1e-14), "rest_tolerance"),
+], ids=["residual", "goal", "rest"])
+def test_verification_gate_tolerances_are_the_limits(planner, gate, named):
+    """Each tolerance is what decides: tightened below what a good plan reaches
+    (residual/peak 7.5e-7, end errors 1.7e-11 m and 3.7e-12 m/s for the nominal crane),
+    the plan is refused naming it."""
+    out = plan_motion(planner, MotionRequest("crane"), SCENARIOS, gate=Gate(**gate))
+    assert not out.success and named in out.message, out.message
+
+
+def test_shaped_baselines_pass_the_gate_with_their_design_residual(planner):
+    """An EI shaper leaves a residual on its own model by design (5 % of the unshaped
+    move's): the shaped gate lets it through, the plans' would not."""
+    req = MotionRequest("crane", uncertain_parameters=["L1"], method="ei")
+    out = plan_motion(planner, req, SCENARIOS)
+    assert out.success, out.message
+    ratio = out.predicted_residual / out.predicted_peak
+    assert 0.1 < ratio < Gate().shaped_residual_tolerance
+    strict = plan_motion(planner, req, SCENARIOS,
+                         gate=Gate(shaped_residual_tolerance=Gate().residual_tolerance))
+    assert not strict.success and "shaped_residual_tolerance" in strict.message
+
+
+def test_nominal_plan_reports_the_scenarios_perturbed_predictions(planner):
+    """A nominal plan predicts what it leaves with the scenario's uncertain parameter at
+    -+20 % too (the crane's L1: several mm, where the robust plan leaves under 2 mm)."""
+    nominal = plan_motion(planner, MotionRequest("crane"), SCENARIOS)
+    robust = plan_motion(planner, MotionRequest("crane", uncertain_parameters=["L1"]),
+                         SCENARIOS)
+    assert nominal.success and robust.success
+    assert list(nominal.perturbed) == ["L1*0.8", "L1*1.2"] == list(robust.perturbed)
+    assert nominal.predicted_worst_residual > 3 * robust.predicted_worst_residual
+    assert nominal.predicted_worst_residual > 5e-3
+    assert "worst residual at +-20 %" in nominal.message

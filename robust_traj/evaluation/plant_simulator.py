@@ -29,10 +29,15 @@ from .stepper import FixedStepPlant
 from .trajectory import SampledReference, TrajectorySamples, acceleration_driven
 
 
+START_TOLERANCE = 1e-3  # m or rad (and per s): how far a trajectory may start from the plant
+
+
 @dataclass
 class Move:
     reference: SampledReference
     plan_id: str
+    end_position: float = float("nan")  # the actuated position the move ends at
+    tag: object = None  # the caller's, returned with the finished move
     start: float = float("nan")
     monitors: dict = field(default_factory=dict)  # sway name -> MoveMonitor
     segments: object = None  # iterator over the move's segments (``segments``)
@@ -45,6 +50,8 @@ class FinishedMove:
 
     plan_id: str
     figures: dict  # sway name -> MoveFigures
+    end_state: np.ndarray | None = None  # the plant's state when the residual window ended
+    tag: object = None  # ``submit``'s
 
 
 def segments(ref: SampledReference, start: float, step: float):
@@ -69,7 +76,8 @@ def segments(ref: SampledReference, start: float, step: float):
 
 class PlantSimulator:
     def __init__(self, plant: Plant, pvals, window: float, step: float = 1e-3,
-                 initial_position: float = 0.0, queue_size: int = 10):
+                 initial_position: float = 0.0, queue_size: int = 10,
+                 start_tolerance: float = START_TOLERANCE):
         self.plant = plant
         self.pvals = np.asarray(pvals, float)
         self.stepper = FixedStepPlant(plant, self.pvals)
@@ -80,6 +88,9 @@ class PlantSimulator:
         self.queue_size = int(queue_size)
         if self.queue_size < 1:
             raise InputError("queue_size", f"must be at least 1, got {queue_size}")
+        self.start_tolerance = float(start_tolerance)
+        if not self.start_tolerance > 0.0:
+            raise InputError("start_tolerance", f"must be positive, got {start_tolerance}")
         self.t = 0.0
         self.x = plant.rest_state(initial_position, self.pvals)
         self.active: Move | None = None
@@ -99,21 +110,60 @@ class PlantSimulator:
     def busy(self) -> bool:
         return self.active is not None or bool(self.queue)
 
-    def submit(self, samples: TrajectorySamples, plan_id: str = "") -> str:
-        """Queue a trajectory; returns "started" or "queued (n ahead)".  InputError when the
-        points cannot be executed or the queue is full."""
+    @property
+    def next_start(self) -> float:
+        """The actuated position the next trajectory starts from: where the last queued
+        (or the running) move ends, else where the plant is."""
+        last = self.queue[-1] if self.queue else self.active
+        return self.position if last is None else last.end_position
+
+    def check(self, samples: TrajectorySamples):
+        """InputError unless ``samples`` can be executed from where the plant will be:
+        finite values, times from 0, and the first point within ``start_tolerance`` of
+        the plant's position at rest (|p0 - next_start| and |w0|): a drive asked to
+        start elsewhere would jump."""
         if self.use_effort and samples.effort is None:
             raise InputError("trajectory", f"{self.plant.name} is torque-driven: every "
                                            f"point needs an effort")
         if not self.use_effort and samples.accelerations is None:
             raise InputError("trajectory", "every point needs position, velocity and "
                                            "acceleration")
+        for name in ("t", "positions", "velocities", "accelerations", "effort"):
+            values = getattr(samples, name)
+            if values is None:
+                continue
+            bad = np.flatnonzero(~np.isfinite(np.asarray(values, float)))
+            if bad.size:
+                what = "time_from_start" if name == "t" else name
+                raise InputError("trajectory", f"non-finite {what} at point {bad[0]}")
         if abs(samples.t[0]) > 1e-9:
             raise InputError("trajectory", f"must start at time_from_start 0, "
                                            f"not {samples.t[0]}")
+        if len(samples.t) > 1 and not np.all(np.diff(samples.t) > 0):
+            k = int(np.flatnonzero(np.diff(samples.t) <= 0)[0]) + 1
+            raise InputError("trajectory", f"time_from_start must increase strictly "
+                                           f"(point {k} at {samples.t[k]:g} s)")
+        tol = self.start_tolerance
+        if samples.positions is not None:
+            start = self.next_start
+            if abs(samples.positions[0] - start) > tol:
+                raise InputError("trajectory", f"starts at {samples.positions[0]:g}, the "
+                                               f"plant will be at {start:g} (more than "
+                                               f"{tol:g} apart): a drive would jump")
+        if samples.velocities is not None and abs(samples.velocities[0]) > tol:
+            raise InputError("trajectory", f"starts with velocity {samples.velocities[0]:g},"
+                                           f" the plant is at rest (tolerance {tol:g})")
+
+    def submit(self, samples: TrajectorySamples, plan_id: str = "", tag=None) -> str:
+        """Queue a trajectory; returns "started" or "queued (n ahead)".  InputError when the
+        points cannot be executed (``check``) or the queue is full.  ``tag`` (anything)
+        comes back in the move's FinishedMove."""
+        self.check(samples)
         if len(self.queue) >= self.queue_size:
             raise InputError("trajectory", f"queue full ({self.queue_size} waiting)")
-        move = Move(SampledReference(samples, self.use_effort), plan_id)
+        move = Move(SampledReference(samples, self.use_effort), plan_id,
+                    float(samples.positions[-1]) if samples.positions is not None
+                    else self.next_start, tag)
         ahead = len(self.queue) + (self.active is not None)
         self.queue.append(move)
         if self.active is None:
@@ -166,7 +216,8 @@ class PlantSimulator:
         return [self._finish(move)]
 
     def _finish(self, move: Move) -> FinishedMove:
-        done = FinishedMove(move.plan_id, {n: m.figures() for n, m in move.monitors.items()})
+        done = FinishedMove(move.plan_id, {n: m.figures() for n, m in move.monitors.items()},
+                            self.x.copy(), move.tag)
         self.active = None
         if self.queue:
             self._start_next()
@@ -212,13 +263,13 @@ _REST = np.zeros(4)  # the reference's cubic at rest
 
 
 def execute(plant: Plant, pvals, samples: TrajectorySamples, window: float,
-            start=None) -> dict:
-    """The figures of every sway measure (name -> MoveFigures) when a plant with
-    parameters ``pvals``, at rest at ``start`` (default: the first point's position),
-    executes ``samples`` and is watched for ``window`` s after the move: exactly what the
-    plant node measures."""
+            start=None) -> FinishedMove:
+    """The figures of every sway measure (``figures``: name -> MoveFigures) and the end
+    state when a plant with parameters ``pvals``, at rest at ``start`` (default: the
+    first point's position), executes ``samples`` and is watched for ``window`` s after
+    the move: exactly what the plant node measures."""
     x0 = samples.positions[0] if start is None and samples.positions is not None else \
         (start or 0.0)
     sim = PlantSimulator(plant, pvals, window, initial_position=x0)
     sim.submit(samples)
-    return sim.finish_move().figures
+    return sim.finish_move()

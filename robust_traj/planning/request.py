@@ -170,31 +170,75 @@ def resolve_request(req: MotionRequest, scenarios: dict) -> ResolvedRequest:
                            u_max, dt, bool(req.smooth), sway, method)
 
 
-def predict(plant: Plant, plan: PlanResult, samples: TrajectorySamples, sway: str,
-            window: float, perturbation: float = PERTURBATION) -> dict:
+@dataclass(frozen=True)
+class Gate:
+    """What a plan must show, re-simulated on its planning model, before it is returned
+    (the planner node's parameters of the same names): at the end of the residual window
+    the actuated coordinate is at the goal, ``|p - goal| <= goal_tolerance`` (m or rad),
+    and at rest, ``|p'| <= rest_tolerance`` (m/s or rad/s); the nominal residual peak is
+    at most ``residual_tolerance`` times the transient peak for a plan,
+    ``shaped_residual_tolerance`` times for a shaped baseline (an EI shaper leaves 5 % of
+    the unshaped residual by design).  Measured on the scenarios' default requests:
+    end errors below 1e-9, residual ratios below 2e-6 for plans (1.4e-3 for the crane
+    with points every 0.1 s) and up to 0.40 for the shapers (EI)."""
+
+    goal_tolerance: float = 1e-4
+    rest_tolerance: float = 1e-4
+    residual_tolerance: float = 0.01
+    shaped_residual_tolerance: float = 0.5
+
+    def refusal(self, plant: Plant, goal: float, end_state, peak: float,
+                residual: float, unit: str, shaped: bool = False) -> str:
+        """Why the re-simulated plan fails the gate, or "" when it passes."""
+        x = np.asarray(end_state, float)
+        p, w = x[plant.position_index], x[plant.velocity_index]
+        if not (np.all(np.isfinite(x)) and math.isfinite(peak) and math.isfinite(residual)):
+            return "non-finite values in its re-simulation"
+        if abs(p - goal) > self.goal_tolerance:
+            return (f"re-simulated, it ends at {p:.6g}, {p - goal:+.4g} from the goal "
+                    f"{goal:g} (goal_tolerance {self.goal_tolerance:g})")
+        if abs(w) > self.rest_tolerance:
+            return (f"re-simulated, it ends moving at {w:.4g} per s (rest_tolerance "
+                    f"{self.rest_tolerance:g})")
+        limit, name = ((self.shaped_residual_tolerance, "shaped_residual_tolerance")
+                       if shaped else (self.residual_tolerance, "residual_tolerance"))
+        if residual > limit * peak:
+            return (f"re-simulated on its own model, it leaves a residual sway of "
+                    f"{residual:.4g} {unit}, {residual / peak:.3g} of its transient peak "
+                    f"{peak:.4g} {unit} ({name} {limit:g})")
+        return ""
+
+
+def predict(plant: Plant, parameters: dict, start: float, samples: TrajectorySamples,
+            sway: str, window: float, perturb=(), perturbation: float = PERTURBATION) -> dict:
     """Figures of executing the sampled plan, re-simulated through the nonlinear model
     with the actuator lag as the plant node does (``plant_simulator.execute``: the quintic
     rebuild of the points, compiled RK4 steps; it agrees with solve_ivp at rtol 1e-10 to
-    about 1e-6 of the sway): on the planning model, and with each uncertain parameter
-    scaled by 1 -+ ``perturbation`` (labels like ``"L1*1.2"``)."""
-    pvals = plant.parameter_vector(plan.parameters)
-    nominal = execute(plant, pvals, samples, window, plan.start)[sway]
+    about 1e-6 of the sway): on the planning model (``parameters``; ``end_state`` at the
+    end of the residual window), and with each parameter named in ``perturb`` scaled by
+    1 -+ ``perturbation`` (labels like ``"L1*1.2"``)."""
+    pvals = plant.parameter_vector(parameters)
+    run = execute(plant, pvals, samples, window, start)
+    nominal = run.figures[sway]
     perturbed = {}
-    for name in plan.robust:
+    for name in perturb:
         for factor in (1.0 - perturbation, 1.0 + perturbation):
-            changed = dict(plan.parameters)
+            changed = dict(parameters)
             changed[name] *= factor
             figures = execute(plant, plant.parameter_vector(changed), samples, window,
-                              plan.start)
+                              start).figures
             perturbed[f"{name}*{factor:g}"] = figures[sway].residual_peak
     return {"peak": nominal.transient_peak, "rms": nominal.transient_rms,
-            "residual": nominal.residual_peak, "perturbed": perturbed}
+            "residual": nominal.residual_peak, "perturbed": perturbed,
+            "end_state": run.end_state}
 
 
 def plan_motion(planner: Planner, req: MotionRequest, scenarios: dict,
-                tol: float = 1e-6, time_limit: float = 60.0) -> MotionPlan:
-    """Resolve, plan, sample and verify ``req``.  Bad input and failed solves give
-    ``success=False`` with a message naming the problem, never samples."""
+                tol: float = 1e-6, time_limit: float = 60.0, gate: Gate = Gate()) -> MotionPlan:
+    """Resolve, plan, sample and verify ``req``.  Bad input, failed solves and plans that
+    fail the ``gate`` when re-simulated give ``success=False`` with a message naming the
+    problem, never samples.  The perturbed predictions are those of the uncertain
+    parameters, or of the scenario's for a nominal plan (what it would leave)."""
     t0 = time.perf_counter()
     try:
         r = resolve_request(req, scenarios)
@@ -216,12 +260,17 @@ def plan_motion(planner: Planner, req: MotionRequest, scenarios: dict,
     window = r.scenario.residual_window
     samples = sample_plan(r.plant, plan, r.sample_period) if r.method is None else \
         plan.samples(r.sample_period)
-    pred = predict(r.plant, plan, samples, r.sway, window)
-    if not np.all(np.isfinite(samples.accelerations)) or \
-            not all(math.isfinite(v) for v in [pred["peak"], pred["residual"]]):
-        return MotionPlan(False, "the plan did not verify: non-finite values in its "
-                                 "re-simulation", r, solve_time=time.perf_counter() - t0)
     unit = r.plant.sways[r.sway].unit
+    if not np.all(np.isfinite(samples.accelerations)):
+        return MotionPlan(False, "the plan did not verify: non-finite accelerations", r,
+                          solve_time=time.perf_counter() - t0)
+    pred = predict(r.plant, plan.parameters, r.start, samples, r.sway, window,
+                   r.robust or r.scenario.robust)
+    why = gate.refusal(r.plant, r.goal, pred["end_state"], pred["peak"], pred["residual"],
+                       unit, shaped=r.method is not None)
+    if why:
+        return MotionPlan(False, f"the plan did not verify: {why}", r,
+                          solve_time=time.perf_counter() - t0)
     out = MotionPlan(True, "", r, plan, samples, pred["peak"], pred["rms"], pred["residual"],
                      pred["perturbed"], window, time.perf_counter() - t0)
     kind = ('robust to ' + ', '.join(r.robust) if r.robust else 'nominal') \

@@ -15,8 +15,8 @@ REQUEST_FIELDS = ("plant", "parameter_names", "parameter_values", "uncertain_par
                   "max_input", "sample_period", "smooth", "sway_measure", "method")
 _LISTS = ("parameter_names", "parameter_values", "uncertain_parameters")
 # the trajectory's joint per built-in plant (planner_node's joint_names, plant_node's
-# joint_name override it)
-DEFAULT_JOINTS = {"crane": "cart", "beam": "cart", "joint": "motor"}
+# joint_name override it): distinct, so that a plant refuses another machine's plan
+DEFAULT_JOINTS = {"crane": "cart", "beam": "beam_cart", "joint": "motor"}
 
 
 def request_from_msg(msg) -> MotionRequest:

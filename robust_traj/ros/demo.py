@@ -120,6 +120,10 @@ def run(out: Path, rate_factor: float, timeout: float) -> dict:
                 if time.monotonic() > end:
                     raise RuntimeError(f"the plant did not report the {label} move")
                 rclpy.spin_once(node, timeout_sec=0.05)
+            done = next(s for s in summaries if s.plan_id == res.plan_id)
+            if done.status != "done":
+                raise RuntimeError(f"the plant {done.status} the {label} move: "
+                                   f"{done.message}")
         for _ in range(10):
             rclpy.spin_once(node, timeout_sec=0.05)
     finally:
@@ -128,7 +132,7 @@ def run(out: Path, rate_factor: float, timeout: float) -> dict:
         for name, child in children.items():
             codes[name] = child.stop()
 
-    by_id = {s.plan_id: s for s in summaries}
+    by_id = {s.plan_id: s for s in summaries if s.status == "done"}
     sc = load_scenario("crane")
     plant = sc.plant()
     metrics = {"scenario": "crane", "sway_measure": None, "unit": "mm", "moves": {}}

@@ -3,18 +3,20 @@
 Service ``plan_motion`` (robust_traj_interfaces/srv/PlanMotion; the name is the
 ``service_name`` parameter, relative to the node's namespace).  Every answered plan is also
 published as a ``robust_traj_interfaces/msg/Plan`` on ``plans`` (transient local, so a
-late subscriber gets the last ``plan_history`` plans).  Requests are served on a
+late subscriber gets the last ``plan_history`` plans, by default the newest one).  Requests are served on a
 MultiThreadedExecutor from a reentrant callback group, so a long solve does not block the
 next request; built problem structures are kept across calls.
 
 The body of the service is ``robust_traj.planning.request.plan_motion``; this node only
-converts messages.  Parameters (``config/planner.yaml``): service_name, plan_topic,
-plan_history, scenario_files (extra scenario YAML files served under their ``name``),
-joint_names (``<plant>:<joint>`` pairs naming the trajectory's joint), tolerance,
-time_limit, threads.
+converts messages.  Parameters: ``PARAMETERS`` below and ``config/planner.yaml``; the
+solver's ``tolerance`` and ``time_limit`` and the verification gate's tolerances may be
+set while it runs (the next request uses them), the others are read-only.  Every plan is
+re-simulated before it is returned and refused (``success: false`` with the figures) when
+it misses the goal or rest or leaves a residual beyond the gate's tolerances.
 """
 from __future__ import annotations
 
+import dataclasses
 import itertools
 import os
 import queue
@@ -30,9 +32,10 @@ from robust_traj_interfaces.msg import Plan
 from robust_traj_interfaces.srv import PlanMotion
 
 from ..planning.planner import Planner
-from ..planning.request import plan_motion
+from ..planning.request import Gate, plan_motion
 from ..scenarios import builtin_names, load_scenario
 from .convert import DEFAULT_JOINTS, fill_request_msg, request_from_msg, trajectory_msg
+from .parameters import Param, declare_all
 from .qos import SERVICE_QOS
 from .spin import run_node
 
@@ -49,42 +52,75 @@ def parse_joint_names(items) -> dict:
     return out
 
 
+PARAMETERS = (
+    Param("service_name", "plan_motion", "robust_traj_interfaces/PlanMotion service"),
+    Param("plan_topic", "plans", "robust_traj_interfaces/Plan out, every answered plan "
+          "(transient local)"),
+    Param("plan_history", 1, "plans a late subscriber receives (the newest ones)", low=1),
+    Param("scenario_files", [""], "extra scenario YAML files, served under their name"),
+    Param("joint_names", [""], "'plant:joint' pairs naming the trajectory's joint "
+          "(default crane:cart, beam:beam_cart, joint:motor)"),
+    Param("tolerance", 1e-6, "TPBVP collocation tolerance (relative)", low=0.0,
+          low_open=True, high=1e-2, live=True),
+    Param("time_limit", 60.0, "wall-clock limit per solve", "s", low=0.0, low_open=True,
+          live=True),
+    Param("goal_tolerance", Gate.goal_tolerance, "a plan is refused when, re-simulated, "
+          "it ends farther than this from the goal", "m or rad", low=0.0, low_open=True,
+          live=True),
+    Param("rest_tolerance", Gate.rest_tolerance, "a plan is refused when, re-simulated, "
+          "its actuated coordinate ends moving faster than this", "m/s or rad/s", low=0.0,
+          low_open=True, live=True),
+    Param("residual_tolerance", Gate.residual_tolerance, "a plan is refused when its "
+          "re-simulated residual sway on its own model exceeds this fraction of its "
+          "transient peak", low=0.0, low_open=True, live=True),
+    Param("shaped_residual_tolerance", Gate.shaped_residual_tolerance, "the same for a "
+          "shaped baseline (an EI shaper leaves 5 % of the unshaped residual by design)",
+          low=0.0, low_open=True, live=True),
+    Param("threads", 4, "executor threads (requests served at once)", low=1),
+)
+_GATE_FIELDS = ("goal_tolerance", "rest_tolerance", "residual_tolerance",
+                "shaped_residual_tolerance")
+
+
 class PlannerNode(Node):
     def __init__(self, **kwargs):
         super().__init__("planner", **kwargs)
-        self.declare_parameter("service_name", "plan_motion")
-        self.declare_parameter("plan_topic", "plans")
-        self.declare_parameter("plan_history", 10)
-        self.declare_parameter("scenario_files", [""])
-        self.declare_parameter("joint_names", [""])
-        self.declare_parameter("tolerance", 1e-6)
-        self.declare_parameter("time_limit", 60.0)
-        gp = lambda n: self.get_parameter(n).value
+        p = declare_all(self, PARAMETERS, self.on_parameter)
         self.scenarios = {n: load_scenario(n) for n in builtin_names()}
-        for path in gp("scenario_files"):
+        for path in p["scenario_files"]:
             if path:
                 sc = load_scenario(path)
                 self.scenarios[sc.name] = sc
-        self.joint_names = parse_joint_names(j for j in gp("joint_names") if j)
-        self.tolerance = float(gp("tolerance"))
-        self.time_limit = float(gp("time_limit"))
+        self.joint_names = parse_joint_names(j for j in p["joint_names"] if j)
+        self.tolerance = p["tolerance"]
+        self.time_limit = p["time_limit"]
+        self.gate = Gate(**{f: p[f] for f in _GATE_FIELDS})
+        self.threads = p["threads"]
         self.planner = Planner()
         self._ids = itertools.count(1)
         self._id_prefix = f"{socket.gethostname()}-{os.getpid()}"
         self._plans = queue.Queue()
         self._publisher = threading.Thread(target=self._publish_plans, name="plans",
                                            daemon=True)
-        qos = QoSProfile(depth=int(gp("plan_history")),
+        qos = QoSProfile(depth=p["plan_history"],
                          durability=DurabilityPolicy.TRANSIENT_LOCAL,
                          reliability=ReliabilityPolicy.RELIABLE)
-        self.plan_pub = self.create_publisher(Plan, gp("plan_topic"), qos)
-        self.service = self.create_service(PlanMotion, gp("service_name"), self.on_request,
+        self.plan_pub = self.create_publisher(Plan, p["plan_topic"], qos)
+        self.service = self.create_service(PlanMotion, p["service_name"], self.on_request,
                                            qos_profile=SERVICE_QOS,
                                            callback_group=ReentrantCallbackGroup())
         self._publisher.start()
         self.get_logger().info(
             f"serving {self.service.srv_name} for plants {', '.join(sorted(self.scenarios))};"
             f" plans on {self.plan_pub.topic_name}")
+
+    def on_parameter(self, name, value):
+        """A live parameter changed (already checked); the next request uses it."""
+        if name in _GATE_FIELDS:
+            self.gate = dataclasses.replace(self.gate, **{name: value})
+        else:
+            setattr(self, name, value)
+        self.get_logger().info(f"{name} set to {value:g}")
 
     def _publish_plans(self):
         while True:
@@ -115,7 +151,7 @@ class PlannerNode(Node):
     def _answer(self, request, response):
         req = request_from_msg(request)
         result = plan_motion(self.planner, req, self.scenarios, tol=self.tolerance,
-                             time_limit=self.time_limit)
+                             time_limit=self.time_limit, gate=self.gate)
         response.success = result.success
         response.message = result.message
         response.solve_time = float(result.solve_time)
@@ -160,8 +196,7 @@ class PlannerNode(Node):
 
 
 def main(args=None):
-    run_node(PlannerNode, args,
-             threads=lambda node: node.declare_parameter("threads", 4).value)
+    run_node(PlannerNode, args, threads=lambda node: node.threads)
 
 
 if __name__ == "__main__":

@@ -5,7 +5,11 @@ Topics (relative to the node's namespace; names are parameters):
   is driven by the points' accelerations (the quintic through positions, velocities and
   accelerations; for a torque-driven plant, the effort).  A trajectory that arrives
   during a move or its residual window is queued and starts when that window ends
-  (``queue_size`` at most; more are refused with an error in the log).
+  (``queue_size`` at most).  Refused, and never executed: a trajectory for another joint
+  than ``joint_name``, a plan (known by its id) made for another plant, a first point
+  farther than ``start_tolerance`` from where the plant will be or not at rest, times not
+  increasing strictly from 0, non-finite values, a full queue, and everything after the
+  simulation stopped on an error.
 - ``plans`` (in, robust_traj_interfaces/msg/Plan, transient local): the planner's plans;
   a trajectory whose ``header.frame_id`` is a plan's ``plan_id`` gets that plan's sway
   measure and predictions in its summary.
@@ -13,20 +17,24 @@ Topics (relative to the node's namespace; names are parameters):
   sensor_msgs/JointState, every coordinate), sensor-data QoS, ``publish_rate`` Hz of
   simulation time.
 - ``move_summary`` (out, robust_traj_interfaces/msg/MoveSummary, reliable, transient
-  local): one per move when its residual window ends; also logged.
+  local with a history of one: a late joiner gets the last summary only): one per
+  received trajectory, with its own ``execution_id`` and the trajectory's stamp:
+  ``status`` "done" when the move's residual window ends (its figures), "refused" at
+  once with the reason, "failed" when the simulation stopped during it; also logged.
 - ``reset`` (service, std_srvs/srv/Trigger): the plant back at rest at
   ``initial_position``, the running move and the queue dropped without summaries.
 
 Time: the simulation runs ``rate_factor`` times faster than the wall clock (0: as fast as
-it can while a move runs, paused at rest).  Stamps are simulation time: the node's ROS time at start plus the simulated
-seconds.  Parameters: plant (scenario name or file), parameter_names/parameter_values
-(the simulated plant's parameters, which may differ from the planner's), elements (beam
-elements of the simulated model; 0 = the scenario's), residual_window (0 = the
-scenario's), initial_position, step, publish_rate, rate_factor, queue_size,
-topic names.
+it can while a move runs, paused at rest).  Stamps are simulation time: the node's ROS
+time at start plus the simulated seconds.  Parameters: ``PARAMETERS`` below (and
+``config/plant.yaml``); ``rate_factor``, ``publish_rate`` and ``start_tolerance`` may be
+set while it runs, the others are read-only.
 """
 from __future__ import annotations
 
+import itertools
+import os
+import socket
 import threading
 import time
 
@@ -41,46 +49,61 @@ from trajectory_msgs.msg import JointTrajectory
 
 from robust_traj_interfaces.msg import MoveSummary, Plan, Sway
 
-from ..errors import InputError, check_number
-from ..evaluation.plant_simulator import FinishedMove, PlantSimulator
+from ..errors import InputError
+from ..evaluation.plant_simulator import START_TOLERANCE, FinishedMove, PlantSimulator
 from ..models import make_plant
 from ..scenarios import load_scenario
 from .convert import DEFAULT_JOINTS, samples_from_msg
-from .qos import LATCHED_QOS
+from .parameters import Param, declare_all
+from .qos import LAST_ONE_QOS, LATCHED_QOS
 from .spin import run_node
 
 MAX_LAG = 0.5  # s of simulation behind the wall clock before real-time pacing restarts
+
+PARAMETERS = (
+    Param("plant", "crane", "scenario name (crane, beam, joint) or file: the simulated "
+          "model and its nominal parameters"),
+    Param("parameter_names", [""], "the simulated plant's parameters where they differ "
+          "from the scenario's (with parameter_values)"),
+    Param("parameter_values", [0.0], "values of parameter_names, same order"),
+    Param("elements", 0, "beam elements of the simulated model (0: the scenario's)", low=0),
+    Param("residual_window", 0.0, "time watched after each move (0: the scenario's)", "s",
+          low=0.0),
+    Param("initial_position", float("nan"), "actuated position at rest at start-up and "
+          "after reset (NaN: the scenario's start)", "m or rad", nan_ok=True),
+    Param("start_tolerance", START_TOLERANCE, "a trajectory is refused when its first "
+          "point is farther than this from where the plant will be (position; also its "
+          "first velocity, per s)", "m or rad", low=0.0, low_open=True, live=True),
+    Param("step", 0.001, "integration step (at rest; longer trajectory intervals are "
+          "split)", "s", low=0.0, low_open=True),
+    Param("publish_rate", 100.0, "rate of sway and joint_states, in simulation time", "Hz",
+          low=0.0, low_open=True, live=True),
+    Param("rate_factor", 1.0, "simulated seconds per wall second (0: as fast as it can "
+          "while a move runs)", low=0.0, live=True),
+    Param("queue_size", 10, "trajectories waiting while a move runs", low=1),
+    Param("joint_name", "", "the actuated joint's name, which a trajectory must name "
+          "('': crane cart, beam beam_cart, joint motor)"),
+    Param("trajectory_topic", "trajectory", "trajectory_msgs/JointTrajectory in"),
+    Param("plan_topic", "plans", "robust_traj_interfaces/Plan in (transient local)"),
+    Param("sway_topic", "sway", "robust_traj_interfaces/Sway out"),
+    Param("joint_state_topic", "joint_states", "sensor_msgs/JointState out"),
+    Param("summary_topic", "move_summary", "robust_traj_interfaces/MoveSummary out "
+          "(transient local, the last one)"),
+    Param("reset_service", "reset", "std_srvs/Trigger: back at rest, queue dropped"),
+)
 
 
 class PlantNode(Node):
     def __init__(self, **kwargs):
         super().__init__("plant", **kwargs)
-        d = self.declare_parameter
-        d("plant", "crane")
-        d("parameter_names", [""])
-        d("parameter_values", [0.0])
-        d("elements", 0)
-        d("residual_window", 0.0)
-        d("initial_position", float("nan"))
-        d("step", 0.001)
-        d("publish_rate", 100.0)
-        d("rate_factor", 1.0)
-        d("queue_size", 10)
-        d("joint_name", "")
-        d("trajectory_topic", "trajectory")
-        d("plan_topic", "plans")
-        d("sway_topic", "sway")
-        d("joint_state_topic", "joint_states")
-        d("summary_topic", "move_summary")
-        d("reset_service", "reset")
-        gp = lambda n: self.get_parameter(n).value
-        sc = load_scenario(gp("plant"))
+        p = declare_all(self, PARAMETERS, self.on_parameter)
+        sc = load_scenario(p["plant"])
         options = dict(sc.model_options)
-        if int(gp("elements")) > 0:
-            options["elements"] = int(gp("elements"))
+        if p["elements"] > 0:
+            options["elements"] = p["elements"]
         self.plant = make_plant(sc.model, **options)
-        names = [n for n in gp("parameter_names") if n]
-        values = list(gp("parameter_values"))[:len(names)] if names else []
+        names = [n for n in p["parameter_names"] if n]
+        values = list(p["parameter_values"])[:len(names)] if names else []
         if len(names) != len(values):
             raise InputError("parameter_values", f"{len(names)} names, {len(values)} values")
         params = dict(sc.parameters)
@@ -88,40 +111,54 @@ class PlantNode(Node):
         self.pvals = self.plant.parameter_vector(params)
         self.params = self.plant.parameter_dict(self.pvals)
         self.scenario = sc
-        window = check_number("residual_window", gp("residual_window"),
-                              nonnegative=True) or sc.residual_window
-        x0 = float(gp("initial_position"))
+        window = p["residual_window"] or sc.residual_window
+        x0 = p["initial_position"]
         x0 = sc.start if x0 != x0 else x0
-        self.sim = PlantSimulator(self.plant, self.pvals, window,
-                                  check_number("step", gp("step"), positive=True),
-                                  x0, int(gp("queue_size")))
-        self.rate_factor = check_number("rate_factor", gp("rate_factor"), nonnegative=True)
-        self.publish_period = 1.0 / check_number("publish_rate", gp("publish_rate"),
-                                                 positive=True)
-        self.joint_name = gp("joint_name") or DEFAULT_JOINTS.get(sc.name, "actuated")
+        self.sim = PlantSimulator(self.plant, self.pvals, window, p["step"], x0,
+                                  p["queue_size"], p["start_tolerance"])
+        self.rate_factor = p["rate_factor"]
+        self.publish_period = 1.0 / p["publish_rate"]
+        self.joint_name = p["joint_name"] or DEFAULT_JOINTS.get(sc.name, "actuated")
         self.coordinates = self.plant.coordinates()
         self.plans = {}
         self.lock = threading.Lock()
         self.epoch = self.get_clock().now()
+        self.fault = ""  # why the simulation stopped; then everything is refused
+        self._executions = itertools.count(1)
+        self._id_prefix = f"{socket.gethostname()}-{os.getpid()}-move"
+        self._pacing_changed = False
 
         group = MutuallyExclusiveCallbackGroup()
-        self.create_subscription(JointTrajectory, gp("trajectory_topic"), self.on_trajectory,
+        self.create_subscription(JointTrajectory, p["trajectory_topic"], self.on_trajectory,
                                  10, callback_group=group)
-        self.create_subscription(Plan, gp("plan_topic"), self.on_plan, LATCHED_QOS,
+        self.create_subscription(Plan, p["plan_topic"], self.on_plan, LATCHED_QOS,
                                  callback_group=group)
-        self.sway_pub = self.create_publisher(Sway, gp("sway_topic"), qos_profile_sensor_data)
-        self.state_pub = self.create_publisher(JointState, gp("joint_state_topic"),
+        self.sway_pub = self.create_publisher(Sway, p["sway_topic"], qos_profile_sensor_data)
+        self.state_pub = self.create_publisher(JointState, p["joint_state_topic"],
                                                qos_profile_sensor_data)
-        self.summary_pub = self.create_publisher(MoveSummary, gp("summary_topic"), LATCHED_QOS)
+        self.summary_pub = self.create_publisher(MoveSummary, p["summary_topic"],
+                                                 LAST_ONE_QOS)
         self.initial_position = x0
-        self.create_service(Trigger, gp("reset_service"), self.on_reset, callback_group=group)
+        self.create_service(Trigger, p["reset_service"], self.on_reset, callback_group=group)
         self._running = True
         self._thread = threading.Thread(target=self._run, name="plant-sim", daemon=True)
         self._thread.start()
         self.get_logger().info(
             f"simulating {self.plant.name} ({', '.join(f'{k}={v:g}' for k, v in self.params.items())})"
-            f" at {self.rate_factor:g}x real time; trajectories on "
-            f"{self.resolve_topic_name(gp('trajectory_topic'))}")
+            f" at {self.rate_factor:g}x real time; trajectories for joint "
+            f"{self.joint_name!r} on {self.resolve_topic_name(p['trajectory_topic'])}")
+
+    def on_parameter(self, name, value):
+        """A live parameter changed (already checked)."""
+        with self.lock:
+            if name == "rate_factor":
+                self.rate_factor = value
+                self._pacing_changed = True
+            elif name == "publish_rate":
+                self.publish_period = 1.0 / value
+            elif name == "start_tolerance":
+                self.sim.start_tolerance = value
+        self.get_logger().info(f"{name} set to {value:g}")
 
     # ------------------------------------------------------------- callbacks
     def on_plan(self, msg: Plan):
@@ -132,21 +169,36 @@ class PlantNode(Node):
 
     def on_trajectory(self, msg: JointTrajectory):
         plan_id = msg.header.frame_id
+        execution = f"{self._id_prefix}{next(self._executions)}"
         try:
+            if self.fault:
+                raise InputError("plant", f"the simulation stopped ({self.fault}); "
+                                          f"nothing is executed until the node restarts")
+            if list(msg.joint_names) != [self.joint_name]:
+                raise InputError("trajectory", f"is for joint(s) {list(msg.joint_names)}, "
+                                               f"this plant's actuated joint is "
+                                               f"{self.joint_name!r}")
+            with self.lock:
+                plan = self.plans.get(plan_id)
+            if plan is not None and plan.resolved.plant != self.scenario.name:
+                raise InputError("trajectory", f"plan {plan_id} was made for "
+                                               f"{plan.resolved.plant!r}, this plant is "
+                                               f"{self.scenario.name!r}")
             samples = samples_from_msg(msg)
             with self.lock:
-                status = self.sim.submit(samples, plan_id)
-                start = self.sim.position
+                status = self.sim.submit(samples, plan_id, (execution, msg.header.stamp))
         except (ValueError, InputError) as exc:
             self.get_logger().error(f"trajectory {plan_id or '(no id)'} refused: {exc}")
+            self.publish_refusal(msg, execution, "refused", str(exc))
             return
-        if samples.positions is not None and abs(samples.positions[0] - start) > 1e-3:
-            self.get_logger().warn(f"trajectory {plan_id} starts at {samples.positions[0]:g}, "
-                                   f"the plant is at {start:g}: executed from here")
-        self.get_logger().info(f"trajectory {plan_id or '(no id)'} of "
+        self.get_logger().info(f"trajectory {plan_id or '(no id)'} ({execution}) of "
                                f"{samples.duration:g} s: {status}")
 
     def on_reset(self, request, response):
+        if self.fault:
+            response.success = False
+            response.message = f"the simulation stopped ({self.fault}); restart the node"
+            return response
         with self.lock:
             dropped = self.sim.reset(self.initial_position)
         response.success = True
@@ -164,9 +216,12 @@ class PlantNode(Node):
         next_pub = 0.0
         warned = False
         try:
-            while self._running and rclpy.ok():
-                target = None if self.rate_factor <= 0 else \
-                    sim0 + (time.monotonic() - wall0) * self.rate_factor
+            while self._running:
+                with self.lock:
+                    if self._pacing_changed:  # a new rate_factor: pace from here
+                        wall0, sim0, self._pacing_changed = time.monotonic(), self.sim.t, False
+                    rate = self.rate_factor
+                target = None if rate <= 0 else sim0 + (time.monotonic() - wall0) * rate
                 budget = time.monotonic() + 0.05
                 while self._running and (self.sim.busy if target is None
                                          else self.sim.t < target):
@@ -174,22 +229,35 @@ class PlantNode(Node):
                         finished = self.sim.step()
                         t, x = self.sim.t, self.sim.x.copy()
                         sways = self.sim.sways() if t >= next_pub - 1e-9 else None
+                        period = self.publish_period
                     for f in finished:
                         self.publish_summary(f)
                     if sways is not None:
                         self.publish_state(t, x, sways)
-                        next_pub = max(next_pub + self.publish_period, t)
+                        next_pub = max(next_pub + period, t)
                     if time.monotonic() > budget:
                         break
-                if target is not None and target - self.sim.t > MAX_LAG * self.rate_factor:
+                if target is not None and target - self.sim.t > MAX_LAG * rate:
                     if not warned:
                         self.get_logger().warn("the simulation cannot keep up with "
-                                               f"{self.rate_factor:g}x real time")
+                                               f"{rate:g}x real time")
                         warned = True
                     wall0, sim0 = time.monotonic(), self.sim.t
                 time.sleep(0.0 if target is None and self.sim.busy else 0.002)
-        except Exception as exc:  # noqa: BLE001 - report, keep the node alive and visible
-            self.get_logger().fatal(f"simulation stopped: {exc!r}")
+        except Exception as exc:  # noqa: BLE001 - refuse everything from now on, visibly
+            if not self._running or not rclpy.ok():
+                return  # shutting down: the publishers' context is gone, not a fault
+            self.fault = f"{type(exc).__name__}: {exc}"
+            self.get_logger().fatal(f"simulation stopped: {self.fault}; every trajectory "
+                                    f"and reset is refused until the node restarts")
+            with self.lock:
+                lost = ([self.sim.active] if self.sim.active else []) + list(self.sim.queue)
+            for move in lost:
+                try:
+                    self.publish_refusal(None, move.tag[0], "failed", self.fault,
+                                         plan_id=move.plan_id, stamp=move.tag[1])
+                except Exception:  # noqa: BLE001 - the fault is logged already
+                    pass
 
     def publish_state(self, t, x, sways):
         stamp = self.stamp(t)
@@ -208,6 +276,29 @@ class PlantNode(Node):
         js.velocity = [float(x[j]) for _, _, j in self.coordinates]
         self.state_pub.publish(js)
 
+    def _summary(self, plan_id, execution, trajectory_stamp, status, message=""):
+        msg = MoveSummary()
+        msg.header.stamp = self.stamp(self.sim.t)
+        msg.plan_id = plan_id
+        msg.execution_id = execution
+        if trajectory_stamp is not None:
+            msg.trajectory_stamp = trajectory_stamp
+        msg.status, msg.message = status, message
+        msg.plant = self.scenario.name
+        msg.parameter_names = list(self.params)
+        msg.parameter_values = [float(v) for v in self.params.values()]
+        return msg
+
+    def publish_refusal(self, traj, execution, status, why, plan_id=None, stamp=None):
+        """A summary saying the trajectory was not executed (``refused``) or its move was
+        lost (``failed``), and why: the sender sees it on the summary topic."""
+        if traj is not None:
+            plan_id, stamp = traj.header.frame_id, traj.header.stamp
+        msg = self._summary(plan_id, execution, stamp, status, why)
+        msg.transient_peak_sway = msg.transient_rms_sway = msg.residual_peak_sway = \
+            float("nan")
+        self.summary_pub.publish(msg)
+
     def publish_summary(self, done: FinishedMove):
         with self.lock:
             plan = self.plans.get(done.plan_id)
@@ -216,12 +307,9 @@ class PlantNode(Node):
             else self.plant.cost_sway
         f = done.figures[sway]
         unit = self.plant.sways[sway].unit
-        msg = MoveSummary()
+        execution, trajectory_stamp = done.tag
+        msg = self._summary(done.plan_id, execution, trajectory_stamp, "done")
         msg.header.stamp = self.stamp(f.start + f.duration + f.window)
-        msg.plan_id = done.plan_id
-        msg.plant = self.scenario.name
-        msg.parameter_names = list(self.params)
-        msg.parameter_values = [float(v) for v in self.params.values()]
         msg.sway_name, msg.sway_unit = sway, unit
         msg.start_time, msg.duration, msg.residual_window = f.start, f.duration, f.window
         msg.transient_peak_sway = f.transient_peak
@@ -238,9 +326,9 @@ class PlantNode(Node):
                     f"{plan.predicted_worst_residual_sway:.3g})")
         self.summary_pub.publish(msg)
         self.get_logger().info(
-            f"move {done.plan_id or '(no id)'} done: {sway} sway transient peak "
-            f"{f.transient_peak:.4g} {unit}, RMS {f.transient_rms:.4g} {unit}, residual peak "
-            f"{f.residual_peak:.4g} {unit} over {f.window:g} s{note}")
+            f"move {done.plan_id or '(no id)'} ({execution}) done: {sway} sway transient "
+            f"peak {f.transient_peak:.4g} {unit}, RMS {f.transient_rms:.4g} {unit}, "
+            f"residual peak {f.residual_peak:.4g} {unit} over {f.window:g} s{note}")
 
     def stop(self):
         self._running = False

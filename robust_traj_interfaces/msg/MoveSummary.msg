@@ -1,6 +1,12 @@
-# What a plant measured for one executed move, published when its residual window ends.
+# What a plant did with one trajectory it received: the figures it measured for an executed
+# move (published when its residual window ends), or why it did not execute it.
 std_msgs/Header header
 string plan_id                  # the trajectory's header.frame_id ("" if it had none)
+string execution_id             # unique per trajectory this plant received
+builtin_interfaces/Time trajectory_stamp  # the trajectory's header.stamp, as received
+string status                   # "done": executed and measured; "refused": not executed;
+                                # "failed": the plant's simulation stopped during the move
+string message                  # why, when not "done"
 string plant
 string[] parameter_names        # the simulated plant's parameters
 float64[] parameter_values
