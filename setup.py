@@ -18,6 +18,14 @@ setup(
         (f"share/{PACKAGE}/launch", glob("launch/*.launch.py")),
     ],
     install_requires=["setuptools", "numpy", "scipy", "casadi", "PyYAML"],
+    # optional features (without them the command says which extra it needs, exit 2);
+    # package.xml declares the same as rosdep keys
+    extras_require={
+        "bags": ["rosbags"],            # analyze-bag (and bag_recorder on the PyPI ROS)
+        "plot": ["matplotlib"],         # analyze-bag --plot, compare/sweep --out, the demo
+        "blas": ["threadpoolctl"],      # BLAS held to one thread during a solve
+        "all": ["rosbags", "matplotlib", "threadpoolctl"],
+    },
     zip_safe=True,
     maintainer="robust_traj developers",
     maintainer_email="robust-traj@example.invalid",

@@ -22,7 +22,7 @@ import sys
 
 import numpy as np
 
-from .errors import InputError, RobustTrajError
+from .errors import InputError, MissingDependencyError, RobustTrajError, require
 
 
 def _parse_set(items):
@@ -129,6 +129,8 @@ def _print_summary(out):
 
 
 def cmd_compare(args) -> int:
+    if args.out:
+        require("matplotlib", "compare --out (its figures)")
     from .evaluation.compare import Comparison
     cmp = Comparison(args.case, points=args.points).run()
     rows = cmp.rows()
@@ -152,6 +154,8 @@ def cmd_compare(args) -> int:
 
 
 def cmd_sweep(args) -> int:
+    if args.out:
+        require("matplotlib", "sweep --out (its figure)")
     from .evaluation.sweeps import run_sweep, write_outputs
     res = run_sweep(args.case, args.profile, grid=args.grid or (),
                     montecarlo=args.monte_carlo or 0, spread=args.spread or (),
@@ -263,6 +267,9 @@ def main(argv=None) -> int:
     except InputError as exc:
         if getattr(args, "json", False):
             print(json.dumps({"success": False, "message": str(exc), "field": exc.field}))
+        print(f"robust-traj: error: {exc}", file=sys.stderr)
+        return 2
+    except MissingDependencyError as exc:
         print(f"robust-traj: error: {exc}", file=sys.stderr)
         return 2
     except RobustTrajError as exc:

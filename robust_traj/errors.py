@@ -20,6 +20,31 @@ class PlanningError(RobustTrajError):
     """The planner could not produce a verified plan (never a valid-looking trajectory)."""
 
 
+class MissingDependencyError(RobustTrajError):
+    """An optional package that a feature needs is not installed (the command exits 2);
+    the message names the pip extra and the rosdep key that install it."""
+
+
+# optional package -> (pip extra of setup.py, rosdep key of package.xml)
+OPTIONAL_PACKAGES = {"rosbags": ("bags", "python3-rosbags-pip"),
+                     "matplotlib": ("plot", "python3-matplotlib")}
+
+
+def require(module: str, what: str):
+    """Import the optional package ``module`` for ``what`` (a command or feature) and
+    return it; MissingDependencyError, one line, when it cannot be imported."""
+    import importlib
+    try:
+        return importlib.import_module(module)
+    except ImportError as exc:
+        extra, key = OPTIONAL_PACKAGES[module]
+        why = "" if getattr(exc, "name", None) == module else f" ({exc})"
+        raise MissingDependencyError(
+            f"{what} needs {module}, which is not installed{why}: pip install {module}, or "
+            f"the pip extra {extra} (pip install '.[{extra}]' in the source folder; on a "
+            f"ROS install rosdep's key {key})") from None
+
+
 def check_number(field: str, value, positive=False, nonnegative=False, what="") -> float:
     """``value`` as a finite float, else InputError naming ``field`` (``what`` describes
     it in the message): the one input check of numbers used everywhere."""

@@ -8,7 +8,8 @@ import numpy as np
 
 
 def _plt():
-    import matplotlib
+    from ..errors import require
+    matplotlib = require("matplotlib", "the figures")
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
     return plt
