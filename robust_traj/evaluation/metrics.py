@@ -20,6 +20,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
+from scipy.integrate import trapezoid  # np.trapezoid is numpy >= 2 only (Ubuntu 24.04: 1.26)
 from scipy.optimize import minimize_scalar
 
 from ..errors import InputError, check_number
@@ -92,7 +93,7 @@ def sampled_peak_rms(t, x):
     if len(t) < 2:
         raise InputError("samples", "at least two samples are needed")
     return float(np.max(np.abs(x))), \
-        math.sqrt(float(np.trapezoid(x**2, t)) / (t[-1] - t[0]))
+        math.sqrt(float(trapezoid(x**2, t)) / (t[-1] - t[0]))
 
 
 def actual_input_metrics(t, a, v, tau, tf) -> dict:
