@@ -60,11 +60,20 @@ def _exact(s):
     return np.column_stack([np.sin(W * s) + s, W * np.cos(W * s) + 1, s])
 
 
+# The interpolant's error between the nodes, max |y(s) - exact| on 2001 points, is
+# measured at 2.1e-4 (W/n)^6 for MIRK6's quintic and 0.0215 (W/n)^4 for
+# Hermite-Simpson's cubic on n = 16, 32, 64; the bounds leave a factor of about 5.
+# Plain linear interpolation of the same nodes (0.40 at n = 16) fails them by four
+# orders of magnitude (MIRK6) or 30 times (Hermite-Simpson), and the cubic Hermite
+# interpolant through MIRK6's nodes (2.9e-3 at n = 16) fails the quintic's bound.
+INTERPOLANT_BOUND = {"mirk6": 1e-3, "hermite-simpson": 0.1}
+
+
 @pytest.mark.parametrize("scheme,order", [("mirk6", 6), ("hermite-simpson", 4)])
 def test_empirical_order_on_a_problem_with_known_solution(scheme, order):
     solver, bc = _known_solution_problem(scheme)
     P = np.zeros(1)
-    errs, est = [], []
+    errs, est, between = [], [], []
     ns = (16, 32, 64)
     for n in ns:
         s = np.linspace(0, 1, n + 1)
@@ -75,10 +84,12 @@ def test_empirical_order_on_a_problem_with_known_solution(scheme, order):
         est.append(np.max(solver.errors(s, Y, P, F, G)))  # (scaled: ratios only)
         # the interpolant between the nodes is as accurate as the nodes' order allows
         fine = np.linspace(0, 1, 2001)
-        between = np.max(np.abs(solver.interpolant(s, Y, F, G)(fine) - _exact(fine)))
-        assert between < 50 * (W / n) ** (order - 2)
+        between.append(np.max(np.abs(solver.interpolant(s, Y, F, G)(fine) - _exact(fine))))
+        assert between[-1] <= INTERPOLANT_BOUND[scheme] * (W / n) ** order, (n, between[-1])
     p = np.log2(np.array(errs[:-1]) / np.array(errs[1:]))
     assert np.all(np.abs(p - order) < 0.3), p
+    p_between = np.log2(np.array(between[:-1]) / np.array(between[1:]))
+    assert np.all(np.abs(p_between - order) < 0.3), p_between
     q = np.log2(np.array(est[:-1]) / np.array(est[1:]))  # the estimate's decay: order - 1
     assert np.all(np.abs(q - (order - 1)) < 0.4), q
 
