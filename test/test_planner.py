@@ -157,14 +157,17 @@ def test_failed_solve_returns_no_trajectory(planner):
 
 
 def test_paper_cost_form_is_reported_as_a_failure_not_a_plan(planner):
-    """beta*exp((gamma*s)^2) with gamma = 500 is about e^49 at 14 mm (DESIGN.md)."""
+    """beta*exp((gamma*s)^2) with gamma = 500 is about e^49 at 14 mm (DESIGN.md): the
+    solve fails (the continuation in beta stalls, in about 3 s) and says so, with no
+    trajectory, well before the time limit."""
     c = Crane()
     plan = planner.plan(c, **CRANE, robust=("L1",), beta=20.0, cost_form="paper",
                         time_limit=20.0)
-    if plan.success:  # should it ever converge, it must still be a real plan
-        assert residual(c, plan, 3.0) * 1e3 < 1e-3
-    else:
-        assert plan.v is None and plan.message
+    assert not plan.success
+    assert plan.message.startswith("the TPBVP solve failed")
+    assert "time limit" not in plan.message
+    assert plan.v is None and plan.t is None
+    assert len(plan.continuation) > 1  # continuation in beta was tried
 
 
 def test_result_api(plans):
@@ -176,7 +179,14 @@ def test_result_api(plans):
     assert abs(x[-1, plant.velocity_index]) < 1e-9
     assert plan.sensitivities["L1"].shape == plan.states.shape
     assert plan.reference(-1.0) == 0.0 and plan.reference(plan.duration + 1) == 0.0
-    # v is consistent with the lagged acceleration state: a' = (v - a)/tau
+    # v is consistent with the lagged acceleration state, a' = (v - a)/tau, between the
+    # nodes as well (measured 5e-8 of max |a'| on this grid)
+    tau = plan.parameters["tau"]
+    tt = np.linspace(0.0, plan.duration, 30001)
+    a = plan.at_time(tt)["x"][:, plant.input_index]
+    da = plan._state_spline.derivative()(tt)[:, plant.input_index]
+    lag = (plan.reference(tt) - a) / tau
+    assert np.max(np.abs(da - lag)) <= 1e-6 * np.max(np.abs(da))
     assert plan.summary()["success"] is True
 
 
@@ -195,7 +205,9 @@ def test_warm_start_converges_in_fewer_iterations(planner, plans):
     warm = planner.plan(c, {"L1": 0.48}, **CRANE, robust=("L1",), warm_start=base)
     cold = planner.plan(c, {"L1": 0.48}, **CRANE, robust=("L1",))
     assert warm.success and cold.success
-    assert warm.newton_iterations <= cold.newton_iterations
+    # measured: 2 Newton iterations on the converged mesh against 3 and a refinement
+    assert warm.newton_iterations < cold.newton_iterations
+    assert warm.refinements <= cold.refinements
     assert warm.cost == pytest.approx(cold.cost, rel=1e-6)
 
 
