@@ -5,7 +5,7 @@ STAMP := $(VENV)/.installed
 # Every ROS process started from here stays on this machine (DDS discovery on loopback).
 export ROS_AUTOMATIC_DISCOVERY_RANGE := LOCALHOST
 
-.PHONY: venv demo test test-all bench clean
+.PHONY: venv demo test test-all test-compat bench clean
 
 IFACE := $(VENV)/.interfaces
 IFACE_SRC := $(wildcard robust_traj_interfaces/*.txt robust_traj_interfaces/*.xml \
@@ -33,10 +33,24 @@ test: venv
 test-all: venv
 	$(PY) -m pytest -q -m "slow or not slow"
 
+# The ROS-free tests on Ubuntu 24.04's apt versions of numpy, scipy, matplotlib and PyYAML
+# (requirements-ubuntu2404.txt), in a venv of their own without ROS.
+COMPAT_VENV := .venv-compat
+COMPAT_STAMP := $(COMPAT_VENV)/.installed
+
+$(COMPAT_STAMP): requirements-ubuntu2404.txt setup.py setup.cfg
+	test -x $(COMPAT_VENV)/bin/python || python3 -m venv $(COMPAT_VENV)
+	$(COMPAT_VENV)/bin/python -m pip install -q --disable-pip-version-check -r requirements-ubuntu2404.txt
+	$(COMPAT_VENV)/bin/python -m pip install -q --disable-pip-version-check --no-deps -e .
+	touch $(COMPAT_STAMP)
+
+test-compat: $(COMPAT_STAMP)
+	$(COMPAT_VENV)/bin/python -m pytest -q -m "not slow and not ros"
+
 bench: venv
 	$(PY) bench/planner.py
 	$(PY) bench/service.py
 	$(PY) bench/point_spacing.py
 
 clean:
-	rm -rf $(VENV) build install log demo_output
+	rm -rf $(VENV) $(COMPAT_VENV) build install log demo_output
