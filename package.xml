@@ -22,7 +22,10 @@
   <exec_depend>python3-scipy</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
   <exec_depend>python3-matplotlib</exec_depend>
-  <!-- casadi is not an apt/rosdep package: install it with pip (see README) -->
+  <!-- pip installs by rosdep (README: a venv, or PIP_BREAK_SYSTEM_PACKAGES on Ubuntu 24.04) -->
+  <exec_depend>casadi-pip</exec_depend>
+  <exec_depend>python3-rosbags-pip</exec_depend>
+  <!-- optional, no rosdep key: threadpoolctl (pip extra "blas"; apt python3-threadpoolctl) -->
 
   <test_depend>python3-pytest</test_depend>
 

@@ -101,3 +101,26 @@ def test_scenario_file_of_the_same_form(tmp_path):
 def test_argparse_errors_exit_2():
     proc = run("plan", "crane", "--beta", "lots")
     assert proc.returncode == 2
+
+
+@pytest.mark.parametrize("missing, args, extra", [
+    ("rosbags", ["analyze-bag", "run1"], "bags"),
+    ("matplotlib", ["analyze-bag", "run1", "--plot", "sway.png"], "plot"),
+    ("matplotlib", ["compare", "crane", "--out", "OUT"], "plot"),
+    ("matplotlib", ["sweep", "crane", "--grid", "L1=0.4:0.5:2", "--out", "OUT"], "plot"),
+])
+def test_missing_optional_package_is_one_line_naming_the_extra(tmp_path, missing, args, extra):
+    """A pip install without the extra (the package made unimportable here): one error
+    line that names the package and the pip extra, exit 2, before any work is done."""
+    out = tmp_path / "out"
+    args = [str(out) if a == "OUT" else a for a in args]
+    code = (f"import sys; sys.modules[{missing!r}] = None\n"
+            "from robust_traj.cli import main\nsys.exit(main(sys.argv[1:]))")
+    env = dict(os.environ, PYTHONPATH=str(ROOT))
+    proc = subprocess.run([sys.executable, "-c", code, *args], capture_output=True,
+                          text=True, timeout=120, env=env, cwd=tmp_path)
+    assert proc.returncode == 2, proc.stderr
+    lines = proc.stderr.strip().splitlines()
+    assert len(lines) == 1 and "Traceback" not in proc.stderr, proc.stderr
+    assert missing in lines[0] and f"'.[{extra}]'" in lines[0], lines[0]
+    assert not out.exists() and not proc.stdout
