@@ -60,11 +60,9 @@ def test_round_trip(ros_system, plant, robust):
     assert math.isfinite(res.predicted_peak_sway) and res.predicted_peak_sway > 0
     # nominal residual: below 1e-3 mm (crane, beam), 1e-6 rad (joint)
     assert res.predicted_residual_sway < 1e-6
-    if robust:
-        assert len(res.perturbed_residual_sway) == 2
-        assert res.predicted_worst_residual_sway == max(res.perturbed_residual_sway)
-    else:
-        assert res.predicted_worst_residual_sway == res.predicted_residual_sway
+    # robust or not, the predictions with the scenario's uncertain parameter at -+20 %
+    assert list(res.perturbation_labels) == [f"{ROBUST[plant][0]}*{f}" for f in (0.8, 1.2)]
+    assert res.predicted_worst_residual_sway == max(res.perturbed_residual_sway)
     # the plan is published on the latched plan topic with the same id
     plan = spin_until(ros_system.node, lambda: next(
         (p for p in ros_system.plans if p.plan_id == res.plan_id), None), 10)
@@ -256,6 +254,9 @@ def test_plant_refuses_a_malformed_trajectory_and_keeps_running(ros_system):
     ros_system.trajectory_pub.publish(bad)
     assert spin_until(ros_system.node, lambda: "malformed-1 refused" in
                       ros_system.plant.output(), 15), ros_system.plant.output()
+    refusal = spin_until(ros_system.node, lambda: next(
+        (m for m in ros_system.summaries if m.plan_id == "malformed-1"), None), 15)
+    assert refusal.status == "refused" and "at least two points" in refusal.message
     assert ros_system.plant.alive()
 
 
@@ -265,7 +266,16 @@ def test_plant_refuses_a_malformed_trajectory_and_keeps_running(ros_system):
     ("plant_node", ["-p", "rate_factor:=-1.0"], "rate_factor"),
     ("plant_node", ["-p", "plant:=no_such_plant"], "no_such_plant"),
     ("planner_node", ["-p", "joint_names:=['crane']"], "joint_names"),
-], ids=["publish_rate", "step", "rate_factor", "plant", "joint_names"])
+    ("planner_node", ["-p", "plan_history:=0"], "plan_history: must be >= 1"),
+    ("planner_node", ["-p", "tolerance:=0"], "tolerance: must be > 0"),
+    ("planner_node", ["-p", "time_limit:=abc"], "time_limit"),
+    ("plant_node", ["-p", "start_tolerance:=0"], "start_tolerance: must be > 0"),
+    ("plant_node", ["-p", "queue_size:=0"], "queue_size: must be >= 1"),
+    ("bag_recorder", ["-p", "drain_time:=0"], "drain_time: must be > 0"),
+    ("bag_recorder", ["-p", "storage:=zip"], "storage: must be one of mcap, sqlite3"),
+], ids=["publish_rate", "step", "rate_factor", "plant", "joint_names", "plan_history",
+        "tolerance", "time_limit", "start_tolerance", "queue_size", "drain_time",
+        "storage"])
 def test_node_with_unusable_parameters_exits_2_with_one_line(tmp_path, executable, params,
                                                              named):
     """A node whose parameters cannot work says which one, without a traceback, and exits
