@@ -26,6 +26,11 @@ def rows_by(cmp, metric):
 @pytest.mark.parametrize("label", ["NZV, harmonic", "NZV, poly5", "ZVD, harmonic",
                                    "ZVD, poly5"])
 def test_crane_table2_shaper_rows_in_the_papers_measure(crane, label):
+    """The shaper rows of Table 2 in the 'paper' sway measure.  Partly a calibration:
+    that measure (L1 sin th1 + L2 sin th2, th2 relative, the planning model's L1 kept
+    when the plant's is perturbed, residual window 3-6 s) was chosen because it is the
+    reading that reproduces this table (DESIGN.md section 3); the shapers themselves
+    come from the paper's stated parameters, with nothing fitted."""
     row = rows_by(crane, "paper")[label]
     peak, rms, _, perturbed = PAPER["crane"]["table_s"][label]
     assert row["transient_peak_mm"] == pytest.approx(peak, rel=0.02)
@@ -137,8 +142,14 @@ def test_monte_carlo_is_seeded():
     assert np.all(np.abs(a.samples / [1, 1, 1] - 1) <= 0.1)
 
 
-@pytest.mark.slow
 def test_beam_table(planner):
+    """The default (consistent-forcing) beam comparison: the shaped rows' peak
+    reference acceleration against Table 3 and the TPBVP rows' residual with m_p + 50 %
+    at most half the NZV/harmonic row's.  Runs by default (it was marked slow): 7-9 s
+    of CPU with the compiled problems cached (up to 17 s of wall time on a loaded
+    two-core machine); the beam's robust problem is compiled by other beam tests anyway.  The shaped v_max depends only on the shapers'
+    delays, i.e. on the model's frequencies, which rho = 3500 kg/m^3 was fitted to
+    (calibration: see test_beam_frequencies_calibrated_by_rho_3500)."""
     cmp = Comparison("beam", planner=planner, points=2).run()
     r = {row["profile"]: row for row in cmp.rows()}
     assert len(r) == 7
@@ -149,11 +160,14 @@ def test_beam_table(planner):
             "residual_peak_perturbed_mm"]
 
 
-def test_beam_paper_forcing_reproduces_table4_transients(planner):
-    """With the paper's reduced forcing on one element (case ``beam-paper``) the
-    transient sway matches Table 4: TPBVP rows within 1 %, shapers within 5 % (the
-    physically consistent model gives 1.2x in every row); the TPBVP's actual peak
-    accelerations match the paper's y'' max within 1 %."""
+def test_calibration_clamped_forcing_fitted_to_table4_transients(planner):
+    """Calibration, not validation: the reduced ("clamped") forcing of case
+    ``beam-paper`` was chosen because it reproduces the paper's Table 4 (a numerical
+    probe found that the paper's 1.22x smaller transients come from it), on the density
+    rho = 3500 fitted to the paper's frequencies; this checks that the fit still holds.
+    With it, on one element, the transient sway matches Table 4: TPBVP rows within 1 %,
+    shapers within 5 % (the physically consistent model gives 1.2x in every row); the
+    TPBVP's actual peak accelerations match the paper's y'' max within 1 %."""
     from robust_traj.evaluation.compare import PAPER
     cmp = Comparison("beam-paper", planner=planner, points=2).run()
     rows = {row["profile"]: row for row in cmp.rows()}
@@ -170,7 +184,9 @@ def test_shaped_rms_over_tf_plus_tc_is_the_papers(crane):
     """The paper's RMS of the shaped references (Table 1) is the integral averaged over
     tf + Tc (a full-length convolution), not over tf: three of the four rows within 0.7 %
     or the printed rounding for v, and both poly5 rows for the jerk (NZV, harmonic is
-    5.6 % off: unexplained)."""
+    5.6 % off: unexplained).  The convention is inferred from these rows (the reading
+    that fits them), so agreement here is a consistency check, not an independent
+    validation."""
     from robust_traj.evaluation.compare import PAPER
     table = PAPER["crane"]["table_a"]
     rows = {r["profile"]: r for r in crane.rows() if r["metric"] == "paper"}
@@ -183,10 +199,13 @@ def test_shaped_rms_over_tf_plus_tc_is_the_papers(crane):
     assert rows["TPBVP, beta=0"]["v_rms_conv"] is None
 
 
-def test_crane_paper_case_reproduces_the_tpbvp_rows(planner):
-    """crane-paper: the TPBVP rows solved smooth with the jerk weight 0.28^2 (fitted)
-    reproduce Tables 1-2: v max, v RMS, jerk RMS, transient peak and RMS (paper measure)
-    within 4 %, the residual with L1 + 20 % within 6 % (it is 2-5 % low in every row)."""
+def test_calibration_smooth_time_0_28_fitted_to_crane_tpbvp_rows(planner):
+    """Calibration, not validation: case crane-paper solves the TPBVP rows smooth with
+    smooth_time = 0.28 s (jerk weight 0.28^2), a value fitted to these very rows of the
+    paper's Tables 1-2 (the paper states no such weight; docs/reproduction.md); this
+    checks that the fit still holds.  With it the rows reproduce v max, v RMS, jerk RMS,
+    transient peak and RMS (paper measure) within 4 %, the residual with L1 + 20 % within
+    6 % (it is 2-5 % low in every row)."""
     from robust_traj.evaluation.compare import PAPER
     cmp = Comparison("crane-paper", planner=planner, points=2).run()
     ta, ts = PAPER["crane"]["table_a"], PAPER["crane"]["table_s"]

@@ -16,7 +16,12 @@ def test_crane_linearised_frequencies():
     assert w[1] == pytest.approx(9.017, abs=0.002)
 
 
-def test_beam_frequencies_one_and_two_elements():
+def test_beam_frequencies_calibrated_by_rho_3500():
+    """Calibration, not validation: the default density rho = 3500 kg/m^3 (textbook
+    aluminium is 2700) was chosen so that one element gives the paper's 1.53 / 14.34 Hz.
+    Only E/rho matters and it scales every frequency alike, so the fit sets the first
+    frequency; the second, the two-element upper modes (the paper's 33.2 and 87.7 Hz)
+    and the refinement bound follow from the model."""
     f1 = Beam(1).frequencies_hz()
     assert f1[0] == pytest.approx(1.534, abs=0.002)
     assert f1[1] == pytest.approx(14.34, abs=0.02)
