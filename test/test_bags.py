@@ -73,9 +73,11 @@ def sway_raw(ns, s, x):
     return TS.serialize_cdr(msg, SWAY_T)
 
 
-def summary_raw(start_ns, plan_id="synthetic-1"):
+def summary_raw(start_ns, plan_id="synthetic-1", status="done", execution="plant-1"):
     msg = TS.types[SUMMARY_T](
-        header=header(start_ns + int((T_MOVE + W) * 1e9)), plan_id=plan_id, plant="crane",
+        header=header(start_ns + int((T_MOVE + W) * 1e9)), plan_id=plan_id,
+        execution_id=execution, trajectory_stamp=stamp(0), status=status,
+        message="" if status == "done" else "refused: for another joint", plant="crane",
         parameter_names=[], parameter_values=np.array([], float), sway_name="physical",
         sway_unit="m", start_time=0.0, duration=T_MOVE, residual_window=W,
         transient_peak_sway=A, transient_rms_sway=A / math.sqrt(2), residual_peak_sway=A,
@@ -159,6 +161,23 @@ def test_synthetic_signal_figures_by_hand(tmp_path, storage):
     check_synthetic(analyze_bag(bag, settle=0.005)["moves"][0], settle_time=0.694)
     # a 1 s window ends at 20 exp(-2) = 2.7 mm > 1 mm: not settled within it
     check_synthetic(analyze_bag(bag, window=1.0)["moves"][0], settle_time=None)
+
+
+def test_only_moves_made_in_the_recording_are_reported(tmp_path):
+    """A new bag gets the latched summary of a move made before it started, and a
+    refusal is a summary too: neither is a move of the recording (both are counted)."""
+    def earlier_and_refused(w):
+        c = w.add_connection("/move_summary", SUMMARY_T, typestore=TS)
+        w.write(c, BASE_NS + 100, summary_raw(BASE_NS - 40 * 10**9, "earlier-1",
+                                              execution="plant-0"))
+        w.write(c, BASE_NS + 2 * 10**9, summary_raw(BASE_NS + 10**9, "wrong-plant",
+                                                    status="refused", execution="plant-2"))
+        w.write(c, BASE_NS + 6 * 10**9 + 5000, summary_raw(BASE_NS + 10**9))
+    r = analyze_bag(write_bag(tmp_path / "bag", summary=False, extra=earlier_and_refused))
+    assert [m["plan_id"] for m in r["moves"]] == ["synthetic-1"]
+    assert r["earlier_summaries"] == 1 and r["refused_summaries"] == 1
+    check_synthetic(r["moves"][0])
+    assert r["span_s"] == pytest.approx(6.499, abs=1e-9)
 
 
 def test_synthetic_moves_found_without_summary(tmp_path):
