@@ -228,6 +228,46 @@ def test_every_parameter_is_described(ros_system):
     assert "[m or rad]" in tol.description and "> 0" in tol.additional_constraints
 
 
+def test_recorder_parameters_are_its_yaml_and_described(tmp_path):
+    """bag_recorder started as a user would with config/recorder.yaml: every declared
+    parameter is in the file, each with a description, all read-only."""
+    import rclpy
+    import yaml
+    from rcl_interfaces.srv import DescribeParameters, ListParameters
+    from rclpy.executors import SingleThreadedExecutor
+    from rclpy.node import Node
+    domain = pick_domain_id()
+    proc = NodeProcess("bag_recorder", ["--params-file", str(CFG / "recorder.yaml"), "-p",
+                                        f"output:={tmp_path / 'bag'}"], ros_env(domain),
+                       tmp_path / "rec.log")
+    ctx = rclpy.Context()
+    rclpy.init(context=ctx, domain_id=domain)
+    node = Node("param_probe", context=ctx)
+    executor = SingleThreadedExecutor(context=ctx)
+    executor.add_node(node)
+    try:
+        lister = node.create_client(ListParameters, "/bag_recorder/list_parameters")
+        assert lister.wait_for_service(timeout_sec=20), proc.output()
+        fut = lister.call_async(ListParameters.Request())
+        executor.spin_until_future_complete(fut, timeout_sec=20)
+        names = set(fut.result().result.names) - {"use_sim_time",
+                                                  "start_type_description_service"}
+        describer = node.create_client(DescribeParameters,
+                                       "/bag_recorder/describe_parameters")
+        fut = describer.call_async(DescribeParameters.Request(names=sorted(names)))
+        executor.spin_until_future_complete(fut, timeout_sec=20)
+        descriptors = fut.result().descriptors
+    finally:
+        executor.shutdown()
+        node.destroy_node()
+        rclpy.shutdown(context=ctx)
+        code = proc.stop()
+    assert code == 0, proc.log_path.read_text()
+    in_yaml = yaml.safe_load((CFG / "recorder.yaml").read_text())["bag_recorder"]
+    assert names == set(in_yaml["ros__parameters"])
+    assert all(d.read_only and len(d.description) > 10 for d in descriptors)
+
+
 # ------------------------------------------------------------------ start-up values
 @pytest.mark.parametrize("executable, params, check", [
     ("plant_node", ["-p", "rate_factor:=0", "-p", "residual_window:=3",
