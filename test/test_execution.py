@@ -5,6 +5,7 @@ import re
 
 import numpy as np
 import pytest
+from scipy.integrate import trapezoid
 
 from robust_traj.errors import InputError
 from robust_traj.evaluation.move_monitor import MoveMonitor
@@ -286,7 +287,7 @@ def test_shaped_baseline_through_the_service_body(planner):
     ref = shaped_profile("poly5", "ZVD", linearised_modes(plant, p0), 0.3, 3.0)
     # effort: 1/2 int v^2 on a fine trapezoid grid
     tt = np.linspace(0.0, 3.0, 300001)
-    assert zvd.plan.effort == pytest.approx(0.5 * np.trapezoid(ref.accel(tt) ** 2, tt),
+    assert zvd.plan.effort == pytest.approx(0.5 * trapezoid(ref.accel(tt) ** 2, tt),
                                             rel=1e-6)
     p1 = plant.parameter_vector(dict(sc.parameters, L1=0.47 * 1.2))
     for pv, key, figure, rel in ((p0, "transient_peak", zvd.predicted_peak, 2e-3),
