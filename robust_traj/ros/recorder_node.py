@@ -24,16 +24,15 @@ move_summary, relative to the node's namespace), ``depth``, ``drain_time``.
 from __future__ import annotations
 
 import importlib
-import signal
 import threading
 import time
 from pathlib import Path
 
-import rclpy
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.qos import (DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy)
-from rclpy.signals import SignalHandlerOptions
+
+from .spin import run_node
 
 DEFAULT_TOPICS = ["plans", "sway", "joint_states", "move_summary"]
 INFINITE = (2147483647, 4294967295)  # rosbag2's "infinite" duration
@@ -166,38 +165,24 @@ class RecorderNode(Node):
                                + ", ".join(f"{t}: {n}" for t, n in self.counts.items()) + ")")
 
 
+def _drain(node, executor):
+    """After the stop signal: no more discovery; take what is still queued until nothing
+    arrives for ``drain_time`` s (at most 5 s)."""
+    node.timer.cancel()
+    end = time.monotonic() + 5.0
+    last, quiet_since = node.received, time.monotonic()
+    while time.monotonic() < end and time.monotonic() - quiet_since < node.drain_time:
+        executor.spin_once(timeout_sec=0.02)
+        if node.received != last:
+            last, quiet_since = node.received, time.monotonic()
+
+
 def main(args=None):
-    # our own SIGINT/SIGTERM handling: drain the queues and close the bag before shutdown
-    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
-    stop = threading.Event()
-    for sig in (signal.SIGINT, signal.SIGTERM):
-        signal.signal(sig, lambda *_: stop.set())
-    node = None
-    code = 0
-    try:
-        node = RecorderNode()
-        executor = SingleThreadedExecutor()
-        executor.add_node(node)
-        while not stop.is_set() and rclpy.ok():
-            executor.spin_once(timeout_sec=0.1)
-        # drain: take what is still queued until nothing arrives for drain_time
-        node.timer.cancel()
-        end = time.monotonic() + 5.0
-        last, quiet_since = node.received, time.monotonic()
-        while time.monotonic() < end and time.monotonic() - quiet_since < node.drain_time:
-            executor.spin_once(timeout_sec=0.02)
-            if node.received != last:
-                last, quiet_since = node.received, time.monotonic()
-    except Exception as exc:  # noqa: BLE001 - say why, exit non-zero, still close the bag
-        print(f"bag_recorder: error: {exc}", flush=True)
-        code = 1
-    finally:
-        if node is not None:
-            node.close()
-            node.destroy_node()
-        if rclpy.ok():
-            rclpy.shutdown()
-    return code
+    # run_node's shutdown path (spin.py): a stop signal ends the spin, then the queues are
+    # drained and the bag closed before the node is destroyed and the context shut down
+    return run_node(RecorderNode, args, name="bag_recorder",
+                    executor=lambda node: SingleThreadedExecutor(), drain=_drain,
+                    stop=lambda node: node.close())
 
 
 if __name__ == "__main__":
