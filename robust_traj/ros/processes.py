@@ -35,6 +35,14 @@ class NodeProcess:
         self.log.flush()
         return self.log_path.read_text()
 
+    def send_signal(self, sig=signal.SIGINT) -> None:
+        """``sig`` to the node's process group (as a terminal's Ctrl-C), if it still runs."""
+        if self.alive():
+            try:
+                os.killpg(self.proc.pid, sig)
+            except ProcessLookupError:  # exited meanwhile
+                pass
+
     def stop(self, timeout: float = 10.0) -> int:
         if self.alive():
             os.killpg(self.proc.pid, signal.SIGINT)
