@@ -32,9 +32,19 @@ from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.qos import (DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy)
 
+from ..errors import InputError
+from .parameters import Param, declare_all
 from .spin import run_node
 
 DEFAULT_TOPICS = ["plans", "sway", "joint_states", "move_summary"]
+PARAMETERS = (
+    Param("output", "", "bag directory, must not exist ('': rosbag2_<date>)"),
+    Param("storage", "mcap", "storage plugin", choices=("mcap", "sqlite3")),
+    Param("topics", DEFAULT_TOPICS, "topics to record, relative to the node's namespace"),
+    Param("depth", 20000, "history of best-effort subscriptions (samples)", low=1),
+    Param("drain_time", 0.3, "at stop, take what is still queued until nothing arrived "
+          "for this long (at most 5 s)", "s", low=0.0, low_open=True),
+)
 INFINITE = (2147483647, 4294967295)  # rosbag2's "infinite" duration
 
 
@@ -69,36 +79,30 @@ def message_class(msgtype: str):
 class RecorderNode(Node):
     def __init__(self, **kwargs):
         super().__init__("bag_recorder", **kwargs)
-        d = self.declare_parameter
-        d("output", "")
-        d("storage", "mcap")
-        d("topics", DEFAULT_TOPICS)
-        d("depth", 20000)
-        d("drain_time", 0.3)
-        gp = lambda n: self.get_parameter(n).value  # noqa: E731
+        p = declare_all(self, PARAMETERS)
         from rosbags.rosbag2 import StoragePlugin, Writer
 
         from ..bag_analysis import make_typestore
-        storage = str(gp("storage")).lower()
         plugins = {"mcap": StoragePlugin.MCAP, "sqlite3": StoragePlugin.SQLITE3}
-        if storage not in plugins:
-            raise ValueError(f"storage must be mcap or sqlite3, got {storage!r}")
-        out = gp("output") or time.strftime("rosbag2_%Y_%m_%d-%H_%M_%S")
+        out = p["output"] or time.strftime("rosbag2_%Y_%m_%d-%H_%M_%S")
         self.path = Path(out)
-        self.depth = int(gp("depth"))
-        self.drain_time = float(gp("drain_time"))
+        if self.path.exists():
+            raise InputError("output", f"{self.path} exists already (a bag is never "
+                                       f"overwritten)")
+        self.depth = p["depth"]
+        self.drain_time = p["drain_time"]
         self.typestore = make_typestore()
-        self.writer = Writer(self.path, version=9, storage_plugin=plugins[storage])
+        self.writer = Writer(self.path, version=9, storage_plugin=plugins[p["storage"]])
         self.writer.open()
         self.lock = threading.Lock()
-        self.pending = {self.resolve_topic_name(t): None for t in gp("topics") if t}
+        self.pending = {self.resolve_topic_name(t): None for t in p["topics"] if t}
         self.counts = {}
         self.received = 0
         self.subscriptions_ = []
         self.closed = False
         self.timer = self.create_timer(0.1, self.discover)
         self.get_logger().info(f"recording {', '.join(self.pending)} to {self.path} "
-                               f"({storage}, rosbag2 version 9)")
+                               f"({p['storage']}, rosbag2 version 9)")
         self.discover()
 
     def discover(self):
