@@ -146,7 +146,7 @@ class Nodes:
         assert "refused" not in plant.output(), self.logs()
         robust = self.request(plant="crane", uncertain_parameters=["L1"], beta=20.0)
         solving = [self.client.call_async(robust) for _ in range(ROBUST_REQUESTS)]
-        self.spin_for(1.0)  # the requests reach the planner's workers; sway is recorded
+        self.spin_for(0.7)  # the requests reach the planner's workers; sway is recorded
         # still busy: the move (3 s + 3 s window at real time) has not ended, no robust
         # answer yet
         assert f"move {res.plan_id} done" not in plant.output(), self.logs()
