@@ -25,7 +25,7 @@ $(IFACE): $(STAMP) $(IFACE_SRC) tools/build_interfaces.sh
 venv: $(STAMP) $(IFACE)
 
 demo: venv
-	$(PY) -m robust_traj.ros.demo --out demo_output
+	$(PY) -m robust_traj.apps.demo --out demo_output
 
 test: venv
 	$(PY) -m pytest -q

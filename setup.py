@@ -33,7 +33,7 @@ setup(
     license="Apache-2.0",
     python_requires=">=3.10",
     entry_points={"console_scripts": [
-        "robust-traj = robust_traj.cli:main",
+        "robust-traj = robust_traj.apps.cli:main",
         "planner_node = robust_traj.ros.planner_node:main",
         "plant_node = robust_traj.ros.plant_node:main",
         "execute_plan = robust_traj.ros.execute_plan:main",

@@ -23,8 +23,9 @@ SPACINGS = (0.001, 0.002, 0.005, 0.01, 0.02)
 
 def main() -> int:
     from robust_traj.planning.planner import Planner
-    from robust_traj.planning.request import MotionRequest, plan_motion
-    from robust_traj.scenarios import load_scenario
+    from robust_traj.service.motion import plan_motion
+    from robust_traj.service.request import MotionRequest
+    from robust_traj.models.scenarios import load_scenario
 
     planner = Planner()
     print(f"{'plan':14} {'spacing':>8} {'points':>7} {'peak vs 1 ms':>13} "

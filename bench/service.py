@@ -5,7 +5,7 @@ In one run: ``planner_node`` is started as a separate process (LOCALHOST discove
 domain id of its own); this process calls ``plan_motion`` for the robust crane plan
 (the default scenario, robust to L1) REPEATS times in a row and takes the median round
 trip (call to response, response deserialised).  As the baseline, the same request is
-answered in this process by ``robust_traj.planning.request.plan_motion`` (solve,
+answered in this process by ``robust_traj.service.motion.plan_motion`` (solve,
 sampling and the re-simulated predictions, exactly what the node runs) REPEATS times,
 median; the node also reports its own ``solve_time`` for that work.  The service's cost
 is the round trip minus the in-process median (the target's definition) and, per call,
@@ -50,7 +50,7 @@ def cpu_model() -> str:
 
 
 def in_process(planner, req, scenarios) -> list:
-    from robust_traj.planning.request import plan_motion
+    from robust_traj.service.motion import plan_motion
     plan_motion(planner, req, scenarios)  # builds and loads the functions
     times = []
     for _ in range(REPEATS):
@@ -86,9 +86,9 @@ def main() -> int:
     from rclpy.serialization import deserialize_message, serialize_message
 
     from robust_traj.planning.planner import Planner
-    from robust_traj.planning.request import MotionRequest
+    from robust_traj.service.request import MotionRequest
     from robust_traj.ros.qos import SERVICE_QOS
-    from robust_traj.scenarios import load_scenario
+    from robust_traj.models.scenarios import load_scenario
     from robust_traj_interfaces.srv import PlanMotion
 
     cases = [("default spacing", 0.0), ("sample_period 0.001", 0.001)]

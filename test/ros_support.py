@@ -51,3 +51,48 @@ def call(node, client, request, timeout: float = 120.0):
     if not future.done():
         raise TimeoutError(f"no answer within {timeout} s")
     return future.result()
+
+
+class ClientNode:
+    """A client node on a context of its own for ``domain_id`` (the session's ros_system
+    keeps the default context), spun by its own executor; a context manager."""
+
+    def __init__(self, domain_id: int, name: str = "probe"):
+        import rclpy
+        from rclpy.executors import SingleThreadedExecutor
+        from rclpy.node import Node
+        self.ctx = rclpy.Context()
+        rclpy.init(context=self.ctx, domain_id=domain_id)
+        self.node = Node(name, context=self.ctx)
+        self.executor = SingleThreadedExecutor(context=self.ctx)
+        self.executor.add_node(self.node)
+
+    def call(self, srv_type, service: str, request, timeout: float = 20.0):
+        """What ``ros2 service call`` does: wait for the service, call it, the answer."""
+        client = self.node.create_client(srv_type, service)
+        if not client.wait_for_service(timeout_sec=timeout):
+            raise TimeoutError(f"no service {service} within {timeout} s")
+        future = client.call_async(request)
+        self.executor.spin_until_future_complete(future, timeout_sec=timeout)
+        if not future.done():
+            raise TimeoutError(f"no answer from {service} within {timeout} s")
+        return future.result()
+
+    def spin(self, predicate, timeout: float):
+        """Spin until ``predicate()`` is true (or ``timeout`` s); its last value."""
+        end = time.monotonic() + timeout
+        while time.monotonic() < end and not predicate():
+            self.executor.spin_once(timeout_sec=0.05)
+        return predicate()
+
+    def close(self):
+        import rclpy
+        self.executor.shutdown()
+        self.node.destroy_node()
+        rclpy.shutdown(context=self.ctx)
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.close()

@@ -15,8 +15,9 @@ import numpy as np
 import pytest
 from rosbags.rosbag2 import StoragePlugin, Writer
 
-from robust_traj import cli
-from robust_traj.bag_analysis import analyze_bag, make_typestore
+from robust_traj.apps import cli
+from robust_traj.bags.analysis import analyze_bag
+from robust_traj.bags.typestore import make_typestore
 
 ROOT = Path(__file__).resolve().parent.parent
 BIN = Path(sys.executable).parent
@@ -580,7 +581,7 @@ def test_demo_bag_residual_is_the_demo_report(tmp_path):
     from ros_support import pick_domain_id, ros_env
     env = ros_env(pick_domain_id())
     out = tmp_path / "demo"
-    p = subprocess.run([sys.executable, "-m", "robust_traj.ros.demo", "--out", str(out)],
+    p = subprocess.run([sys.executable, "-m", "robust_traj.apps.demo", "--out", str(out)],
                        env=env, capture_output=True, text=True, timeout=240, cwd=str(ROOT))
     assert p.returncode == 0, p.stdout + p.stderr
     demo = {m.group(1): m.group(2) for m in re.finditer(

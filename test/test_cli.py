@@ -14,7 +14,7 @@ ROOT = Path(__file__).resolve().parent.parent
 
 def run(*args, timeout=300):
     env = dict(os.environ, PYTHONPATH=str(ROOT))
-    return subprocess.run([sys.executable, "-m", "robust_traj.cli", *args], capture_output=True,
+    return subprocess.run([sys.executable, "-m", "robust_traj.apps.cli", *args], capture_output=True,
                           text=True, timeout=timeout, env=env, cwd=ROOT)
 
 
@@ -115,7 +115,7 @@ def test_missing_optional_package_is_one_line_naming_the_extra(tmp_path, missing
     out = tmp_path / "out"
     args = [str(out) if a == "OUT" else a for a in args]
     code = (f"import sys; sys.modules[{missing!r}] = None\n"
-            "from robust_traj.cli import main\nsys.exit(main(sys.argv[1:]))")
+            "from robust_traj.apps.cli import main\nsys.exit(main(sys.argv[1:]))")
     env = dict(os.environ, PYTHONPATH=str(ROOT))
     proc = subprocess.run([sys.executable, "-c", code, *args], capture_output=True,
                           text=True, timeout=120, env=env, cwd=tmp_path)

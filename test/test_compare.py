@@ -5,10 +5,11 @@ import json
 import numpy as np
 import pytest
 
-from robust_traj.cli import main
-from robust_traj.evaluation.compare import PAPER, Comparison
+from robust_traj.apps.cli import main
+from robust_traj.studies.compare import Comparison
+from robust_traj.studies.paper_values import PAPER
 from robust_traj.models import Beam, Crane, Joint
-from robust_traj.scenarios import load_scenario
+from robust_traj.models.scenarios import load_scenario
 
 REQUIRED = {"profile", "metric", "v_max", "v_rms", "jerk_max", "jerk_rms", "transient_peak_mm",
             "transient_rms_mm", "residual_peak_mm", "residual_peak_perturbed_mm"}
@@ -124,7 +125,7 @@ def test_evaluation_model_and_batch_rhs():
 
 
 def test_sweep_grid_on_two_spawned_workers(tmp_path):
-    from robust_traj.evaluation.sweeps import run_sweep, write_outputs
+    from robust_traj.studies.sweeps import run_sweep, write_outputs
     res = run_sweep("crane", "NZV, harmonic", grid=["L1=0.376:0.564:3"], workers=2,
                     chunk=2, progress=False)
     assert res.samples[:, 0].tolist() == pytest.approx([0.376, 0.47, 0.564])
@@ -135,7 +136,7 @@ def test_sweep_grid_on_two_spawned_workers(tmp_path):
 
 
 def test_monte_carlo_is_seeded():
-    from robust_traj.evaluation.sweeps import run_sweep
+    from robust_traj.studies.sweeps import run_sweep
     a = run_sweep("joint", "nominal", montecarlo=4, seed=3, workers=1, progress=False, dt=0.01)
     b = run_sweep("joint", "nominal", montecarlo=4, seed=3, workers=1, progress=False, dt=0.01)
     assert np.array_equal(a.samples, b.samples) and a.names == ["J1", "J2", "k"]
@@ -168,7 +169,7 @@ def test_calibration_clamped_forcing_fitted_to_table4_transients(planner):
     With it, on one element, the transient sway matches Table 4: TPBVP rows within 1 %,
     shapers within 5 % (the physically consistent model gives 1.2x in every row); the
     TPBVP's actual peak accelerations match the paper's y'' max within 1 %."""
-    from robust_traj.evaluation.compare import PAPER
+    from robust_traj.studies.paper_values import PAPER
     cmp = Comparison("beam-paper", planner=planner, points=2).run()
     rows = {row["profile"]: row for row in cmp.rows()}
     paper_s, paper_a = PAPER["beam"]["table_s"], PAPER["beam"]["table_a"]
@@ -187,7 +188,7 @@ def test_shaped_rms_over_tf_plus_tc_is_the_papers(crane):
     5.6 % off: unexplained).  The convention is inferred from these rows (the reading
     that fits them), so agreement here is a consistency check, not an independent
     validation."""
-    from robust_traj.evaluation.compare import PAPER
+    from robust_traj.studies.paper_values import PAPER
     table = PAPER["crane"]["table_a"]
     rows = {r["profile"]: r for r in crane.rows() if r["metric"] == "paper"}
     for label in ("NZV, poly5", "ZVD, harmonic", "ZVD, poly5"):
@@ -206,7 +207,7 @@ def test_calibration_smooth_time_0_28_fitted_to_crane_tpbvp_rows(planner):
     checks that the fit still holds.  With it the rows reproduce v max, v RMS, jerk RMS,
     transient peak and RMS (paper measure) within 4 %, the residual with L1 + 20 % within
     6 % (it is 2-5 % low in every row)."""
-    from robust_traj.evaluation.compare import PAPER
+    from robust_traj.studies.paper_values import PAPER
     cmp = Comparison("crane-paper", planner=planner, points=2).run()
     ta, ts = PAPER["crane"]["table_a"], PAPER["crane"]["table_s"]
     for r in cmp.rows():

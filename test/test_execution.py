@@ -8,13 +8,16 @@ import pytest
 from scipy.integrate import trapezoid
 
 from robust_traj.errors import InputError
-from robust_traj.evaluation.move_monitor import MoveMonitor
-from robust_traj.evaluation.plant_simulator import PlantSimulator
-from robust_traj.evaluation.trajectory import SampledReference, TrajectorySamples
-from robust_traj.evaluation.verify import sway_peaks
+from robust_traj.measures.sway import SwayAccumulator, sway_figures
+from robust_traj.simulation.plant_simulator import PlantSimulator
+from robust_traj.trajectory.rebuild import SampledReference
+from robust_traj.trajectory.sampling import TrajectorySamples
+from robust_traj.simulation.verify import sway_peaks
 from robust_traj.models import make_plant
-from robust_traj.planning.request import Gate, MotionRequest, plan_motion, resolve_request
-from robust_traj.scenarios import load_scenario
+from robust_traj.service.gate import Gate
+from robust_traj.service.motion import plan_motion
+from robust_traj.service.request import MotionRequest, resolve_request
+from robust_traj.models.scenarios import load_scenario
 
 SCENARIOS = {n: load_scenario(n) for n in ("crane", "beam", "joint")}
 
@@ -52,20 +55,42 @@ def test_rebuild_refuses_bad_points():
                                            np.array([0.0, np.nan]), np.zeros(2)), False)
 
 
-def test_move_monitor_on_a_sine():
-    """s = A sin(2 pi t / P) over a move of whole periods: peak A, RMS A / sqrt(2); after
-    the move s = A/10 sin(...): residual peak A/10."""
+def test_sway_accumulator_on_a_sine():
+    """s = A sin(2 pi t / P) over a move of whole periods, then (A/10) e^(-x/0.2)
+    sin(4 pi x) after it (x = t - T, P = 0.5 s).  By hand: transient peak A, RMS A / sqrt(2)
+    (the sample mean of sin^2 over whole periods is 1/2); the residual crest where
+    tan(4 pi x) = 4 pi / 5, x* = atan(4 pi / 5) / (4 pi), of (A/10) e^(-x*/0.2)
+    sin(4 pi x*), and the trough half a period later, e^(-1.25) times as deep (the
+    peak-to-peak); settling to A/20 before the envelope falls below it (x = 0.2 ln 2).
+    The streamed and the vectorised feeds give the same figures."""
     A, period, T, W, dt = 2.0, 0.5, 1.0, 1.0, 1e-4
-    mon = MoveMonitor(10.0, T, W)
     t = np.arange(0.0, T + W + dt / 2, dt)
-    s = np.where(t <= T, A, A / 10) * np.sin(2 * np.pi * t / period)
+    decay = np.exp(-np.clip(t - T, 0.0, None) / 0.2)
+    s = np.where(t <= T, A, A / 10 * decay) * np.sin(2 * np.pi * t / period)
+    acc = SwayAccumulator(10.0, T, W, settle=A / 20)
     for ti, si in zip(t, s):
-        mon.add(10.0 + ti, si)
-    assert mon.finished(10.0 + T + W)
-    f = mon.figures()
+        acc.add(10.0 + ti, si)
+    assert acc.finished(10.0 + T + W)
+    f = acc.figures()
     assert f.transient_peak == pytest.approx(A, rel=1e-6)
-    assert f.transient_rms == pytest.approx(A / math.sqrt(2), rel=1e-3)
-    assert f.residual_peak == pytest.approx(A / 10, rel=1e-6)
+    assert f.transient_rms == pytest.approx(A / math.sqrt(2), rel=1e-4)
+    x = math.atan(4 * math.pi / 5) / (4 * math.pi)
+    crest = A / 10 * math.exp(-x / 0.2) * math.sin(4 * math.pi * x)
+    assert f.residual_peak == pytest.approx(crest, rel=1e-5)
+    assert f.residual_p2p == pytest.approx(crest * (1 + math.exp(-1.25)), rel=1e-5)
+    assert f.transient_samples == 10001 and f.residual_samples == 10001
+    assert f.max_gap == pytest.approx(dt)
+    last = t[(t > T) & (np.abs(s) > A / 20)].max()  # the last exceedance
+    assert f.settling_time == pytest.approx(last + dt - T, abs=1e-9)
+    assert 0.2 * math.log(2) - period / 2 < f.settling_time <= 0.2 * math.log(2) + dt
+    g = sway_figures(10.0 + t, s, T, W, start=10.0, settle=A / 20)
+    for name in ("transient_peak", "residual_peak", "residual_p2p", "settling_time",
+                 "max_gap", "transient_samples", "residual_samples"):
+        assert getattr(g, name) == pytest.approx(getattr(f, name), rel=1e-12), name
+    assert g.transient_rms == pytest.approx(f.transient_rms, rel=1e-12)
+    # not settled: still above the threshold at the window's end (an offset of A/40)
+    offset = np.where(t > T, s + A / 40, s)
+    assert sway_figures(t, offset, T, W, settle=A / 1000).settling_time is None
 
 
 @pytest.mark.parametrize("fields,named", [
@@ -189,7 +214,7 @@ def test_long_intervals_step_in_bounded_blocks():
     """A 20 ms interval of the crane needs 100 RK4 steps (tau = 2 ms): it runs as 13
     calls of the 8-step block, not one 100-step function, and lands where twenty 1 ms
     intervals (5 steps each) land."""
-    from robust_traj.evaluation import stepper
+    from robust_traj.simulation import stepper
     plant = SCENARIOS["crane"].plant()
     pv = plant.parameter_vector(SCENARIOS["crane"].parameters)
     fp = stepper.FixedStepPlant(plant, pv)
@@ -272,8 +297,8 @@ def test_shaped_baseline_through_the_service_body(planner):
     match solve_ivp on the exact shaped profile within 0.2 % (transient) and 1 % (residual
     with L1 + 20 %); the robust plan beats it on both the transient and the worst
     residual at +-20 %."""
-    from robust_traj.baselines.profiles import shaped_profile
-    from robust_traj.evaluation.simulate import simulate
+    from robust_traj.shaping.profiles import shaped_profile
+    from robust_traj.simulation.simulate import simulate
     from robust_traj.models.modes import linearised_modes
     req = dict(plant="crane", uncertain_parameters=["L1"], sample_period=0.001)
     zvd = plan_motion(planner, MotionRequest(**req, method="zvd"), SCENARIOS)
@@ -324,10 +349,10 @@ class CorruptingPlanner:
 
         from scipy.interpolate import PPoly
         plan = self.planner.plan(*args, **kwargs)
-        poly = plan._v_poly
+        poly = plan.v_poly
         c = poly.c.copy()
         c[:, poly.x[:-1] < plan.duration / 2] *= 1.05
-        return dataclasses.replace(plan, _v_poly=PPoly(c, poly.x))
+        return dataclasses.replace(plan, v_poly=PPoly(c, poly.x))
 
 
 def test_verification_gate_refuses_a_corrupted_plan(planner):
@@ -345,7 +370,7 @@ def test_verification_gate_refuses_a_corrupted_plan(planner):
     assert math.isnan(bad.predicted_worst_residual)
     plan = corrupting.plan(good.resolved.plant, good.plan.parameters, start=0.0, goal=0.3,
                            duration=3.0, robust=("L1",))
-    v = plan._v_poly
+    v = plan.v_poly
     w = float(v.antiderivative(1)(3.0))
     window, tau = SCENARIOS["crane"].residual_window, good.plan.parameters["tau"]
     expected = float(v.antiderivative(2)(3.0)) + w * window - tau * w

@@ -4,9 +4,9 @@ import math
 import numpy as np
 import pytest
 
-from robust_traj.baselines.profiles import ShapedProfile
+from robust_traj.shaping.profiles import ShapedProfile
 from robust_traj.errors import InputError
-from robust_traj.evaluation.metrics import (actual_input_metrics, check_window, peak_rms_of,
+from robust_traj.measures.metrics import (actual_input_metrics, check_window, peak_rms_of,
                                             reference_metrics, sampled_peak_rms, sway_metrics)
 
 
@@ -53,12 +53,16 @@ def test_sampled_sine():
 
 
 def test_sway_metrics_transient_and_residual():
-    """s = 2 sin(pi t) during the move (tf = 1: peak 2, RMS sqrt 2), then 0.1 sin(5 t)."""
+    """s = 2 sin(pi t) during the move (tf = 1: peak 2), then 0.1 sin(5 t).  The RMS is
+    the sample mean (the plant's and the bags' measure): over the N = 10001 samples
+    t_k = k/(N-1) of the move, sum sin^2(pi t_k) = (N-1)/2, so RMS = sqrt(2 (N-1)/N)
+    (the continuous RMS sqrt 2 to 5e-5)."""
     t = np.linspace(0.0, 4.0, 40001)
     s = np.where(t <= 1.0, 2 * np.sin(np.pi * t), 0.1 * np.sin(5 * (t - 1.0)))
     m = sway_metrics(t, s, 1.0, 3.0)
     assert m["transient_peak"] == pytest.approx(2.0, rel=1e-6)
-    assert m["transient_rms"] == pytest.approx(math.sqrt(2), rel=1e-6)
+    n = 10001
+    assert m["transient_rms"] == pytest.approx(math.sqrt(2 * (n - 1) / n), rel=1e-12)
     assert m["residual_peak"] == pytest.approx(0.1, rel=1e-6)
     assert m["residual_p2p"] == pytest.approx(0.2, rel=1e-6)
     with pytest.raises(InputError, match="window"):

@@ -3,7 +3,7 @@ import casadi as ca
 import numpy as np
 import pytest
 
-from robust_traj.evaluation.simulate import simulate
+from robust_traj.simulation.simulate import simulate
 from robust_traj.models import Beam, Crane, Joint, make_plant
 from robust_traj.errors import InputError
 

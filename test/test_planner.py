@@ -4,8 +4,8 @@ import numpy as np
 import pytest
 
 from robust_traj.errors import PlanningError
-from robust_traj.evaluation.simulate import simulate_sensitivities
-from robust_traj.evaluation.verify import plan_reference, run_plan, sway_peaks
+from robust_traj.simulation.simulate import simulate_sensitivities
+from robust_traj.simulation.verify import plan_reference, run_plan, sway_peaks
 from robust_traj.models import Beam, Crane, Joint
 from robust_traj.planning.sensitivities import augment, conserved_combinations
 
@@ -184,7 +184,7 @@ def test_result_api(plans):
     tau = plan.parameters["tau"]
     tt = np.linspace(0.0, plan.duration, 30001)
     a = plan.at_time(tt)["x"][:, plant.input_index]
-    da = plan._state_spline.derivative()(tt)[:, plant.input_index]
+    da = plan.state_spline.derivative()(tt)[:, plant.input_index]
     lag = (plan.reference(tt) - a) / tau
     assert np.max(np.abs(da - lag)) <= 1e-6 * np.max(np.abs(da))
     assert plan.summary()["success"] is True

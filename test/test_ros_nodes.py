@@ -7,11 +7,12 @@ import pytest
 
 from ros_support import call, spin_until
 
-from robust_traj.evaluation.verify import sway_peaks
+from robust_traj.simulation.verify import sway_peaks
 from robust_traj.planning.planner import Planner
-from robust_traj.planning.request import MotionRequest, plan_motion
+from robust_traj.service.motion import plan_motion
+from robust_traj.service.request import MotionRequest
 from robust_traj.ros.convert import samples_from_msg, seconds
-from robust_traj.scenarios import load_scenario
+from robust_traj.models.scenarios import load_scenario
 
 ROBUST = {"crane": ["L1"], "beam": ["m_p"], "joint": ["k"]}
 

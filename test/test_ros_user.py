@@ -12,10 +12,9 @@ import sys
 import time
 from pathlib import Path
 
-import numpy as np
 import pytest
 
-from ros_support import NodeProcess, call, pick_domain_id, ros_env, spin_until
+from ros_support import ClientNode, NodeProcess, call, pick_domain_id, ros_env, spin_until
 
 pytestmark = pytest.mark.ros
 
@@ -231,36 +230,22 @@ def test_every_parameter_is_described(ros_system):
 def test_recorder_parameters_are_its_yaml_and_described(tmp_path):
     """bag_recorder started as a user would with config/recorder.yaml: every declared
     parameter is in the file, each with a description, all read-only."""
-    import rclpy
     import yaml
     from rcl_interfaces.srv import DescribeParameters, ListParameters
-    from rclpy.executors import SingleThreadedExecutor
-    from rclpy.node import Node
     domain = pick_domain_id()
     proc = NodeProcess("bag_recorder", ["--params-file", str(CFG / "recorder.yaml"), "-p",
                                         f"output:={tmp_path / 'bag'}"], ros_env(domain),
                        tmp_path / "rec.log")
-    ctx = rclpy.Context()
-    rclpy.init(context=ctx, domain_id=domain)
-    node = Node("param_probe", context=ctx)
-    executor = SingleThreadedExecutor(context=ctx)
-    executor.add_node(node)
     try:
-        lister = node.create_client(ListParameters, "/bag_recorder/list_parameters")
-        assert lister.wait_for_service(timeout_sec=20), proc.output()
-        fut = lister.call_async(ListParameters.Request())
-        executor.spin_until_future_complete(fut, timeout_sec=20)
-        names = set(fut.result().result.names) - {"use_sim_time",
-                                                  "start_type_description_service"}
-        describer = node.create_client(DescribeParameters,
-                                       "/bag_recorder/describe_parameters")
-        fut = describer.call_async(DescribeParameters.Request(names=sorted(names)))
-        executor.spin_until_future_complete(fut, timeout_sec=20)
-        descriptors = fut.result().descriptors
+        with ClientNode(domain) as probe:
+            listed = probe.call(ListParameters, "/bag_recorder/list_parameters",
+                                ListParameters.Request())
+            names = set(listed.result.names) - {"use_sim_time",
+                                                "start_type_description_service"}
+            descriptors = probe.call(DescribeParameters, "/bag_recorder/describe_parameters",
+                                     DescribeParameters.Request(names=sorted(names))
+                                     ).descriptors
     finally:
-        executor.shutdown()
-        node.destroy_node()
-        rclpy.shutdown(context=ctx)
         code = proc.stop()
     assert code == 0, proc.log_path.read_text()
     in_yaml = yaml.safe_load((CFG / "recorder.yaml").read_text())["bag_recorder"]
@@ -279,35 +264,21 @@ def test_recorder_parameters_are_its_yaml_and_described(tmp_path):
 def test_whole_numbers_for_doubles_at_start_up(tmp_path, executable, params, check):
     """``--ros-args -p time_limit:=60`` (an INTEGER to ROS) starts the node, which then
     holds the double."""
-    import rclpy
     from rcl_interfaces.msg import ParameterType
     from rcl_interfaces.srv import GetParameters
-    from rclpy.node import Node
     from rclpy.parameter import parameter_value_to_python
     domain = pick_domain_id()
     extra = ["-p", f"output:={tmp_path / 'bag'}"] if executable == "bag_recorder" else []
     proc = NodeProcess(executable, params + extra, ros_env(domain), tmp_path / "node.log")
-    from rclpy.executors import SingleThreadedExecutor
-    ctx = rclpy.Context()
-    rclpy.init(context=ctx, domain_id=domain)
-    node = Node("param_probe", context=ctx)
-    executor = SingleThreadedExecutor(context=ctx)
-    executor.add_node(node)
+    name = {"plant_node": "plant", "planner_node": "planner"}.get(executable, "bag_recorder")
     try:
-        name = {"plant_node": "plant", "planner_node": "planner"}.get(executable,
-                                                                       "bag_recorder")
-        client = node.create_client(GetParameters, f"/{name}/get_parameters")
-        assert client.wait_for_service(timeout_sec=20), proc.output()
-        fut = client.call_async(GetParameters.Request(names=[check[0]]))
-        executor.spin_until_future_complete(fut, timeout_sec=20)
-        (value,) = fut.result().values
-        assert value.type == ParameterType.PARAMETER_DOUBLE
-        assert parameter_value_to_python(value) == check[1]
+        with ClientNode(domain) as probe:
+            (value,) = probe.call(GetParameters, f"/{name}/get_parameters",
+                                  GetParameters.Request(names=[check[0]])).values
     finally:
-        executor.shutdown()
-        node.destroy_node()
-        rclpy.shutdown(context=ctx)
         code = proc.stop()
+    assert value.type == ParameterType.PARAMETER_DOUBLE
+    assert parameter_value_to_python(value) == check[1]
     text = proc.log_path.read_text()
     assert code == 0 and "Traceback" not in text, text
 
@@ -316,9 +287,6 @@ def test_whole_numbers_for_doubles_at_start_up(tmp_path, executable, params, che
 def test_a_late_subscriber_gets_only_the_last_summary_and_plan(ros_system):
     """After several moves, a newcomer (``ros2 topic echo --once``) gets the last move's
     summary and the newest plan, not an old history."""
-    import rclpy
-    from rclpy.node import Node
-
     from robust_traj.ros.qos import LATCHED_QOS
     from robust_traj_interfaces.msg import MoveSummary, Plan
     for _ in range(2):
@@ -328,23 +296,12 @@ def test_a_late_subscriber_gets_only_the_last_summary_and_plan(ros_system):
     spin_until(ros_system.node, lambda: any(p.plan_id == last.plan_id
                                             for p in ros_system.plans), 10)
     last_summary = ros_system.summaries[-1]
-    from rclpy.executors import SingleThreadedExecutor
-    ctx = rclpy.Context()
-    rclpy.init(context=ctx, domain_id=ros_system.domain_id)
-    node = Node("late_joiner", context=ctx)
-    executor = SingleThreadedExecutor(context=ctx)
-    executor.add_node(node)
     summaries, plans = [], []
-    node.create_subscription(MoveSummary, "move_summary", summaries.append, LATCHED_QOS)
-    node.create_subscription(Plan, "plans", plans.append, LATCHED_QOS)
-    try:
-        end = time.monotonic() + 5
-        while time.monotonic() < end:
-            executor.spin_once(timeout_sec=0.1)
-    finally:
-        executor.shutdown()
-        node.destroy_node()
-        rclpy.shutdown(context=ctx)
+    with ClientNode(ros_system.domain_id, "late_joiner") as late:
+        late.node.create_subscription(MoveSummary, "move_summary", summaries.append,
+                                      LATCHED_QOS)
+        late.node.create_subscription(Plan, "plans", plans.append, LATCHED_QOS)
+        late.spin(lambda: False, 5.0)
     assert [s.execution_id for s in summaries] == [last_summary.execution_id]
     assert [p.plan_id for p in plans] == [last.plan_id]
 
@@ -352,7 +309,7 @@ def test_a_late_subscriber_gets_only_the_last_summary_and_plan(ros_system):
 def test_a_fresh_bag_after_earlier_moves_holds_only_its_own(ros_system, tmp_path):
     """A bag started after earlier moves (whose last summary is latched) analyses as the
     one move made while it recorded."""
-    from robust_traj.bag_analysis import analyze_bag
+    from robust_traj.bags.analysis import analyze_bag
     ros_system.reset_plant()
     send(ros_system, plan(ros_system, plant="crane").trajectory)  # an earlier move
     bag = tmp_path / "bag"
@@ -385,8 +342,6 @@ class OwnSystem:
     tests that leave the plant unusable or need the plan history."""
 
     def __init__(self, tmp: Path):
-        import rclpy
-        from rclpy.node import Node
         from std_srvs.srv import Trigger
         from trajectory_msgs.msg import JointTrajectory
 
@@ -401,12 +356,8 @@ class OwnSystem:
         self.plant = NodeProcess("plant_node", ["--params-file", str(CFG / "plant.yaml"),
                                                 "-p", "rate_factor:=0"],
                                  self.env, tmp / "plant.log")
-        from rclpy.executors import SingleThreadedExecutor
-        self.ctx = rclpy.Context()
-        rclpy.init(context=self.ctx, domain_id=self.domain_id)
-        self.node = Node("own_client", context=self.ctx)
-        self.executor = SingleThreadedExecutor(context=self.ctx)
-        self.executor.add_node(self.node)
+        self.probe = ClientNode(self.domain_id, "own_client")
+        self.node = self.probe.node
         self.client = self.node.create_client(PlanMotion, "plan_motion",
                                               qos_profile=SERVICE_QOS)
         self.reset = self.node.create_client(Trigger, "reset")
@@ -425,16 +376,10 @@ class OwnSystem:
         return req
 
     def spin(self, predicate, timeout):
-        end = time.monotonic() + timeout
-        while time.monotonic() < end and not predicate():
-            self.executor.spin_once(timeout_sec=0.05)
-        return predicate()
+        return self.probe.spin(predicate, timeout)
 
     def close(self):
-        import rclpy
-        self.executor.shutdown()
-        self.node.destroy_node()
-        rclpy.shutdown(context=self.ctx)
+        self.probe.close()
         return {"planner": self.planner.stop(), "plant": self.plant.stop()}
 
 

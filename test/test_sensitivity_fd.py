@@ -43,9 +43,9 @@ maximum and differs from the plan's S by up to 1.1e-3 of max |S| during the move
 import numpy as np
 import pytest
 
-from robust_traj.evaluation.simulate import simulate_batch
-from robust_traj.evaluation.verify import plan_reference
-from robust_traj.scenarios import load_scenario
+from robust_traj.simulation.simulate import simulate_batch
+from robust_traj.simulation.verify import plan_reference
+from robust_traj.models.scenarios import load_scenario
 
 SCENARIOS = ("crane", "beam", "joint")
 H = 1e-4          # relative parameter step
@@ -76,7 +76,7 @@ def planned_sensitivity(planner, plant, plan, t):
     pvals = plant.parameter_vector(plan.parameters)
     P = ocp.runtime_vector(pvals, plan.duration, o["beta"], o["gamma"], o["nu"],
                            o["u_max"] or 1.0, (o["smooth_time"] or 1.0) ** 2)
-    s, Y = plan._solution
+    s, Y = plan.solution
     F, G = prob.solver.derivatives(Y, P)
     spline = prob.solver.interpolant(s, Y, F, G)
     (name,) = plan.robust

@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
-from robust_traj.baselines.profiles import ShapedProfile, shaped_profile
-from robust_traj.baselines.shapers import (SHAPERS, cascade, design, residual_vibration,
+from robust_traj.shaping.profiles import ShapedProfile, shaped_profile
+from robust_traj.shaping.shapers import (SHAPERS, cascade, design, residual_vibration,
                                            round_times, shaper)
 from robust_traj.errors import InputError
 from robust_traj.models import Crane
@@ -111,7 +111,7 @@ def test_crane_cascade_delays():
     ("NZV, harmonic", 0.308, None), ("NZV, poly5", 0.214, 1.703),
     ("ZVD, harmonic", 0.704, None), ("ZVD, poly5", 0.706, 20.693)])
 def test_table1_peak_accelerations_within_1pct(label, peak, jerk_peak):
-    from robust_traj.evaluation.metrics import reference_metrics
+    from robust_traj.measures.metrics import reference_metrics
     sh, kind = (s.strip() for s in label.split(","))
     ref = shaped_profile(kind, sh, linearised_modes(Crane()), 0.3, 3.0, 0.001)
     m = reference_metrics(ref)

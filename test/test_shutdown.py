@@ -198,7 +198,8 @@ class Nodes:
 def read_bag(path: Path) -> dict:
     """topic -> messages read back and deserialised; the bag must open, list its topics
     with counts matching what is read, and every message must deserialise."""
-    from robust_traj.bag_analysis import make_typestore, open_bag
+    from robust_traj.bags.reader import open_bag
+    from robust_traj.bags.typestore import make_typestore
     assert (path / "metadata.yaml").is_file(), f"{path}: no metadata.yaml"
     store = make_typestore()
     reader = open_bag(path)

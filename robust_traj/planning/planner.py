@@ -77,8 +77,61 @@ class Planner:
              n_mid=None) -> PlanResult:
         """Plan the move ``start -> goal`` of the actuated coordinate in ``duration`` s.
 
-        Bad input raises InputError naming the field; a solve that fails returns a
-        PlanResult with ``success=False`` and no trajectory.
+        Minimises ``int_0^tf 1/2 v^2 + beta exp(gamma s^2) dt`` (``s`` the sway; the
+        paper's printed ``beta exp((gamma s)^2)`` with ``cost_form="paper"``) subject to
+        the plant's dynamics with the lag ``a' = (v - a) / tau``, rest at both ends and,
+        for a robust plan, ``S = dx/dmu = 0`` at both ends for each ``mu`` in ``robust``.
+
+        Parameters
+        ----------
+        plant : Plant
+            The model (``robust_traj.models``).
+        params : dict, optional
+            Parameter values by name (the model's defaults for the rest), in the model's
+            units (m, kg, s, N m/rad, ...).
+        start, goal : float
+            Actuated coordinate at t = 0 and t = tf, in m (cart) or rad (motor).
+        duration : float
+            The move time tf, in s.
+        robust : sequence of str
+            Parameters the plan is made insensitive to (empty: a nominal plan).
+        beta : float
+            Weight of the transient-sway term (of the cost's unit, ``input_unit^2 s``).
+        gamma : float
+            Steepness of the sway term, in 1/(sway unit)^2 (the paper's 500 for metres).
+        u_max : float, optional
+            Bound on |v| in ``plant.input_unit`` (m/s^2 or N m), by the smooth saturation
+            of the 2016 paper with ``nu``; None: unbounded.
+        smooth : bool
+            The reference becomes a state driven by its rate, so it starts and ends at
+            zero; the rate is weighted by ``smooth_time^2`` (s; default 2 % of tf).
+        cost_form : {"squared", "paper"}
+            The sway term's form (DESIGN.md section 3).
+        sway : str, optional
+            The sway measure in the cost (``plant.sways``; default ``plant.cost_sway``).
+        nu : float
+            Smoothing of the saturation (dimensionless, 1e-9).
+        tol : float
+            Relative collocation tolerance of the mesh refinement.
+        max_nodes, max_iter, max_refinements : int
+            Limits of the mesh, of Newton iterations per mesh, of refinements.
+        time_limit : float
+            Wall-clock limit of the solve, in s.
+        warm_start : PlanResult, optional
+            A plan of the same problem structure to start from.
+        n_mid : int, optional
+            Nodes of the initial graded mesh between its end layers.
+
+        Returns
+        -------
+        PlanResult
+            ``success`` False with the reason in ``message`` and no trajectory when the
+            solve fails.
+
+        Raises
+        ------
+        InputError
+            Bad input, naming the field (also a bound too small for any such move).
         """
         t_start = time.perf_counter()
         pvals = plant.parameter_vector(params)
@@ -117,9 +170,9 @@ class Planner:
         kw = dict(tol=tol, max_nodes=int(max_nodes), max_iter=int(max_iter),
                   max_refinements=int(max_refinements), deadline=deadline)
 
-        if warm_start is not None and getattr(warm_start, "_key", None) == ocp.key \
-                and warm_start._solution is not None:
-            s, Y = warm_start._solution
+        if warm_start is not None and getattr(warm_start, "key", None) == ocp.key \
+                and warm_start.solution is not None:
+            s, Y = warm_start.solution
             Y = Y.copy()
         else:
             s, Y = self.initial_guess(prob, plant, pvals, start, goal, tf, smooth, n_mid)
@@ -133,7 +186,7 @@ class Planner:
         result = PlanResult(False, sol.message, plant.name, plant.parameter_dict(pvals),
                             robust, options, start, goal, tf, solve_time_s=solve_time,
                             continuation=steps, state_names=plant.state_names,
-                            input_unit=plant.input_unit, _key=ocp.key)
+                            input_unit=plant.input_unit, key=ocp.key)
         result.newton_iterations = sol.newton_iterations
         result.refinements = sol.refinements
         result.max_error = sol.max_error
@@ -232,9 +285,9 @@ class Planner:
                                 for name in ocp.robust}
         result.cost, result.effort = cost, effort
         result.mesh_nodes = len(s)
-        result._state_spline = hermite_ppoly(t, Y[:, :n], F[:, :n] / tf,
+        result.state_spline = hermite_ppoly(t, Y[:, :n], F[:, :n] / tf,
                                              G[:, :n] / tf**2 if quintic else None)
-        result._v_poly = build_v_poly(t, samples)
-        result._solution = (s, Y)
+        result.v_poly = build_v_poly(t, samples)
+        result.solution = (s, Y)
         return result
 

@@ -23,7 +23,18 @@ def sample_times(duration: float, dt: float) -> np.ndarray:
 
 @dataclass
 class PlanResult:
-    """A plan.  When ``success`` is False every array is None and evaluating it raises."""
+    """A plan.  When ``success`` is False every array is None and evaluating it raises.
+
+    Besides the figures of the solve, what other modules use:
+
+    - ``v_poly``: the reference v(t) on [0, duration], a ``scipy.interpolate.PPoly``
+      (a quartic per mesh interval); ``v_poly.antiderivative(k)`` gives its integrals;
+    - ``state_spline``: the plant's states x(t), a C^2 quintic Hermite ``PPoly``;
+    - ``solution``: ``(s, Y)``, the normalised mesh and the augmented solution there
+      (states, sensitivities, costates), the warm start of a later plan;
+    - ``key``: the problem structure the plan was solved with (``Planner.problem``);
+    - ``require()``: raises ``PlanningError`` when the plan failed.
+    """
 
     success: bool
     message: str
@@ -49,36 +60,36 @@ class PlanResult:
     continuation: list = field(default_factory=list)
     state_names: tuple = ()
     input_unit: str = ""
-    _state_spline: PPoly | None = field(default=None, repr=False)  # the states
-    _v_poly: PPoly | None = field(default=None, repr=False)
-    _solution: object = field(default=None, repr=False)  # (s, Y) for warm starts
-    _key: tuple = field(default=(), repr=False)
+    state_spline: PPoly | None = field(default=None, repr=False)  # the states x(t)
+    v_poly: PPoly | None = field(default=None, repr=False)  # the reference v(t)
+    solution: object = field(default=None, repr=False)  # (s, Y) for warm starts
+    key: tuple = field(default=(), repr=False)  # the problem structure
 
-    def _require(self):
+    def require(self):
         if not self.success:
             raise PlanningError(f"no plan: {self.message}")
 
     def at_time(self, t):
         """Reference and plant state at time(s) ``t`` (clipped to [0, duration])."""
-        self._require()
+        self.require()
         tt = np.clip(np.asarray(t, float), 0.0, self.duration)
-        return {"v": self._v_poly(tt), "x": self._state_spline(tt)}
+        return {"v": self.v_poly(tt), "x": self.state_spline(tt)}
 
     def reference(self, t):
         """The reference v(t): the plan inside [0, duration], zero outside."""
-        self._require()
+        self.require()
         tt = np.asarray(t, float)
-        out = self._v_poly(np.clip(tt, 0.0, self.duration))
+        out = self.v_poly(np.clip(tt, 0.0, self.duration))
         return np.where((tt < 0) | (tt > self.duration), 0.0, out)
 
     @property
     def v_max(self) -> float:
-        self._require()
+        self.require()
         return float(np.max(np.abs(self.v)))
 
     def sample(self, dt: float):
         """Samples every ``dt`` from 0 to the duration (the last one at the duration)."""
-        self._require()
+        self.require()
         t = sample_times(self.duration, dt)
         return t, self.at_time(t)
 

@@ -1,3 +1,4 @@
-"""ROS 2 adapters over the core: the planner and plant nodes, conversions, the demo.
+"""ROS 2 adapters over the core: the planner, plant and recorder nodes (wiring only),
+message conversions, parameters, QoS, the shutdown path, execute_plan.
 
-Only this subpackage imports rclpy and the message packages."""
+With ``robust_traj.apps.demo`` (which starts nodes), the only modules importing rclpy."""

@@ -7,8 +7,8 @@ import numpy as np
 from builtin_interfaces.msg import Duration
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
-from ..evaluation.trajectory import TrajectorySamples
-from ..planning.request import MotionRequest
+from ..trajectory.sampling import TrajectorySamples
+from ..service.request import MotionRequest
 
 REQUEST_FIELDS = ("plant", "parameter_names", "parameter_values", "uncertain_parameters",
                   "start_position", "goal_position", "duration", "beta", "gamma",

@@ -7,7 +7,7 @@ late subscriber gets the last ``plan_history`` plans, by default the newest one)
 MultiThreadedExecutor from a reentrant callback group, so a long solve does not block the
 next request; built problem structures are kept across calls.
 
-The body of the service is ``robust_traj.planning.request.plan_motion``; this node only
+The body of the service is ``robust_traj.service.motion.plan_motion``; this node only
 converts messages.  Parameters: ``PARAMETERS`` below and ``config/planner.yaml``; the
 solver's ``tolerance`` and ``time_limit`` and the verification gate's tolerances may be
 set while it runs (the next request uses them), the others are read-only.  Every plan is
@@ -32,8 +32,9 @@ from robust_traj_interfaces.msg import Plan
 from robust_traj_interfaces.srv import PlanMotion
 
 from ..planning.planner import Planner
-from ..planning.request import Gate, plan_motion
-from ..scenarios import builtin_names, load_scenario
+from ..service.gate import Gate
+from ..service.motion import plan_motion
+from ..models.scenarios import builtin_names, load_scenario
 from .convert import DEFAULT_JOINTS, fill_request_msg, request_from_msg, trajectory_msg
 from .parameters import Param, declare_all
 from .qos import SERVICE_QOS

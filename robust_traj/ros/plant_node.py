@@ -50,9 +50,9 @@ from trajectory_msgs.msg import JointTrajectory
 from robust_traj_interfaces.msg import MoveSummary, Plan, Sway
 
 from ..errors import InputError
-from ..evaluation.plant_simulator import START_TOLERANCE, FinishedMove, PlantSimulator
+from ..simulation.plant_simulator import START_TOLERANCE, FinishedMove, PlantSimulator
 from ..models import make_plant
-from ..scenarios import load_scenario
+from ..models.scenarios import load_scenario
 from .convert import DEFAULT_JOINTS, samples_from_msg
 from .parameters import Param, declare_all
 from .qos import LAST_ONE_QOS, LATCHED_QOS

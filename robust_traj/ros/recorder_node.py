@@ -82,7 +82,7 @@ class RecorderNode(Node):
         p = declare_all(self, PARAMETERS)
         from rosbags.rosbag2 import StoragePlugin, Writer
 
-        from ..bag_analysis import make_typestore
+        from ..bags.typestore import make_typestore
         plugins = {"mcap": StoragePlugin.MCAP, "sqlite3": StoragePlugin.SQLITE3}
         out = p["output"] or time.strftime("rosbag2_%Y_%m_%d-%H_%M_%S")
         self.path = Path(out)

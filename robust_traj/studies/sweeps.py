@@ -24,7 +24,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import InputError, check_number
-from .metrics import sway_metrics
+from ..measures.metrics import sway_metrics
 
 FIELDS = ("transient_peak", "transient_rms", "residual_peak", "residual_p2p",
           "residual_energy")
@@ -125,7 +125,7 @@ def _plant(spec):
 
 
 def simulate_batch_(plant, P, ref, x0, dt, window, rtol, outputs):
-    from .simulate import simulate_batch
+    from ..simulation.simulate import simulate_batch
     return simulate_batch(plant, P, ref, ref.duration, t_end=ref.duration + window, x0=x0,
                           dt=dt, breakpoints=ref.breakpoints, rtol=rtol, outputs=outputs)
 

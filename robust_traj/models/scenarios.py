@@ -14,16 +14,18 @@ can be given by path.  Keys (all checked; unknown keys are errors):
 """
 from __future__ import annotations
 
+import os
+import sys
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import yaml
 
-from .errors import InputError, check_number
-from .models import make_plant
-from .models.base import Plant
+from ..errors import InputError, check_number
+from . import make_plant
+from .base import Plant
 
-SCENARIO_DIR = Path(__file__).resolve().parent.parent / "config" / "scenarios"
+SCENARIO_DIR = Path(__file__).resolve().parents[2] / "config" / "scenarios"
 _KEYS = {"name", "description", "model", "model_options", "parameters", "move", "planner",
          "evaluation"}
 _MOVE = {"start", "goal", "duration", "duration_robust", "sample_period"}
@@ -32,16 +34,12 @@ _EVAL = {"residual_window", "perturbation", "sample_period", "model_options"}
 
 
 def scenario_dirs() -> list[Path]:
-    """Where built-in scenarios are looked up: the source tree, then the installed share."""
-    dirs = [SCENARIO_DIR]
-    try:
-        from ament_index_python.packages import get_package_share_directory  # ROS install
-        dirs.append(Path(get_package_share_directory("robust_traj")) / "config" / "scenarios")
-    except Exception:  # noqa: BLE001 - no ROS or not installed: source tree only
-        pass
-    import sys
-    dirs.append(Path(sys.prefix) / "share" / "robust_traj" / "config" / "scenarios")
-    return dirs
+    """Where built-in scenarios are looked up: the source tree, then the installed share
+    of every prefix on AMENT_PREFIX_PATH (a ROS install; what ament_index would find),
+    then this Python's prefix (a pip install)."""
+    prefixes = [p for p in os.environ.get("AMENT_PREFIX_PATH", "").split(os.pathsep) if p]
+    return [SCENARIO_DIR] + [Path(p) / "share" / "robust_traj" / "config" / "scenarios"
+                             for p in prefixes + [sys.prefix]]
 
 
 def builtin_names() -> list[str]:

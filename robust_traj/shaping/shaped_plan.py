@@ -5,8 +5,8 @@ robust planner with, executed and verified the same way.
 harmonic): the profile moving ``goal - start`` in ``duration`` s, shaped by one such shaper
 per linearised mode of the plant at the given parameters (impulse times rounded to the
 scenario's evaluation sample period, ``profiles.shaped_profile``), compressed so that the
-shaped move still takes ``duration``.  Its samples are exact: accelerations the shaped
-v(t), velocities and positions its integrals (the profile's own closed forms).  ``effort``
+shaped move still takes ``duration``.  Sampled (``trajectory.sampling.sample_plan``) exactly: accelerations the
+shaped v(t), velocities and positions its integrals (the profile's own closed forms).  ``effort``
 is ``1/2 int v^2 dt = 1/2 tf RMS(v)^2`` and the bound is checked against the peak of v,
 both from ``metrics.reference_metrics`` (piecewise quadrature, refined peak); a shaper has
 no sway term, so ``cost`` is the effort.
@@ -18,11 +18,9 @@ from dataclasses import dataclass
 
 
 from ..errors import InputError
-from ..evaluation.metrics import reference_metrics
-from ..evaluation.trajectory import TrajectorySamples
+from ..measures.metrics import reference_metrics
 from ..models.base import Plant
 from ..models.modes import linearised_modes
-from ..planning.result import sample_times
 from .profiles import PROFILES, ShapedProfile, shaped_profile
 from .shapers import SHAPERS
 
@@ -64,13 +62,6 @@ class ShapedPlan:
     cost: float
     success: bool = True
     message: str = ""
-
-    def samples(self, dt: float) -> TrajectorySamples:
-        """Points every ``dt`` from 0 to the duration (the planner's grid)."""
-        t = sample_times(self.duration, dt)
-        ref = self.reference  # (its v is one-sided at the ends, where harmonic jumps)
-        return TrajectorySamples(t, self.start + ref.position(t), ref.velocity(t),
-                                 ref.accel(t))
 
 
 def shaped_plan(plant: Plant, parameters: dict, start: float, goal: float, duration: float,

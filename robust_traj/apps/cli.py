@@ -22,7 +22,7 @@ import sys
 
 import numpy as np
 
-from .errors import InputError, MissingDependencyError, RobustTrajError, require
+from ..errors import InputError, MissingDependencyError, RobustTrajError, require
 
 
 def _parse_set(items):
@@ -62,9 +62,9 @@ def write_profile_csv(path, plant, plan, dt):
 
 
 def cmd_plan(args) -> int:
-    from .evaluation.verify import check_plan
-    from .planning.planner import Planner
-    from .scenarios import load_scenario
+    from ..simulation.verify import check_plan
+    from ..planning.planner import Planner
+    from ..models.scenarios import load_scenario
 
     sc = load_scenario(args.scenario)
     plant = sc.plant()
@@ -131,12 +131,12 @@ def _print_summary(out):
 def cmd_compare(args) -> int:
     if args.out:
         require("matplotlib", "compare --out (its figures)")
-    from .evaluation.compare import Comparison
+    from ..studies.compare import Comparison
     cmp = Comparison(args.case, points=args.points).run()
     rows = cmp.rows()
     if args.out:
         from pathlib import Path
-        from .evaluation.plots import comparison_figures
+        from ..studies.plots import comparison_figures
         out = Path(args.out)
         out.mkdir(parents=True, exist_ok=True)
         (out / f"{args.case}_tables.md").write_text(cmp.markdown())
@@ -156,7 +156,7 @@ def cmd_compare(args) -> int:
 def cmd_sweep(args) -> int:
     if args.out:
         require("matplotlib", "sweep --out (its figure)")
-    from .evaluation.sweeps import run_sweep, write_outputs
+    from ..studies.sweeps import run_sweep, write_outputs
     res = run_sweep(args.case, args.profile, grid=args.grid or (),
                     montecarlo=args.monte_carlo or 0, spread=args.spread or (),
                     sway=args.sway, seed=args.seed, workers=args.workers, dt=args.dt,
@@ -230,7 +230,8 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def cmd_analyze_bag(args) -> int:
-    from .bag_analysis import analyze_bag, format_report
+    from ..bags.analysis import analyze_bag
+    from ..bags.report import format_report
 
     result = analyze_bag(args.bag, topics=args.topics, sway=args.sway, settle=args.settle,
                          window=args.window, motion_tol=args.motion_tol, hold=args.hold,

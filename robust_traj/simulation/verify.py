@@ -7,6 +7,7 @@ from bisect import bisect_right
 
 import numpy as np
 
+from ..measures.sway import sway_figures
 from ..models.base import Plant
 from ..planning.result import PlanResult
 from .simulate import simulate, simulate_sensitivities
@@ -16,7 +17,7 @@ def plan_reference(plan: PlanResult):
     """Scalar v(t) of a plan for the integrators: the plan's piecewise polynomial,
     evaluated by bisection and Horner's rule on plain floats (an integrator calls it
     tens of thousands of times; ``PPoly.__call__`` costs ten times more per call)."""
-    poly = plan._v_poly
+    poly = plan.v_poly
     breaks = poly.x.tolist()
     coefs = poly.c.T.tolist()  # per interval, highest power first
     last = len(coefs) - 1
@@ -42,15 +43,13 @@ def run_plan(plant: Plant, pvals, plan: PlanResult, window: float, dt: float = 2
 def sway_peaks(plant: Plant, pvals, plan: PlanResult, window: float, sway: str,
                reference=None, dt: float = 2.5e-4) -> dict:
     """Transient peak and RMS (during the move) and residual peak (in the window after)
-    of the sway ``sway``, re-simulated."""
+    of the sway ``sway``, re-simulated (``measures.sway`` on the ``dt`` grid)."""
     sim = run_plan(plant, pvals, plan, window, dt)
     s = plant.sway_numeric(sim.x.T, sway, pvals, reference)
-    during = sim.t <= plan.duration + 1e-12
-    after = sim.t >= plan.duration - 1e-12
-    return {"transient_peak": float(np.max(np.abs(s[during]))),
-            "transient_rms": float(np.sqrt(np.mean(s[during] ** 2))),
-            "residual_peak": float(np.max(np.abs(s[after]))),
-            "unit": plant.sways[sway].unit, "sim": sim, "sway": s}
+    f = sway_figures(sim.t, s, plan.duration, window)
+    return {"transient_peak": f.transient_peak, "transient_rms": f.transient_rms,
+            "residual_peak": f.residual_peak, "unit": plant.sways[sway].unit, "sim": sim,
+            "sway": s}
 
 
 def check_plan(plant: Plant, plan: PlanResult, window: float, perturbation=None) -> dict:

@@ -9,11 +9,13 @@ Definitions (over the move [0, tf] unless said otherwise):
                  jumps inside the move, e.g. a shaped harmonic profile: reported as None);
                  the integrals are Gauss-Legendre (8 points) on every smooth piece.
     actual     : the lagged input a (a' = (v - a)/tau), so its jerk is (v - a)/tau exactly.
-    transient  : sway s(t) for t in [0, tf];  residual: max |s(t)| for t in [tf, tf + W].
+    transient  : sway s(t) for t in [0, tf];  residual: max |s(t)| for t in [tf, tf + W]
+                 (sampled: ``sway.sway_figures``, the RMS the sample mean, as everywhere).
     energy     : E = T + U at tf (joint: U = k (d^2/2 + d^4/4)); in free motion after tf
                  E is constant.
 
-The sampled RMS uses the trapezoidal rule on the simulator's uniform output grid.
+The sampled RMS of the actual input uses the trapezoidal rule on the simulator's uniform
+output grid; the sway's is the sample mean of ``sway`` (the plant's, the bags').
 """
 from __future__ import annotations
 
@@ -24,6 +26,7 @@ from scipy.integrate import trapezoid  # np.trapezoid is numpy >= 2 only (Ubuntu
 from scipy.optimize import minimize_scalar
 
 from ..errors import InputError, check_number
+from .sway import sway_figures
 
 _GL_X, _GL_W = np.polynomial.legendre.leggauss(8)
 
@@ -110,19 +113,15 @@ def actual_input_metrics(t, a, v, tau, tf) -> dict:
 
 def sway_metrics(t, s, tf, window) -> dict:
     """Transient peak and RMS of the sway ``s`` during [0, tf], residual peak and
-    peak-to-peak in [tf, tf + window]."""
+    peak-to-peak in [tf, tf + window] (``sway.sway_figures``: the plant's measure)."""
     t, s = np.asarray(t, float), np.asarray(s, float)
     window = check_number("window", window, positive=True)
     if t[-1] < tf + window - 1e-9:
         raise InputError("window", f"the samples end at {t[-1]:g} s, before tf + window = "
                          f"{tf + window:g} s")
-    during = t <= tf + 1e-12
-    after = (t >= tf - 1e-12) & (t <= tf + window + 1e-12)
-    peak, rms = sampled_peak_rms(t[during], s[during])
-    res = s[after]
-    return {"transient_peak": peak, "transient_rms": rms,
-            "residual_peak": float(np.max(np.abs(res))),
-            "residual_p2p": float(np.max(res) - np.min(res))}
+    f = sway_figures(t, s, tf, window)
+    return {"transient_peak": f.transient_peak, "transient_rms": f.transient_rms,
+            "residual_peak": f.residual_peak, "residual_p2p": f.residual_p2p}
 
 
 def check_window(window, modes) -> float:

@@ -22,7 +22,7 @@ import sys
 import time
 from pathlib import Path
 
-from .processes import NodeProcess
+from ..ros.processes import NodeProcess
 
 ROOT = Path(__file__).resolve().parents[2]
 MM = 1e3
@@ -47,12 +47,12 @@ def run(out: Path, rate_factor: float, timeout: float) -> dict:
     from robust_traj_interfaces.msg import MoveSummary, Sway
     from robust_traj_interfaces.srv import PlanMotion
 
-    from ..evaluation.metrics import sway_metrics
-    from ..evaluation.simulate import simulate
-    from ..evaluation.trajectory import SampledReference
-    from ..scenarios import load_scenario
-    from .convert import samples_from_msg
-    from .qos import LATCHED_QOS, SERVICE_QOS, STREAM_QOS
+    from ..measures.metrics import sway_metrics
+    from ..simulation.simulate import simulate
+    from ..trajectory.rebuild import SampledReference
+    from ..models.scenarios import load_scenario
+    from ..ros.convert import samples_from_msg
+    from ..ros.qos import LATCHED_QOS, SERVICE_QOS, STREAM_QOS
 
     cfg = _share_config()
     env = dict(os.environ)
@@ -179,7 +179,7 @@ def run(out: Path, rate_factor: float, timeout: float) -> dict:
                    predicted_residual_peak_mm=rob["predicted"]["residual_peak_mm"],
                    process_exit_codes=codes)
     metrics["sway_samples_received"] = len(sway)
-    from ..bag_analysis import analyze_bag
+    from ..bags.analysis import analyze_bag
     analysed = {m["plan_id"]: m for m in analyze_bag(bag)["moves"]}
     metrics["bag"] = str(bag)
     for label, m in metrics["moves"].items():
@@ -203,7 +203,7 @@ def _plot(path, curves, sway, moves, by_id):
     import matplotlib.pyplot as plt
     import numpy as np
 
-    from .convert import seconds
+    from ..ros.convert import seconds
 
     labels = [m[0] for m in MOVES]
     fig, axes = plt.subplots(len(labels), 1, figsize=(9, 3.1 * len(labels)), sharex=True,

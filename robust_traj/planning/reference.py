@@ -57,13 +57,13 @@ class PlanReference(Reference):
     possibly jumping at 0 and tf (the lag's boundary layers)."""
 
     def __init__(self, plan, name=None):
-        plan._require()
+        plan.require()
         self.plan = plan
         self.name = name or "TPBVP"
         self.duration = float(plan.duration)
         self.breakpoints = np.array([0.0, self.duration])
-        self._poly = plan._v_poly
-        self._dpoly = plan._v_poly.derivative()
+        self._poly = plan.v_poly
+        self._dpoly = plan.v_poly.derivative()
 
     @property
     def pieces(self):

@@ -21,7 +21,7 @@ import math
 import numpy as np
 
 from ..errors import InputError, check_number
-from ..evaluation.reference import Reference
+from ..planning.reference import Reference
 
 
 def _harmonic(s, D, Tc):

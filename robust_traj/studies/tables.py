@@ -3,10 +3,17 @@ paper), with the paper's printed value beside each of ours where the paper has o
 ``ours (paper)``."""
 from __future__ import annotations
 
+import math
+
+from .paper_values import PAPER
+
 
 def _fmt(x, digits=3):
-    from .compare import fmt
-    return fmt(x, digits)
+    if x is None or (isinstance(x, float) and not math.isfinite(x)):
+        return "–"
+    if x != 0 and abs(x) < 10 ** -digits:
+        return f"{x:.3e}"
+    return f"{x:.{digits}f}"
 
 
 def _cell(ours, paper, digits=3):
@@ -16,7 +23,6 @@ def _cell(ours, paper, digits=3):
 
 
 def comparison_tables(cmp) -> str:
-    from .compare import PAPER
     paper = PAPER.get(cmp.paper_key, {})
     plant = cmp.eval_plant
     lines = [f"# {cmp.case}: {cmp.sc.description}", ""]

@@ -12,7 +12,7 @@ same time grid whatever the points' spacing.
 Moves never overlap: a trajectory that arrives while a move or its residual window is
 running is queued (at most ``queue_size``) and starts when the window ends, so every move
 starts from the state the previous one left and every summary covers one whole move.  A
-move's figures (``move_monitor``) are reported when its residual window ends.  ``reset``
+move's figures (``measures.sway``) are reported when its residual window ends.  ``reset``
 puts the plant back at rest (an undamped crane never settles by itself).
 """
 from __future__ import annotations
@@ -24,9 +24,10 @@ import numpy as np
 
 from ..errors import InputError
 from ..models.base import Plant
-from .move_monitor import MoveMonitor
+from ..measures.sway import SwayAccumulator
 from .stepper import FixedStepPlant
-from .trajectory import SampledReference, TrajectorySamples, acceleration_driven
+from ..trajectory.rebuild import SampledReference
+from ..trajectory.sampling import TrajectorySamples, acceleration_driven
 
 
 START_TOLERANCE = 1e-3  # m or rad (and per s): how far a trajectory may start from the plant
@@ -39,7 +40,7 @@ class Move:
     end_position: float = float("nan")  # the actuated position the move ends at
     tag: object = None  # the caller's, returned with the finished move
     start: float = float("nan")
-    monitors: dict = field(default_factory=dict)  # sway name -> MoveMonitor
+    monitors: dict = field(default_factory=dict)  # sway name -> SwayAccumulator
     segments: object = None  # iterator over the move's segments (``segments``)
     remaining: int = 0  # segments not stepped yet
 
@@ -185,7 +186,7 @@ class PlantSimulator:
         move.start = self.t
         move.remaining, move.segments = segments(move.reference, move.start,
                                                  self.step_length)
-        move.monitors = {n: MoveMonitor(self.t, move.reference.end, self.window)
+        move.monitors = {n: SwayAccumulator(self.t, move.reference.end, self.window)
                          for n in self.plant.sways}
         self._record(move)
         self.active = move

@@ -1,0 +1,1 @@
+"""Applications: the ``robust-traj`` command line and the end-to-end ROS demo."""

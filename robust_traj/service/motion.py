@@ -1,0 +1,127 @@
+"""The planning service's body: a request resolved, planned (or shaped), sampled,
+re-simulated as the plant node would execute it, checked by the verification gate and
+answered with its predicted figures.
+
+Every returned plan is re-simulated through the nonlinear model before it is returned:
+on the planning model (transient peak and RMS, residual peak over the scenario's residual
+window; the gate's end and residual checks) and with each uncertain parameter (the
+scenario's for a nominal plan) at ``1 - PERTURBATION`` and ``1 + PERTURBATION`` times its
+value (the worst residual).
+"""
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..errors import InputError
+from ..models.base import Plant
+from ..planning.planner import Planner
+from ..planning.result import PlanResult
+from ..shaping.shaped_plan import ShapedPlan, shaped_plan
+from ..simulation.plant_simulator import execute
+from ..trajectory.sampling import TrajectorySamples, sample_plan
+from .gate import Gate
+from .request import MotionRequest, ResolvedRequest, resolve_request
+
+PERTURBATION = 0.2  # the +-20 % of predicted_worst_residual_sway
+# the planner's argument names as the request calls them
+_REQUEST_FIELD = {"u_max": "max_input", "start": "start_position", "goal": "goal_position"}
+
+
+@dataclass
+class MotionPlan:
+    """The answer to a request: the plan, its samples and the re-simulated predictions.
+    ``success`` False means no samples and a message that says why."""
+
+    success: bool
+    message: str
+    resolved: ResolvedRequest | None = None
+    plan: PlanResult | ShapedPlan | None = None
+    samples: TrajectorySamples | None = None
+    predicted_peak: float = math.nan
+    predicted_rms: float = math.nan
+    predicted_residual: float = math.nan
+    perturbed: dict = field(default_factory=dict)  # label -> residual
+    residual_window: float = math.nan
+    solve_time: float = math.nan
+
+    @property
+    def predicted_worst_residual(self) -> float:
+        values = [self.predicted_residual] + list(self.perturbed.values())
+        return float(max(values)) if self.success else math.nan
+
+
+def predict(plant: Plant, parameters: dict, start: float, samples: TrajectorySamples,
+            sway: str, window: float, perturb=(), perturbation: float = PERTURBATION) -> dict:
+    """Figures of executing the sampled plan, re-simulated through the nonlinear model
+    with the actuator lag as the plant node does (``plant_simulator.execute``: the quintic
+    rebuild of the points, compiled RK4 steps; it agrees with solve_ivp at rtol 1e-10 to
+    about 1e-6 of the sway): on the planning model (``parameters``; ``end_state`` at the
+    end of the residual window), and with each parameter named in ``perturb`` scaled by
+    1 -+ ``perturbation`` (labels like ``"L1*1.2"``)."""
+    pvals = plant.parameter_vector(parameters)
+    run = execute(plant, pvals, samples, window, start)
+    nominal = run.figures[sway]
+    perturbed = {}
+    for name in perturb:
+        for factor in (1.0 - perturbation, 1.0 + perturbation):
+            changed = dict(parameters)
+            changed[name] *= factor
+            figures = execute(plant, plant.parameter_vector(changed), samples, window,
+                              start).figures
+            perturbed[f"{name}*{factor:g}"] = figures[sway].residual_peak
+    return {"peak": nominal.transient_peak, "rms": nominal.transient_rms,
+            "residual": nominal.residual_peak, "perturbed": perturbed,
+            "end_state": run.end_state}
+
+
+def plan_motion(planner: Planner, req: MotionRequest, scenarios: dict,
+                tol: float = 1e-6, time_limit: float = 60.0, gate: Gate = Gate()) -> MotionPlan:
+    """Resolve, plan, sample and verify ``req``.  Bad input, failed solves and plans that
+    fail the ``gate`` when re-simulated give ``success=False`` with a message naming the
+    problem, never samples.  The perturbed predictions are those of the uncertain
+    parameters, or of the scenario's for a nominal plan (what it would leave)."""
+    t0 = time.perf_counter()
+    try:
+        r = resolve_request(req, scenarios)
+        if r.method is None:
+            plan = planner.plan(r.plant, r.parameters, start=r.start, goal=r.goal,
+                                duration=r.duration, robust=r.robust, beta=r.beta,
+                                gamma=r.gamma, u_max=r.u_max, smooth=r.smooth,
+                                cost_form=r.scenario.cost_form, sway=r.sway, tol=tol,
+                                time_limit=time_limit)
+        else:
+            plan = shaped_plan(r.plant, r.parameters, r.start, r.goal, r.duration, r.method,
+                               r.robust, r.scenario.sample_period, r.u_max)
+    except InputError as exc:
+        name = _REQUEST_FIELD.get(exc.field, exc.field)
+        return MotionPlan(False, f"bad request: {name}: {exc.message}",
+                          solve_time=time.perf_counter() - t0)
+    if not plan.success:
+        return MotionPlan(False, plan.message, r, solve_time=time.perf_counter() - t0)
+    window = r.scenario.residual_window
+    samples = sample_plan(r.plant, plan, r.sample_period)
+    unit = r.plant.sways[r.sway].unit
+    if not np.all(np.isfinite(samples.accelerations)):
+        return MotionPlan(False, "the plan did not verify: non-finite accelerations", r,
+                          solve_time=time.perf_counter() - t0)
+    pred = predict(r.plant, plan.parameters, r.start, samples, r.sway, window,
+                   r.robust or r.scenario.robust)
+    why = gate.refusal(r.plant, r.goal, pred["end_state"], pred["peak"], pred["residual"],
+                       unit, shaped=r.method is not None)
+    if why:
+        return MotionPlan(False, f"the plan did not verify: {why}", r,
+                          solve_time=time.perf_counter() - t0)
+    out = MotionPlan(True, "", r, plan, samples, pred["peak"], pred["rms"], pred["residual"],
+                     pred["perturbed"], window, time.perf_counter() - t0)
+    kind = ('robust to ' + ', '.join(r.robust) if r.robust else 'nominal') \
+        if r.method is None else f"{r.method[0]}-shaped {r.method[1]}"
+    out.message = (f"{r.scenario.name}: {kind}"
+                   f" plan of {r.start:g} -> {r.goal:g} in {r.duration:g} s; predicted "
+                   f"{r.sway} sway: peak {pred['peak']:.4g} {unit}, residual "
+                   f"{pred['residual']:.3g} {unit}, worst residual at +-20 % "
+                   f"{out.predicted_worst_residual:.3g} {unit}")
+    return out

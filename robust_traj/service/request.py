@@ -1,0 +1,128 @@
+"""A motion request as the planning service takes it (``PlanMotion.srv``'s fields), and
+the same request resolved against its scenario and checked.
+
+Conventions: ``duration``, ``sample_period`` and ``gamma`` equal to 0 take the scenario's
+values; ``max_input = 0`` is unbounded; ``start_position = goal_position = 0`` takes the
+scenario's move; ``beta`` is used as given.  ``method``: ``""`` or ``"tpbvp"`` is the
+planner (robust to ``uncertain_parameters``, nominal when empty); a shaper, e.g. ``"zvd"``
+or ``"nzv/harmonic"``, is that input-shaped baseline (``shaping.shaped_plan``;
+acceleration-driven plants), whose ``uncertain_parameters`` only choose the perturbed
+predictions (beta, gamma and smooth do not apply).
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+from ..errors import InputError, check_number as _finite
+from ..models.base import Plant
+from ..models.scenarios import Scenario
+from ..shaping.shaped_plan import method_name, parse_method
+from ..trajectory.sampling import acceleration_driven
+
+
+@dataclass
+class MotionRequest:
+    """The fields of ``PlanMotion.srv``'s request (zeros mean "the scenario's value")."""
+
+    plant: str
+    parameter_names: list = field(default_factory=list)
+    parameter_values: list = field(default_factory=list)
+    uncertain_parameters: list = field(default_factory=list)
+    start_position: float = 0.0
+    goal_position: float = 0.0
+    duration: float = 0.0
+    beta: float = 0.0
+    gamma: float = 0.0
+    max_input: float = 0.0
+    sample_period: float = 0.0
+    smooth: bool = False
+    sway_measure: str = ""
+    method: str = ""
+
+
+@dataclass
+class ResolvedRequest:
+    """A request with every default filled in, checked, ready for the planner."""
+
+    scenario: Scenario
+    plant: Plant
+    parameters: dict
+    robust: tuple
+    start: float
+    goal: float
+    duration: float
+    beta: float
+    gamma: float
+    u_max: float | None
+    sample_period: float
+    smooth: bool
+    sway: str
+    method: tuple | None = None  # None: the planner; (SHAPER, profile): a shaped baseline
+
+    def as_request(self) -> MotionRequest:
+        """The resolved values in the request's own form (for the Plan message)."""
+        return MotionRequest(
+            plant=self.scenario.name, parameter_names=list(self.parameters),
+            parameter_values=[float(v) for v in self.parameters.values()],
+            uncertain_parameters=list(self.robust), start_position=self.start,
+            goal_position=self.goal, duration=self.duration, beta=self.beta,
+            gamma=self.gamma, max_input=self.u_max or 0.0, sample_period=self.sample_period,
+            smooth=self.smooth, sway_measure=self.sway, method=method_name(self.method))
+
+
+def resolve_request(req: MotionRequest, scenarios: dict) -> ResolvedRequest:
+    """Check ``req`` and fill its defaults from ``scenarios[req.plant]``; InputError names
+    the offending field."""
+    if req.plant not in scenarios:
+        raise InputError("plant", f"unknown plant {req.plant!r}; available: "
+                                  f"{', '.join(sorted(scenarios))}")
+    sc = scenarios[req.plant]
+    plant = sc.plant()
+    names, values = list(req.parameter_names), list(req.parameter_values)
+    if len(names) != len(values):
+        raise InputError("parameter_values", f"{len(names)} parameter_names but "
+                                             f"{len(values)} parameter_values")
+    if len(set(names)) != len(names):
+        raise InputError("parameter_names", f"repeated names in {names}")
+    params = dict(sc.parameters)
+    known = plant.parameter_names
+    for n, v in zip(names, values):
+        if n not in known:
+            raise InputError("parameter_names", f"unknown parameter {n!r} of {plant.name}; "
+                                                f"known: {', '.join(known)}")
+        params[n] = _finite(f"parameter_values[{n}]", v)
+    plant.parameter_vector(params)  # checks each value's range (e.g. lengths > 0)
+    robust = tuple(req.uncertain_parameters)
+    for n in robust:
+        if n not in known:
+            raise InputError("uncertain_parameters", f"unknown parameter {n!r} of "
+                                                     f"{plant.name}; known: {', '.join(known)}")
+    if len(set(robust)) != len(robust):
+        raise InputError("uncertain_parameters", f"repeated names in {list(robust)}")
+    start = _finite("start_position", req.start_position)
+    goal = _finite("goal_position", req.goal_position)
+    if start == 0.0 and goal == 0.0:
+        start, goal = sc.start, sc.goal
+    if start == goal:
+        raise InputError("goal_position", f"equals start_position ({start}): nothing to move")
+    duration = _finite("duration", req.duration, nonnegative=True) or sc.duration_for(robust)
+    beta = _finite("beta", req.beta, nonnegative=True)
+    gamma = _finite("gamma", req.gamma, nonnegative=True) or sc.gamma
+    u_max = _finite("max_input", req.max_input, nonnegative=True) or None
+    dt = (_finite("sample_period", req.sample_period, nonnegative=True)
+          or sc.trajectory_sample_period)
+    if dt > duration / 2:
+        raise InputError("sample_period", f"{dt} s leaves fewer than 2 intervals in the "
+                                          f"{duration} s move")
+    if duration / dt > 1e6:
+        raise InputError("sample_period", f"{dt} s gives more than 1e6 points")
+    sway = req.sway_measure or plant.cost_sway
+    if sway not in plant.sways:
+        raise InputError("sway_measure", f"unknown sway measure {sway!r} of {plant.name}; "
+                                         f"known: {', '.join(plant.sways)}")
+    method = parse_method(req.method)
+    if method is not None and not acceleration_driven(plant):
+        raise InputError("method", f"{plant.name} is torque-driven: the shapers shape an "
+                                   f"acceleration profile; use the planner ('')")
+    return ResolvedRequest(sc, plant, params, robust, start, goal, duration, beta, gamma,
+                           u_max, dt, bool(req.smooth), sway, method)

@@ -1,0 +1,3 @@
+"""Shaping: input shapers (ZV, ZVD, EI, NZV; cascaded over modes), the rest-to-rest
+profiles they shape (harmonic, poly5), compressed so that the shaped move takes tf, and
+shaped moves as plans the service returns beside the planner's."""

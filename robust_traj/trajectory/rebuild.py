@@ -1,0 +1,71 @@
+"""The reference a plant applies when it executes sampled trajectory points.
+
+Between two points with position, velocity and acceleration the position is the quintic
+that matches all six values (as ros2_control's joint trajectory controller does), so the
+applied acceleration is its cubic second derivative; a torque reference (``effort``) is
+the not-a-knot cubic spline through the points (linear with fewer than four).  Outside
+[t_0, t_N] the reference is zero.
+"""
+from __future__ import annotations
+
+import numpy as np
+from scipy.interpolate import CubicSpline, PPoly
+
+from ..errors import InputError
+from .sampling import TrajectorySamples
+
+
+class SampledReference:
+    """The input a plant applies when it executes ``samples``: per interval a cubic in the
+    local time s = t - t_k, ``coefficients[k] = (c0, c1, c2, c3)``."""
+
+    def __init__(self, samples: TrajectorySamples, use_effort: bool):
+        t = np.asarray(samples.t, float)
+        if t.ndim != 1 or len(t) < 2:
+            raise InputError("trajectory", "needs at least two points")
+        h = np.diff(t)
+        if not np.all(h > 0):
+            raise InputError("trajectory", "time_from_start must increase strictly")
+        self.t = t
+        c = np.zeros((len(h), 4))
+        if use_effort:
+            e = np.asarray(samples.effort, float)
+            if len(e) >= 4 and np.all(np.isfinite(e)):
+                c[:] = CubicSpline(t, e, bc_type="not-a-knot").c[::-1].T
+            else:
+                c[:, 0] = e[:-1]
+                c[:, 1] = np.diff(e) / h
+        else:
+            p, w, a = (np.asarray(x, float) for x in
+                       (samples.positions, samples.velocities, samples.accelerations))
+            w0, w1, a0, a1 = w[:-1], w[1:], a[:-1], a[1:]
+            # p(s) = p0 + w0 s + a0 s^2/2 + q3 s^3 + q4 s^4 + q5 s^5 meeting p1, w1, a1
+            A = p[1:] - p[:-1] - w0 * h - a0 * h**2 / 2
+            B = w1 - w0 - a0 * h
+            C = a1 - a0
+            q3 = (20 * A - 8 * B * h + C * h**2) / (2 * h**3)
+            q4 = (-30 * A + 14 * B * h - 2 * C * h**2) / (2 * h**4)
+            q5 = (12 * A - 6 * B * h + C * h**2) / (2 * h**5)
+            c[:, 0] = a0
+            c[:, 1] = 6 * q3
+            c[:, 2] = 12 * q4
+            c[:, 3] = 20 * q5
+        if not np.all(np.isfinite(c)):
+            raise InputError("trajectory", "non-finite positions, velocities, "
+                                           "accelerations or efforts")
+        self.coefficients = c
+        self._poly = PPoly(c[:, ::-1].T.copy(), t)
+
+    @property
+    def start(self) -> float:
+        return float(self.t[0])
+
+    @property
+    def end(self) -> float:
+        return float(self.t[-1])
+
+    def __call__(self, t):
+        """The reference at ``t`` (zero outside the trajectory)."""
+        tt = np.asarray(t, float)
+        out = self._poly(np.clip(tt, self.t[0], self.t[-1]))
+        return np.where((tt < self.t[0]) | (tt > self.t[-1]), 0.0, out)
