@@ -112,3 +112,142 @@ def test_interval_jacobian_matches_finite_differences(scheme):
                 Ym[i + side, c] -= eps
                 fd = (solver.residuals(s, Yp, P)[i] - solver.residuals(s, Ym, P)[i]) / (2 * eps)
                 assert np.allclose(J[i, side * 3 + c], fd, atol=1e-7), (i, side, c)
+
+
+# ---------------------------------------------------------------------- linear solvers
+from robust_traj.planning import abd  # noqa: E402
+from robust_traj.planning.newton import BandedLU, linear_solver  # noqa: E402
+
+needs_kernel = pytest.mark.skipif(abd.library() is None,
+                                  reason="no C compiler for the block LU kernel")
+
+
+def _random_abd(rng, N, m, nl):
+    """Blocks like a collocation Jacobian's on a mesh of N intervals (-I and I plus
+    random couplings of size 2/N, so that the solution stays of order one), random
+    boundary-condition matrices, the dense matrix and a right-hand side."""
+    J = 2.0 / N * rng.standard_normal((N, 2 * m, m))
+    J[:, :m] -= np.eye(m)
+    J[:, m:] += np.eye(m)
+    Al, Ar = rng.standard_normal((nl, m)), rng.standard_normal((m - nl, m))
+    n = (N + 1) * m
+    A = np.zeros((n, n))
+    A[:nl, :m] = Al
+    for k in range(N):
+        A[nl + k * m:nl + (k + 1) * m, k * m:(k + 2) * m] = J[k].T
+    A[nl + N * m:, N * m:] = Ar
+    bc = ((Al, np.zeros(nl)), (Ar, np.zeros(m - nl)))
+    return J, bc, A, rng.standard_normal(n)
+
+
+@needs_kernel
+@pytest.mark.parametrize("N,m,nl", [(1, 3, 1), (7, 4, 2), (30, 6, 0), (25, 5, 5), (40, 8, 3)])
+def test_block_lu_solves_like_the_dense_and_the_banded_lu(N, m, nl):
+    rng = np.random.default_rng(N * 100 + m * 10 + nl)
+    J, bc, A, b = _random_abd(rng, N, m, nl)
+    exact = np.linalg.solve(A, b)
+    block = abd.BlockLU(m).factor(J, bc).solve(b)
+    banded = BandedLU(m).factor(J, bc).solve(b)
+    size = np.max(np.abs(exact))
+    assert np.linalg.cond(A) < 1e6
+    assert np.max(np.abs(block - exact)) <= 1e-10 * size
+    assert np.max(np.abs(block - banded)) <= 1e-10 * size
+    # a wrong solve fails these bounds: the same system with one block changed
+    J2 = J.copy()
+    J2[N // 2, 0, 0] += 1.0
+    assert np.max(np.abs(abd.BlockLU(m).factor(J2, bc).solve(b) - exact)) > 1e-6 * size
+
+
+@needs_kernel
+def test_block_lu_reports_a_singular_matrix():
+    rng = np.random.default_rng(1)
+    J, bc, A, b = _random_abd(rng, 6, 4, 2)
+    (Al, bl), right = bc
+    redundant = ((np.vstack([Al[:1], Al[:1]]), bl), right)  # two equal left conditions
+    # (the elimination of the second by the first leaves an exact zero here; the banded
+    # LU, pivoting on an interval row first, leaves round-off)
+    assert abd.BlockLU(4).factor(J, redundant) is None
+    J0 = J.copy()
+    J0[3] = 0.0  # an interval whose residual does not depend on its nodes
+    assert abd.BlockLU(4).factor(J0, bc) is None
+
+
+def test_block_solver_falls_back_to_the_banded_lu_without_the_kernel(monkeypatch):
+    monkeypatch.setattr(abd, "library", lambda: None)
+    solver, note = linear_solver("block", 3)
+    assert isinstance(solver, BandedLU) and "banded" in note
+    with pytest.raises(ValueError):
+        linear_solver("sparse", 3)
+
+
+@needs_kernel
+@pytest.mark.parametrize("scheme", ["mirk6", "hermite-simpson"])
+def test_newton_iterates_agree_between_block_and_banded_lu(scheme):
+    """The same Newton system solved by both (to 1e-10 relative), then the same iterates
+    and solution from a poor guess."""
+    solver, bc = _known_solution_problem(scheme)
+    P = np.zeros(1)
+    s = np.linspace(0, 1, 41) ** 1.3
+    Y0 = _exact(s) * 0.7 + 0.05
+    r, J = solver.colloc(s, Y0, P)
+    left, right = solver._bc_residual(Y0, bc)
+    R = np.concatenate([left, r.ravel(), right])
+    x_block = abd.BlockLU(3).factor(J, bc).solve(R)
+    x_banded = BandedLU(3).factor(J, bc).solve(R)
+    assert np.max(np.abs(x_block - x_banded)) <= 1e-10 * np.max(np.abs(x_banded))
+    runs = {}
+    for kind in ("block", "banded"):
+        solver.linear_solver = kind
+        runs[kind] = solver._newton(s, Y0, P, bc)
+        assert runs[kind].ok, runs[kind].message
+    assert runs["block"].iterations == runs["banded"].iterations
+    assert runs["block"].jacobians == runs["banded"].jacobians
+    assert np.max(np.abs(runs["block"].Y - runs["banded"].Y)) <= 1e-12 * np.max(np.abs(Y0))
+
+
+@pytest.mark.parametrize("kind", ["block", "banded"])
+def test_a_warm_start_on_the_same_mesh_reuses_the_last_factors(kind):
+    """Restarting from a converged solution on its own mesh takes one simplified step
+    with the factors the solve ended with (no Jacobian), also from a perturbed start;
+    on another mesh, or with reuse off, the Jacobian is evaluated again."""
+    if kind == "block" and abd.library() is None:
+        pytest.skip("no C compiler for the block LU kernel")
+    solver, bc = _known_solution_problem("mirk6")
+    solver.linear_solver = kind
+    P = np.zeros(1)
+    s = np.linspace(0, 1, 33)
+    first = solver.solve(s, _exact(s) * 0.9, P, bc, tol=1e-4)
+    assert first.success and first.jacobians >= 1
+    again = solver.solve(first.s, first.Y, P, bc, tol=1e-4)
+    assert again.success and again.jacobians == 0 and again.newton_iterations == 1
+    assert np.max(np.abs(again.Y - first.Y)) < 1e-10
+    nudged = solver.solve(first.s, first.Y + 1e-4 * np.sin(7 * first.s)[:, None], P, bc,
+                          tol=1e-4)
+    assert nudged.success and nudged.jacobians == 0 and nudged.newton_iterations > 1
+    assert np.max(np.abs(nudged.Y - first.Y)) < 1e-9
+    other = first.s.copy()
+    other[1] *= 1.01
+    assert solver.solve(other, first.Y, P, bc, tol=1e-4).jacobians >= 1
+    solver.jacobian_reuse = False
+    plain = solver.solve(first.s, first.Y, P, bc, tol=1e-4)
+    assert plain.jacobians == 1 and np.max(np.abs(plain.Y - first.Y)) < 1e-10
+
+
+@needs_kernel
+def test_a_plan_costs_the_same_with_block_and_banded_lu():
+    """A whole robust plan (joint, bounded: refinements and several Newton iterations),
+    with interpreted functions, by both linear solvers."""
+    from robust_traj.models import Joint
+    from robust_traj.planning.planner import Planner
+    pl = Planner(compile=False)
+    joint = Joint()
+    kw = dict(start=0.1, goal=0.0, duration=3.75, robust=("k",), u_max=2.5)
+    prob = pl.problem(joint, ("k",), bounded=True)
+    plans = {}
+    for kind in ("banded", "block"):
+        prob.solver.linear_solver = kind
+        plans[kind] = pl.plan(joint, **kw)
+        assert plans[kind].success, plans[kind].message
+    a, b = plans["banded"], plans["block"]
+    assert (a.mesh_nodes, a.newton_iterations) == (b.mesh_nodes, b.newton_iterations)
+    assert b.cost == pytest.approx(a.cost, rel=1e-9)

@@ -48,7 +48,6 @@ given tol yields about the accuracy Hermite-Simpson reaches at that tol.
 """
 from __future__ import annotations
 
-import contextlib
 import math
 import threading
 import time
@@ -57,28 +56,9 @@ from dataclasses import dataclass, field
 import casadi as ca
 import numpy as np
 from scipy.interpolate import CubicHermiteSpline, PPoly
-from scipy.linalg import lapack
 
 from .codegen import compile_functions
-
-try:  # optional: without it BLAS keeps its own thread count
-    from threadpoolctl import ThreadpoolController
-except ImportError:  # pragma: no cover
-    ThreadpoolController = None
-_blas_controller = None
-
-
-def single_threaded_blas():
-    """Context manager: BLAS/LAPACK limited to one thread (a no-op without
-    threadpoolctl).  The banded LU and the small vector operations here are too small
-    to gain from threads; on a busy machine OpenBLAS's threads waiting for a core made
-    the factorisation two to three times slower."""
-    global _blas_controller
-    if ThreadpoolController is None:
-        return contextlib.nullcontext()
-    if _blas_controller is None:
-        _blas_controller = ThreadpoolController()
-    return _blas_controller.limit(limits=1, user_api="blas")
+from .newton import DEFAULT_LINEAR_SOLVER, linear_solver, newton, single_threaded_blas
 
 LOBATTO = (0.5 - 0.5 * math.sqrt(3.0 / 7.0), 0.5 + 0.5 * math.sqrt(3.0 / 7.0))
 SCHEMES = ("mirk6", "hermite-simpson")
@@ -103,6 +83,7 @@ class BVPSolution:
     refinements: int = 0
     history: list = field(default_factory=list)
     G: np.ndarray | None = None
+    jacobians: int = 0  # Newton iterations that evaluated and factored the Jacobian
 
 
 def _hermite_basis(theta):
@@ -193,9 +174,12 @@ class CollocationSolver:
     order, cubic interpolant)."""
 
     def __init__(self, rhs: ca.Function, m: int, n_params: int, name: str, compile=True,
-                 extra: dict | None = None, scheme: str = DEFAULT_SCHEME):
+                 extra: dict | None = None, scheme: str = DEFAULT_SCHEME,
+                 linear_solver: str = DEFAULT_LINEAR_SOLVER, jacobian_reuse: bool = True):
         if scheme not in SCHEMES:
             raise ValueError(f"scheme must be one of {SCHEMES}, got {scheme!r}")
+        self.linear_solver = linear_solver
+        self.jacobian_reuse = jacobian_reuse
         self.scheme = scheme
         self.quintic = scheme == "mirk6"
         # decay order of the interpolant's residual, err ~ h^order (for refinement)
@@ -268,9 +252,10 @@ class CollocationSolver:
             ca.Function(f"{name}_error", [ya, yb, fa, fb, ga, gb, h, P, scale],
                         ca.cse([emax])),
             ca.Function(f"{name}_rhs", [y, P], ca.cse([F])),
-            # y' and y'' = J F along a solution (for the quintic interpolant)
+            # y' and y'' = J F along a solution (for the quintic interpolant), J F as
+            # a forward directional derivative (a few times F's cost, not J's)
             ca.Function(f"{name}_rhs2", [y, P],
-                        ca.cse([ca.densify(F), ca.densify(ca.mtimes(Jx, F))])),
+                        ca.cse([ca.densify(F), ca.densify(ca.jtimes(F, y, F))])),
         ]
         kinds = ["node", "colloc", "resid", "error", "rhs", "rhs2"]
         for key, fun in (extra or {}).items():  # further pointwise functions of (y, P)
@@ -366,58 +351,16 @@ class CollocationSolver:
         return self._call("colloc", N, [Y[:-1], Y[1:], F[:-1], F[1:], J[:-1], J[1:], h, P],
                           [(N, m), (N, 2 * m, m)])
 
-    # ------------------------------------------------------------------ linear algebra
-    def _layout(self, N, nl):
-        key = (N, nl)
-        cache = self.__dict__.setdefault("_layouts", {})
-        if key not in cache:
-            if len(cache) > 16:
-                cache.clear()
-            cache[key] = self._make_layout(N, nl)
-        return cache[key]
-
-    def _make_layout(self, N, nl):
-        """Flat (column-major) positions of every Jacobian entry in LAPACK band storage,
-        where A[i, j] sits at ab[kl + ku + i - j, j]; entries ordered as ``colloc``
-        returns them, (interval, column c, row r)."""
-        m = self.m
-        kl, ku = m - 1 + nl, 2 * m - 1 - nl
-        n, rows = (N + 1) * m, 2 * kl + ku + 1
-        c = np.arange(2 * m)[:, None]
-        r = np.arange(m)[None, :]
-        band_row = kl + ku + nl + r - c  # the same for every interval block
-        col = np.arange(N)[:, None, None] * m + c[None]
-        flat = (col * rows + band_row[None]).ravel()
-        # boundary rows: dense over the first (left) or last (right) node's m columns
-        kr = np.arange(m)[None, :]
-        Rl = np.arange(nl)[:, None]
-        bl = (kr * rows + (kl + ku + Rl - kr)).ravel()
-        nr = m - nl
-        Rr = nl + N * m + np.arange(nr)[:, None]
-        Cr = N * m + kr
-        br = (Cr * rows + (kl + ku + Rr - Cr)).ravel()
-        return kl, ku, n, rows, flat, bl, br
-
-    def _factor(self, layout, J, bc):
-        kl, ku, n, rows, flat, bl, br = layout
-        ab = np.zeros((rows, n), order="F")
-        view = ab.T.reshape(-1)  # a view: ab is column-major
-        view[flat] = J.ravel()
-        (Al, _), (Ar, _) = bc
-        view[bl] = Al.ravel()
-        view[br] = Ar.ravel()
-        lu, piv, info = lapack.dgbtrf(ab, kl, ku, overwrite_ab=True)
-        if info != 0:
-            return None
-        return lu, piv
-
-    @staticmethod
-    def _solve(layout, fac, rhs):
-        kl, ku = layout[0], layout[1]
-        x, info = lapack.dgbtrs(fac[0], kl, ku, rhs, fac[1])
-        return x
-
     # ------------------------------------------------------------------ Newton
+    def linear(self):
+        """The linear solver of the Newton steps, by ``self.linear_solver`` ("block" or
+        "banded"; "block" falls back to "banded" without a C compiler)."""
+        solvers = self.__dict__.setdefault("_linear", {})
+        kind = self.linear_solver
+        if kind not in solvers:
+            solvers[kind] = linear_solver(kind, self.m)
+        return solvers[kind][0]
+
     @staticmethod
     def _bc_residual(Y, bc):
         (Al, bl), (Ar, br) = bc
@@ -427,48 +370,43 @@ class CollocationSolver:
         left, right = self._bc_residual(Y, bc)
         return np.concatenate([left, self.residuals(s, Y, P).ravel(), right])
 
-    def newton(self, s, Y, P, bc, max_iter=30, deadline=math.inf):
-        """Damped Newton on one mesh.  Returns (ok, Y, iterations, message)."""
-        N = len(s) - 1
-        layout = self._layout(N, bc[0][0].shape[0])
-        Y = Y.copy()
-        for it in range(1, max_iter + 1):
-            if time.perf_counter() > deadline:
-                return False, Y, it - 1, "time limit reached"
-            r, Jb = self.colloc(s, Y, P)
-            left, right = self._bc_residual(Y, bc)
-            R = np.concatenate([left, r.ravel(), right])
-            if not np.all(np.isfinite(R)):
-                return False, Y, it, "non-finite residual (the iterate diverged)"
-            fac = self._factor(layout, Jb, bc)
-            if fac is None:
-                return False, Y, it, ("singular Newton matrix: the end conditions are "
-                                      "redundant or cannot be met")
-            scale = 1.0 + np.max(np.abs(Y), axis=0)
-            dY = -self._solve(layout, fac, R).reshape(Y.shape)
-            norm = np.linalg.norm(dY / scale)
-            if not math.isfinite(norm):
-                return False, Y, it, "non-finite Newton step"
-            if np.max(np.abs(dY) / scale) < 1e-10:
-                # already converged (e.g. a warm start from this very solution): the
-                # monotonicity test below would only compare round-off with round-off
-                return True, Y + dY, it, "converged"
-            alpha = 1.0
-            while True:
-                Yn = Y + alpha * dY
-                Rn = self._full_residual(s, Yn, P, bc)
-                dbar = -self._solve(layout, fac, Rn).reshape(Y.shape)
-                nbar = np.linalg.norm(dbar / scale)
-                if np.isfinite(nbar) and nbar <= (1 - alpha / 4) * norm:
-                    break
-                alpha /= 2
-                if alpha < 1e-4:
-                    return False, Y, it, "Newton's method stalled (no descent along the step)"
-            Y = Yn
-            # quadratic convergence: a simplified step this small leaves an error ~1e-16
-            if alpha == 1.0 and np.max(np.abs(dbar) / scale) < 1e-8:
-                return True, Y + dbar, it, "converged"
-        return False, Y, max_iter, f"no convergence in {max_iter} Newton iterations"
+    def newton(self, s, Y, P, bc, max_iter=30, deadline=math.inf, factors=None):
+        """Damped Newton on one mesh (``newton.newton``).  Returns (ok, Y, iterations,
+        message)."""
+        res = self._newton(s, Y, P, bc, max_iter, deadline, factors)
+        return res.ok, res.Y, res.iterations, res.message
+
+    def _newton(self, s, Y, P, bc, max_iter=30, deadline=math.inf, factors=None):
+        def evaluate(Yk):
+            r, Jb = self.colloc(s, Yk, P)
+            left, right = self._bc_residual(Yk, bc)
+            return np.concatenate([left, r.ravel(), right]), Jb
+
+        return newton(evaluate, lambda Yk: self._full_residual(s, Yk, P, bc), self.linear(),
+                      Y, bc, max_iter=max_iter, deadline=deadline, factors=factors,
+                      reuse=self.jacobian_reuse)
+
+    def _kept_factors(self, s, bc):
+        """The factors the last successful solve in this thread ended with, if it ended
+        on exactly the mesh s with the same boundary-condition matrices (a warm start
+        from it then begins with simplified Newton steps); else None."""
+        entry = getattr(self._local, "kept", {}).get(self.linear_solver)
+        if not self.jacobian_reuse or entry is None:
+            return None
+        s0, Al0, Ar0, fac = entry
+        (Al, _), (Ar, _) = bc
+        if s0.shape == s.shape and np.array_equal(s0, s) and np.array_equal(Al0, Al) \
+                and np.array_equal(Ar0, Ar):
+            return fac
+        return None
+
+    def _keep_factors(self, s, bc, fac):
+        kept = self._local.__dict__.setdefault("kept", {})
+        if fac is None or not self.jacobian_reuse:
+            kept.pop(self.linear_solver, None)
+            return
+        (Al, _), (Ar, _) = bc
+        kept[self.linear_solver] = (s.copy(), np.array(Al, float), np.array(Ar, float), fac)
 
     # ------------------------------------------------------------------ driver
     def solve(self, s, Y, P, bc, tol=1e-6, max_nodes=20000, max_iter=30,
@@ -481,27 +419,32 @@ class CollocationSolver:
                       deadline) -> BVPSolution:
         P = np.asarray(P, float)
         s = np.asarray(s, float)
-        total_it = 0
+        total_it = total_jac = 0
         history = []
         order = self.order
         lineage = None  # (parent interval's error, its number of parts) per interval
+        factors = self._kept_factors(s, bc)
         for ref in range(max_refinements + 1):
-            ok, Y, its, msg = self.newton(s, Y, P, bc, max_iter=max_iter, deadline=deadline)
+            res = self._newton(s, Y, P, bc, max_iter, deadline, factors)
+            Y, its = res.Y, res.iterations
             total_it += its
-            if not ok:
-                return BVPSolution(False, msg, s, Y, newton_iterations=total_it,
-                                   refinements=ref, history=history)
+            total_jac += res.jacobians
+            factors = None
+            if not res.ok:
+                return BVPSolution(False, res.message, s, Y, newton_iterations=total_it,
+                                   refinements=ref, history=history, jacobians=total_jac)
             F, G = self.derivatives(Y, P)
             err = self.errors(s, Y, P, F, G)
             emax = float(np.max(err))
             history.append((len(s), its, emax))
             if emax <= tol:
+                self._keep_factors(s, bc, res.factors)
                 return BVPSolution(True, "converged", s, Y, F, emax,
-                                   total_it, ref, history, G=G)
+                                   total_it, ref, history, G=G, jacobians=total_jac)
             if time.perf_counter() > deadline:
                 return BVPSolution(False, "time limit reached during mesh refinement", s, Y,
                                    max_error=emax, newton_iterations=total_it,
-                                   refinements=ref, history=history)
+                                   refinements=ref, history=history, jacobians=total_jac)
             if lineage is not None:
                 order = observed_order(err, *lineage, default=self.order)
             s_new, parent, split = refine(s, err, tol, order)
@@ -510,13 +453,13 @@ class CollocationSolver:
                 return BVPSolution(False, f"the mesh would need more than {max_nodes} nodes "
                                    f"(error {emax:.2e} > tol {tol:.1e})", s, Y,
                                    max_error=emax, newton_iterations=total_it,
-                                   refinements=ref, history=history)
+                                   refinements=ref, history=history, jacobians=total_jac)
             Y = self.interpolant(s, Y, F, G)(s_new)
             s = s_new
         return BVPSolution(False, f"error {emax:.2e} above tol {tol:.1e} after "
                            f"{max_refinements} mesh refinements", s, Y, max_error=emax,
                            newton_iterations=total_it, refinements=max_refinements,
-                           history=history)
+                           history=history, jacobians=total_jac)
 
 
 def refine(s, err, tol, order=3.0, target=1 / 3, max_split=32):
