@@ -1,0 +1,290 @@
+"""The collocation solver of two-point boundary value problems y' = F(y, P), s in [0, 1],
+with linear boundary conditions A_l y(0) = b_l and A_r y(1) = b_r (n_l + n_r = m rows).
+
+``CollocationSolver`` builds the scheme's functions once (``collocation``), compiles them
+to C (``codegen``) and maps them over any mesh; then, from a mesh and a guess:
+
+    repeat: solve R(Y) = 0 on the mesh by damped Newton (``newton``, its linear systems
+            by the almost-block-diagonal LU of ``abd`` or the banded LU);
+            e_i = error estimate of interval i (``collocation``), times ERROR_FACTOR;
+            stop if max e_i <= tol; else split the intervals above tol (``mesh.refine``)
+            and interpolate the solution onto the new mesh,
+
+within ``max_refinements`` refinements, ``max_nodes`` nodes and a deadline.  The rate
+scale of the error estimate is 1 + max_t |F_j| per component (so that a stiff lag state
+in quasi-equilibrium does not dominate).  For MIRK6 the estimate is multiplied by
+``MIRK6_ERROR_FACTOR`` = 10, calibrated so that a given tol yields about the accuracy
+Hermite-Simpson reaches at that tol.  A solve that succeeds keeps its last factorisation
+(per thread and linear solver): a later solve starting on the same mesh, e.g. a warm start
+from its result, begins with simplified Newton steps with it.
+"""
+from __future__ import annotations
+
+import math
+import threading
+import time
+from dataclasses import dataclass, field
+
+import casadi as ca
+import numpy as np
+
+from .codegen import compile_functions
+from .collocation import DEFAULT_SCHEME, SCHEMES, build_functions, hermite_ppoly
+from .mesh import observed_order, refine
+from .newton import (DEFAULT_LINEAR_SOLVER, LINEAR_SOLVERS, linear_solver, newton,
+                     single_threaded_blas)
+
+MIRK6_ERROR_FACTOR = 10.0  # see CollocationSolver.__init__
+
+
+@dataclass
+class BVPSolution:
+    """What a solve produced; ``success`` False means ``Y`` must not be used as a plan.
+    ``F`` = y' and (for the quintic interpolant) ``G`` = y'' = J F at the nodes."""
+
+    success: bool
+    message: str
+    s: np.ndarray
+    Y: np.ndarray
+    F: np.ndarray | None = None
+    max_error: float = math.inf
+    newton_iterations: int = 0
+    refinements: int = 0
+    history: list = field(default_factory=list)
+    G: np.ndarray | None = None
+    jacobians: int = 0  # Newton iterations that evaluated and factored the Jacobian
+
+
+class CollocationSolver:
+    """Solver for y' = rhs(y, P) with ``m`` components; functions built (and compiled)
+    once, then any mesh size, parameter vector and boundary values are runtime inputs.
+    ``scheme``: "mirk6" (6th order, quintic interpolant) or "hermite-simpson" (4th
+    order, cubic interpolant)."""
+
+    def __init__(self, rhs: ca.Function, m: int, n_params: int, name: str, compile=True,
+                 extra: dict | None = None, scheme: str = DEFAULT_SCHEME,
+                 linear_solver: str = DEFAULT_LINEAR_SOLVER, jacobian_reuse: bool = True):
+        if scheme not in SCHEMES:
+            raise ValueError(f"scheme must be one of {SCHEMES}, got {scheme!r}")
+        if linear_solver not in LINEAR_SOLVERS:
+            raise ValueError(f"linear_solver must be one of {LINEAR_SOLVERS}, got "
+                             f"{linear_solver!r}")
+        self.linear_solver = linear_solver
+        self.jacobian_reuse = jacobian_reuse
+        self.scheme = scheme
+        self.quintic = scheme == "mirk6"
+        # decay order of the interpolant's residual, err ~ h^order (for refinement)
+        self.order = 5.0 if self.quintic else 3.0
+        # The residual of the quintic interpolant (O(h^5)) bounds the solution's error
+        # (O(h^6)) less conservatively than the cubic's (O(h^3) vs O(h^4)) on the meshes
+        # each needs: at equal tol, MIRK6's effort and re-simulated |S(tf)| were about
+        # ten times less accurate than Hermite-Simpson's (robust crane and beam; see
+        # bench/README.md).  Its estimate is therefore scaled by ERROR_FACTOR, so that a
+        # tol means about the same accuracy with either scheme.
+        self.error_factor = MIRK6_ERROR_FACTOR if self.quintic else 1.0
+        # the default initial mesh (``graded_mesh``): the 6th-order scheme needs far
+        # fewer intervals, and refinement adds them where its error estimate asks
+        self.initial_mesh = dict(n_mid=40, h_first=0.5, growth=1.4) if self.quintic else \
+            dict(n_mid=150, h_first=0.25, growth=1.25)
+        self.m = m
+        funcs, kinds, self.jac_sparsity = build_functions(rhs, m, n_params, name, scheme,
+                                                          extra)
+        funcs, self.codegen = compile_functions(funcs, f"{name}_{scheme.replace('-', '')}",
+                                                enabled=compile)
+        self._base = dict(zip(kinds, funcs))
+        # inputs that are the same at every point (not mapped): P and the error scale
+        self._first_shared = {"colloc": 7, "resid": 5, "error": 7}
+        self._local = threading.local()
+
+    # ------------------------------------------------------------------ evaluation
+    def _mapped(self, kind: str, n: int):
+        """(buffer, eval) of ``kind`` mapped over n points; per thread (buffers hold
+        pointers to the caller's arrays, so threads must not share them)."""
+        maps = getattr(self._local, "maps", None)
+        if maps is None:
+            maps = self._local.maps = {}
+        key = (kind, n)
+        entry = maps.get(key)
+        if entry is None:
+            if len(maps) > 64:
+                maps.clear()
+            base = self._base[kind]
+            # P (and the error scale) are the same for every point: not mapped
+            first_shared = self._first_shared.get(kind, 1)
+            shared = list(range(first_shared, base.n_in()))
+            fun = base.map(f"{kind}_{n}", "serial", n, shared, [])
+            entry = maps[key] = (fun, *fun.buffer())
+        return entry
+
+    def _call(self, kind, n, args, out_shapes):
+        """Evaluate with numpy arrays in place: CasADi's column-major m x n matrices are
+        C-ordered (n, m) arrays here."""
+        _, buf, run = self._mapped(kind, n)
+        args = [np.ascontiguousarray(a, dtype=float) for a in args]
+        outs = [np.empty(shape) for shape in out_shapes]
+        for k, a in enumerate(args):
+            buf.set_arg(k, memoryview(a))
+        for k, o in enumerate(outs):
+            buf.set_res(k, memoryview(o))
+        run()
+        return outs
+
+    def rhs_at(self, Y: np.ndarray, P: np.ndarray) -> np.ndarray:
+        """F at every row of Y (shape (K, m))."""
+        return self._call("rhs", Y.shape[0], [Y, P], [Y.shape])[0]
+
+    def evaluate(self, kind: str, Y: np.ndarray, P: np.ndarray, width: int) -> np.ndarray:
+        """An ``extra`` pointwise function at every row of Y: shape (K, width)."""
+        return self._call(kind, Y.shape[0], [Y, P], [(Y.shape[0], width)])[0]
+
+    def residuals(self, s, Y, P, F=None) -> np.ndarray:
+        if F is None:
+            F = self.rhs_at(Y, P)
+        h = np.diff(s)
+        return self._call("resid", len(h), [Y[:-1], Y[1:], F[:-1], F[1:], h, P],
+                          [(len(h), self.m)])[0]
+
+    def derivatives(self, Y, P):
+        """(F, G) at every row of Y: y' = F and y'' = J F (G None for the cubic
+        interpolant, which does not use it)."""
+        if not self.quintic:
+            return self.rhs_at(Y, P), None
+        return self._call("rhs2", Y.shape[0], [Y, P], [Y.shape, Y.shape])
+
+    def errors(self, s, Y, P, F=None, G=None) -> np.ndarray:
+        """Error estimate of every interval (see the module docstring)."""
+        if F is None or (self.quintic and G is None):
+            F, G = self.derivatives(Y, P)
+        if G is None:
+            G = np.zeros_like(F)  # not used by the cubic interpolant's estimate
+        scale = 1.0 + np.max(np.abs(F), axis=0)
+        h = np.diff(s)
+        return self.error_factor * self._call(
+            "error", len(h), [Y[:-1], Y[1:], F[:-1], F[1:], G[:-1], G[1:], h, P, scale],
+            [(len(h),)])[0]
+
+    def interpolant(self, s, Y, F, G=None):
+        """The solution's interpolant on the mesh s (PPoly): quintic Hermite (y, F, G)
+        for MIRK6, cubic Hermite (y, F) for Hermite-Simpson."""
+        return hermite_ppoly(s, Y, F, G if self.quintic else None)
+
+    def colloc(self, s, Y, P):
+        """Interval residuals (N, m) and Jacobian blocks (N, 2m, m): block i holds
+        d r_i / d(y_i, y_{i+1}) transposed (column-major from CasADi).  F and its
+        Jacobian are evaluated once per node and passed to both neighbouring intervals."""
+        N, m = len(s) - 1, self.m
+        nnz = self.jac_sparsity.nnz()
+        F, J = self._call("node", N + 1, [Y, P], [(N + 1, m), (N + 1, nnz)])
+        h = np.diff(s)
+        return self._call("colloc", N, [Y[:-1], Y[1:], F[:-1], F[1:], J[:-1], J[1:], h, P],
+                          [(N, m), (N, 2 * m, m)])
+
+    # ------------------------------------------------------------------ Newton
+    def linear(self):
+        """The linear solver of the Newton steps, by ``self.linear_solver`` ("block" or
+        "banded"; "block" falls back to "banded" without a C compiler)."""
+        solvers = self.__dict__.setdefault("_linear", {})
+        kind = self.linear_solver
+        if kind not in solvers:
+            solvers[kind] = linear_solver(kind, self.m)
+        return solvers[kind][0]
+
+    @staticmethod
+    def _bc_residual(Y, bc):
+        (Al, bl), (Ar, br) = bc
+        return Al @ Y[0] - bl, Ar @ Y[-1] - br
+
+    def _full_residual(self, s, Y, P, bc):
+        left, right = self._bc_residual(Y, bc)
+        return np.concatenate([left, self.residuals(s, Y, P).ravel(), right])
+
+    def newton(self, s, Y, P, bc, max_iter=30, deadline=math.inf, factors=None):
+        """Damped Newton on one mesh (``newton.newton``).  Returns (ok, Y, iterations,
+        message)."""
+        res = self._newton(s, Y, P, bc, max_iter, deadline, factors)
+        return res.ok, res.Y, res.iterations, res.message
+
+    def _newton(self, s, Y, P, bc, max_iter=30, deadline=math.inf, factors=None):
+        def evaluate(Yk):
+            r, Jb = self.colloc(s, Yk, P)
+            left, right = self._bc_residual(Yk, bc)
+            return np.concatenate([left, r.ravel(), right]), Jb
+
+        return newton(evaluate, lambda Yk: self._full_residual(s, Yk, P, bc), self.linear(),
+                      Y, bc, max_iter=max_iter, deadline=deadline, factors=factors,
+                      reuse=self.jacobian_reuse)
+
+    def _kept_factors(self, s, bc):
+        """The factors the last successful solve in this thread ended with, if it ended
+        on exactly the mesh s with the same boundary-condition matrices (a warm start
+        from it then begins with simplified Newton steps); else None."""
+        entry = getattr(self._local, "kept", {}).get(self.linear_solver)
+        if not self.jacobian_reuse or entry is None:
+            return None
+        s0, Al0, Ar0, fac = entry
+        (Al, _), (Ar, _) = bc
+        if s0.shape == s.shape and np.array_equal(s0, s) and np.array_equal(Al0, Al) \
+                and np.array_equal(Ar0, Ar):
+            return fac
+        return None
+
+    def _keep_factors(self, s, bc, fac):
+        kept = self._local.__dict__.setdefault("kept", {})
+        if fac is None or not self.jacobian_reuse:
+            kept.pop(self.linear_solver, None)
+            return
+        (Al, _), (Ar, _) = bc
+        kept[self.linear_solver] = (s.copy(), np.array(Al, float), np.array(Ar, float), fac)
+
+    # ------------------------------------------------------------------ driver
+    def solve(self, s, Y, P, bc, tol=1e-6, max_nodes=20000, max_iter=30,
+              max_refinements=12, deadline=math.inf) -> BVPSolution:
+        with single_threaded_blas():
+            return self._solve_meshes(s, Y, P, bc, tol, max_nodes, max_iter,
+                                      max_refinements, deadline)
+
+    def _solve_meshes(self, s, Y, P, bc, tol, max_nodes, max_iter, max_refinements,
+                      deadline) -> BVPSolution:
+        P = np.asarray(P, float)
+        s = np.asarray(s, float)
+        total_it = total_jac = 0
+        history = []
+        order = self.order
+        lineage = None  # (parent interval's error, its number of parts) per interval
+        factors = self._kept_factors(s, bc)
+        for ref in range(max_refinements + 1):
+            res = self._newton(s, Y, P, bc, max_iter, deadline, factors)
+            Y, its = res.Y, res.iterations
+            total_it += its
+            total_jac += res.jacobians
+            factors = None
+            if not res.ok:
+                return BVPSolution(False, res.message, s, Y, newton_iterations=total_it,
+                                   refinements=ref, history=history, jacobians=total_jac)
+            F, G = self.derivatives(Y, P)
+            err = self.errors(s, Y, P, F, G)
+            emax = float(np.max(err))
+            history.append((len(s), its, emax))
+            if emax <= tol:
+                self._keep_factors(s, bc, res.factors)
+                return BVPSolution(True, "converged", s, Y, F, emax,
+                                   total_it, ref, history, G=G, jacobians=total_jac)
+            if time.perf_counter() > deadline:
+                return BVPSolution(False, "time limit reached during mesh refinement", s, Y,
+                                   max_error=emax, newton_iterations=total_it,
+                                   refinements=ref, history=history, jacobians=total_jac)
+            if lineage is not None:
+                order = observed_order(err, *lineage, default=self.order)
+            s_new, parent, split = refine(s, err, tol, order)
+            lineage = (err[parent], split)
+            if len(s_new) > max_nodes:
+                return BVPSolution(False, f"the mesh would need more than {max_nodes} nodes "
+                                   f"(error {emax:.2e} > tol {tol:.1e})", s, Y,
+                                   max_error=emax, newton_iterations=total_it,
+                                   refinements=ref, history=history, jacobians=total_jac)
+            Y = self.interpolant(s, Y, F, G)(s_new)
+            s = s_new
+        return BVPSolution(False, f"error {emax:.2e} above tol {tol:.1e} after "
+                           f"{max_refinements} mesh refinements", s, Y, max_error=emax,
+                           newton_iterations=total_it, refinements=max_refinements,
+                           history=history, jacobians=total_jac)
