@@ -18,9 +18,7 @@ from ..errors import InputError, check_number as _finite
 from ..models.base import Plant
 from .pmp import COST_FORMS, OptimalControlProblem
 from .result import QUARTIC_NODES, PlanResult, build_v_poly
-from .collocation import DEFAULT_SCHEME, hermite_ppoly
-from .mesh import graded_mesh
-from .solver import CollocationSolver
+from .tpbvp import DEFAULT_SCHEME, CollocationSolver, graded_mesh, hermite_ppoly
 
 def poly5(s):
     """Rest-to-rest quintic on [0, 1]: value, first and second derivative."""
@@ -51,7 +49,7 @@ class Problem:
 class Planner:
     """Plans rest-to-rest motions.  Keeps every built problem structure for reuse.
     ``scheme`` selects the collocation scheme of the solver ("mirk6", the default, or
-    "hermite-simpson"; see ``collocation``)."""
+    "hermite-simpson"; see ``tpbvp``)."""
 
     def __init__(self, compile: bool = True, scheme: str = DEFAULT_SCHEME):
         self.compile = compile
