@@ -1,7 +1,7 @@
 """Mesh refinement of the collocation solver (no solves)."""
 import numpy as np
 
-from robust_traj.planning.tpbvp import observed_order, refine
+from robust_traj.planning.solver import observed_order, refine
 
 
 def test_refine_keeps_the_old_nodes_and_splits_by_the_error():
@@ -36,7 +36,7 @@ def test_observed_order():
 import casadi as ca  # noqa: E402
 import pytest  # noqa: E402
 
-from robust_traj.planning.tpbvp import CollocationSolver  # noqa: E402
+from robust_traj.planning.solver import CollocationSolver  # noqa: E402
 
 W = 3 * np.pi
 

@@ -47,7 +47,7 @@ import numpy as np
 
 from .planner import poly5
 from .pmp import OptimalControlProblem
-from .tpbvp import graded_mesh
+from .solver import graded_mesh
 
 
 @dataclass

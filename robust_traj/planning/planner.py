@@ -18,7 +18,7 @@ from ..errors import InputError, check_number as _finite
 from ..models.base import Plant
 from .pmp import COST_FORMS, OptimalControlProblem
 from .result import QUARTIC_NODES, PlanResult, build_v_poly
-from .tpbvp import DEFAULT_SCHEME, CollocationSolver, graded_mesh, hermite_ppoly
+from .solver import DEFAULT_SCHEME, CollocationSolver, graded_mesh, hermite_ppoly
 
 def poly5(s):
     """Rest-to-rest quintic on [0, 1]: value, first and second derivative."""
