@@ -52,7 +52,7 @@ from scipy.integrate import solve_bvp  # noqa: E402
 from robust_traj.models import Beam, Crane, Joint  # noqa: E402
 from robust_traj.planning.codegen import cache_dir  # noqa: E402
 from robust_traj.planning.planner import Planner  # noqa: E402
-from robust_traj.planning.solver import single_threaded_blas  # noqa: E402
+from robust_traj.planning.newton import single_threaded_blas  # noqa: E402
 
 TOL = 1e-7            # for both solvers
 DEFAULT_TOL = 1e-6    # the planner's default, timed as well for reference

@@ -1,7 +1,7 @@
 """Mesh refinement of the collocation solver (no solves)."""
 import numpy as np
 
-from robust_traj.planning.solver import observed_order, refine
+from robust_traj.planning.mesh import observed_order, refine
 
 
 def test_refine_keeps_the_old_nodes_and_splits_by_the_error():

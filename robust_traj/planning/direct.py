@@ -47,7 +47,7 @@ import numpy as np
 
 from .planner import poly5
 from .pmp import OptimalControlProblem
-from .solver import graded_mesh
+from .mesh import graded_mesh
 
 
 @dataclass

@@ -18,7 +18,9 @@ from ..errors import InputError, check_number as _finite
 from ..models.base import Plant
 from .pmp import COST_FORMS, OptimalControlProblem
 from .result import QUARTIC_NODES, PlanResult, build_v_poly
-from .solver import DEFAULT_SCHEME, CollocationSolver, graded_mesh, hermite_ppoly
+from .collocation import DEFAULT_SCHEME, hermite_ppoly
+from .mesh import graded_mesh
+from .solver import CollocationSolver
 
 def poly5(s):
     """Rest-to-rest quintic on [0, 1]: value, first and second derivative."""
@@ -49,7 +51,7 @@ class Problem:
 class Planner:
     """Plans rest-to-rest motions.  Keeps every built problem structure for reuse.
     ``scheme`` selects the collocation scheme of the solver ("mirk6", the default, or
-    "hermite-simpson"; see ``tpbvp``)."""
+    "hermite-simpson"; see ``collocation``)."""
 
     def __init__(self, compile: bool = True, scheme: str = DEFAULT_SCHEME):
         self.compile = compile
