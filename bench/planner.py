@@ -11,6 +11,14 @@ from the on-disk cache) once, outside the timings.  Then, in this one process:
 * ours, warm: ``plan(..., warm_start=<the cold result>)``, median over REPEATS runs; the
   script reports whether the warm-started solve converged by itself, or failed and
   ``plan`` recovered by its continuation from the default guess, or failed outright;
+* the Newton configurations against each other (CONFIGS), cold and warm, interleaved run
+  by run in this process on the same problem structure: the default (the block LU of
+  ``planning.abd`` with Jacobian reuse), the banded LU (LAPACK dgbtrf) with the same
+  Newton iteration, and the banded LU without Jacobian reuse (the Newton iteration before
+  issue 12: a fresh Jacobian every iteration, no factors kept for a warm start); their
+  ratios, and the largest relative cost difference between them.  Also one Newton system
+  (the Jacobian at the cold result) factored and solved by both linear solvers, its
+  median time and the relative difference of the two solutions;
 * for comparison, the same cold plans with the previous default collocation scheme,
   ``Planner(scheme="hermite-simpson")``, at TOL and at the planner's default tol
   (printed, not used in the speedup);
@@ -52,7 +60,8 @@ from scipy.integrate import solve_bvp  # noqa: E402
 from robust_traj.models import Beam, Crane, Joint  # noqa: E402
 from robust_traj.planning.codegen import cache_dir  # noqa: E402
 from robust_traj.planning.planner import Planner  # noqa: E402
-from robust_traj.planning.newton import single_threaded_blas  # noqa: E402
+from robust_traj.planning import abd  # noqa: E402
+from robust_traj.planning.newton import linear_solver, single_threaded_blas  # noqa: E402
 
 TOL = 1e-7            # for both solvers
 DEFAULT_TOL = 1e-6    # the planner's default, timed as well for reference
@@ -145,6 +154,48 @@ class ScipyTPBVP:
 
 
 # ---------------------------------------------------------------------- the benchmark
+# Newton configurations timed against each other in the same run: (linear solver of the
+# Newton steps, Jacobian reuse); the first is the default
+CONFIGS = [("block", True), ("banded", True), ("banded", False)]
+CONFIG_LABELS = {("block", True): "block LU (default)", ("banded", True): "banded LU",
+                 ("banded", False): "banded LU, no Jacobian reuse (the previous Newton)"}
+LINEAR_REPEATS = 15
+
+
+def configure(solver, config):
+    solver.linear_solver, solver.jacobian_reuse = config
+
+
+def time_linear_solvers(prob, plant, plan, tf, beta, u_max, start, goal):
+    """Factor and solve one Newton system (the Jacobian at the plan's solution, the
+    residual at a perturbed one) with both linear solvers, interleaved: median ms of
+    each and the relative difference of the two solutions."""
+    ocp, solver = prob.ocp, prob.solver
+    pvals = plant.parameter_vector()
+    P = ocp.runtime_vector(pvals, tf, beta, 500.0, 1e-9, u_max or 1.0, 1.0)
+    bc = ocp.boundary_conditions(start, goal, pvals)
+    s, Y = plan.solution
+    Yp = Y * (1 + 1e-6 * np.random.default_rng(0).standard_normal(Y.shape))
+    r, J = solver.colloc(s, Yp, P)
+    left, right = solver._bc_residual(Yp, bc)
+    R = np.concatenate([left, r.ravel(), right])
+    out = {"nodes": len(s)}
+    solvers = {kind: linear_solver(kind, solver.m) for kind in ("block", "banded")}
+    out["note"] = solvers["block"][1]
+    times = {kind: [] for kind in solvers}
+    x = {}
+    with single_threaded_blas():
+        for _ in range(LINEAR_REPEATS):
+            for kind, (lin, _) in solvers.items():
+                t0 = time.perf_counter()
+                x[kind] = lin.factor(J, bc).solve(R)
+                times[kind].append(time.perf_counter() - t0)
+    for kind in solvers:
+        out[f"{kind}_ms"] = median_ms(times[kind])
+    out["rel"] = float(np.max(np.abs(x["block"] - x["banded"])) / np.max(np.abs(x["banded"])))
+    return out
+
+
 def time_plans(pl, plant, kw, tol, repeats=REPEATS):
     """Median ms of ``repeats`` cold plans after one untimed call, and the last result."""
     r = pl.plan(plant, None, tol=tol, **kw)
@@ -169,37 +220,63 @@ def run_problem(pl, pl_hs, name, make_plant, robust, start, goal, tf, beta, u_ma
     row["m"] = prob.ocp.m
     kw = dict(start=start, goal=goal, duration=tf, robust=robust, beta=beta, u_max=u_max)
 
-    # ours: first (untimed in the median) call, then the cold and the warm timings
+    # ours: first (untimed in the median) call, then the cold and the warm timings of
+    # every Newton configuration, interleaved run by run (the default first)
+    solver = prob.solver
     t0 = time.perf_counter()
     first = pl.plan(plant, None, tol=TOL, **kw)
     row["first_ms"] = 1e3 * (time.perf_counter() - t0)
     row["ours_ok"] = first.success
     row["ours_msg"] = first.message
     if first.success:
-        cold, warm, res = [], [], first
+        for config in CONFIGS:  # the mapped functions exist now; each config once untimed
+            configure(solver, config)
+            pl.plan(plant, None, tol=TOL, **kw)
+        cold = {c: [] for c in CONFIGS}
+        warm = {c: [] for c in CONFIGS}
+        last, last_warm, status = {}, {}, {c: set() for c in CONFIGS}
         for _ in range(REPEATS):
-            t0 = time.perf_counter()
-            res = pl.plan(plant, None, tol=TOL, **kw)
-            cold.append(time.perf_counter() - t0)
-            if not res.success:
-                row["ours_ok"], row["ours_msg"] = False, "a repeat failed: " + res.message
-                break
-        status = set()
+            for config in CONFIGS:
+                configure(solver, config)
+                t0 = time.perf_counter()
+                res = pl.plan(plant, None, tol=TOL, **kw)
+                cold[config].append(time.perf_counter() - t0)
+                last[config] = res
+                if not res.success:
+                    row["ours_ok"] = False
+                    row["ours_msg"] = f"a repeat ({CONFIG_LABELS[config]}) failed: {res.message}"
         for _ in range(REPEATS):
-            t0 = time.perf_counter()
-            w = pl.plan(plant, None, tol=TOL, warm_start=first, **kw)
-            warm.append(time.perf_counter() - t0)
-            # "direct": the warm-started solve itself converged; "continuation": it
-            # failed and plan() recovered by continuation from the default guess
-            status.add("failed" if not w.success else
-                       "direct" if len(w.continuation) == 1 else "continuation")
-        row.update(ours_ms=median_ms(cold), ours_min_ms=1e3 * min(cold), warm_ms=median_ms(warm),
-                   warm_status="failed" if "failed" in status else
-                   "continuation" if "continuation" in status else "direct",
+            for config in CONFIGS:
+                configure(solver, config)
+                t0 = time.perf_counter()
+                w = pl.plan(plant, None, tol=TOL, warm_start=first, **kw)
+                warm[config].append(time.perf_counter() - t0)
+                last_warm[config] = w
+                # "direct": the warm-started solve itself converged; "continuation": it
+                # failed and plan() recovered by continuation from the default guess
+                status[config].add("failed" if not w.success else
+                                   "direct" if len(w.continuation) == 1 else "continuation")
+        configure(solver, CONFIGS[0])
+        ref = last[CONFIGS[0]]
+        row["configs"] = {}
+        for config in CONFIGS:
+            r, w, st = last[config], last_warm[config], status[config]
+            row["configs"][config] = dict(
+                cold_ms=median_ms(cold[config]), warm_ms=median_ms(warm[config]),
+                its=r.newton_iterations, nodes=r.mesh_nodes, warm_its=w.newton_iterations,
+                warm_status="failed" if "failed" in st else
+                "continuation" if "continuation" in st else "direct",
+                cost_rel=abs(r.cost - ref.cost) / abs(ref.cost),
+                effort_rel=abs(r.effort - ref.effort) / abs(ref.effort))
+        d = row["configs"][CONFIGS[0]]
+        w = last_warm[CONFIGS[0]]
+        row.update(ours_ms=d["cold_ms"], ours_min_ms=1e3 * min(cold[CONFIGS[0]]),
+                   warm_ms=d["warm_ms"], warm_status=d["warm_status"],
                    warm_msg=w.continuation[0][2], warm_its=w.newton_iterations,
                    nodes=first.mesh_nodes, its=first.newton_iterations,
                    refinements=first.refinements, effort=first.effort,
                    steps=len(first.continuation))
+        row["linear"] = time_linear_solvers(prob, plant, first, tf, beta, u_max, start, goal)
         # the planner's default tolerance, for reference
         pl.plan(plant, None, tol=DEFAULT_TOL, **kw)
         dflt = []
@@ -286,6 +363,22 @@ def main():
                       f"the warm-started solve FAILED ({row['warm_msg']}); plan() recovered by "
                       f"continuation from the default guess" if ws == "continuation" else
                       f"FAILED ({row['warm_msg']})"))
+            print(f"  Newton configurations, interleaved in this run (medians of {REPEATS}):")
+            base = row["configs"][CONFIGS[0]]
+            for config in CONFIGS:
+                c = row["configs"][config]
+                ratio = "" if config == CONFIGS[0] else (
+                    f"; vs the default: cold x{c['cold_ms'] / base['cold_ms']:.2f}, "
+                    f"warm x{c['warm_ms'] / base['warm_ms']:.2f}")
+                print(f"    {CONFIG_LABELS[config]}: cold {c['cold_ms']:.2f} ms ({c['its']} its), "
+                      f"warm {c['warm_ms']:.2f} ms ({c['warm_its']} its"
+                      + ("" if c["warm_status"] == "direct" else f", {c['warm_status']}")
+                      + f"), cost rel diff {c['cost_rel']:.1e}{ratio}")
+            lin = row["linear"]
+            print(f"  one Newton system ({lin['nodes']} nodes), factor + solve: block "
+                  f"{lin['block_ms']:.2f} ms, banded {lin['banded_ms']:.2f} ms "
+                  f"(x{lin['banded_ms'] / lin['block_ms']:.2f}); solutions agree to "
+                  f"{lin['rel']:.1e} (relative)" + (f"  [{lin['note']}]" if lin["note"] else ""))
             print(f"  ours at the default tol {DEFAULT_TOL:g}: median {row['default_ms']:.1f} ms, "
                   f"{row['default_nodes']} nodes" + ("" if row["default_ok"] else " (FAILED)"))
             for key, tol in (("hs", TOL), ("hs_default", DEFAULT_TOL)):
@@ -343,6 +436,33 @@ def main():
                                      fmt(r["hs_default_ms"], ".1f"),
                                      str(r["hs_default_nodes"])]) + " |")
     print()
+    print("| problem | block cold ms | block warm ms | banded cold ms | banded warm ms "
+          "| banded/block cold | banded/block warm | previous Newton cold ms | warm ms "
+          "| previous/block cold | warm | cost rel diff |")
+    print("|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|")
+    for r in rows:
+        if not r["ours_ok"]:
+            continue
+        c = [r["configs"][config] for config in CONFIGS]
+        cells = [r["name"], fmt(c[0]["cold_ms"], ".2f"), fmt(c[0]["warm_ms"], ".2f"),
+                 fmt(c[1]["cold_ms"], ".2f"), fmt(c[1]["warm_ms"], ".2f"),
+                 fmt(c[1]["cold_ms"] / c[0]["cold_ms"], ".2f"),
+                 fmt(c[1]["warm_ms"] / c[0]["warm_ms"], ".2f"),
+                 fmt(c[2]["cold_ms"], ".2f"), fmt(c[2]["warm_ms"], ".2f"),
+                 fmt(c[2]["cold_ms"] / c[0]["cold_ms"], ".2f"),
+                 fmt(c[2]["warm_ms"] / c[0]["warm_ms"], ".2f"),
+                 fmt(max(x["cost_rel"] for x in c), ".1e")]
+        print("| " + " | ".join(cells) + " |")
+    print()
+    rels = [r["rel"] for r in rows if "rel" in r]
+    if rels:
+        print(f"largest effort difference from solve_bvp: {max(rels):.1e} (relative)")
+    kernel = abd.info()
+    print("block LU kernel: " + ("loaded from the cache" if kernel.get("cached") else
+                                 f"compiled now in {kernel.get('compile_time_s', 0):.2f} s"
+                                 if kernel.get("compiled") else
+                                 f"NOT available ({kernel.get('reason', '?')}), banded used")
+          + (f" ({kernel['library']})" if kernel.get("library") else ""))
     bad_warm = [r["name"] for r in rows if r["ours_ok"] and r["warm_status"] != "direct"]
     if bad_warm:
         print("warm start from the converged result did not converge directly: "

@@ -229,8 +229,10 @@ class CollocationSolver:
         return None
 
     def _keep_factors(self, s, bc, fac):
+        if not self.jacobian_reuse:
+            return
         kept = self._local.__dict__.setdefault("kept", {})
-        if fac is None or not self.jacobian_reuse:
+        if fac is None:
             kept.pop(self.linear_solver, None)
             return
         (Al, _), (Ar, _) = bc
