@@ -34,9 +34,9 @@ setup(
     python_requires=">=3.10",
     entry_points={"console_scripts": [
         "robust-traj = robust_traj.apps.cli:main",
-        "planner_node = robust_traj.ros.planner_node:main",
-        "plant_node = robust_traj.ros.plant_node:main",
-        "execute_plan = robust_traj.ros.execute_plan:main",
-        "bag_recorder = robust_traj.ros.recorder_node:main",
+        "planner_node = robust_traj.ros.entry:planner_node",
+        "plant_node = robust_traj.ros.entry:plant_node",
+        "execute_plan = robust_traj.ros.entry:execute_plan",
+        "bag_recorder = robust_traj.ros.entry:bag_recorder",
     ]},
 )

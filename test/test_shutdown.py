@@ -317,3 +317,22 @@ def test_signals_during_init_construction_and_cleanup(tmp_path, phase):
     assert out.returncode == 0, text
     assert not forbidden_lines(text), text
     assert out.stdout.split() == ["built", "stop", "destroyed", "returned"], text
+
+
+@pytest.mark.parametrize("executable", ["planner_node", "plant_node", "bag_recorder"])
+@pytest.mark.parametrize("delay", [0.15, 0.5])
+def test_a_signal_while_the_node_still_imports(tmp_path, executable, delay):
+    """Ctrl-C in the first second, while the console script still imports the node's
+    module (rclpy, casadi): status 0, no KeyboardInterrupt traceback (the entry point
+    catches the stop signals before it imports anything heavy)."""
+    extra = ["-p", f"output:={tmp_path / 'bag'}"] if executable == "bag_recorder" else []
+    proc = NodeProcess(executable, extra, ros_env(pick_domain_id()), tmp_path / "node.log")
+    time.sleep(delay)
+    proc.send_signal(signal.SIGINT)
+    try:
+        code = proc.proc.wait(timeout=EXIT_BOUND)
+    finally:
+        proc.stop()
+    text = proc.log_path.read_text()
+    assert code == 0, text
+    assert not forbidden_lines(text), text
