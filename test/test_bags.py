@@ -439,7 +439,7 @@ class LiveRun:
         self.node = Node("bag_test_client", context=self.ctx)
         self.executor = SingleThreadedExecutor(context=self.ctx)
         self.executor.add_node(self.node)
-        self.summaries, self.plans = [], {}
+        self.summaries, self.plans, self.robust_of = [], {}, {}
         self.node.create_subscription(MoveSummary, "move_summary", self.summaries.append,
                                       LATCHED_QOS)
         client = self.node.create_client(PlanMotion, "plan_motion", qos_profile=SERVICE_QOS)
@@ -461,6 +461,7 @@ class LiveRun:
                 res = self.call(client, req)
                 assert res.success, res.message
                 self.plans[res.plan_id] = res
+                self.robust_of[res.plan_id] = tuple(robust)
                 self.call(reset, Trigger.Request())
                 n = len(self.summaries)
                 pub.publish(res.trajectory)
@@ -496,11 +497,34 @@ def live(tmp_path_factory):
     return run
 
 
+def _offline_peaks(summary) -> dict:
+    """{robust tuple: (transient peak, residual peak)} of the crane plans of LiveRun,
+    planned in this process and integrated by solve_ivp (DOP853, rtol 1e-10) on the
+    plant's parameters (from the summary), peaks by numpy over [0, T] and [T, T + W]."""
+    from robust_traj.models.scenarios import load_scenario
+    from robust_traj.planning.planner import Planner
+    from robust_traj.simulation.verify import run_plan
+    sc = load_scenario("crane")
+    plant = sc.plant()
+    params = dict(zip(summary.parameter_names, summary.parameter_values))
+    pv = plant.parameter_vector(params)
+    out = {}
+    for robust in (("L1",), ()):
+        plan = Planner().plan(plant, sc.parameters, start=sc.start, goal=sc.goal,
+                              duration=sc.duration_for(robust), robust=robust)
+        sim = run_plan(plant, pv, plan, summary.residual_window)
+        sway = plant.sway_numeric(sim.x.T, "physical", pv)
+        during = sim.t <= plan.duration
+        out[robust] = (float(np.max(np.abs(sway[during]))),
+                       float(np.max(np.abs(sway[~during | (sim.t == plan.duration)]))))
+    return out
+
+
 @pytest.mark.parametrize("storage", list(STORAGES))
 def test_live_bag_matches_move_summary(live, storage):
     """The analyser's figures of the recorded bag are the plant node's MoveSummary
     figures (received live here) within 1 % (the plant's from every 1 ms step, the bag's
-    from every 10 ms)."""
+    from every 10 ms), and those of an independent offline computation (solve_ivp)."""
     r = analyze_bag(live.bags[storage])
     assert r["skipped_messages"] == 0 and len(r["moves"]) == 2
     by_id = {m["plan_id"]: m for m in r["moves"]}
@@ -517,6 +541,14 @@ def test_live_bag_matches_move_summary(live, storage):
         plan = live.plans[s.plan_id]
         assert m["predicted_residual_peak_mm"] == pytest.approx(
             plan.predicted_residual_sway * 1e3)
+    # and an independent computation: the same plans planned here, re-simulated with
+    # solve_ivp on the plant's parameters, their peaks taken with plain numpy
+    independent = _offline_peaks(live.summaries[0])
+    for s in live.summaries:
+        m = by_id[s.plan_id]
+        peak, residual = independent[live.robust_of[s.plan_id]]
+        assert m["transient_peak_mm"] == pytest.approx(peak * 1e3, rel=0.01)
+        assert m["residual_peak_mm"] == pytest.approx(residual * 1e3, rel=0.01)
     print(f"{storage}: " + "; ".join(
         f"{m['plan_id']}: peak {m['transient_peak_mm']:.4f}, rms {m['transient_rms_mm']:.4f},"
         f" residual {m['residual_peak_mm']:.4f} mm (plant: "
