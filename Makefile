@@ -5,7 +5,7 @@ STAMP := $(VENV)/.installed
 # Every ROS process started from here stays on this machine (DDS discovery on loopback).
 export ROS_AUTOMATIC_DISCOVERY_RANGE := LOCALHOST
 
-.PHONY: venv demo test test-all test-compat bench clean
+.PHONY: venv demo test test-slow test-all test-compat bench clean
 
 IFACE := $(VENV)/.interfaces
 IFACE_SRC := $(wildcard robust_traj_interfaces/*.txt robust_traj_interfaces/*.xml \
@@ -29,6 +29,9 @@ demo: venv
 
 test: venv
 	$(PY) -m pytest -q
+
+test-slow: venv
+	$(PY) -m pytest -q -m slow
 
 test-all: venv
 	$(PY) -m pytest -q -m "slow or not slow"
