@@ -251,3 +251,26 @@ def test_a_plan_costs_the_same_with_block_and_banded_lu():
     a, b = plans["banded"], plans["block"]
     assert (a.mesh_nodes, a.newton_iterations) == (b.mesh_nodes, b.newton_iterations)
     assert b.cost == pytest.approx(a.cost, rel=1e-9)
+
+
+def test_newton_ends_at_the_round_off_floor_of_its_residual():
+    """A residual that cannot be evaluated more accurately than ~1e-9 (like an
+    ill-conditioned system's round-off) and a Jacobian 0.1 % wrong (so that simplified
+    steps are taken and stop contracting at that floor): Newton ends by a full step below
+    the floor's 1e-8 instead of stalling in the monotonicity test (with a 1e-10
+    threshold, 2 of these 20 runs failed and others took up to 10 iterations)."""
+    from robust_traj.planning.newton import newton
+    N, m, nl = 10, 3, 1
+    J, bc, A, b = _random_abd(np.random.default_rng(5), N, m, nl)
+    exact = np.linalg.solve(A, b)
+    for seed in range(20):
+        noise = np.random.default_rng(seed)
+
+        def residual(Yk):
+            return A @ (Yk.ravel() - exact) + 3e-9 * noise.standard_normal(len(b))
+
+        res = newton(lambda Yk: (residual(Yk), J * 1.001), residual, BandedLU(m),
+                     exact.reshape(N + 1, m) + 1.0, bc)
+        assert res.ok, (seed, res.message)
+        assert res.iterations <= 6, seed
+        assert np.max(np.abs(res.Y.ravel() - exact)) < 1e-6

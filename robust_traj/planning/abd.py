@@ -281,6 +281,7 @@ class BlockFactors:
     def __init__(self, lib, N, m, nl, T, cpiv, rpiv, Fm, fpiv):
         self._lib, self.N, self.m, self.nl = lib, N, m, nl
         self._arrays = (T, cpiv, rpiv, Fm, fpiv)
+        self.nbytes = sum(a.nbytes for a in self._arrays)
 
     def solve(self, rhs):
         N, m = self.N, self.m

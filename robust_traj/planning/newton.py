@@ -17,9 +17,13 @@ scaled per component by 1 + max_k |Y_kj| at the start of each full step.
   accepted Y.  Factors from an earlier solve on the same mesh (``factors``, e.g. a warm
   start from that solve) start the iteration in this mode.  Each step, full or
   simplified, counts as one iteration against ``max_iter``.
-* Convergence: a step whose scaled maximum is below 1e-10 is added and ends the
-  iteration; so does a simplified step below 1e-8 right after a full step with alpha = 1
-  (quadratic convergence leaves an error of ~1e-16 after it).
+* Convergence (scaled maximum norm): a full step below 1e-8 is added and ends the
+  iteration, and so does the simplified step below 1e-8 after a full step with alpha = 1
+  (quadratic convergence leaves an error of ~1e-16 after them); a simplified step d of a
+  run contracting at rate rho when rho / (1 - rho) |d| < 1e-12 (the error left after a
+  linearly converging step), and the first step with factors passed in when below 1e-10.
+  A system whose round-off floor is above these (an ill-conditioned one) ends by the
+  full step: its simplified steps stop contracting.
 
 Linear solvers (``LINEAR_SOLVERS``): "block", alternate column/row elimination of the
 almost-block-diagonal matrix (``abd``, compiled C), the default when a C compiler is
@@ -67,6 +71,7 @@ def single_threaded_blas():
 class BandedFactors:
     def __init__(self, lu, piv, kl, ku):
         self._lu, self._piv, self._kl, self._ku = lu, piv, kl, ku
+        self.nbytes = lu.nbytes + piv.nbytes
 
     def solve(self, rhs):
         x, info = lapack.dgbtrs(self._lu, self._kl, self._ku, rhs, self._piv)
@@ -197,7 +202,10 @@ def newton(evaluate, residual, linear, Y, bc, max_iter=30, deadline=math.inf,
             if not (math.isfinite(nc) and nc <= THETA_KEEP * nd):
                 break  # too slow a contraction: a fresh Jacobian at Y
             Y, its, simplified = Yc, its + 1, simplified + 1
-            if _scaled_max(dc, scale) < 1e-10:
+            # the error after a step of a linearly converging iteration, rate rho:
+            # about rho / (1 - rho) times the step
+            rho = nc / nd
+            if _scaled_max(dc, scale) * rho / (1 - rho) < 1e-12:
                 return NewtonResult(True, Y + dc, its, "converged", fac, full)
             pending = (dc, nc)
         if its >= max_iter:
@@ -222,9 +230,11 @@ def newton(evaluate, residual, linear, Y, bc, max_iter=30, deadline=math.inf,
         norm = _norm(dY, scale)
         if not math.isfinite(norm):
             return NewtonResult(False, Y, its, "non-finite Newton step", fac, full)
-        if _scaled_max(dY, scale) < 1e-10:
-            # already converged (e.g. a warm start from this very solution): the
-            # monotonicity test below would only compare round-off with round-off
+        if _scaled_max(dY, scale) < 1e-8:
+            # already converged (e.g. a warm start from this very solution, or an
+            # ill-conditioned system at its round-off floor): a full step this small
+            # leaves an error ~1e-16, and the monotonicity test below would only
+            # compare round-off with round-off
             return NewtonResult(True, Y + dY, its, "converged", fac, full)
         alpha = 1.0
         while True:

@@ -15,8 +15,8 @@ scale of the error estimate is 1 + max_t |F_j| per component (so that a stiff la
 in quasi-equilibrium does not dominate).  For MIRK6 the estimate is multiplied by
 ``MIRK6_ERROR_FACTOR`` = 10, calibrated so that a given tol yields about the accuracy
 Hermite-Simpson reaches at that tol.  A solve that succeeds keeps its last factorisation
-(per thread and linear solver): a later solve starting on the same mesh, e.g. a warm start
-from its result, begins with simplified Newton steps with it.
+(per thread and linear solver, up to KEEP_BYTES): a later solve starting on the same mesh,
+e.g. a warm start from its result, begins with simplified Newton steps with it.
 """
 from __future__ import annotations
 
@@ -35,6 +35,7 @@ from .newton import (DEFAULT_LINEAR_SOLVER, LINEAR_SOLVERS, linear_solver, newto
                      single_threaded_blas)
 
 MIRK6_ERROR_FACTOR = 10.0  # see CollocationSolver.__init__
+KEEP_BYTES = 32 << 20  # larger factors are not kept for later solves (memory)
 
 
 @dataclass
@@ -232,7 +233,7 @@ class CollocationSolver:
         if not self.jacobian_reuse:
             return
         kept = self._local.__dict__.setdefault("kept", {})
-        if fac is None:
+        if fac is None or fac.nbytes > KEEP_BYTES:
             kept.pop(self.linear_solver, None)
             return
         (Al, _), (Ar, _) = bc
