@@ -258,7 +258,6 @@ class RosSystem:
         if not self.client.wait_for_service(timeout_sec=20):
             raise RuntimeError("planner_node's service did not appear:\n"
                                + self.planner.output())
-        self.PlanMotion = PlanMotion
 
     def reset_plant(self):
         """The plant at rest at its initial position, nothing queued: each move test
@@ -273,10 +272,8 @@ class RosSystem:
         assert res.success, res.message
 
     def request(self, **fields):
-        req = self.PlanMotion.Request()
-        for k, v in fields.items():
-            setattr(req, k, v)
-        return req
+        from ros_support import plan_request
+        return plan_request(**fields)
 
     def close(self):
         import rclpy

@@ -32,16 +32,29 @@ class NodeProcess(_NodeProcess):
         super().__init__(executable, ros_args, env, log_path, cwd=str(ROOT))
 
 
-def spin_until(node, predicate, timeout: float):
-    """Spin ``node`` until ``predicate()`` is true; returns its last value."""
+def spin_until(node, predicate, timeout: float, executor=None):
+    """Spin ``node`` (or ``executor``, a context's own) until ``predicate()`` is true;
+    returns its last value."""
     import rclpy
     end = time.monotonic() + timeout
     while time.monotonic() < end:
         value = predicate()
         if value:
             return value
-        rclpy.spin_once(node, timeout_sec=0.05)
+        if executor is not None:
+            executor.spin_once(timeout_sec=0.05)
+        else:
+            rclpy.spin_once(node, timeout_sec=0.05)
     return predicate()
+
+
+def plan_request(**fields):
+    """A PlanMotion request with ``fields`` set (the rest zero: the scenario's)."""
+    from robust_traj_interfaces.srv import PlanMotion
+    req = PlanMotion.Request()
+    for k, v in fields.items():
+        setattr(req, k, v)
+    return req
 
 
 def call(node, client, request, timeout: float = 120.0):
@@ -80,10 +93,7 @@ class ClientNode:
 
     def spin(self, predicate, timeout: float):
         """Spin until ``predicate()`` is true (or ``timeout`` s); its last value."""
-        end = time.monotonic() + timeout
-        while time.monotonic() < end and not predicate():
-            self.executor.spin_once(timeout_sec=0.05)
-        return predicate()
+        return spin_until(self.node, predicate, timeout, self.executor)
 
     def close(self):
         import rclpy

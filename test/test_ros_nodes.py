@@ -223,8 +223,9 @@ def test_plant_streams_sway_and_joint_states(ros_system):
     ros_system.reset_plant()
     n_sway, n_js = len(ros_system.sway), len(ros_system.joint_states)
     ros_system.trajectory_pub.publish(res.trajectory)
-    spin_until(ros_system.node, lambda: any(m.plan_id == res.plan_id
-                                            for m in ros_system.summaries), 60)
+    summary = spin_until(ros_system.node, lambda: next(
+        (m for m in ros_system.summaries if m.plan_id == res.plan_id), None), 60)
+    assert summary is not None and summary.status == "done"
     # the stream's samples may still be queued behind the summary: take them too
     count = [-1]
 
@@ -233,8 +234,14 @@ def test_plant_streams_sway_and_joint_states(ros_system):
         count[0] = len(ros_system.sway)
         return done and count[0] > n_sway
     spin_until(ros_system.node, settled, 10)
-    sway = ros_system.sway[n_sway:]
-    js = ros_system.joint_states[n_js:]
+    # this move's samples: from its start to the end of its residual window
+    end = seconds(summary.header.stamp)
+    begin = end - summary.duration - summary.residual_window - 1e-6
+
+    def of_this_move(messages):
+        return [m for m in messages if begin <= seconds(m.header.stamp) <= end + 1e-6]
+    sway = of_this_move(ros_system.sway[n_sway:])
+    js = of_this_move(ros_system.joint_states[n_js:])
     assert len(sway) > 100 and len(js) > 100
     assert list(sway[-1].names) == ["physical", "paper"] and list(sway[-1].units) == ["m", "m"]
     assert list(js[-1].name) == ["th1", "th2", "cart"]

@@ -14,7 +14,8 @@ from pathlib import Path
 
 import pytest
 
-from ros_support import ClientNode, NodeProcess, call, pick_domain_id, ros_env, spin_until
+from ros_support import (ClientNode, NodeProcess, call, pick_domain_id, plan_request, ros_env,
+                          spin_until)
 
 pytestmark = pytest.mark.ros
 
@@ -365,15 +366,11 @@ class OwnSystem:
         self.summaries = []
         self.node.create_subscription(MoveSummary, "move_summary", self.summaries.append,
                                       LATCHED_QOS)
-        self.PlanMotion = PlanMotion
         assert self.client.wait_for_service(timeout_sec=20), self.planner.output()
         assert self.reset.wait_for_service(timeout_sec=20), self.plant.output()
 
     def request(self, **fields):
-        req = self.PlanMotion.Request()
-        for k, v in fields.items():
-            setattr(req, k, v)
-        return req
+        return plan_request(**fields)
 
     def spin(self, predicate, timeout):
         return self.probe.spin(predicate, timeout)

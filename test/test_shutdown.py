@@ -20,7 +20,7 @@ from pathlib import Path
 
 import pytest
 
-from ros_support import NodeProcess, pick_domain_id, ros_env
+from ros_support import NodeProcess, pick_domain_id, plan_request, ros_env, spin_until
 
 pytestmark = pytest.mark.ros
 
@@ -67,7 +67,6 @@ class Nodes:
         from robust_traj.ros.qos import SERVICE_QOS
         from robust_traj_interfaces.srv import PlanMotion
 
-        self.PlanMotion = PlanMotion
         self.domain_id = pick_domain_id()
         env = ros_env(self.domain_id)
         self.bag = tmp / "bag"
@@ -100,13 +99,7 @@ class Nodes:
         return "\n".join(f"--- {n}:\n{p.output()}" for n, p in self.procs.items())
 
     def spin_until(self, predicate, timeout: float):
-        end = time.monotonic() + timeout
-        while time.monotonic() < end:
-            value = predicate()
-            if value:
-                return value
-            self.executor.spin_once(timeout_sec=0.05)
-        return predicate()
+        return spin_until(None, predicate, timeout, self.executor)
 
     def spin_for(self, seconds: float):
         end = time.monotonic() + seconds
@@ -125,10 +118,7 @@ class Nodes:
                                            for t in topics), 30), self.logs()
 
     def request(self, **fields):
-        req = self.PlanMotion.Request()
-        for k, v in fields.items():
-            setattr(req, k, v)
-        return req
+        return plan_request(**fields)
 
     def make_busy(self):
         """The plant executing a nominal crane plan from the planner (recorded), the planner
