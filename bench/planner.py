@@ -472,6 +472,12 @@ def main():
         print("left out of the speedup (a method failed): " + "; ".join(failed))
     print(f"CPU: {cpu_model()} ({os.cpu_count()} logical CPUs); total benchmark time "
           f"{time.perf_counter() - t_all:.0f} s")
+    # the same speedup for the other Newton configurations, from their cold medians
+    for config in CONFIGS[1:]:
+        sp = [r["bvp_ms"] / r["configs"][config]["cold_ms"] for r in rows if "speedup" in r]
+        if sp:
+            print(f"speedup over solve_bvp with the {CONFIG_LABELS[config]}: "
+                  f"{math.exp(sum(map(math.log, sp)) / len(sp)):.1f}")
     gm = math.exp(sum(map(math.log, speedups)) / len(speedups)) if speedups else math.nan
     print(f"speedup_vs_solve_bvp: {gm:.1f}")
 
