@@ -124,3 +124,13 @@ def test_missing_optional_package_is_one_line_naming_the_extra(tmp_path, missing
     assert len(lines) == 1 and "Traceback" not in proc.stderr, proc.stderr
     assert missing in lines[0] and f"'.[{extra}]'" in lines[0], lines[0]
     assert not out.exists() and not proc.stdout
+
+
+def test_repeated_robust_flags_accumulate():
+    """argparse kept the last --robust only: `--robust L1 --robust L2` planned L2 alone."""
+    from robust_traj.apps.cli import build_parser
+    parse = build_parser().parse_args
+    assert parse(["plan", "crane", "--robust", "L1", "--robust", "L2", "g"]).robust == \
+        ["L1", "L2", "g"]
+    assert parse(["plan", "crane", "--robust", "L1", "L2"]).robust == ["L1", "L2"]
+    assert parse(["plan", "crane"]).robust is None  # the scenario's

@@ -85,7 +85,13 @@ def cmd_plan(args) -> int:
            "effort": plan.effort, "solve_time_s": plan.solve_time_s,
            "mesh_nodes": plan.mesh_nodes, "newton_iterations": plan.newton_iterations,
            "v_max": math.nan, "v_unit": plant.input_unit, "residual_sway": math.nan,
-           "sway_unit": None, "sensitivity_norm_tf": math.nan}
+           "sway_unit": None, "sensitivity_norm_tf": math.nan,
+           "redundant": list(plan.options.get("redundant", ())),
+           "robust_planned": list(plan.options.get("robust_planned", ())),
+           "end_conditions": dict(plan.options.get("end_conditions", {})),
+           "u_max": plan.options.get("u_max"),
+           "bound_active": plan.options.get("bound_active"),
+           "u_max_needed": plan.options.get("u_max_needed")}
     if plan.success:
         check = check_plan(plant, plan, sc.residual_window, sc.perturbation)
         out.update(v_max=plan.v_max, residual_sway=check["residual_sway"],
@@ -123,6 +129,9 @@ def _print_summary(out):
     if out.get("perturbation"):
         pert = ", ".join(f"{k} x {v:g}" for k, v in out["perturbation"].items())
         print(f"  residual with {pert}: {out['residual_sway_perturbed'] * scale:.4g} {unit}")
+    if out["redundant"]:
+        print(f"  redundant: {', '.join(out['redundant'])} (end conditions implied by "
+              f"{', '.join(out['robust_planned']) or 'the rest-to-rest ones'})")
     if out["robust"]:
         print(f"  |S(tf)| = {out['sensitivity_norm_tf']:.3g} "
               f"({out['sensitivity_ratio_tf']:.2g} of max |S|)")
@@ -179,8 +188,9 @@ def build_parser() -> argparse.ArgumentParser:
     sub = ap.add_subparsers(dest="command", required=True)
     p = sub.add_parser("plan", help="plan a move and verify it by re-simulation")
     p.add_argument("scenario", help="built-in scenario (crane, beam, joint) or a YAML path")
-    p.add_argument("--robust", nargs="*", metavar="NAME", help="uncertain parameters "
-                   "(default: the scenario's)")
+    p.add_argument("--robust", nargs="*", action="extend", metavar="NAME",
+                   help="uncertain parameters (default: the scenario's; repeated flags "
+                   "accumulate: --robust L1 --robust L2 is --robust L1 L2)")
     p.add_argument("--nominal", action="store_true", help="plan without robustness")
     p.add_argument("--beta", type=float, help="weight of the sway term")
     p.add_argument("--gamma", type=float, help="scale inside the exponential")
