@@ -67,7 +67,11 @@ def test_plan_overrides(tmp_path):
     (["plan", "crane", "--u-max", "0"], "u_max"),
     (["plan", "crane", "--u-max", "-1"], "u_max"),
     (["plan", "crane", "--u-max", "0.1"], "u_max"),  # 0.3 m in 3 s needs >= 0.133 m/s^2
-    (["plan", "crane", "--robust", "m1", "m2"], "robust"),
+    (["plan", "joint", "--robust", "J1"], "robust"),  # no torque profile can be robust to J1
+    (["plan", "joint", "--robust", "k", "--robust", "J2"], "robust"),
+    (["plan", "crane", "--robust", "L1", "--robust", "L1"], "robust"),  # named twice
+    # robust to k in 3 s needs |u| >= 7.435 Nm on the linearised joint (issue 13 section 2)
+    (["plan", "joint", "--robust", "k", "--tf", "3", "--u-max", "3"], "u_max"),
     (["plan", "crane", "--set", "L1"], "--set"),
 ])
 def test_bad_input_is_one_clear_error(args, field):
@@ -134,3 +138,30 @@ def test_repeated_robust_flags_accumulate():
         ["L1", "L2", "g"]
     assert parse(["plan", "crane", "--robust", "L1", "L2"]).robust == ["L1", "L2"]
     assert parse(["plan", "crane"]).robust is None  # the scenario's
+
+
+def test_plan_robust_to_both_lengths_reports_the_redundant_one():
+    proc = run("plan", "crane", "--robust", "L1", "--robust", "L2", "--json")
+    assert proc.returncode == 0, proc.stderr
+    data = json.loads(proc.stdout)
+    assert data["success"] and data["robust"] == ["L1", "L2"]
+    assert data["redundant"] == ["L2"] and data["robust_planned"] == ["L1"]
+    assert data["end_conditions"] == {"L1": 4, "L2": 0}
+    assert "L2 is redundant" in data["message"]
+    assert data["residual_sway_perturbed"] < 2.5e-3  # L1 x 1.2: 1.50 mm, as robust to L1
+    text = run("plan", "crane", "--robust", "m1", "m2")
+    assert text.returncode == 0, text.stderr
+    assert "redundant: m2 (end conditions implied by m1)" in text.stdout
+
+
+def test_a_bound_that_does_not_bind_gives_the_unbounded_plan():
+    """max_input 1e9 stalled after 26 s (the saturation of so wide a bound is all
+    round-off); it is the unbounded plan, and says so."""
+    bounded = run("plan", "crane", "--u-max", "1e9", "--json")
+    assert bounded.returncode == 0, bounded.stdout + bounded.stderr
+    free = json.loads(run("plan", "crane", "--json").stdout)
+    data = json.loads(bounded.stdout)
+    assert data["success"] and data["bound_active"] is False and data["u_max"] == 1e9
+    assert "does not bind" in data["message"]
+    assert data["cost"] == pytest.approx(free["cost"], rel=1e-12)
+    assert data["v_max"] == pytest.approx(free["v_max"], rel=1e-12)

@@ -18,6 +18,7 @@ from ..errors import InputError, check_number as _finite
 from ..models.base import Plant
 from .pmp import COST_FORMS, OptimalControlProblem
 from .result import QUARTIC_NODES, PlanResult, build_v_poly
+from .sensitivities import RobustEnds, robust_end_conditions
 from .collocation import DEFAULT_SCHEME, hermite_ppoly
 from .mesh import graded_mesh
 from .solver import CollocationSolver
@@ -57,6 +58,7 @@ class Planner:
         self.compile = compile
         self.scheme = scheme
         self._problems: dict = {}
+        self._ends: dict = {}
         self._lock = threading.Lock()
 
     def problem(self, plant, robust=(), bounded=False, smooth=False, cost_form="squared",
@@ -96,14 +98,19 @@ class Planner:
         duration : float
             The move time tf, in s.
         robust : sequence of str
-            Parameters the plan is made insensitive to (empty: a nominal plan).
+            Parameters the plan is made insensitive to (empty: a nominal plan).  Those
+            whose end conditions the ones before them imply to first order are dropped
+            (``options["redundant"]``, named in ``message``; ``options["end_conditions"]``
+            counts each one's independent conditions, ``options["robust_planned"]`` the
+            parameters planned with): ``sensitivities.robust_end_conditions``.
         beta : float
             Weight of the transient-sway term (of the cost's unit, ``input_unit^2 s``).
         gamma : float
             Steepness of the sway term, in 1/(sway unit)^2 (the paper's 500 for metres).
         u_max : float, optional
             Bound on |v| in ``plant.input_unit`` (m/s^2 or N m), by the smooth saturation
-            of the 2016 paper with ``nu``; None: unbounded.
+            of the 2016 paper with ``nu``; None: unbounded.  A bound the unbounded plan
+            stays within gives that plan (``options["bound_active"]`` False).
         smooth : bool
             The reference becomes a state driven by its rate, so it starts and ends at
             zero; the rate is weighted by ``smooth_time^2`` (s; default 2 % of tf).
@@ -133,7 +140,10 @@ class Planner:
         Raises
         ------
         InputError
-            Bad input, naming the field (also a bound too small for any such move).
+            Bad input, naming the field, before any problem is built: also a set of
+            uncertain parameters no input can meet the end conditions of (``robust``) and
+            a bound below the smallest peak of the linearised move (``u_max``, with the
+            bound needed).
         """
         t_start = time.perf_counter()
         pvals = plant.parameter_vector(params)
@@ -145,33 +155,103 @@ class Planner:
         nu = _finite("nu", nu, positive=True)
         tol = _finite("tol", tol, positive=True)
         robust = tuple(robust or ())
-        for name in robust:
-            plant.parameter(name)
         if cost_form not in COST_FORMS:
             raise InputError("cost_form", f"must be one of {COST_FORMS}, got {cost_form!r}")
-        bounded = u_max is not None
-        if bounded:
-            u_max = _finite("u_max", u_max, positive=True)
-            need = plant.min_input_bound(goal - start, tf, pvals)
-            if u_max < need:
-                raise InputError("u_max", f"a bound of {u_max:g} {plant.input_unit} cannot "
-                                 f"move {abs(goal - start):g} {plant.position_unit} in {tf:g} s "
-                                 f"from rest to rest: at least {need:.4g} is needed")
         if smooth:
             smooth_time = 0.02 * tf if smooth_time is None else \
                 _finite("smooth_time", smooth_time, positive=True)
         eps = (smooth_time or 1.0) ** 2
-        prob = self.problem(plant, robust, bounded, smooth, cost_form, sway)
-        ocp = prob.ocp
-        P = ocp.runtime_vector(pvals, tf, beta, gamma, nu, u_max or 1.0, eps)
-        bc = ocp.boundary_conditions(start, goal, pvals)
-        options = dict(beta=beta, gamma=gamma, u_max=u_max, smooth=bool(smooth),
-                       smooth_time=smooth_time, cost_form=cost_form,
-                       sway=sway or plant.cost_sway, nu=nu, tol=tol)
         deadline = t_start + _finite("time_limit", time_limit, positive=True)
+        # before any problem is built or solved: what robustness asks at the end of the
+        # move (refused when no input can meet it; redundant parameters dropped)
+        ends = self.end_conditions(plant, robust, pvals, start, goal)
+        options = dict(beta=beta, gamma=gamma, u_max=None, smooth=bool(smooth),
+                       smooth_time=smooth_time, cost_form=cost_form,
+                       sway=sway or plant.cost_sway, nu=nu, tol=tol,
+                       redundant=ends.redundant, robust_planned=ends.planned,
+                       end_conditions=dict(ends.conditions),
+                       notes=[ends.note()] if ends.redundant else [])
         kw = dict(tol=tol, max_nodes=int(max_nodes), max_iter=int(max_iter),
                   max_refinements=int(max_refinements), deadline=deadline)
+        job = dict(plant=plant, pvals=pvals, ends=ends, start=start, goal=goal, tf=tf,
+                   beta=beta, gamma=gamma, nu=nu, eps=eps, smooth=smooth,
+                   cost_form=cost_form, sway=sway, n_mid=n_mid, warm_start=warm_start,
+                   kw=kw, options=options, t_start=t_start)
+        if u_max is None:
+            return self._solve(job, None)
+        u_max = _finite("u_max", u_max, positive=True)
+        need = self.bound_needed(plant, ends, start, goal, tf, pvals)
+        options.update(u_max=u_max, u_max_needed=need)
+        if u_max < need:
+            what = f" robust to {', '.join(robust)}" if robust else ""
+            raise InputError("u_max", f"a bound of {u_max:g} {plant.input_unit} cannot "
+                             f"move {abs(goal - start):g} {plant.position_unit} in {tf:g} s "
+                             f"from rest to rest{what}: at least {need:.4g} is needed (the "
+                             f"smallest peak of an input that meets the move's end "
+                             f"conditions, on the linearised model)")
+        # a bound that does not bind gives the unbounded plan: solved first, kept when
+        # its reference stays inside the bound (the saturation would only blur it)
+        free = self._solve(job, None)
+        if free.success:
+            peak = self._peak(free)
+            if peak <= u_max:
+                note = (f"the bound {u_max:g} {plant.input_unit} does not bind (the "
+                        f"unbounded plan's peak is {peak:.4g})")
+                free.options.update(bound_active=False, notes=free.options["notes"] + [note])
+                free.message += f"; {note}"
+                return free
+        result = self._solve(job, u_max)
+        result.options.update(bound_active=True)
+        if not result.success and u_max < 1.05 * need:
+            result.message += (f" (the bound {u_max:g} {plant.input_unit} is within "
+                               f"{100 * (u_max / need - 1):.2g} % of the smallest peak the "
+                               f"linearised move allows, {need:.4g}: the input must be "
+                               f"nearly bang-bang, which the solver may not reach; allow "
+                               f"a slightly larger bound or more time)")
+        return result
 
+    def end_conditions(self, plant, robust, pvals, start, goal) -> RobustEnds:
+        """``sensitivities.robust_end_conditions`` of a request, memoised (a few ms per
+        parameter; InputError when no plan can be robust to the set)."""
+        key = (plant.structure, tuple(robust), tuple(np.asarray(pvals, float).tolist()),
+               float(start), float(goal))
+        out = self._ends.get(key)
+        if out is None:
+            out = robust_end_conditions(plant, robust, pvals, start, goal)
+            with self._lock:
+                if len(self._ends) > 512:
+                    self._ends.clear()
+                self._ends[key] = out
+        return out
+
+    @staticmethod
+    def bound_needed(plant, ends: RobustEnds, start, goal, tf, pvals) -> float:
+        """The smallest |v| bound a move can have: the larger of the plant's rigid-body
+        bound (``min_input_bound``) and the dual lower bound of the minimum-peak input of
+        the linearised move with all its end conditions (``Linearised.min_peak``)."""
+        need = plant.min_input_bound(goal - start, tf, pvals)
+        lower = ends.min_peak(tf)[0]
+        return max(need, lower) if math.isfinite(lower) else need
+
+    @staticmethod
+    def _peak(plan) -> float:
+        """max |v(t)| of a plan, on 16 points per mesh interval."""
+        t = np.linspace(0.0, plan.duration, 16 * len(plan.t))
+        return float(np.max(np.abs(plan.v_poly(t))))
+
+    def _solve(self, job, u_max) -> PlanResult:
+        """One solve of the planned set, bounded by ``u_max`` (None: unbounded), with
+        continuation when the direct solve fails."""
+        plant, pvals, ends, tf = job["plant"], job["pvals"], job["ends"], job["tf"]
+        start, goal, smooth, n_mid = job["start"], job["goal"], job["smooth"], job["n_mid"]
+        beta, nu, kw = job["beta"], job["nu"], job["kw"]
+        bounded = u_max is not None
+        prob = self.problem(plant, ends.planned, bounded, smooth, job["cost_form"],
+                            job["sway"])
+        ocp = prob.ocp
+        P = ocp.runtime_vector(pvals, tf, beta, job["gamma"], nu, u_max or 1.0, job["eps"])
+        bc = ocp.boundary_conditions(start, goal, pvals)
+        warm_start = job["warm_start"]
         if warm_start is not None and getattr(warm_start, "key", None) == ocp.key \
                 and warm_start.solution is not None:
             s, Y = warm_start.solution
@@ -184,18 +264,21 @@ class Planner:
         if not sol.success and (beta > 0 or bounded):
             sol = self._continuation(prob, plant, pvals, start, goal, tf, smooth, n_mid,
                                      P, bc, beta, nu, bounded, kw, steps)
-        solve_time = time.perf_counter() - t_start
+        solve_time = time.perf_counter() - job["t_start"]
         result = PlanResult(False, sol.message, plant.name, plant.parameter_dict(pvals),
-                            robust, options, start, goal, tf, solve_time_s=solve_time,
-                            continuation=steps, state_names=plant.state_names,
-                            input_unit=plant.input_unit, key=ocp.key)
+                            ends.requested, dict(job["options"]), start, goal, tf,
+                            solve_time_s=solve_time, continuation=steps,
+                            state_names=plant.state_names, input_unit=plant.input_unit,
+                            key=ocp.key)
         result.newton_iterations = sol.newton_iterations
         result.refinements = sol.refinements
         result.max_error = sol.max_error
         if not sol.success:
             result.message = f"the TPBVP solve failed: {sol.message}"
             return result
-        return self._fill(result, prob, plant, sol, P, tf)
+        result = self._fill(result, prob, plant, sol, P, tf)
+        result.message = "; ".join([result.message] + result.options["notes"])
+        return result
 
     # ------------------------------------------------------------------ helpers
     def initial_guess(self, prob, plant, pvals, start, goal, tf, smooth, n_mid=None):

@@ -26,7 +26,7 @@ import numpy as np
 
 from ..errors import InputError
 from ..models.base import Plant
-from .sensitivities import augment, conserved_combinations
+from .sensitivities import augment, linearise
 
 RUNTIME = ("tf", "beta", "gamma", "nu", "u_max", "eps")
 COST_FORMS = ("squared", "paper")
@@ -102,23 +102,19 @@ class OptimalControlProblem:
     def boundary_conditions(self, start, goal, pvals):
         """((A_l, b_l), (A_r, b_r)) for the TPBVP y = [X; lambda].
 
-        X(0) is fixed.  At tf the plant state (and z) is fixed and each sensitivity block
-        S_j(tf) = 0, except for combinations c^T S_j that vanish identically (see
-        ``conserved_combinations``): their end condition would be stated twice, so it is
-        replaced by c^T lambda_{S_j}(tf) = 0, which fixes the free part of the costate.
+        X(0) is fixed.  At tf the plant state (and z) is fixed, and of the stacked
+        sensitivities S(tf) the independent conditions ``K S(tf) = 0``; the directions
+        that the others fix to first order (a conserved combination, a condition another
+        parameter's already imposes: ``sensitivities.Linearised.end_rows``, at these
+        parameter values) are left free, with ``W lambda_S(tf) = 0``.
         """
         nX, m = self.nX, self.m
         Al = np.hstack([np.eye(nX), np.zeros((nX, nX))])
         bl = self.boundary_state(start, pvals)
         x1 = self.boundary_state(goal, pvals)
-        conserved = self._conserved(pvals) if self.robust else {}
-        rows, rhs = [], []
         n = self.plant.n_states
-        block = {}
-        offset = n
-        for name in self.robust:
-            block[name] = (offset, len(self.aug.rows[name]))
-            offset += len(self.aug.rows[name])
+        offset = n + sum(len(self.aug.rows[name]) for name in self.robust)
+        rows, rhs = [], []
         for i in range(nX):
             if n <= i < offset:
                 continue
@@ -126,35 +122,26 @@ class OptimalControlProblem:
             e[i] = 1.0
             rows.append(e)
             rhs.append(x1[i])
-        for name in self.robust:
-            o, k = block[name]
-            C = conserved[name]
-            if C.shape[0]:
-                Q = np.linalg.svd(C)[2][C.shape[0]:]  # orthonormal complement of C
-            else:
-                Q = np.eye(k)
-            for q in Q:
-                e = np.zeros(m)
-                e[o:o + k] = q
-                rows.append(e)
-                rhs.append(0.0)
-            for c in C:
-                e = np.zeros(m)
-                e[nX + o:nX + o + k] = c
-                rows.append(e)
-                rhs.append(0.0)
+        if self.robust:
+            K, W = self._end_rows(pvals, start)
+            for block, shift in ((K, 0), (W, nX)):
+                for q in block:
+                    e = np.zeros(m)
+                    e[shift + n:shift + offset] = q
+                    rows.append(e)
+                    rhs.append(0.0)
         return (Al, bl), (np.array(rows), np.array(rhs))
 
-    def _conserved(self, pvals):
-        """``conserved_combinations`` at these parameter values, memoised (a few ms of
-        sampling and SVDs, otherwise repeated by every plan of the same plant)."""
-        key = tuple(np.asarray(pvals, float).tolist())
-        memo = self.__dict__.setdefault("_conserved_memo", {})
+    def _end_rows(self, pvals, position):
+        """``Linearised.end_rows`` at these parameter values and start, memoised (a few
+        ms, otherwise repeated by every plan of the same plant)."""
+        key = (tuple(np.asarray(pvals, float).tolist()), float(position))
+        memo = self.__dict__.setdefault("_end_rows_memo", {})
         out = memo.get(key)
         if out is None:
             if len(memo) > 256:
                 memo.clear()
-            out = memo[key] = conserved_combinations(self.aug, pvals)
+            out = memo[key] = linearise(self.aug, pvals, position).end_rows()
         return out
 
     def boundary_state(self, position, pvals) -> np.ndarray:

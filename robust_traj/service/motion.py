@@ -28,7 +28,8 @@ from .request import MotionRequest, ResolvedRequest, resolve_request
 
 PERTURBATION = 0.2  # the +-20 % of predicted_worst_residual_sway
 # the planner's argument names as the request calls them
-_REQUEST_FIELD = {"u_max": "max_input", "start": "start_position", "goal": "goal_position"}
+_REQUEST_FIELD = {"u_max": "max_input", "start": "start_position", "goal": "goal_position",
+                  "robust": "uncertain_parameters"}
 
 
 @dataclass
@@ -47,6 +48,7 @@ class MotionPlan:
     perturbed: dict = field(default_factory=dict)  # label -> residual
     residual_window: float = math.nan
     solve_time: float = math.nan
+    redundant: tuple = ()  # uncertain parameters whose end conditions the others imply
 
     @property
     def predicted_worst_residual(self) -> float:
@@ -119,9 +121,12 @@ def plan_motion(planner: Planner, req: MotionRequest, scenarios: dict,
                      pred["perturbed"], window, time.perf_counter() - t0)
     kind = ('robust to ' + ', '.join(r.robust) if r.robust else 'nominal') \
         if r.method is None else f"{r.method[0]}-shaped {r.method[1]}"
+    notes = plan.options.get("notes", []) if r.method is None else []
+    out.redundant = tuple(plan.options.get("redundant", ())) if r.method is None else ()
     out.message = (f"{r.scenario.name}: {kind}"
                    f" plan of {r.start:g} -> {r.goal:g} in {r.duration:g} s; predicted "
                    f"{r.sway} sway: peak {pred['peak']:.4g} {unit}, residual "
                    f"{pred['residual']:.3g} {unit}, worst residual at +-20 % "
-                   f"{out.predicted_worst_residual:.3g} {unit}")
+                   f"{out.predicted_worst_residual:.3g} {unit}"
+                   + "".join(f"; {note}" for note in notes))
     return out
