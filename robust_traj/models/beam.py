@@ -25,6 +25,14 @@ compliance 12.64 instead of the exact rho A L^4 / 8EI + m_p L^3 / 3EI = 15.52 mm
 m/s^2, a factor 0.8145) while every natural frequency stays the same.  On one element it
 reproduces the paper's tabulated transient sway (Table 4) within 0.5 % for the TPBVP rows;
 the default ``"consistent"`` is the physically right model.
+
+``modes=k`` (k >= 1) plans on a reduced model of the same n-element beam: its k lowest
+clamped modes at the nominal parameters plus a static-correction vector, the full mass,
+stiffness and coupling expressions projected onto that fixed basis (``models.modal``),
+so the reduced model is still an exact function of every parameter.  Its state is
+``[q, q', y, y', a]`` with ``q`` the k modal coordinates and the static one (``q1 ..
+qk, qs``); the tip sway is reconstructed through the basis.  ``modes=0`` (the default)
+is the full model.
 """
 from __future__ import annotations
 
@@ -32,6 +40,7 @@ import casadi as ca
 import numpy as np
 
 from .base import Parameter, Plant, SwayOutput, lag_chain
+from .modal import project, reduction_basis
 
 PARAMETERS = (
     Parameter("E", 70e9, "Pa", "Young's modulus"),
@@ -85,22 +94,42 @@ class Beam(Plant):
     name = "beam"
     cost_sway = "tip"
 
-    def __init__(self, elements: int = 1, lag: bool = True, forcing: str = "consistent"):
+    def __init__(self, elements: int = 1, lag: bool = True, forcing: str = "consistent",
+                 modes: int = 0):
         from ..errors import InputError
         if int(elements) != elements or elements < 1:
             raise InputError("elements", f"must be a whole number >= 1, got {elements!r}")
         if forcing not in FORCINGS:
             raise InputError("forcing", f"one of {', '.join(FORCINGS)}, got {forcing!r}")
         n = int(elements)
-        self.elements, self.lag, self.forcing = n, lag, forcing
+        if isinstance(modes, bool) or int(modes) != modes or not 0 <= modes < 2 * n:
+            raise InputError("modes", f"a whole number from 0 (the full model) to {2 * n - 1} "
+                                      f"(the {n}-element beam has {2 * n} dofs), got {modes!r}")
+        self.elements, self.lag, self.forcing, self.modes = n, lag, forcing, int(modes)
         self.structure = ("beam", n, lag) if forcing == "consistent" else \
             ("beam", n, lag, forcing)
+        self.basis = None  # full model: u itself
+        if self.modes:
+            self.structure += ("modes", self.modes)
+            nominal = [q.nominal for q in PARAMETERS[:6]]
+            self.basis = reduction_basis(*element_matrices(*nominal, n, forcing=forcing),
+                                         self.modes)
         self.parameters = PARAMETERS if lag else PARAMETERS[:-1]
         self.p = ca.SX.sym("p", len(self.parameters))
         E, rho, L, b, h, m_p = (self.p[i] for i in range(6))
         tau = self.p[6] if lag else None
         M, K, c = element_matrices(E, rho, L, b, h, m_p, n, lib=ca, forcing=forcing)
-        nd = 2 * n
+        if self.basis is None:
+            names = []
+            for node in range(1, n + 1):
+                names += [f"w{node}", f"r{node}"]
+            self._tip = np.eye(2 * n)[2 * n - 2]
+        else:
+            M, K, c = project(self.basis, M, K, c, lib=ca)
+            names = [f"q{i}" for i in range(1, self.modes + 1)]
+            names += ["qs"] * (self.basis.shape[1] - self.modes)
+            self._tip = self.basis[2 * n - 2]
+        nd = self._nd = len(names)
         u = ca.SX.sym("u", nd)
         du = ca.SX.sym("du", nd)
         y, dy = ca.SX.sym("y"), ca.SX.sym("dy")
@@ -109,15 +138,13 @@ class Beam(Plant):
         ddu = -ca.solve(M, ca.mtimes(K, u) + c * a)
         self.x = ca.vertcat(u, du, y, dy, *chain_x)
         self.f = ca.vertcat(du, ddu, dy, a, *chain_f)
-        names = []
-        for node in range(1, n + 1):
-            names += [f"w{node}", f"r{node}"]
         self.state_names = tuple(names + ["d" + s for s in names] + ["y", "dy"]
                                  + (["a"] if lag else []))
         self.position_index, self.velocity_index = 2 * nd, 2 * nd + 1
         self.input_index = 2 * nd + 2 if lag else None
+        tip = u[nd - 2] if self.basis is None else ca.mtimes(ca.DM(self._tip).T, u)
         self.sways = {"tip": SwayOutput("tip", "m", "lateral tip deflection relative to the "
-                                        "cart", u[nd - 2])}
+                                        "cart", tip)}
         self._cache = {}
 
     def matrices(self, pvals):
@@ -125,6 +152,8 @@ class Beam(Plant):
         key = tuple(float(q) for q in pvals[:6])
         if key not in self._cache:
             M, K, c = element_matrices(*key, self.elements, forcing=self.forcing)
+            if self.basis is not None:
+                M, K, c = project(self.basis, M, K, c)
             self._cache = {key: (np.linalg.solve(M, K), np.linalg.solve(M, c))}
         return self._cache[key]
 
@@ -136,7 +165,7 @@ class Beam(Plant):
 
     def rhs_numeric(self, x, v, pvals):
         A, B = self.matrices(pvals)
-        nd = 2 * self.elements
+        nd = self._nd
         a = x[2 * nd + 2] if self.lag else v
         out = np.empty(self.n_states)
         out[:nd] = x[nd:2 * nd]
@@ -153,7 +182,7 @@ class Beam(Plant):
         mats = [self.matrices(P[:, k]) for k in range(P.shape[1])]
         A = np.stack([m[0] for m in mats])          # (N, nd, nd)
         B = np.stack([m[1] for m in mats]).T        # (nd, N)
-        nd = 2 * self.elements
+        nd = self._nd
         inv_tau = 1.0 / P[6] if self.lag else None
 
         def rhs(X, v):
@@ -171,4 +200,7 @@ class Beam(Plant):
     def sway_numeric(self, x, name, pvals, reference=None):
         if name != "tip":
             raise KeyError(name)
-        return np.asarray(x)[2 * self.elements - 2]
+        x = np.asarray(x)
+        if self.basis is None:
+            return x[self._nd - 2]
+        return self._tip @ x[:self._nd]
