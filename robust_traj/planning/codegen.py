@@ -10,16 +10,19 @@ returns the original (interpreted) functions with ``info["compiled"]`` False, an
 from __future__ import annotations
 
 import hashlib
+import json
 import os
 import shutil
 import subprocess
 import tempfile
+import threading
 import time
 from pathlib import Path
 
 import casadi as ca
 
 FLAGS = ("-O1", "-fPIC", "-shared")
+LOCK_AGE = 300.0  # s: an older lock is a compile that died
 
 
 def cache_dir() -> Path:
@@ -87,3 +90,108 @@ def compile_functions(functions: list[ca.Function], stem: str, enabled: bool = T
         info.update(compiled=False, reason=f"loading {lib} failed: {exc}")
         return list(functions), info
     return compiled, info
+
+
+# ---------------------------------------------------------------- keyed libraries
+# A library named by the inputs of a build (``key``: e.g. a digest of the serialised
+# CasADi functions a problem's solver functions are built from) rather than by the
+# generated code: a later process finds it, with the manifest beside it (the function
+# names and the caller's ``meta``), without building or generating anything.
+
+def keyed_paths(stem: str, key: str):
+    """(library, manifest) paths of ``key`` for the current compiler, flags and CasADi."""
+    compiler = find_compiler() or "none"
+    digest = hashlib.sha256("\n".join([key, ca.__version__, compiler, *FLAGS]).encode())
+    base = cache_dir() / f"{stem}_k{digest.hexdigest()[:20]}"
+    return base.with_suffix(".so"), base.with_suffix(".json")
+
+
+def load_keyed(stem: str, key: str, enabled: bool = True):
+    """(compiled functions, meta, info) of an earlier ``compile_keyed``, or None."""
+    if not enabled or find_compiler() is None:
+        return None
+    lib, manifest = keyed_paths(stem, key)
+    if not (lib.exists() and manifest.exists()):
+        return None
+    try:
+        data = json.loads(manifest.read_text())
+        funcs = [ca.external(name, str(lib)) for name in data["functions"]]
+    except (OSError, ValueError, KeyError, RuntimeError):
+        return None  # a broken or half-written entry: built again
+    info = {"compiled": True, "library": str(lib), "compile_time_s": 0.0, "cached": True}
+    return funcs, data.get("meta", {}), info
+
+
+def compile_keyed(functions: list[ca.Function], stem: str, key: str, meta=None,
+                  enabled: bool = True, background: bool = False, on_done=None):
+    """Compile ``functions`` to the library of ``key`` (its manifest written first, the
+    library renamed into place when complete).  In the foreground returns (compiled or
+    the original functions, info).  With ``background`` returns (the original functions,
+    info with ``compiling`` True) at once: gcc runs as a detached process (it finishes,
+    and the next process finds the library, even when this one exits first) and, when it
+    ends, ``on_done(compiled functions or None, info)`` is called from a thread."""
+    compiler = find_compiler() if enabled else None
+    info = {"compiled": False, "library": None, "compile_time_s": 0.0, "cached": False}
+    if compiler is None:
+        info["reason"] = "disabled" if not enabled else "no C compiler found"
+        return list(functions), info
+    lib, manifest = keyed_paths(stem, key)
+    try:
+        lib.parent.mkdir(parents=True, exist_ok=True)
+        gen = ca.CodeGenerator(f"{stem}.c", {"with_header": False})
+        for f in functions:
+            gen.add(f)
+        src = lib.with_suffix(f".{os.getpid()}.{threading.get_ident()}.c")
+        src.write_text(gen.dump())
+        tmp = manifest.with_suffix(f".{os.getpid()}.tmp")
+        tmp.write_text(json.dumps({"functions": [f.name() for f in functions],
+                                   "meta": meta or {}}))
+        os.replace(tmp, manifest)
+    except OSError as exc:
+        info["reason"] = f"cannot write the library: {exc}"
+        return list(functions), info
+    out = src.with_suffix(".so")
+    # one compile per library on the machine: a process that finds another's lock (less
+    # than LOCK_AGE s old) does not start a second one and keeps the interpreted functions
+    lock = lib.with_suffix(".lock")
+    try:
+        if background and lock.exists() and time.time() - lock.stat().st_mtime < LOCK_AGE:
+            src.unlink(missing_ok=True)
+            return list(functions), dict(info, reason="compiled by another process")
+        lock.touch()
+    except OSError:
+        pass
+    script = (f'"$0" {" ".join(FLAGS)} -o "$1" "$2" -lm && mv -f "$1" "$3"; '
+              f'status=$?; rm -f "$2" "$1" "$4"; exit $status')
+    t0 = time.perf_counter()
+    proc = subprocess.Popen(["sh", "-c", script, compiler, str(out), str(src), str(lib),
+                             str(lock)],
+                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True,
+                            start_new_session=background)
+
+    def finish():
+        _, err = proc.communicate()
+        done = dict(info, compile_time_s=time.perf_counter() - t0)
+        if proc.returncode != 0 or not lib.exists():
+            done["reason"] = "compiler failed: " + (err or "")[-500:]
+            return None, done
+        try:
+            compiled = [ca.external(f.name(), str(lib)) for f in functions]
+        except RuntimeError as exc:
+            done["reason"] = f"loading {lib} failed: {exc}"
+            return None, done
+        done.update(compiled=True, library=str(lib))
+        return compiled, done
+
+    if not background:
+        compiled, done = finish()
+        return (compiled or list(functions)), done
+
+    def run():
+        compiled, done = finish()
+        if on_done is not None:
+            on_done(compiled, done)
+
+    threading.Thread(target=run, name=f"compile {stem}", daemon=True).start()
+    return list(functions), dict(info, compiling=True,
+                                 reason="compiling in the background")

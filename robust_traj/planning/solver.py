@@ -64,7 +64,8 @@ class CollocationSolver:
 
     def __init__(self, rhs: ca.Function, m: int, n_params: int, name: str, compile=True,
                  extra: dict | None = None, scheme: str = DEFAULT_SCHEME,
-                 linear_solver: str = DEFAULT_LINEAR_SOLVER, jacobian_reuse: bool = True):
+                 linear_solver: str = DEFAULT_LINEAR_SOLVER, jacobian_reuse: bool = True,
+                 functions=None):
         if scheme not in SCHEMES:
             raise ValueError(f"scheme must be one of {SCHEMES}, got {scheme!r}")
         if linear_solver not in LINEAR_SOLVERS:
@@ -88,10 +89,13 @@ class CollocationSolver:
         self.initial_mesh = dict(n_mid=40, h_first=0.5, growth=1.4) if self.quintic else \
             dict(n_mid=150, h_first=0.25, growth=1.25)
         self.m = m
-        funcs, kinds, self.jac_sparsity = build_functions(rhs, m, n_params, name, scheme,
-                                                          extra)
-        funcs, self.codegen = compile_functions(funcs, f"{name}_{scheme.replace('-', '')}",
-                                                enabled=compile)
+        if functions is not None:  # built earlier: (functions, kinds, J's sparsity, info)
+            funcs, kinds, self.jac_sparsity, self.codegen = functions
+        else:
+            funcs, kinds, self.jac_sparsity = build_functions(rhs, m, n_params, name,
+                                                              scheme, extra)
+            funcs, self.codegen = compile_functions(
+                funcs, f"{name}_{scheme.replace('-', '')}", enabled=compile)
         self._base = dict(zip(kinds, funcs))
         # inputs that are the same at every point (not mapped): P and the error scale
         self._first_shared = {"colloc": 7, "resid": 5, "error": 7}

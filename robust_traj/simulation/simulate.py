@@ -120,3 +120,37 @@ def simulate_batch(plant: Plant, P, reference, duration, t_end=None, x0=None, dt
 
     t, y, _ = _integrate(rhs, ref, bps, X0.T.ravel(), t_out, rtol, atol, method, reduce)
     return t, y.transpose(1, 2, 0)
+
+
+def simulate_compiled(plant: Plant, pvals, reference, duration, t_end=None, x0=None,
+                      dt=1e-3, breakpoints=()) -> Simulation:
+    """``simulate`` through compiled code (``compiled``: fixed DOP853 steps on the output
+    grid joined with ``breakpoints``, a step's ``h * rho`` at most 0.25): the same output
+    times; ``reference`` vectorised (an array of times in, values out)."""
+    from .compiled import chunk_function, integrate, output_grid, spectral_radius
+    pvals = np.asarray(pvals, float)
+    t_end = duration if t_end is None else t_end
+    x0 = plant.rest_state(0.0, pvals) if x0 is None else np.asarray(x0, float)
+    grid, keep = output_grid(duration, t_end, dt, breakpoints)
+    x = integrate(chunk_function(plant), x0, pvals, reference, duration, grid,
+                  spectral_radius(plant, pvals))[keep]
+    t = grid[keep]
+    inside = (t > 0) & (t < duration)
+    v = np.zeros(len(t))
+    if np.any(inside):
+        v[inside] = np.asarray(reference(t[inside]), float)
+    return Simulation(t, x, v)
+
+
+def simulate_sensitivities_compiled(plant: Plant, robust, pvals, reference, duration,
+                                    x0=None, dt=1e-3, breakpoints=()):
+    """``simulate_sensitivities`` through compiled code (as ``simulate_compiled``)."""
+    from .compiled import chunk_function, integrate, output_grid, spectral_radius
+    aug = augment(plant, robust)
+    pvals = np.asarray(pvals, float)
+    xr0 = np.zeros(aug.n)
+    xr0[:plant.n_states] = plant.rest_state(0.0, pvals) if x0 is None else x0
+    grid, keep = output_grid(duration, duration, dt, breakpoints)
+    xr = integrate(chunk_function(plant, aug.robust), xr0, pvals, reference, duration,
+                   grid, spectral_radius(plant, pvals))[keep]
+    return grid[keep], {name: aug.full_sensitivity(xr, name) for name in aug.robust}

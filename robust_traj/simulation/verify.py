@@ -1,6 +1,8 @@
 """Verify a plan by re-simulating it: every residual figure comes from integrating the
-planned v(t) through the nonlinear model with ``solve_ivp`` (rtol 1e-10), never from the
-solver's own end state."""
+planned v(t) through the nonlinear model, never from the solver's own end state: through
+compiled code (``simulate_compiled``: fixed DOP853 steps on the output grid and the
+plan's mesh nodes), which agrees with ``solve_ivp`` (DOP853, rtol 1e-10, through the
+numpy right-hand side; ``compiled=False``) to 1e-6 relative (``test/test_startup.py``)."""
 from __future__ import annotations
 
 from bisect import bisect_right
@@ -10,7 +12,8 @@ import numpy as np
 from ..measures.sway import sway_figures
 from ..models.base import Plant
 from ..planning.result import PlanResult
-from .simulate import simulate, simulate_sensitivities
+from .simulate import (simulate, simulate_compiled, simulate_sensitivities,
+                       simulate_sensitivities_compiled)
 
 
 def plan_reference(plan: PlanResult):
@@ -32,19 +35,26 @@ def plan_reference(plan: PlanResult):
     return v
 
 
-def run_plan(plant: Plant, pvals, plan: PlanResult, window: float, dt: float = 2.5e-4):
+def run_plan(plant: Plant, pvals, plan: PlanResult, window: float, dt: float = 2.5e-4,
+             compiled: bool = True):
     """Simulate the plan on ``plant`` with ``pvals`` from rest at the plan's start until
-    ``window`` s after the move."""
+    ``window`` s after the move (``compiled=False``: solve_ivp through numpy)."""
     x0 = plant.rest_state(plan.start, pvals)
+    if compiled:
+        return simulate_compiled(plant, pvals, plan.v_poly, plan.duration,
+                                 t_end=plan.duration + window, x0=x0, dt=dt,
+                                 breakpoints=plan.v_poly.x)
     return simulate(plant, pvals, plan_reference(plan), plan.duration,
                     t_end=plan.duration + window, x0=x0, dt=dt)
 
 
 def sway_peaks(plant: Plant, pvals, plan: PlanResult, window: float, sway: str,
-               reference=None, dt: float = 2.5e-4) -> dict:
+               reference=None, dt: float = 2.5e-4, compiled: bool = True, sim=None) -> dict:
     """Transient peak and RMS (during the move) and residual peak (in the window after)
-    of the sway ``sway``, re-simulated (``measures.sway`` on the ``dt`` grid)."""
-    sim = run_plan(plant, pvals, plan, window, dt)
+    of the sway ``sway``, re-simulated (``measures.sway`` on the ``dt`` grid; ``sim``: an
+    earlier ``run_plan`` of the same plan, parameters and window)."""
+    if sim is None:
+        sim = run_plan(plant, pvals, plan, window, dt, compiled)
     s = plant.sway_numeric(sim.x.T, sway, pvals, reference)
     f = sway_figures(sim.t, s, plan.duration, window)
     return {"transient_peak": f.transient_peak, "transient_rms": f.transient_rms,
@@ -52,14 +62,17 @@ def sway_peaks(plant: Plant, pvals, plan: PlanResult, window: float, sway: str,
             "sway": s}
 
 
-def check_plan(plant: Plant, plan: PlanResult, window: float, perturbation=None) -> dict:
+def check_plan(plant: Plant, plan: PlanResult, window: float, perturbation=None,
+               compiled: bool = True) -> dict:
     """The figures a user needs to trust a plan, all re-simulated: residual and transient
-    sway on the planning model for every sway measure, the residual on the perturbed
-    plant (``perturbation``: {parameter: factor}) and |S(tf)| against max |S|."""
+    sway on the planning model for every sway measure (one simulation), the residual on
+    the perturbed plant (``perturbation``: {parameter: factor}) and |S(tf)| against
+    max |S|.  ``compiled=False``: every simulation by solve_ivp through numpy."""
     pvals = plant.parameter_vector(plan.parameters)
     out = {"sways": {}}
+    sim = run_plan(plant, pvals, plan, window, compiled=compiled)
     for name in plant.sways:
-        peaks = sway_peaks(plant, pvals, plan, window, name)
+        peaks = sway_peaks(plant, pvals, plan, window, name, sim=sim)
         out["sways"][name] = {k: peaks[k] for k in ("transient_peak", "transient_rms",
                                                     "residual_peak", "unit")}
     cost_sway = plan.options.get("sway") or plant.cost_sway
@@ -73,11 +86,17 @@ def check_plan(plant: Plant, plan: PlanResult, window: float, perturbation=None)
         p1 = plant.parameter_vector(changed)
         out["perturbation"] = dict(perturbation)
         out["residual_sway_perturbed"] = sway_peaks(plant, p1, plan, window, cost_sway,
-                                                    reference=pvals)["residual_peak"]
+                                                    reference=pvals,
+                                                    compiled=compiled)["residual_peak"]
     if plan.robust:
-        t, S = simulate_sensitivities(plant, plan.robust, pvals, plan_reference(plan),
-                                      plan.duration,
-                                      x0=plant.rest_state(plan.start, pvals))
+        x0 = plant.rest_state(plan.start, pvals)
+        if compiled:
+            t, S = simulate_sensitivities_compiled(plant, plan.robust, pvals, plan.v_poly,
+                                                   plan.duration, x0=x0,
+                                                   breakpoints=plan.v_poly.x)
+        else:
+            t, S = simulate_sensitivities(plant, plan.robust, pvals, plan_reference(plan),
+                                          plan.duration, x0=x0)
         out["sensitivity_norm_tf"] = float(max(np.max(np.abs(s[-1])) for s in S.values()))
         out["sensitivity_ratio_tf"] = float(max(np.max(np.abs(s[-1])) / np.max(np.abs(s))
                                                 for s in S.values()))

@@ -1,0 +1,131 @@
+"""Re-simulation through compiled code: the 8th-order Dormand-Prince tableau (DOP853's,
+the method ``solve_ivp`` uses in ``simulate``) with fixed steps, a whole chunk of steps
+per call of one compiled CasADi function.
+
+The step grid is the output grid (every ``dt``) joined with the reference's breakpoints
+(the plan's mesh nodes, where its piecewise quartic has a kink; the move's end, where it
+jumps to zero), so no step crosses a discontinuity of the reference and every output time
+is a step's end (no dense output).  Each grid interval is split into equal steps with
+``h * rho <= RHO_STEP``, ``rho`` the spectral radius of the Jacobian at rest (the drive
+lag 1/tau or the highest mode): for the crane (tau = 2 ms, dt = 0.25 ms) one step per
+output interval, local error about (h rho)^9 / 9! ~ 1e-14 relative.  The reference is
+evaluated in numpy at every stage time beforehand (vectorised), so the compiled function
+takes the stage values as an input.  ``chunk(x0, V, h, p)`` maps the step over CHUNK steps
+(CasADi ``mapaccum``), compiled to C and cached on disk like every other function
+(``planning.codegen``); without a compiler it runs interpreted (slower, same figures).
+
+``test/test_startup.py`` checks the figures against ``simulate`` (solve_ivp, DOP853 at
+rtol 1e-10 through the numpy right-hand side): they agree to 1e-6 relative.
+"""
+from __future__ import annotations
+
+import threading
+
+import casadi as ca
+import numpy as np
+from scipy.integrate._ivp import dop853_coefficients as _dop
+
+from ..models.base import Plant
+from ..planning.codegen import compile_functions
+from ..planning.sensitivities import augment
+
+RHO_STEP = 0.25
+CHUNK = 512
+STAGES = _dop.N_STAGES  # 12
+_A, _B, _C = _dop.A[:STAGES, :STAGES], _dop.B, _dop.C[:STAGES]
+
+_CHUNKS: dict = {}
+_LOCK = threading.Lock()
+
+
+def _chunk_function(name: str, x: ca.SX, v: ca.SX, p: ca.SX, f: ca.SX) -> ca.Function:
+    """CHUNK fixed DOP853 steps of x' = f(x, v, p): (x0, V (12 x CHUNK), h (1 x CHUNK), p)
+    -> the states after every step (n x CHUNK); a step with h = 0 leaves x unchanged."""
+    rhs = ca.Function(f"{name}_f", [x, v, p], [f])
+    n = x.shape[0]
+    # one SX expression per step (straight-line code after CSE; about 3 times faster
+    # than calling the right-hand side's function per stage)
+    X, V = ca.SX.sym("x", n), ca.SX.sym("v", STAGES)
+    h, P = ca.SX.sym("h"), ca.SX.sym("p", p.shape[0])
+    K = []
+    for i in range(STAGES):
+        xi = X
+        for j in range(i):
+            if _A[i, j] != 0.0:
+                xi = xi + (h * float(_A[i, j])) * K[j]
+        K.append(rhs(xi, V[i], P))
+    xn = X + h * sum(float(_B[i]) * K[i] for i in range(STAGES) if _B[i] != 0.0)
+    step = ca.Function(f"{name}_step", [X, V, h, P], ca.cse([xn]))
+    return step.mapaccum(f"{name}_chunk", CHUNK, [0], [0])
+
+
+def chunk_function(plant: Plant, robust=()) -> ca.Function:
+    """The compiled chunk function of the plant (``robust`` empty) or of the plant with
+    its sensitivities to ``robust``, built and compiled once per structure."""
+    key = (plant.name, plant.structure, tuple(robust))
+    with _LOCK:
+        fun = _CHUNKS.get(key)
+        if fun is None:
+            if robust:
+                aug = augment(plant, robust)
+                x, f = aug.x, aug.f
+            else:
+                x, f = plant.x, plant.f
+            tag = "_".join((plant.name, str(x.shape[0]), *robust)) or plant.name
+            fun = _chunk_function(f"sim_{tag}", x, plant.v, plant.p, f)
+            (fun,), _ = compile_functions([fun], f"sim_{tag}_dop853")
+            _CHUNKS[key] = fun
+        return fun
+
+
+def spectral_radius(plant: Plant, pvals) -> float:
+    jac = ca.Function("rest_jacobian", [plant.x, plant.v, plant.p],
+                      [ca.jacobian(plant.f, plant.x)])
+    J = np.array(jac(plant.rest_state(0.0, pvals), 0.0, pvals))
+    return float(np.max(np.abs(np.linalg.eigvals(J)))) or 1.0
+
+
+def step_grid(grid: np.ndarray, rho: float):
+    """(step start times, step sizes, index of the step ending at each grid point)."""
+    h = np.diff(grid)
+    m = np.maximum(1, np.ceil(h * rho / RHO_STEP - 1e-9)).astype(int)
+    starts = np.repeat(grid[:-1], m) + np.concatenate(
+        [np.arange(k) for k in m]) * np.repeat(h / m, m)
+    return starts, np.repeat(h / m, m), np.cumsum(m) - 1
+
+
+def integrate(fun: ca.Function, x0, pvals, reference, duration, grid, rho):
+    """States at every point of ``grid`` (sorted, from 0; the move's end and the
+    reference's breakpoints in it): x' = f(x, v, p) with v = reference(t) (vectorised)
+    on [0, duration], 0 after."""
+    starts, hs, ends = step_grid(grid, rho)
+    moving = starts < duration - 1e-12 * max(1.0, duration)
+    stage_t = starts[None, :] + _C[:, None] * hs[None, :]
+    V = np.zeros_like(stage_t)
+    if np.any(moving):
+        tt = np.clip(stage_t[:, moving], 0.0, duration)
+        V[:, moving] = np.asarray(reference(tt.ravel()), float).reshape(tt.shape)
+    K = len(hs)
+    pad = (-K) % CHUNK
+    V = np.concatenate([V, np.zeros((STAGES, pad))], axis=1)
+    H = np.concatenate([hs, np.zeros(pad)])
+    p = np.asarray(pvals, float)
+    x = np.asarray(x0, float)
+    out = np.empty((K + pad, len(x)))
+    for k in range(0, K + pad, CHUNK):
+        block = np.asarray(fun(x, V[:, k:k + CHUNK], H[None, k:k + CHUNK], p))
+        out[k:k + CHUNK] = block.T
+        x = block[:, -1]
+    states = np.vstack([np.asarray(x0, float)[None, :], out[ends]])
+    return states
+
+
+def output_grid(duration, t_end, dt, breakpoints=()):
+    """(grid, output mask): the output times of ``simulate`` (every dt, and the move's
+    end) joined with the breakpoints inside the move."""
+    n = max(1, int(round(t_end / dt)))
+    t_out = np.union1d(np.linspace(0.0, t_end, n + 1), [duration])
+    t_out = t_out[t_out <= t_end]
+    inner = np.asarray([b for b in breakpoints if 0.0 < b < min(duration, t_end)], float)
+    grid = np.union1d(t_out, inner)
+    return grid, np.isin(grid, t_out)
