@@ -22,6 +22,7 @@ from .sensitivities import RobustEnds, robust_end_conditions
 from .collocation import DEFAULT_SCHEME, hermite_ppoly
 from .mesh import graded_mesh
 from .solver import CollocationSolver
+from .built import SolverFunctions
 
 def poly5(s):
     """Rest-to-rest quintic on [0, 1]: value, first and second derivative."""
@@ -30,19 +31,27 @@ def poly5(s):
 
 
 class Problem:
-    """One problem structure: the optimal control problem and its compiled solver."""
+    """One problem structure: the optimal control problem and its compiled solver
+    (``built.SolverFunctions``: loaded from the cache without rebuilding, or built and,
+    with ``background``, answered interpreted until the library is compiled)."""
 
     def __init__(self, plant: Plant, robust, bounded, smooth, cost_form, sway, compile,
-                 scheme=DEFAULT_SCHEME):
+                 scheme=DEFAULT_SCHEME, background=False):
         t0 = time.perf_counter()
         self.ocp = OptimalControlProblem(plant, robust, bounded, smooth, cost_form, sway)
         digest = hashlib.sha256(repr(self.ocp.key).encode()).hexdigest()[:10]
         name = f"rt_{plant.name}_{digest}"
-        self.solver = CollocationSolver(self.ocp.rhs, self.ocp.m, self.ocp.P.shape[0], name,
-                                        compile=compile,
-                                        extra={"pointwise": self.ocp.pointwise},
-                                        scheme=scheme)
+        self.functions = SolverFunctions(self.ocp, name, compile, scheme, background)
         self.build_time_s = time.perf_counter() - t0
+
+    @property
+    def solver(self) -> CollocationSolver:
+        """The compiled solver, or the interpreted one while it compiles."""
+        return self.functions.current
+
+    def wait_compiled(self, timeout=None) -> bool:
+        """Wait until the background compile (if any) ended; True if it did."""
+        return self.functions.compiled.wait(timeout)
 
     def pointwise(self, Y, P):
         """Columns vref, L, effort, u at every row of Y (compiled with the solver)."""
@@ -54,23 +63,35 @@ class Planner:
     ``scheme`` selects the collocation scheme of the solver ("mirk6", the default, or
     "hermite-simpson"; see ``collocation``)."""
 
-    def __init__(self, compile: bool = True, scheme: str = DEFAULT_SCHEME):
+    def __init__(self, compile: bool = True, scheme: str = DEFAULT_SCHEME,
+                 background: bool = True):
         self.compile = compile
         self.scheme = scheme
+        # a library not in the cache: answer interpreted while gcc compiles it
+        self.background = background
         self._problems: dict = {}
         self._ends: dict = {}
-        self._lock = threading.Lock()
+        self._lock = threading.Lock()  # the dictionaries (never held during a build)
+        self._building: dict = {}  # per-structure locks
 
     def problem(self, plant, robust=(), bounded=False, smooth=False, cost_form="squared",
                 sway=None) -> Problem:
+        """The built problem of this structure, built on first use.  One lock per
+        structure: building (or compiling) one never blocks requests for the others."""
         key = (plant.structure, tuple(robust), bool(bounded), bool(smooth), cost_form,
                sway or plant.cost_sway)
+        prob = self._problems.get(key)
+        if prob is not None:
+            return prob
         with self._lock:
+            lock = self._building.setdefault(key, threading.Lock())
+        with lock:
             prob = self._problems.get(key)
             if prob is None:
-                prob = self._problems[key] = Problem(plant, robust, bounded, smooth,
-                                                     cost_form, sway, self.compile,
-                                                     self.scheme)
+                prob = Problem(plant, robust, bounded, smooth, cost_form, sway,
+                               self.compile, self.scheme, self.background)
+                with self._lock:
+                    self._problems[key] = prob
         return prob
 
     # ------------------------------------------------------------------ plan
