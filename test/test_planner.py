@@ -239,3 +239,21 @@ def test_both_collocation_schemes_agree():
     assert costs["mirk6"] == pytest.approx(costs["hermite-simpson"], rel=1e-6)
     with pytest.raises(ValueError):
         Planner(scheme="rk4").problem(j)
+
+
+def test_building_a_new_problem_does_not_count_against_the_time_limit(planner, monkeypatch):
+    """A robust set's first solve compiles its problem (the crane robust to L2 and tau,
+    about 50 s on a busy machine) and ran out of the 60 s limit before solving; the
+    build is a one-off and not counted.  Here building is made to take 0.5 s against a
+    0.3 s limit (the joint's solve takes about 20 ms)."""
+    import time as _time
+    j = Joint()
+    planner.plan(j, **JOINT, duration=2.0)  # built
+    build = type(planner).problem
+
+    def slow_build(self, *args, **kwargs):
+        _time.sleep(0.5)
+        return build(self, *args, **kwargs)
+    monkeypatch.setattr(type(planner), "problem", slow_build)
+    plan = planner.plan(j, **JOINT, duration=2.0, time_limit=0.3)
+    assert plan.success, plan.message

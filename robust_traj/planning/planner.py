@@ -3,7 +3,8 @@ solver, with warm starts and continuation in beta and nu when a direct solve fai
 
 Limits (documented in the README): ``max_iter`` Newton iterations per mesh (30),
 ``max_refinements`` mesh refinements (12), ``max_nodes`` mesh nodes (20000) and a
-wall-clock ``time_limit`` (60 s) over the whole solve, continuation included.
+wall-clock ``time_limit`` (60 s) over the whole solve, continuation included (not the
+one-off build and compilation of a new problem structure).
 """
 from __future__ import annotations
 
@@ -146,7 +147,8 @@ class Planner:
         max_nodes, max_iter, max_refinements : int
             Limits of the mesh, of Newton iterations per mesh, of refinements.
         time_limit : float
-            Wall-clock limit of the solve, in s.
+            Wall-clock limit of the solve, in s (building a new problem structure, which
+            compiles it once, does not count).
         warm_start : PlanResult, optional
             A plan of the same problem structure to start from.
         n_mid : int, optional
@@ -265,10 +267,14 @@ class Planner:
         continuation when the direct solve fails."""
         plant, pvals, ends, tf = job["plant"], job["pvals"], job["ends"], job["tf"]
         start, goal, smooth, n_mid = job["start"], job["goal"], job["smooth"], job["n_mid"]
-        beta, nu, kw = job["beta"], job["nu"], job["kw"]
+        beta, nu = job["beta"], job["nu"]
         bounded = u_max is not None
+        t_build = time.perf_counter()
         prob = self.problem(plant, ends.planned, bounded, smooth, job["cost_form"],
                             job["sway"])
+        # building (and compiling) a new problem structure is a one-off, cached on disk:
+        # it does not count against the time limit (a big robust set compiles for ~50 s)
+        kw = dict(job["kw"], deadline=job["kw"]["deadline"] + time.perf_counter() - t_build)
         ocp = prob.ocp
         P = ocp.runtime_vector(pvals, tf, beta, job["gamma"], nu, u_max or 1.0, job["eps"])
         bc = ocp.boundary_conditions(start, goal, pvals)
