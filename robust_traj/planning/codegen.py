@@ -141,12 +141,28 @@ def compile_keyed(functions: list[ca.Function], stem: str, key: str, meta=None,
         gen = ca.CodeGenerator(f"{stem}.c", {"with_header": False})
         for f in functions:
             gen.add(f)
-        src = lib.with_suffix(f".{os.getpid()}.{threading.get_ident()}.c")
-        src.write_text(gen.dump())
+        source = gen.dump()
         tmp = manifest.with_suffix(f".{os.getpid()}.tmp")
         tmp.write_text(json.dumps({"functions": [f.name() for f in functions],
                                    "meta": meta or {}}))
         os.replace(tmp, manifest)
+        # the library an earlier version compiled from the same code (named by its
+        # source): linked under the key instead of compiled again
+        legacy = hashlib.sha256("\n".join([source, ca.__version__, compiler, *FLAGS])
+                                .encode()).hexdigest()[:20]
+        legacy = cache_dir() / f"{stem}_{legacy}.so"
+        if legacy.exists():
+            link = lib.with_suffix(f".{os.getpid()}.link")
+            os.link(legacy, link)
+            os.replace(link, lib)
+            try:
+                compiled = [ca.external(f.name(), str(lib)) for f in functions]
+                info.update(compiled=True, library=str(lib), cached=True)
+                return compiled, info
+            except RuntimeError:
+                pass
+        src = lib.with_suffix(f".{os.getpid()}.{threading.get_ident()}.c")
+        src.write_text(source)
     except OSError as exc:
         info["reason"] = f"cannot write the library: {exc}"
         return list(functions), info

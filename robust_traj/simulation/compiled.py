@@ -35,6 +35,7 @@ STAGES = _dop.N_STAGES  # 12
 _A, _B, _C = _dop.A[:STAGES, :STAGES], _dop.B, _dop.C[:STAGES]
 
 _CHUNKS: dict = {}
+_BUILDING: dict = {}  # per-structure locks
 _LOCK = threading.Lock()
 
 
@@ -43,10 +44,10 @@ def _chunk_function(name: str, x: ca.SX, v: ca.SX, p: ca.SX, f: ca.SX) -> ca.Fun
     -> the states after every step (n x CHUNK); a step with h = 0 leaves x unchanged."""
     rhs = ca.Function(f"{name}_f", [x, v, p], [f])
     n = x.shape[0]
-    # one SX expression per step (straight-line code after CSE; about 3 times faster
-    # than calling the right-hand side's function per stage)
-    X, V = ca.SX.sym("x", n), ca.SX.sym("v", STAGES)
-    h, P = ca.SX.sym("h"), ca.SX.sym("p", p.shape[0])
+    # MX: the right-hand side's code once, called per stage (an SX expression of the
+    # whole step runs about 25 % faster but takes gcc several seconds on a cold cache)
+    X, V = ca.MX.sym("x", n), ca.MX.sym("v", STAGES)
+    h, P = ca.MX.sym("h"), ca.MX.sym("p", p.shape[0])
     K = []
     for i in range(STAGES):
         xi = X
@@ -55,15 +56,21 @@ def _chunk_function(name: str, x: ca.SX, v: ca.SX, p: ca.SX, f: ca.SX) -> ca.Fun
                 xi = xi + (h * float(_A[i, j])) * K[j]
         K.append(rhs(xi, V[i], P))
     xn = X + h * sum(float(_B[i]) * K[i] for i in range(STAGES) if _B[i] != 0.0)
-    step = ca.Function(f"{name}_step", [X, V, h, P], ca.cse([xn]))
+    step = ca.Function(f"{name}_step", [X, V, h, P], [xn])
     return step.mapaccum(f"{name}_chunk", CHUNK, [0], [0])
 
 
 def chunk_function(plant: Plant, robust=()) -> ca.Function:
     """The compiled chunk function of the plant (``robust`` empty) or of the plant with
-    its sensitivities to ``robust``, built and compiled once per structure."""
+    its sensitivities to ``robust``, built and compiled once per structure (one lock per
+    structure: ``prepare`` compiles several at once)."""
     key = (plant.name, plant.structure, tuple(robust))
+    fun = _CHUNKS.get(key)
+    if fun is not None:
+        return fun
     with _LOCK:
+        lock = _BUILDING.setdefault(key, threading.Lock())
+    with lock:
         fun = _CHUNKS.get(key)
         if fun is None:
             if robust:
@@ -71,11 +78,24 @@ def chunk_function(plant: Plant, robust=()) -> ca.Function:
                 x, f = aug.x, aug.f
             else:
                 x, f = plant.x, plant.f
-            tag = "_".join((plant.name, str(x.shape[0]), *robust)) or plant.name
+            tag = "_".join((plant.name, str(x.shape[0]), *robust))
             fun = _chunk_function(f"sim_{tag}", x, plant.v, plant.p, f)
             (fun,), _ = compile_functions([fun], f"sim_{tag}_dop853")
             _CHUNKS[key] = fun
         return fun
+
+
+def prepare(plant: Plant, variants) -> None:
+    """Build (compile, on a cold cache: gcc in parallel) the chunk functions of
+    ``variants`` (tuples of robust parameters; () the plant alone)."""
+    todo = [r for r in variants if (plant.name, plant.structure, tuple(r)) not in _CHUNKS]
+    threads = [threading.Thread(target=chunk_function, args=(plant, r)) for r in todo[1:]]
+    for t in threads:
+        t.start()
+    if todo:
+        chunk_function(plant, todo[0])
+    for t in threads:
+        t.join()
 
 
 def spectral_radius(plant: Plant, pvals) -> float:

@@ -12,6 +12,7 @@ import numpy as np
 from ..measures.sway import sway_figures
 from ..models.base import Plant
 from ..planning.result import PlanResult
+from .compiled import prepare
 from .simulate import (simulate, simulate_compiled, simulate_sensitivities,
                        simulate_sensitivities_compiled)
 
@@ -70,6 +71,8 @@ def check_plan(plant: Plant, plan: PlanResult, window: float, perturbation=None,
     max |S|.  ``compiled=False``: every simulation by solve_ivp through numpy."""
     pvals = plant.parameter_vector(plan.parameters)
     out = {"sways": {}}
+    if compiled:  # a cold cache: both compiled at once
+        prepare(plant, [(), tuple(plan.robust)] if plan.robust else [()])
     sim = run_plan(plant, pvals, plan, window, compiled=compiled)
     for name in plant.sways:
         peaks = sway_peaks(plant, pvals, plan, window, name, sim=sim)
