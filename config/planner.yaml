@@ -18,3 +18,6 @@ planner:
     shaped_residual_tolerance: 0.5  # live: the same for a shaped baseline (EI leaves 5 % of
                                     #   the unshaped residual by design)
     threads: 4                      # executor threads (requests served at once), >= 1
+    prebuild: ["crane:L1"]          # planned once at start-up in the background, so the first
+                                    #   request finds it built: 'plant' (nominal) or
+                                    #   'plant:P1,P2' (robust to P1, P2); [""]: none

@@ -34,6 +34,7 @@ from robust_traj_interfaces.srv import PlanMotion
 from ..planning.planner import Planner
 from ..service.gate import Gate
 from ..service.motion import plan_motion
+from ..service.request import MotionRequest
 from ..models.scenarios import builtin_names, load_scenario
 from .convert import DEFAULT_JOINTS, fill_request_msg, request_from_msg, trajectory_msg
 from .parameters import Param, declare_all
@@ -41,6 +42,23 @@ from .qos import SERVICE_QOS
 from .spin import run_node
 
 PLAN_DELAY = 0.02  # s between a response and its Plan message
+
+
+def parse_prebuild(items, scenarios) -> list:
+    """``prebuild`` entries as (label, MotionRequest); ValueError naming a bad one."""
+    out = []
+    for item in items:
+        item = str(item).strip()
+        if not item:
+            continue
+        plant, _, robust = item.partition(":")
+        plant = plant.strip()
+        if plant not in scenarios:
+            raise ValueError(f"prebuild: unknown plant {plant!r} in {item!r}; known: "
+                             f"{', '.join(sorted(scenarios))}")
+        names = [n.strip() for n in robust.split(",") if n.strip()]
+        out.append((item, MotionRequest(plant, uncertain_parameters=names)))
+    return out
 
 
 def parse_joint_names(items) -> dict:
@@ -78,6 +96,9 @@ PARAMETERS = (
           "shaped baseline (an EI shaper leaves 5 % of the unshaped residual by design)",
           low=0.0, low_open=True, live=True),
     Param("threads", 4, "executor threads (requests served at once)", low=1),
+    Param("prebuild", [""], "problems planned once at start-up, in the background, so "
+          "that the first request finds them built: 'plant' (nominal) or "
+          "'plant:P1,P2' (robust to P1 and P2), the scenario's defaults otherwise"),
 )
 _GATE_FIELDS = ("goal_tolerance", "rest_tolerance", "residual_tolerance",
                 "shaped_residual_tolerance")
@@ -111,9 +132,28 @@ class PlannerNode(Node):
                                            qos_profile=SERVICE_QOS,
                                            callback_group=ReentrantCallbackGroup())
         self._publisher.start()
+        self._prebuild = parse_prebuild(p["prebuild"], self.scenarios)
+        if self._prebuild:
+            threading.Thread(target=self._prebuild_all, name="prebuild",
+                             daemon=True).start()
         self.get_logger().info(
             f"serving {self.service.srv_name} for plants {', '.join(sorted(self.scenarios))};"
             f" plans on {self.plan_pub.topic_name}")
+
+    def _prebuild_all(self):
+        """Plan each ``prebuild`` request once (builds or loads the problem, the mapped
+        functions, the plant's stepper), off the executor: requests are served meanwhile
+        (one lock per problem structure)."""
+        for label, req in self._prebuild:
+            t0 = time.perf_counter()
+            try:
+                out = plan_motion(self.planner, req, self.scenarios, tol=self.tolerance,
+                                  time_limit=self.time_limit, gate=self.gate)
+                what = "ok" if out.success else f"failed: {out.message}"
+            except Exception as exc:  # noqa: BLE001 - a prebuild must never kill the node
+                what = f"failed: {exc!r}"
+            self.get_logger().info(f"prebuilt {label} in "
+                                   f"{(time.perf_counter() - t0) * 1e3:.0f} ms ({what})")
 
     def on_parameter(self, name, value):
         """A live parameter changed (already checked); the next request uses it."""
