@@ -2,7 +2,7 @@
 
 Which end conditions a set of uncertain parameters asks for is decided before any solve,
 on the augmented system linearised at rest at the request's parameter values
-(``sensitivities.robust_end_conditions``); every residual figure here is re-simulated
+(``end_conditions.robust_end_conditions``); every residual figure here is re-simulated
 with solve_ivp (rtol 1e-10) through the nonlinear model."""
 import numpy as np
 import pytest
@@ -11,8 +11,9 @@ from robust_traj.errors import InputError
 from robust_traj.models import Beam, Crane, Joint
 from robust_traj.models.scenarios import load_scenario
 from robust_traj.planning.planner import Planner
-from robust_traj.planning.sensitivities import (augment, conserved_combinations, linearise,
-                                                robust_end_conditions)
+from robust_traj.planning.end_conditions import robust_end_conditions
+from robust_traj.planning.linearised import linearise
+from robust_traj.planning.sensitivities import augment, conserved_combinations
 from robust_traj.service.motion import plan_motion
 from robust_traj.service.request import MotionRequest
 from robust_traj.simulation.simulate import simulate_sensitivities

@@ -19,7 +19,7 @@ from ..errors import InputError, check_number as _finite
 from ..models.base import Plant
 from .pmp import COST_FORMS, OptimalControlProblem
 from .result import QUARTIC_NODES, PlanResult, build_v_poly
-from .sensitivities import RobustEnds, robust_end_conditions
+from .end_conditions import RobustEnds, robust_end_conditions
 from .collocation import DEFAULT_SCHEME, hermite_ppoly
 from .mesh import graded_mesh
 from .solver import CollocationSolver
@@ -124,7 +124,7 @@ class Planner:
             whose end conditions the ones before them imply to first order are dropped
             (``options["redundant"]``, named in ``message``; ``options["end_conditions"]``
             counts each one's independent conditions, ``options["robust_planned"]`` the
-            parameters planned with): ``sensitivities.robust_end_conditions``.
+            parameters planned with): ``end_conditions.robust_end_conditions``.
         beta : float
             Weight of the transient-sway term (of the cost's unit, ``input_unit^2 s``).
         gamma : float
@@ -234,7 +234,7 @@ class Planner:
         return result
 
     def end_conditions(self, plant, robust, pvals, start, goal) -> RobustEnds:
-        """``sensitivities.robust_end_conditions`` of a request, memoised (a few ms per
+        """``end_conditions.robust_end_conditions`` of a request, memoised (a few ms per
         parameter; InputError when no plan can be robust to the set)."""
         key = (plant.structure, tuple(robust), tuple(np.asarray(pvals, float).tolist()),
                float(start), float(goal))

@@ -26,7 +26,8 @@ import numpy as np
 
 from ..errors import InputError
 from ..models.base import Plant
-from .sensitivities import augment, linearise
+from .linearised import linearise
+from .sensitivities import augment
 
 RUNTIME = ("tf", "beta", "gamma", "nu", "u_max", "eps")
 COST_FORMS = ("squared", "paper")
@@ -105,7 +106,7 @@ class OptimalControlProblem:
         X(0) is fixed.  At tf the plant state (and z) is fixed, and of the stacked
         sensitivities S(tf) the independent conditions ``K S(tf) = 0``; the directions
         that the others fix to first order (a conserved combination, a condition another
-        parameter's already imposes: ``sensitivities.Linearised.end_rows``, at these
+        parameter's already imposes: ``linearised.Linearised.end_rows``, at these
         parameter values) are left free, with ``W lambda_S(tf) = 0``.
         """
         nX, m = self.nX, self.m

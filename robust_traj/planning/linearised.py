@@ -1,0 +1,245 @@
+"""The augmented system (state and sensitivities) linearised at rest at given parameter
+values, in scaled coordinates: its reachable subspace (the span of the resolvent
+(sI - A)^-1 B sampled around every eigenvalue, rank by SVD with ``RANK_TOL``) and the
+minimum-peak input of a linearised rest-to-rest move (the bound estimate)."""
+from __future__ import annotations
+
+import math
+import threading
+from dataclasses import dataclass
+
+import casadi as ca
+import numpy as np
+
+from ..models.base import Plant
+from .sensitivities import Augmented, augment
+
+
+# ------------------------------------------------------------------ linearised ends
+# Which robust end conditions a request can have, decided on the augmented system
+# linearised at rest at the request's parameter values (module ``robust_end_conditions``).
+RANK_TOL = 1e-8     # relative singular value below which a direction is not reachable
+TARGET_TOL = 1e-6   # relative distance of the wanted end point from the reachable subspace
+_AUGMENTED: dict = {}
+_AUGMENTED_LOCK = threading.Lock()
+
+
+def _augmented(plant: Plant, robust: tuple):
+    """(Augmented, CasADi function of its Jacobians in x_r and v), built once per plant
+    structure and parameter set (a plant of the same ``structure`` has the same
+    expressions)."""
+    key = (plant.structure, tuple(robust))
+    with _AUGMENTED_LOCK:
+        out = _AUGMENTED.get(key)
+        if out is None:
+            aug = augment(plant, robust)
+            fun = ca.Function("linearised", [aug.x, plant.v, plant.p],
+                              [ca.jacobian(aug.f, aug.x), ca.jacobian(aug.f, plant.v)])
+            out = _AUGMENTED[key] = (aug, fun)
+    return out
+
+
+def _frequency_samples(A: np.ndarray, B: np.ndarray, n: int) -> np.ndarray:
+    """Columns (sI - A)^-1 B (real and imaginary parts, each sample normalised) at shifts
+    s around every eigenvalue of the plant block A[:n, :n] (A is block triangular: its
+    eigenvalues are the plant's, repeated), at 5 %, 20 % and 50 % of the eigenvalue's
+    modulus in four directions.  Their span is the reachable subspace of (A, B): the
+    resolvent is sum_k A^k B / s^(k+1), and sampling it near each eigenvalue weighs every
+    mode alike (powers of A, the Krylov vectors, would drown the slow modes in the fast
+    ones)."""
+    m = A.shape[0]
+    lam = np.linalg.eigvals(A[:n, :n])
+    mod = np.abs(lam)
+    big = max(1.0, float(mod.max()))
+    nonzero = mod[mod > 1e-9 * big]
+    floor = 0.1 * float(nonzero.min()) if nonzero.size else 1.0
+    centres = []
+    for value in lam[lam.imag >= -1e-12 * big]:
+        if all(abs(value - c) > 1e-9 * big for c in centres):
+            centres.append(value)
+    phases = max(4, int(np.ceil(m / (3 * len(centres)))))
+    eye = np.eye(m)
+    cols = []
+    for centre in centres:
+        rho = max(abs(centre), floor)
+        for d in (0.05, 0.2, 0.5):
+            for k in range(phases):
+                s = centre + d * rho * np.exp(1j * np.pi * (2 * k + 1) / phases)
+                g = np.linalg.solve(s * eye - A, B)
+                g = g / max(np.linalg.norm(g), 1e-300)
+                cols += [g.real, g.imag]
+    return np.array(cols).T
+
+
+@dataclass
+class Linearised:
+    """The augmented system ``x_r' = f_r(x_r, v)`` linearised at rest (``S = 0``, ``v =
+    0``) in scaled coordinates ``z = T x_r``: each sensitivity block relative, ``mu S``,
+    then every coordinate divided by the norm of its row of frequency samples (so units
+    do not weigh in the rank).  ``basis``: orthonormal columns spanning the reachable
+    subspace (singular values of the normalised samples above ``RANK_TOL`` of the
+    largest)."""
+
+    aug: Augmented
+    A: np.ndarray
+    B: np.ndarray
+    T: np.ndarray
+    basis: np.ndarray
+    singular_values: np.ndarray
+
+    @property
+    def rank(self) -> int:
+        return self.basis.shape[1]
+
+    def target(self, distance_state: np.ndarray) -> np.ndarray:
+        """``z`` of the end point wanted: the plant state moved by ``distance_state``
+        (goal rest state minus start rest state), every sensitivity zero."""
+        out = np.zeros(self.aug.n)
+        out[:len(distance_state)] = distance_state
+        return out * self.T
+
+    def _reachable_scaled(self) -> np.ndarray:
+        n = self.aug.plant.n_states
+        U = self.basis
+        sx, Vt = np.linalg.svd(U[:n], full_matrices=True)[1:]
+        rx = int(np.sum(sx > RANK_TOL * max(sx[0], 1e-300))) if sx.size else 0
+        return U[n:] @ Vt[rx:].T  # orthonormal: U is, and its plant rows vanish there
+
+    def reachable_sensitivities(self) -> np.ndarray:
+        """Columns spanning R_S (true units of the stacked S): the end sensitivities the
+        input can still move, to first order, once the plant's end state is fixed."""
+        return self._reachable_scaled() / self.T[self.aug.plant.n_states:, None]
+
+    def end_rows(self):
+        """(K, W) on the stacked sensitivities ``S`` of ``aug.robust`` (true units).
+
+        With the plant's end state fixed, the reachable end sensitivities form a subspace
+        R_S; ``K S(tf) = 0`` (rows spanning R_S, in the scaled coordinates) are the
+        independent end conditions.  The others are implied to first order (a conserved
+        combination such as the joint's ``J1 S_q1 + J2 S_q2``, a parameter whose
+        frequency errors another one's conditions already correct, the part of a lag's
+        sensitivity the rest-to-rest conditions fix): those directions of S(tf) are left
+        free, and their costates vanish, ``W lambda_S(tf) = 0`` (W spanning the null
+        space of K)."""
+        n = self.aug.plant.n_states
+        k = self.aug.n - n
+        if k == 0:
+            return np.zeros((0, 0)), np.zeros((0, 0))
+        RS = self._reachable_scaled()
+        q = RS.shape[1]
+        full = np.linalg.svd(RS, full_matrices=True)[0] if q else np.eye(k)
+        TS = self.T[n:]
+        K = RS.T * TS[None, :]
+        W = full[:, q:].T / TS[None, :]
+        K = K / np.linalg.norm(K, axis=1, keepdims=True).clip(1e-300)
+        W = W / np.linalg.norm(W, axis=1, keepdims=True).clip(1e-300)
+        return K, W
+
+    def unreachable(self, distance_state: np.ndarray):
+        """None if the end point (rest at the goal, S = 0) is reachable, else (w, value):
+        the combination w of the end sensitivities (true units, largest |w_i| = 1) that
+        every rest-to-rest move of this distance ends with at ``value`` != 0."""
+        t = self.target(distance_state)
+        e = t - self.basis @ (self.basis.T @ t)
+        if np.linalg.norm(e) <= TARGET_TOL * max(np.linalg.norm(t), 1e-300):
+            return None
+        n = self.aug.plant.n_states
+        # e is orthogonal to every reachable z: e_S . z_S = -e_x . t_x when z_x = t_x
+        w = e[n:] * self.T[n:]
+        scale = float(np.max(np.abs(w)))
+        return w / scale, float(-(e[:n] @ t[:n]) / scale)
+
+    def min_peak(self, distance_state: np.ndarray, tf: float, pieces: int = 400):
+        """(lower, upper) bounds on the smallest ``max |v|`` of an input that takes the
+        linearised plant from rest to rest (``distance_state`` apart) in ``tf`` with every
+        reachable end condition met (the robust ones included).
+
+        upper: a linear programme over ``pieces`` constant pieces of v (exact
+        discretisation), min t subject to |v_k| <= t and the end conditions.  lower: its
+        dual multipliers y give, for every input, y.b = int (y.g(t)) v dt <= max|v|
+        int |y.g(t)| dt, with g(t) the end conditions' response to v at t, integrated on
+        a grid fine enough for the fastest mode: max|v| >= y.b / int |y.g|."""
+        from scipy.linalg import expm
+        from scipy.optimize import linprog
+
+        m, U = self.aug.n, self.basis
+        b = U.T @ self.target(distance_state)
+        if not np.any(b):
+            return 0.0, 0.0
+        h = tf / pieces
+        aug_mat = np.zeros((m + 1, m + 1))
+        aug_mat[:m, :m], aug_mat[:m, m] = self.A * h, self.B * h
+        E = expm(aug_mat)
+        step, gamma = E[:m, :m], E[:m, m]
+        cols = np.empty((m, pieces))
+        col = gamma
+        for k in range(pieces - 1, -1, -1):
+            cols[:, k] = col
+            col = step @ col
+        M = U.T @ cols
+        scale = np.linalg.norm(M, axis=1).clip(1e-300)
+        M, bs = M / scale[:, None], b / scale
+        eye = np.eye(pieces)
+        ones = np.ones((pieces, 1))
+        A_ub = np.block([[eye, -ones], [-eye, -ones]])
+        res = linprog(np.r_[np.zeros(pieces), 1.0], A_ub=A_ub, b_ub=np.zeros(2 * pieces),
+                      A_eq=np.hstack([M, np.zeros((M.shape[0], 1))]), b_eq=bs,
+                      bounds=[(None, None)] * pieces + [(0, None)], method="highs")
+        if res.status != 0:
+            return math.nan, math.nan
+        upper = float(res.x[-1])
+        y = (U @ (res.eqlin.marginals / scale))  # multipliers of z(tf), z coordinates
+        fastest = float(np.max(np.abs(np.linalg.eigvals(self.A[:self.aug.plant.n_states,
+                                                               :self.aug.plant.n_states]))))
+        fine = int(min(200000, max(16 * pieces, np.ceil(40 * fastest * tf / (2 * np.pi)))))
+        hf = tf / fine
+        # g at t_j = tf - j hf is y . e^(A j hf) B: blocks of 64 from the columns
+        # e^(A i hf) B, i < 64, and y carried across blocks by e^(A^T 64 hf)
+        cols = np.empty((m, 64))
+        cols[:, 0] = self.B
+        one = expm(self.A * hf)
+        for i in range(1, 64):
+            cols[:, i] = one @ cols[:, i - 1]
+        jump = np.linalg.matrix_power(one, 64).T
+        g = np.empty(((fine + 64) // 64) * 64)
+        p = y.copy()
+        for j in range(0, len(g), 64):
+            g[j:j + 64] = p @ cols
+            p = jump @ p
+        g = g[:fine + 1]
+        integral = float(np.sum(np.abs(g[1:]) + np.abs(g[:-1])) * hf / 2)
+        lower = abs(float(y @ self.target(distance_state))) / integral if integral > 0 \
+            else math.nan
+        return min(lower, upper), upper
+
+
+def linearise(aug_or_plant, pvals, position: float = 0.0, robust=()) -> Linearised:
+    """The augmented system of ``aug_or_plant`` (an Augmented, or a Plant with ``robust``)
+    linearised at rest at ``position`` with parameter values ``pvals``."""
+    if isinstance(aug_or_plant, Augmented):
+        aug, fun = _augmented(aug_or_plant.plant, aug_or_plant.robust)
+    else:
+        aug, fun = _augmented(aug_or_plant, tuple(robust))
+    plant = aug.plant
+    n, m = plant.n_states, aug.n
+    pvals = np.asarray(pvals, float)
+    x0 = np.zeros(m)
+    x0[:n] = plant.rest_state(position, pvals)
+    Aj, Bj = fun(x0, 0.0, pvals)
+    A, B = np.array(Aj), np.array(Bj).ravel()
+    D = np.ones(m)
+    offset = n
+    for name in aug.robust:
+        k = len(aug.rows[name])
+        D[offset:offset + k] = abs(pvals[plant.parameter_names.index(name)]) or 1.0
+        offset += k
+    A, B = A * D[:, None] / D[None, :], B * D
+    G = _frequency_samples(A, B, n)
+    rows = np.linalg.norm(G, axis=1)
+    rows = np.where(rows > 1e-12 * rows.max(), rows, 1.0)
+    G = G / rows[:, None]
+    G = G / np.linalg.norm(G, axis=0, keepdims=True).clip(1e-300)
+    U, s, _ = np.linalg.svd(G, full_matrices=False)
+    s = s / s[0]
+    r = int(np.sum(s > RANK_TOL))
+    return Linearised(aug, A * rows[None, :] / rows[:, None], B / rows, D / rows, U[:, :r], s)
