@@ -23,6 +23,7 @@ ROS = ("rclpy", "rcl_interfaces", "builtin_interfaces", "std_msgs", "std_srvs",
        "launch", "launch_ros")
 ROS_USERS = (f"{PKG}.ros", f"{PKG}.apps.demo")
 NODES = [f"{PKG}.ros.planner_node", f"{PKG}.ros.plant_node", f"{PKG}.ros.recorder_node"]
+MAX_LINES = 420  # "about 400"
 
 
 @pytest.fixture(scope="module")
@@ -124,3 +125,9 @@ def test_a_nodes_import_closure_has_no_studies_nor_matplotlib(graph, node):
     closure = graph.find_downstream_modules(node)
     bad = sorted(m for m in closure if m.startswith(f"{PKG}.studies") or m == "matplotlib")
     assert not bad, {m: graph.find_shortest_chain(node, m) for m in bad}
+
+
+def test_no_module_is_over_about_400_lines():
+    long = {str(p.relative_to(ROOT)): n for p in (ROOT / PKG).rglob("*.py")
+            if (n := len(p.read_text().splitlines())) > MAX_LINES}
+    assert not long, long
