@@ -117,10 +117,10 @@ def full_residual(full, plan, factor):
 def test_reduced_robust_plan_holds_on_the_full_five_element_plant(five):
     """The plans robust to m_p on one and two modes of the five-element beam, and the
     paper's one-element plan, re-simulated on the full five-element plant.  Measured
-    (mm): nominal residual 0.26 (one mode), 0.017 (two modes), 0.64 (one element);
-    m_p x 1.2: 1.06, 0.54, 1.18.  Two modes must leave a nominal residual below
-    0.05 mm and at m_p x 1.2 one below the one-element plan's; one mode a nominal one
-    below the one-element plan's."""
+    (mm, bench/beam_elements.py): nominal residual 0.26 (one mode), 0.017 (two modes),
+    0.54 (one element); m_p x 1.2: 1.06, 0.54, 1.04.  Two modes must leave a nominal
+    residual below 0.05 mm and at m_p x 1.2 one below the one-element plan's; one mode a
+    nominal one below the one-element plan's."""
     full, plans = five
     r = {k: (full_residual(full, p, 1.0), full_residual(full, p, 1.2) if k != "k1" else None)
          for k, p in plans.items()}
