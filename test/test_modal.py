@@ -38,7 +38,9 @@ def test_reduced_frequencies_and_static_compliance(n, k):
     """At the nominal parameters (where the basis is computed) the k lowest frequencies
     are exact to 1e-9 and the static tip compliance to 1e-10; with m_p at -20 % and
     +20 % (the basis frozen, the matrices projected as functions of m_p) within 1e-4
-    and 5e-4 (measured at most 5.8e-5 and 1.3e-4).  The static correction's own
+    and 5e-4 (measured at most 5.8e-5 and 1.3e-4), with L at -20 % or +20 % (the
+    basis's rotation rows scaled by L0 / L) within 3e-4 and 5e-4 (measured 1.9e-4 and
+    2.3e-4).  The static correction's own
     frequency lies above mode k + 1's (Rayleigh-Ritz) and within 15 % of it (measured
     2-10 %).  Without the correction vector (modal truncation alone) the static
     compliance would miss the truncated modes' share, by more than 1e-5 (measured
@@ -46,8 +48,11 @@ def test_reduced_frequencies_and_static_compliance(n, k):
     plant = Beam(n, modes=k)
     assert plant.structure == ("beam", n, True, "modes", k)
     assert plant.n_states == 2 * (k + 1) + 3
-    for factor, f_tol, s_tol in ((1.0, 1e-9, 1e-10), (0.8, 1e-4, 5e-4), (1.2, 1e-4, 5e-4)):
-        p = plant.parameter_vector({"m_p": 0.010 * factor})
+    cases = (({}, 1e-9, 1e-10), ({"m_p": 0.8}, 1e-4, 5e-4), ({"m_p": 1.2}, 1e-4, 5e-4),
+             ({"L": 0.8}, 3e-4, 5e-4), ({"L": 1.2, "m_p": 0.8}, 3e-4, 5e-4))
+    nominal = plant.nominal_parameters()
+    for factor, f_tol, s_tol in cases:
+        p = plant.parameter_vector({k: nominal[k] * f for k, f in factor.items()})
         f_full, s_full = full_model(n, p)
         # through the CasADi right-hand side's Jacobian, not the projected matrices
         f_red = np.array([w for w, _ in linearised_modes(plant, p)]) / (2 * np.pi)
@@ -130,7 +135,7 @@ def test_reduced_robust_plan_holds_on_the_full_five_element_plant(five):
     assert r["k2"][0] < r["k1"][0], r
 
 
-@pytest.mark.slow  # about 15 s: the sensitivities re-simulated on the full plant
+@pytest.mark.slow  # 7-15 s: the sensitivities re-simulated on the full plant
 def test_check_plan_on_the_evaluation_plant(five):
     """The scenario's figures re-simulated on its evaluation plant, the full model:
     the reduced plan's S(tf) vanishes on the reduced model (the planner's conditions)

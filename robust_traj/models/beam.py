@@ -28,8 +28,10 @@ the default ``"consistent"`` is the physically right model.
 
 ``modes=k`` (k >= 1) plans on a reduced model of the same n-element beam: its k lowest
 clamped modes at the nominal parameters plus a static-correction vector, the full mass,
-stiffness and coupling expressions projected onto that fixed basis (``models.modal``),
-so the reduced model is still an exact function of every parameter.  Its state is
+stiffness and coupling expressions projected onto that basis (``models.modal``; fixed at
+the default parameters but for its rotation rows, scaled by L0 / L so that its shapes
+follow the beam's length), so the reduced model is still an exact function of every
+parameter.  Its state is
 ``[q, q', y, y', a]`` with ``q`` the k modal coordinates and the static one (``q1 ..
 qk, qs``); the tip sway is reconstructed through the basis.  ``modes=0`` (the default)
 is the full model.
@@ -125,7 +127,7 @@ class Beam(Plant):
                 names += [f"w{node}", f"r{node}"]
             self._tip = np.eye(2 * n)[2 * n - 2]
         else:
-            M, K, c = project(self.basis, M, K, c, lib=ca)
+            M, K, c = project(self._basis_at(L, lib=ca), M, K, c, lib=ca)
             names = [f"q{i}" for i in range(1, self.modes + 1)]
             names += ["qs"] * (self.basis.shape[1] - self.modes)
             self._tip = self.basis[2 * n - 2]
@@ -147,13 +149,26 @@ class Beam(Plant):
                                         "cart", tip)}
         self._cache = {}
 
+    def _basis_at(self, L, lib=np):
+        """The basis for beam length ``L`` (a number, or the symbol with ``lib=ca``):
+        its rotation rows scaled by L0 / L, so that every basis vector keeps its shape
+        along x / L.  The fixed nodal vectors would pair the nominal slopes with the new
+        element length: with L at -20 % the reduced frequencies were off by 120 %, with
+        the scaling by at most 1.3e-4 (L and m_p at +-20 %)."""
+        rows = np.tile([0.0, 1.0], self.elements)[:, None]  # the rotation dofs
+        ratio = PARAMETERS[2].nominal / L
+        if lib is np:
+            return self.basis * (1.0 + rows * (ratio - 1.0))
+        T = ca.SX(ca.DM(self.basis))
+        return T * (1.0 + ca.DM(np.repeat(rows, self.basis.shape[1], axis=1)) * (ratio - 1.0))
+
     def matrices(self, pvals):
         """Numeric (M^-1 K, M^-1 c) for parameter values ``pvals``."""
         key = tuple(float(q) for q in pvals[:6])
         if key not in self._cache:
             M, K, c = element_matrices(*key, self.elements, forcing=self.forcing)
             if self.basis is not None:
-                M, K, c = project(self.basis, M, K, c)
+                M, K, c = project(self._basis_at(key[2]), M, K, c)
             self._cache = {key: (np.linalg.solve(M, K), np.linalg.solve(M, c))}
         return self._cache[key]
 

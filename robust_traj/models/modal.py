@@ -57,8 +57,8 @@ def reduction_basis(M: np.ndarray, K: np.ndarray, c: np.ndarray, modes: int) -> 
 
 def project(T, M, K, c, lib=np):
     """``(T^T M T, T^T K T, T^T c)`` for numeric (numpy) or symbolic (``lib`` casadi)
-    matrices."""
+    matrices; a symbolic ``T`` (an SX, e.g. scaled by a parameter) is used as it is."""
     if lib is np:
         return T.T @ M @ T, T.T @ K @ T, T.T @ c
-    Td = lib.DM(T)
+    Td = T if isinstance(T, lib.SX) else lib.DM(T)
     return (lib.mtimes([Td.T, M, Td]), lib.mtimes([Td.T, K, Td]), lib.mtimes(Td.T, c))
