@@ -102,8 +102,14 @@ def test_background_compile_switches_and_reloads(tmp_path, monkeypatch):
     assert not prob.solver.codegen["compiled"] and prob.solver.codegen.get("compiling")
     first = p1.plan(joint, {}, **kw)
     assert first.success, first.message
+    # another planner (as another process would) meanwhile does not compile it again:
+    # it waits for that library and switches too
+    other = Planner().problem(joint)
+    assert other.solver.codegen.get("reason") == "compiled by another process" \
+        or other.solver.codegen["compiled"]
     assert prob.wait_compiled(600)
     assert prob.solver.codegen["compiled"], prob.solver.codegen
+    assert other.wait_compiled(60) and other.solver.codegen["compiled"]
     again = p1.plan(joint, {}, **kw)
     assert again.cost == pytest.approx(first.cost, rel=1e-10)
 

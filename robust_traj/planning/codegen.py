@@ -173,7 +173,11 @@ def compile_keyed(functions: list[ca.Function], stem: str, key: str, meta=None,
     try:
         if background and lock.exists() and time.time() - lock.stat().st_mtime < LOCK_AGE:
             src.unlink(missing_ok=True)
-            return list(functions), dict(info, reason="compiled by another process")
+            threading.Thread(target=_await_other, args=(functions, lib, lock, info,
+                                                        on_done),
+                             name=f"await {stem}", daemon=True).start()
+            return list(functions), dict(info, compiling=True,
+                                         reason="compiled by another process")
         lock.touch()
     except OSError:
         pass
@@ -211,3 +215,23 @@ def compile_keyed(functions: list[ca.Function], stem: str, key: str, meta=None,
     threading.Thread(target=run, name=f"compile {stem}", daemon=True).start()
     return list(functions), dict(info, compiling=True,
                                  reason="compiling in the background")
+
+
+def _await_other(functions, lib: Path, lock: Path, info: dict, on_done):
+    """Another process compiles ``lib``: wait (polling) until it is there or the lock is
+    gone, then hand over the loaded functions (None when it never came)."""
+    t0 = time.perf_counter()
+    while not lib.exists() and lock.exists() and time.perf_counter() - t0 < LOCK_AGE:
+        time.sleep(0.5)
+    done = dict(info, compile_time_s=time.perf_counter() - t0)
+    compiled = None
+    if lib.exists():
+        try:
+            compiled = [ca.external(f.name(), str(lib)) for f in functions]
+            done.update(compiled=True, library=str(lib), cached=True)
+        except RuntimeError as exc:
+            done["reason"] = f"loading {lib} failed: {exc}"
+    else:
+        done["reason"] = "the other process's compile did not finish"
+    if on_done is not None:
+        on_done(compiled, done)
