@@ -1,0 +1,89 @@
+"""The shortest move under a bound on |v| (planning/shortest.py): feasible at the duration
+found, infeasible 1 % shorter; the bound estimate it brackets with is a lower bound."""
+import math
+
+import pytest
+
+from robust_traj.errors import InputError
+from robust_traj.models import Crane
+from robust_traj.planning.shortest import PEAK_TOLERANCE, shortest_plan
+
+PARAMS = {"L1": 0.47, "L2": 0.391, "m1": 0.192, "m2": 0.203, "g": 9.81, "tau": 0.002}
+U_MAX, GOAL = 0.5, 0.3
+
+
+def _need(planner, plant, robust, T):
+    pvals = plant.parameter_vector(PARAMS)
+    ends = planner.end_conditions(plant, robust, pvals, 0.0, GOAL)
+    return planner.bound_needed(plant, ends, 0.0, GOAL, T, pvals)
+
+
+def _check_shortest(planner, plant, robust):
+    found = shortest_plan(planner, plant, PARAMS, u_max=U_MAX, goal=GOAL, robust=robust)
+    assert found.success, found.summary()
+    T, plan = found.duration, found.plan
+    # on the 1 ms grid, feasible: converged, its own duration, peak within the bound
+    assert abs(T * 1000 - round(T * 1000)) < 1e-6
+    assert plan.success and plan.duration == pytest.approx(T)
+    assert planner._peak(plan) <= U_MAX * (1 + PEAK_TOLERANCE)
+    # the estimate is a lower bound of the duration; 1 ms shorter was refused
+    assert found.estimate <= T
+    assert found.refused == pytest.approx(T - 1e-3)
+    assert found.evaluations == len(found.trials)
+    shorter = [t for t in found.trials if t[0] < T]
+    assert shorter and not any(t[1] for t in shorter)
+    # 1 % shorter is infeasible: the bound needed (a lower bound on the peak of any input
+    # meeting the end conditions, linearised model) exceeds u_max, so plan() refuses it;
+    # otherwise the planner must fail or exceed the bound there
+    T99 = 0.99 * T
+    if _need(planner, plant, robust, T99) > U_MAX:
+        with pytest.raises(InputError) as exc:
+            planner.plan(plant, PARAMS, goal=GOAL, duration=T99, robust=robust,
+                         u_max=U_MAX)
+        assert exc.value.field == "u_max"
+    else:
+        short = planner.plan(plant, PARAMS, goal=GOAL, duration=T99, robust=robust,
+                             u_max=U_MAX, time_limit=10.0)
+        assert not short.success or planner._peak(short) > U_MAX * (1 + PEAK_TOLERANCE)
+    return found
+
+
+def test_shortest_nominal_crane(planner):
+    found = _check_shortest(planner, Crane(), ())
+    # the rigid bound alone: 2 sqrt(D / u_max) is a hard floor
+    assert found.duration >= 2 * math.sqrt(GOAL / U_MAX)
+
+
+@pytest.mark.slow
+def test_shortest_robust_crane(planner):
+    found = _check_shortest(planner, Crane(), ("L1",))
+    nominal = shortest_plan(planner, Crane(), PARAMS, u_max=U_MAX, goal=GOAL)
+    # robustness to L1 costs time
+    assert found.duration > nominal.duration
+
+
+@pytest.mark.parametrize("robust", [(), ("L1",)])
+def test_estimate_is_a_lower_bound(planner, robust):
+    """LP duality: the dual bound never exceeds the primal optimum, computed here with
+    four times the pieces (a finer discretisation only lowers the primal towards the
+    continuous optimum, which the dual bound must stay under)."""
+    plant = Crane()
+    pvals = plant.parameter_vector(PARAMS)
+    ends = planner.end_conditions(plant, robust, pvals, 0.0, GOAL)
+    for T in (2.0, 2.6, 3.2):
+        lower, upper = ends.linear.min_peak(ends.distance_state, T)
+        _, fine_upper = ends.linear.min_peak(ends.distance_state, T, pieces=1600)
+        assert 0 < lower <= fine_upper * (1 + 1e-9) <= upper * (1 + 1e-6)
+    # it falls as the move gets longer (a move can always wait at rest first)
+    needs = [_need(planner, plant, robust, T) for T in (1.8, 2.2, 2.6, 3.0)]
+    assert all(a > b for a, b in zip(needs, needs[1:]))
+
+
+def test_bad_input(planner):
+    plant = Crane()
+    with pytest.raises(InputError, match="duration"):
+        shortest_plan(planner, plant, PARAMS, u_max=U_MAX, goal=GOAL, duration=2.0)
+    with pytest.raises(InputError, match="goal"):
+        shortest_plan(planner, plant, PARAMS, u_max=U_MAX, goal=0.0)
+    with pytest.raises(InputError, match="u_max"):
+        shortest_plan(planner, plant, PARAMS, u_max=-1.0, goal=GOAL)
