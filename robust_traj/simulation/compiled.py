@@ -89,13 +89,35 @@ def prepare(plant: Plant, variants) -> None:
     """Build (compile, on a cold cache: gcc in parallel) the chunk functions of
     ``variants`` (tuples of robust parameters; () the plant alone)."""
     todo = [r for r in variants if (plant.name, plant.structure, tuple(r)) not in _CHUNKS]
-    threads = [threading.Thread(target=chunk_function, args=(plant, r)) for r in todo[1:]]
+    def build(r):
+        try:
+            chunk_function(plant, r)
+        except Exception:  # noqa: BLE001 - the simulation's own call raises it again
+            pass
+
+    threads = [threading.Thread(target=build, args=(r,)) for r in todo[1:]]
     for t in threads:
         t.start()
     if todo:
         chunk_function(plant, todo[0])
     for t in threads:
         t.join()
+
+
+def prefetch(plant: Plant, variants) -> threading.Thread:
+    """``prepare`` in a background thread (e.g. while the plan is solved: on a cold cache
+    gcc then runs beside the solve); a later ``chunk_function`` waits for it."""
+    def run():
+        try:
+            prepare(plant, list(variants))
+        except Exception:  # noqa: BLE001 - e.g. a bad parameter name: the real call says
+            pass
+
+    # not a daemon: an interpreter that exits meanwhile (bad input) waits for it rather
+    # than stopping it inside CasADi
+    thread = threading.Thread(target=run, name="prefetch simulation")
+    thread.start()
+    return thread
 
 
 def spectral_radius(plant: Plant, pvals) -> float:
@@ -109,8 +131,8 @@ def step_grid(grid: np.ndarray, rho: float):
     """(step start times, step sizes, index of the step ending at each grid point)."""
     h = np.diff(grid)
     m = np.maximum(1, np.ceil(h * rho / RHO_STEP - 1e-9)).astype(int)
-    starts = np.repeat(grid[:-1], m) + np.concatenate(
-        [np.arange(k) for k in m]) * np.repeat(h / m, m)
+    first = np.repeat(np.cumsum(m) - m, m)  # index of each step's interval's first step
+    starts = np.repeat(grid[:-1], m) + (np.arange(first.size) - first) * np.repeat(h / m, m)
     return starts, np.repeat(h / m, m), np.cumsum(m) - 1
 
 
