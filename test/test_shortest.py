@@ -87,3 +87,35 @@ def test_bad_input(planner):
         shortest_plan(planner, plant, PARAMS, u_max=U_MAX, goal=0.0)
     with pytest.raises(InputError, match="u_max"):
         shortest_plan(planner, plant, PARAMS, u_max=-1.0, goal=GOAL)
+
+
+def _cli(*args):
+    import os
+    import subprocess
+    import sys
+    from pathlib import Path
+    root = Path(__file__).resolve().parent.parent
+    return subprocess.run([sys.executable, "-m", "robust_traj.apps.cli", *args],
+                          capture_output=True, text=True, timeout=300, cwd=root,
+                          env=dict(os.environ, PYTHONPATH=str(root)))
+
+
+def test_cli_shortest_json():
+    import json
+    proc = _cli("plan", "crane", "--nominal", "--u-max", "0.5", "--shortest", "--json")
+    assert proc.returncode == 0, proc.stderr
+    out = json.loads(proc.stdout)
+    sh = out["shortest"]
+    assert out["duration_s"] == sh["duration_s"] and out["success"]
+    assert sh["refused_s"] == pytest.approx(sh["duration_s"] - 1e-3)
+    assert sh["estimate_s"] <= sh["duration_s"] and sh["evaluations"] >= 2
+    assert out["v_max"] <= 0.5 * (1 + PEAK_TOLERANCE)
+
+
+@pytest.mark.parametrize("args, field", [
+    (["--shortest"], "--u-max"),
+    (["--shortest", "--u-max", "0.5", "--tf", "3"], "--tf"),
+])
+def test_cli_shortest_bad_input(args, field):
+    proc = _cli("plan", "crane", *args)
+    assert proc.returncode == 2 and field in proc.stderr, proc.stderr

@@ -1,7 +1,7 @@
 """The ``robust-traj`` command.
 
     robust-traj plan SCENARIO [--robust NAME ...] [--nominal] [--beta B] [--gamma G]
-                     [--u-max U] [--tf T] [--start X0] [--goal X1] [--set NAME=VALUE ...]
+                     [--u-max U] [--tf T | --shortest] [--start X0] [--goal X1] [--set NAME=VALUE ...]
                      [--smooth] [--cost-form squared|paper] [--json] [--out FILE.csv]
     robust-traj compare crane|beam|joint [--out DIR] [--json] [--points N]
     robust-traj sweep crane|beam|joint [--profile LABEL] (--grid NAME=LO:HI:N ... |
@@ -77,12 +77,17 @@ def cmd_plan(args) -> int:
     u_max = sc.u_max if args.u_max is None else args.u_max
     # the re-simulation's compiled functions, loaded (or compiled) beside the solve
     prefetch(plant, [(), tuple(robust)] if robust else [()])
-    plan = Planner().plan(
-        plant, params, start=sc.start if args.start is None else args.start,
-        goal=sc.goal if args.goal is None else args.goal, duration=duration, robust=robust,
-        beta=sc.beta if args.beta is None else args.beta,
-        gamma=sc.gamma if args.gamma is None else args.gamma, u_max=u_max,
-        smooth=args.smooth or sc.smooth, cost_form=args.cost_form or sc.cost_form)
+    kw = dict(start=sc.start if args.start is None else args.start,
+              goal=sc.goal if args.goal is None else args.goal, robust=robust,
+              beta=sc.beta if args.beta is None else args.beta,
+              gamma=sc.gamma if args.gamma is None else args.gamma, u_max=u_max,
+              smooth=args.smooth or sc.smooth, cost_form=args.cost_form or sc.cost_form)
+    search = None
+    if args.shortest:
+        search = _shortest(Planner(), plant, params, args, kw)
+        plan, duration = search.plan, search.duration
+    else:
+        plan = Planner().plan(plant, params, duration=duration, **kw)
     out = {"success": plan.success, "message": plan.message, "scenario": sc.name,
            "robust": list(robust), "duration_s": duration, "cost": plan.cost,
            "effort": plan.effort, "solve_time_s": plan.solve_time_s,
@@ -95,6 +100,8 @@ def cmd_plan(args) -> int:
            "u_max": plan.options.get("u_max"),
            "bound_active": plan.options.get("bound_active"),
            "u_max_needed": plan.options.get("u_max_needed")}
+    if search is not None:
+        out["shortest"] = {k: v for k, v in search.summary().items() if k != "trials"}
     if plan.success:
         check = check_plan(plant, plan, sc.residual_window, sc.perturbation)
         out.update(v_max=plan.v_max, residual_sway=check["residual_sway"],
@@ -114,10 +121,35 @@ def cmd_plan(args) -> int:
     return 0 if plan.success else 1
 
 
+def _shortest(planner, plant, params, args, kw):
+    """The shortest move of ``plan --shortest`` (planning.shortest): a failed search is
+    reported as a failed plan (its longest refused duration in the message)."""
+    from ..planning.result import PlanResult
+    from ..planning.shortest import shortest_plan
+
+    if args.tf is not None:
+        raise InputError("--tf", "--shortest searches the duration: leave out --tf")
+    if kw["u_max"] is None:
+        raise InputError("--u-max", "--shortest needs a bound on |v| (--u-max U)")
+    search = shortest_plan(planner, plant, params, **kw)
+    if search.plan is None:
+        search.plan = PlanResult(False, f"no plan within the bound up to "
+                                 f"{search.refused:g} s", plant.name, dict(params),
+                                 kw["robust"], {}, kw["start"], kw["goal"], search.refused)
+        search.duration = search.refused
+    return search
+
+
 def _print_summary(out):
     if not out["success"]:
         print(f"plan FAILED: {out['message']}")
         return
+    if "shortest" in out:
+        sh = out["shortest"]
+        print(f"shortest move under |v| <= {sh['u_max']:g}: {sh['duration_s']:g} s "
+              f"({sh['refused_s']:g} s refused, the bound estimate allows "
+              f"{sh['estimate_s']:g} s; {sh['evaluations']} plans and {sh['estimates']} "
+              f"estimates in {sh['search_time_s']:.2f} s)")
     print(f"{out['scenario']}: {'robust to ' + ', '.join(out['robust']) if out['robust'] else 'nominal'}"
           f" plan, {out['duration_s']:g} s  ({out['message']})")
     print(f"  cost {out['cost']:.6g}, effort {out['effort']:.6g}, "
@@ -199,6 +231,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--gamma", type=float, help="scale inside the exponential")
     p.add_argument("--u-max", type=float, help="bound on |v| (> 0; leave out for none)")
     p.add_argument("--tf", type=float, help="duration of the move, s")
+    p.add_argument("--shortest", action="store_true", help="the shortest duration (to 1 "
+                   "ms) with a plan within --u-max; duration_s is the one found")
     p.add_argument("--start", type=float, help="start position of the actuated coordinate")
     p.add_argument("--goal", type=float, help="goal position of the actuated coordinate")
     p.add_argument("--set", action="append", metavar="NAME=VALUE",
