@@ -12,7 +12,7 @@ from ..service.request import MotionRequest
 
 REQUEST_FIELDS = ("plant", "parameter_names", "parameter_values", "uncertain_parameters",
                   "start_position", "goal_position", "duration", "beta", "gamma",
-                  "max_input", "sample_period", "smooth", "sway_measure", "method")
+                  "max_input", "sample_period", "smooth", "sway_measure", "method", "shortest")
 _LISTS = ("parameter_names", "parameter_values", "uncertain_parameters")
 # the trajectory's joint per built-in plant (planner_node's joint_names, plant_node's
 # joint_name override it): distinct, so that a plant refuses another machine's plan
@@ -32,7 +32,7 @@ def fill_request_msg(msg, req: MotionRequest):
         if f in _LISTS:
             value = [float(v) for v in value] if f == "parameter_values" else \
                 [str(v) for v in value]
-        elif f == "smooth":
+        elif f in ("smooth", "shortest"):
             value = bool(value)
         elif not isinstance(value, str):
             value = float(value)

@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import math
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -20,6 +20,7 @@ from ..errors import InputError
 from ..models.base import Plant
 from ..planning.planner import Planner
 from ..planning.result import PlanResult
+from ..planning.shortest import TRIAL_TIME_LIMIT, shortest_plan
 from ..shaping.shaped_plan import ShapedPlan, shaped_plan
 from ..simulation.plant_simulator import execute
 from ..trajectory.sampling import TrajectorySamples, sample_plan
@@ -85,11 +86,24 @@ def plan_motion(planner: Planner, req: MotionRequest, scenarios: dict,
     """Resolve, plan, sample and verify ``req``.  Bad input, failed solves and plans that
     fail the ``gate`` when re-simulated give ``success=False`` with a message naming the
     problem, never samples.  The perturbed predictions are those of the uncertain
-    parameters, or of the scenario's for a nominal plan (what it would leave)."""
+    parameters, or of the scenario's for a nominal plan (what it would leave).  With
+    ``req.shortest`` the duration is searched (``planning.shortest``) and ``time_limit``
+    bounds each plan of the search (at most ``TRIAL_TIME_LIMIT``)."""
     t0 = time.perf_counter()
     try:
         r = resolve_request(req, scenarios)
-        if r.method is None:
+        if r.shortest:
+            search = shortest_plan(planner, r.plant, r.parameters, u_max=r.u_max,
+                                   start=r.start, goal=r.goal, robust=r.robust,
+                                   beta=r.beta, gamma=r.gamma, smooth=r.smooth,
+                                   cost_form=r.scenario.cost_form, sway=r.sway, tol=tol,
+                                   time_limit=min(time_limit, TRIAL_TIME_LIMIT))
+            if search.plan is None:
+                return MotionPlan(False, f"no plan within max_input {r.u_max:g} up to "
+                                  f"{search.refused:g} s (shortest)", r,
+                                  solve_time=time.perf_counter() - t0)
+            plan, r = search.plan, replace(r, duration=search.duration)
+        elif r.method is None:
             plan = planner.plan(r.plant, r.parameters, start=r.start, goal=r.goal,
                                 duration=r.duration, robust=r.robust, beta=r.beta,
                                 gamma=r.gamma, u_max=r.u_max, smooth=r.smooth,
@@ -121,6 +135,8 @@ def plan_motion(planner: Planner, req: MotionRequest, scenarios: dict,
                      pred["perturbed"], window, time.perf_counter() - t0)
     kind = ('robust to ' + ', '.join(r.robust) if r.robust else 'nominal') \
         if r.method is None else f"{r.method[0]}-shaped {r.method[1]}"
+    if r.shortest:
+        kind = f"shortest (within {r.u_max:g} {r.plant.input_unit}) {kind}"
     notes = plan.options.get("notes", []) if r.method is None else []
     out.redundant = tuple(plan.options.get("redundant", ())) if r.method is None else ()
     out.message = (f"{r.scenario.name}: {kind}"

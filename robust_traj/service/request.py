@@ -3,7 +3,8 @@ the same request resolved against its scenario and checked.
 
 Conventions: ``duration``, ``sample_period`` and ``gamma`` equal to 0 take the scenario's
 values; ``max_input = 0`` is unbounded; ``start_position = goal_position = 0`` takes the
-scenario's move; ``beta`` is used as given.  ``method``: ``""`` or ``"tpbvp"`` is the
+scenario's move; ``beta`` is used as given; ``shortest`` searches the shortest duration
+(``planning.shortest``; ``duration`` 0 and ``max_input`` > 0 then).  ``method``: ``""`` or ``"tpbvp"`` is the
 planner (robust to ``uncertain_parameters``, nominal when empty); a shaper, e.g. ``"zvd"``
 or ``"nzv/harmonic"``, is that input-shaped baseline (``shaping.shaped_plan``;
 acceleration-driven plants), whose ``uncertain_parameters`` only choose the perturbed
@@ -38,6 +39,7 @@ class MotionRequest:
     smooth: bool = False
     sway_measure: str = ""
     method: str = ""
+    shortest: bool = False
 
 
 @dataclass
@@ -58,6 +60,7 @@ class ResolvedRequest:
     smooth: bool
     sway: str
     method: tuple | None = None  # None: the planner; (SHAPER, profile): a shaped baseline
+    shortest: bool = False  # search the shortest duration (``duration`` the one found)
 
     def as_request(self) -> MotionRequest:
         """The resolved values in the request's own form (for the Plan message)."""
@@ -67,7 +70,8 @@ class ResolvedRequest:
             uncertain_parameters=list(self.robust), start_position=self.start,
             goal_position=self.goal, duration=self.duration, beta=self.beta,
             gamma=self.gamma, max_input=self.u_max or 0.0, sample_period=self.sample_period,
-            smooth=self.smooth, sway_measure=self.sway, method=method_name(self.method))
+            smooth=self.smooth, sway_measure=self.sway, method=method_name(self.method),
+            shortest=self.shortest)
 
 
 def resolve_request(req: MotionRequest, scenarios: dict) -> ResolvedRequest:
@@ -106,9 +110,14 @@ def resolve_request(req: MotionRequest, scenarios: dict) -> ResolvedRequest:
     if start == goal:
         raise InputError("goal_position", f"equals start_position ({start}): nothing to move")
     duration = _finite("duration", req.duration, nonnegative=True) or sc.duration_for(robust)
+    shortest = bool(req.shortest)
+    if shortest and req.duration:
+        raise InputError("duration", "must be 0 with shortest: the duration is searched")
     beta = _finite("beta", req.beta, nonnegative=True)
     gamma = _finite("gamma", req.gamma, nonnegative=True) or sc.gamma
     u_max = _finite("max_input", req.max_input, nonnegative=True) or None
+    if shortest and u_max is None:
+        raise InputError("max_input", "shortest needs a bound: max_input > 0")
     dt = (_finite("sample_period", req.sample_period, nonnegative=True)
           or sc.trajectory_sample_period)
     if dt > duration / 2:
@@ -124,5 +133,7 @@ def resolve_request(req: MotionRequest, scenarios: dict) -> ResolvedRequest:
     if method is not None and not acceleration_driven(plant):
         raise InputError("method", f"{plant.name} is torque-driven: the shapers shape an "
                                    f"acceleration profile; use the planner ('')")
+    if shortest and method is not None:
+        raise InputError("method", "shortest is the planner's: leave method empty")
     return ResolvedRequest(sc, plant, params, robust, start, goal, duration, beta, gamma,
-                           u_max, dt, bool(req.smooth), sway, method)
+                           u_max, dt, bool(req.smooth), sway, method, shortest)

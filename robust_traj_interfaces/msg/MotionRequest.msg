@@ -13,3 +13,4 @@ float64 sample_period
 bool smooth
 string sway_measure
 string method
+bool shortest
