@@ -1,0 +1,101 @@
+#!/usr/bin/env python3
+"""Benchmark: the shortest robust move (planning/shortest.py) of the crane, 0 -> 0.3 m
+robust to L1 under |v| <= U_MAX (issue 13, section 3).
+
+In one process, so that the figures are ratios on the same (shared) machine:
+
+1. the problem structures (unbounded and bounded, robust to L1) built and compiled
+   beforehand, untimed (a cold cache compiles them once);
+2. ``single``: one bounded robust plan, cold (default guess), at 1.1 times the estimated
+   shortest duration, where the bound binds (median of REPEATS);
+3. ``search``: ``shortest_plan`` to 1 ms (REPEATS runs on a fresh Planner each, problems
+   kept: nothing warm from the runs before but the compiled code), median wall time, its
+   plans and estimates counted and the duration found;
+4. the ratio search / single.
+
+Run from the repository root:  .venv/bin/python bench/shortest.py [--u-max U] [--json]
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import statistics
+import sys
+import time
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parent.parent))  # run from a fresh clone
+
+from robust_traj.models.scenarios import load_scenario  # noqa: E402
+from robust_traj.planning.planner import Planner  # noqa: E402
+from robust_traj.planning.shortest import shortest_plan  # noqa: E402
+
+REPEATS = 3
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--u-max", type=float, default=0.5)
+    ap.add_argument("--repeats", type=int, default=REPEATS)
+    ap.add_argument("--json", action="store_true")
+    args = ap.parse_args(argv)
+    sc = load_scenario("crane")
+    plant, params, robust = sc.plant(), dict(sc.parameters), ("L1",)
+    move = dict(start=sc.start, goal=sc.goal, robust=robust)
+
+    base = Planner(background=False)
+    t0 = time.perf_counter()
+    ends = base.end_conditions(plant, robust, plant.parameter_vector(params), sc.start,
+                               sc.goal)
+    for bounded in (False, True):
+        base.problem(plant, ends.planned, bounded, False, sc.cost_form, None)
+    build = time.perf_counter() - t0
+
+    def fresh():
+        planner = Planner(background=False)
+        planner._problems = base._problems  # compiled problems, no warm plans
+        return planner
+
+    searches = []
+    for _ in range(args.repeats):
+        planner = fresh()
+        t0 = time.perf_counter()
+        found = shortest_plan(planner, plant, params, u_max=args.u_max, **move)
+        searches.append((time.perf_counter() - t0, found))
+    T_single = round(1.1 * searches[0][1].estimate, 3)
+    singles = []
+    for _ in range(args.repeats):
+        planner = fresh()
+        t0 = time.perf_counter()
+        plan = planner.plan(plant, params, duration=T_single, u_max=args.u_max, **move)
+        singles.append(time.perf_counter() - t0)
+        assert plan.success and plan.options.get("bound_active"), plan.message
+    single = statistics.median(singles)
+    search = statistics.median(s for s, _ in searches)
+    found = searches[0][1]
+    out = dict(u_max=args.u_max, build_s=build, single_plan_s=single,
+               single_duration_s=T_single, search_s=search,
+               durations_found_s=[f.duration for _, f in searches],
+               estimate_s=found.estimate, refused_s=found.refused,
+               evaluations=[f.evaluations for _, f in searches],
+               estimates=[f.estimates for _, f in searches],
+               failed_plans_s=[round(sum(t[4] for t in f.trials if not t[1]), 3)
+                               for _, f in searches],
+               ratio_search_to_single=search / single)
+    if args.json:
+        print(json.dumps(out, indent=2))
+        return 0
+    print(f"crane 0 -> 0.3 m robust to L1, |v| <= {args.u_max:g} m/s^2 "
+          f"(problems built in {build:.2f} s, untimed)")
+    print(f"  single bounded plan at {T_single:g} s: {single * 1e3:.0f} ms (median of "
+          f"{args.repeats})")
+    print(f"  search: {search:.2f} s (median of {args.repeats}); found "
+          f"{out['durations_found_s']} s, estimate {found.estimate:g} s; plans "
+          f"{out['evaluations']}, estimates {out['estimates']}; time in failed plans "
+          f"{out['failed_plans_s']} s")
+    print(f"ratio_search_to_single: {out['ratio_search_to_single']:.1f}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
