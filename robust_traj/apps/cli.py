@@ -3,7 +3,7 @@
     robust-traj plan SCENARIO [--robust NAME ...] [--nominal] [--beta B] [--gamma G]
                      [--u-max U] [--tf T | --shortest] [--start X0] [--goal X1] [--set NAME=VALUE ...]
                      [--smooth] [--cost-form squared|paper] [--json] [--out FILE.csv]
-    robust-traj compare crane|beam|joint [--out DIR] [--json] [--points N]
+    robust-traj compare crane|beam|joint [--out DIR] [--json] [--points N] [--shortest U]
     robust-traj sweep crane|beam|joint [--profile LABEL] (--grid NAME=LO:HI:N ... |
                      --monte-carlo N [--spread NAME=REL ...]) [--out DIR] [--workers N]
     robust-traj analyze-bag BAG [--json] [--plot FILE.png] [--topics TOPIC ...] [--settle X]
@@ -62,7 +62,6 @@ def write_profile_csv(path, plant, plan, dt):
 
 
 def cmd_plan(args) -> int:
-    from ..simulation.compiled import prefetch
     from ..simulation.verify import check_plan
     from ..planning.planner import Planner
     from ..models.scenarios import load_scenario
@@ -75,8 +74,6 @@ def cmd_plan(args) -> int:
                                            else sc.robust)
     duration = args.tf if args.tf is not None else sc.duration_for(robust)
     u_max = sc.u_max if args.u_max is None else args.u_max
-    # the re-simulation's compiled functions, loaded (or compiled) beside the solve
-    prefetch(plant, [(), tuple(robust)] if robust else [()])
     kw = dict(start=sc.start if args.start is None else args.start,
               goal=sc.goal if args.goal is None else args.goal, robust=robust,
               beta=sc.beta if args.beta is None else args.beta,
@@ -178,23 +175,36 @@ def cmd_compare(args) -> int:
     from ..studies.compare import Comparison
     cmp = Comparison(args.case, points=args.points).run()
     rows = cmp.rows()
+    shortest = _shortest_comparison(args)
     if args.out:
         from pathlib import Path
         from ..studies.plots import comparison_figures
         out = Path(args.out)
         out.mkdir(parents=True, exist_ok=True)
-        (out / f"{args.case}_tables.md").write_text(cmp.markdown())
-        (out / f"{args.case}_rows.json").write_text(json.dumps(_json_safe({"rows": rows}),
-                                                               indent=2))
+        (out / f"{args.case}_tables.md").write_text(cmp.markdown() + shortest[1])
+        (out / f"{args.case}_rows.json").write_text(json.dumps(_json_safe(
+            {"rows": rows, **shortest[0]}), indent=2))
         figures = comparison_figures(cmp, out)
     if args.json:
-        print(json.dumps(_json_safe({"rows": rows}), indent=2))
+        print(json.dumps(_json_safe({"rows": rows, **shortest[0]}), indent=2))
     else:
-        print(cmp.markdown())
+        print(cmp.markdown() + shortest[1])
         if args.out:
             print(f"wrote {args.out}/{args.case}_tables.md, {args.case}_rows.json and "
                   f"{len(figures)} figures")
     return 0
+
+
+def _shortest_comparison(args):
+    """({"shortest": ...}, its markdown) of ``compare --shortest U``, or ({}, "")."""
+    if args.shortest is None:
+        return {}, ""
+    if args.case not in ("crane", "beam"):
+        raise InputError("--shortest", "the shortest moves are compared for crane and "
+                         "beam (the shapers shape an acceleration)")
+    from ..studies.shortest import shortest_comparison, shortest_markdown
+    result = shortest_comparison(args.case, args.shortest)
+    return {"shortest": result}, "\n" + shortest_markdown(result)
 
 
 def cmd_sweep(args) -> int:
@@ -254,6 +264,8 @@ def build_parser() -> argparse.ArgumentParser:
     c.add_argument("--out", metavar="DIR", help="write tables (markdown, JSON) and PNG figures")
     c.add_argument("--json", action="store_true", help='print {"rows": [...]}')
     c.add_argument("--points", type=int, help="points of the sensitivity curves")
+    c.add_argument("--shortest", type=float, metavar="U", help="also the shortest robust "
+                   "move and the shortest ZV, ZVD and EI shaped poly5 moves under |v| <= U")
     c.set_defaults(func=cmd_compare)
 
     w = sub.add_parser("sweep", help="sensitivity curves / Monte Carlo of one profile")

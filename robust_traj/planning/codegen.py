@@ -22,6 +22,17 @@ from pathlib import Path
 import casadi as ca
 
 FLAGS = ("-O1", "-fPIC", "-shared")
+# Compiles run from threads (background compiles, parallel ones) while other threads load
+# libraries: CPython's vfork child can leave the dynamic loader's lock taken in the
+# parent (a request thread then hangs in dlopen; seen here), so children are forked.
+if hasattr(subprocess, "_USE_VFORK"):
+    subprocess._USE_VFORK = False
+_LOAD_LOCK = threading.Lock()  # one dlopen of ours at a time
+
+
+def _external(name: str, lib) -> ca.Function:
+    with _LOAD_LOCK:
+        return ca.external(name, str(lib))
 LOCK_AGE = 300.0  # s: an older lock is a compile that died
 
 
@@ -85,7 +96,7 @@ def compile_functions(functions: list[ca.Function], stem: str, enabled: bool = T
     if lib is None:
         return list(functions), info
     try:
-        compiled = [ca.external(f.name(), str(lib)) for f in functions]
+        compiled = [_external(f.name(), lib) for f in functions]
     except RuntimeError as exc:  # a stale or broken library: fall back, never fail
         info.update(compiled=False, reason=f"loading {lib} failed: {exc}")
         return list(functions), info
@@ -115,7 +126,7 @@ def load_keyed(stem: str, key: str, enabled: bool = True):
         return None
     try:
         data = json.loads(manifest.read_text())
-        funcs = [ca.external(name, str(lib)) for name in data["functions"]]
+        funcs = [_external(name, lib) for name in data["functions"]]
     except (OSError, ValueError, KeyError, RuntimeError):
         return None  # a broken or half-written entry: built again
     info = {"compiled": True, "library": str(lib), "compile_time_s": 0.0, "cached": True}
@@ -156,7 +167,7 @@ def compile_keyed(functions: list[ca.Function], stem: str, key: str, meta=None,
             os.link(legacy, link)
             os.replace(link, lib)
             try:
-                compiled = [ca.external(f.name(), str(lib)) for f in functions]
+                compiled = [_external(f.name(), lib) for f in functions]
                 info.update(compiled=True, library=str(lib), cached=True)
                 return compiled, info
             except RuntimeError:
@@ -196,7 +207,7 @@ def compile_keyed(functions: list[ca.Function], stem: str, key: str, meta=None,
             done["reason"] = "compiler failed: " + (err or "")[-500:]
             return None, done
         try:
-            compiled = [ca.external(f.name(), str(lib)) for f in functions]
+            compiled = [_external(f.name(), lib) for f in functions]
         except RuntimeError as exc:
             done["reason"] = f"loading {lib} failed: {exc}"
             return None, done
@@ -227,7 +238,7 @@ def _await_other(functions, lib: Path, lock: Path, info: dict, on_done):
     compiled = None
     if lib.exists():
         try:
-            compiled = [ca.external(f.name(), str(lib)) for f in functions]
+            compiled = [_external(f.name(), lib) for f in functions]
             done.update(compiled=True, library=str(lib), cached=True)
         except RuntimeError as exc:
             done["reason"] = f"loading {lib} failed: {exc}"
