@@ -119,3 +119,31 @@ def test_cli_shortest_json():
 def test_cli_shortest_bad_input(args, field):
     proc = _cli("plan", "crane", *args)
     assert proc.returncode == 2 and field in proc.stderr, proc.stderr
+
+
+def test_shortest_shaped_moves():
+    """The shortest shaped poly5 moves: within the bound at the duration found, over it
+    (or shorter than the shaper's delay) 1 ms shorter; ZVD waits longer than ZV."""
+    from robust_traj.shaping.shaped_plan import shaped_plan
+    from robust_traj.studies.shortest import SHAPERS, shortest_shaped
+    plant = Crane()
+    found = {}
+    for shaper in SHAPERS:
+        T, plan, n = shortest_shaped(plant, PARAMS, 0.0, GOAL, shaper, "poly5", U_MAX)
+        assert abs(T * 1000 - round(T * 1000)) < 1e-6 and plan.duration == T and n > 2
+        with pytest.raises(InputError):
+            shaped_plan(plant, PARAMS, 0.0, GOAL, round(T - 1e-3, 3), (shaper, "poly5"),
+                        (), 1e-3, U_MAX)
+        found[shaper] = T
+    assert found["ZV"] < found["ZVD"]
+
+
+@pytest.mark.slow
+def test_shortest_comparison_crane(planner):
+    from robust_traj.studies.shortest import shortest_comparison, shortest_markdown
+    result = shortest_comparison("crane", U_MAX, planner)
+    robust, *shaped = result["rows"]
+    assert [r["method"] for r in shaped] == ["ZV, poly5", "ZVD, poly5", "EI, poly5"]
+    for r in shaped:
+        assert r["saved_s"] == pytest.approx(r["duration_s"] - robust["duration_s"])
+    assert "| ZVD, poly5 |" in shortest_markdown(result)

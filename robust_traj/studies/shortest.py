@@ -1,0 +1,92 @@
+"""The shortest moves under one bound on |v|: the robust planner's (``planning.shortest``)
+beside the shortest ZV, ZVD and EI shaped poly5 moves of the same distance on the same
+plant (``compare CASE --shortest U``).
+
+The shortest shaped move is the smallest duration on the shapers' impulse grid (1 ms)
+whose shaped profile peaks within the bound: the shaper's delay is a minimum duration and
+the compressed profile's peak falls as the duration grows, so bisection finds it.
+"""
+from __future__ import annotations
+
+import math
+import time
+
+from ..errors import InputError
+from ..models.scenarios import load_scenario
+from ..planning.planner import Planner
+from ..planning.shortest import _grid, shortest_plan
+from ..shaping.shaped_plan import shaped_plan
+
+SHAPERS = ("ZV", "ZVD", "EI")
+
+
+def shortest_shaped(plant, params, start, goal, shaper, profile, u_max,
+                    impulse_period=1e-3):
+    """(duration, ShapedPlan, evaluations): the shortest ``shaper``-shaped ``profile``
+    move within ``u_max``, to ``impulse_period``."""
+    evaluations = 0
+
+    def feasible(T):
+        nonlocal evaluations
+        evaluations += 1
+        try:
+            return shaped_plan(plant, params, start, goal, T, (shaper, profile), (),
+                               impulse_period, u_max)
+        except InputError:  # shorter than the delay, or over the bound
+            return None
+
+    res = impulse_period
+    lo, hi = 0.0, _grid(2 * math.sqrt(abs(goal - start) / u_max), res)
+    best = feasible(hi)
+    while best is None:
+        lo, hi = hi, _grid(2 * hi, res)
+        best = feasible(hi)
+    while hi - lo > 1.5 * res:
+        mid = _grid((lo + hi) / 2, res)
+        got = feasible(mid)
+        if got is None:
+            lo = mid
+        else:
+            hi, best = mid, got
+    return hi, best, evaluations
+
+
+def shortest_comparison(case: str, u_max: float, planner: Planner | None = None) -> dict:
+    """The shortest robust move of scenario ``case`` (its move, robust to its robust
+    set) and the shortest ZV, ZVD and EI shaped poly5 moves under ``u_max``: rows with
+    the duration, the time the robust move saves against each, and the search's
+    figures."""
+    sc = load_scenario(case)
+    plant, params = sc.plant(), dict(sc.parameters)
+    planner = planner or Planner()
+    found = shortest_plan(planner, plant, params, u_max=u_max, start=sc.start,
+                          goal=sc.goal, robust=sc.robust, beta=sc.beta, gamma=sc.gamma,
+                          cost_form=sc.cost_form)
+    label = f"TPBVP robust to {', '.join(sc.robust)}" if sc.robust else "TPBVP nominal"
+    rows = [dict(method=label, duration_s=found.duration if found.success else math.nan,
+                 evaluations=found.evaluations, search_time_s=found.time_s,
+                 estimate_s=found.estimate, refused_s=found.refused)]
+    for shaper in SHAPERS:
+        t0 = time.perf_counter()
+        T, _, n = shortest_shaped(plant, params, sc.start, sc.goal, shaper, "poly5",
+                                  u_max, sc.sample_period)
+        saved = T - rows[0]["duration_s"]
+        rows.append(dict(method=f"{shaper}, poly5", duration_s=T, evaluations=n,
+                         search_time_s=time.perf_counter() - t0, saved_s=saved,
+                         saved_percent=100 * saved / T))
+    return dict(case=sc.name, u_max=u_max, unit=plant.input_unit,
+                distance=sc.goal - sc.start, rows=rows)
+
+
+def shortest_markdown(result: dict) -> str:
+    """The comparison as a markdown table."""
+    lines = [f"### Shortest moves of {result['distance']:g} under |v| <= "
+             f"{result['u_max']:g} {result['unit']} ({result['case']})", "",
+             "| method | shortest duration [s] | robust move saves [s] | [%] | evaluations |",
+             "|---|---|---|---|---|"]
+    for r in result["rows"]:
+        saved = (f"{r['saved_s']:.3f} | {r['saved_percent']:.1f}" if "saved_s" in r
+                 else "– | –")
+        lines.append(f"| {r['method']} | {r['duration_s']:.3f} | {saved} | "
+                     f"{r['evaluations']} |")
+    return "\n".join(lines) + "\n"
