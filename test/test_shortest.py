@@ -147,3 +147,6 @@ def test_shortest_comparison_crane(planner):
     for r in shaped:
         assert r["saved_s"] == pytest.approx(r["duration_s"] - robust["duration_s"])
     assert "| ZVD, poly5 |" in shortest_markdown(result)
+    # re-simulated: the robust plan ends at rest on its own model; every row has figures
+    assert robust["residual"] < 1e-6
+    assert all(r["worst_residual_20"] >= r["residual"] >= 0 for r in result["rows"])

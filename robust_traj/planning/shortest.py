@@ -126,7 +126,7 @@ def shortest_plan(planner, plant, params=None, *, u_max, start=0.0, goal=1.0, ro
         w = hi - lo
         x = lo + w * f_lo / (f_lo - f_hi) if math.isfinite(f_lo) else lo + w / 2
         mid = _grid(min(max(x, lo + 0.1 * w), hi - 0.1 * w), res)
-        mid = min(max(mid, lo + res), hi - res)
+        mid = round(min(max(mid, lo + res), hi - res), 9)
         f_mid = f(mid)
         if f_mid > 0:
             lo, f_lo = mid, f_mid

@@ -4,7 +4,10 @@ plant (``compare CASE --shortest U``).
 
 The shortest shaped move is the smallest duration on the shapers' impulse grid (1 ms)
 whose shaped profile peaks within the bound: the shaper's delay is a minimum duration and
-the compressed profile's peak falls as the duration grows, so bisection finds it.
+the compressed profile's peak falls as the duration grows, so bisection finds it.  Each
+move is re-simulated on the nonlinear model, as the service predicts it
+(``service.motion.predict``, the trajectory sampled every 1 ms): its residual sway on the
+nominal plant and the worst with each of the scenario's robust parameters at -+20 %.
 """
 from __future__ import annotations
 
@@ -15,7 +18,9 @@ from ..errors import InputError
 from ..models.scenarios import load_scenario
 from ..planning.planner import Planner
 from ..planning.shortest import _grid, shortest_plan
+from ..service.motion import predict
 from ..shaping.shaped_plan import shaped_plan
+from ..trajectory.sampling import sample_plan
 
 SHAPERS = ("ZV", "ZVD", "EI")
 
@@ -63,30 +68,45 @@ def shortest_comparison(case: str, u_max: float, planner: Planner | None = None)
                           goal=sc.goal, robust=sc.robust, beta=sc.beta, gamma=sc.gamma,
                           cost_form=sc.cost_form)
     label = f"TPBVP robust to {', '.join(sc.robust)}" if sc.robust else "TPBVP nominal"
+    sway = plant.cost_sway
+    unit = plant.sways[sway].unit
+
+    def residuals(plan):
+        pred = predict(plant, params, sc.start, sample_plan(plant, plan, 1e-3), sway,
+                       sc.residual_window, sc.robust)
+        return dict(residual=pred["residual"],
+                    worst_residual_20=max([pred["residual"], *pred["perturbed"].values()]))
+
     rows = [dict(method=label, duration_s=found.duration if found.success else math.nan,
                  evaluations=found.evaluations, search_time_s=found.time_s,
-                 estimate_s=found.estimate, refused_s=found.refused)]
+                 estimate_s=found.estimate, refused_s=found.refused,
+                 **(residuals(found.plan) if found.success else {}))]
     for shaper in SHAPERS:
         t0 = time.perf_counter()
-        T, _, n = shortest_shaped(plant, params, sc.start, sc.goal, shaper, "poly5",
-                                  u_max, sc.sample_period)
+        T, plan, n = shortest_shaped(plant, params, sc.start, sc.goal, shaper, "poly5",
+                                     u_max, sc.sample_period)
         saved = T - rows[0]["duration_s"]
         rows.append(dict(method=f"{shaper}, poly5", duration_s=T, evaluations=n,
                          search_time_s=time.perf_counter() - t0, saved_s=saved,
-                         saved_percent=100 * saved / T))
+                         saved_percent=100 * saved / T, **residuals(plan)))
     return dict(case=sc.name, u_max=u_max, unit=plant.input_unit,
-                distance=sc.goal - sc.start, rows=rows)
+                distance=sc.goal - sc.start, sway=sway, sway_unit=unit,
+                perturbed=list(sc.robust), rows=rows)
 
 
 def shortest_markdown(result: dict) -> str:
     """The comparison as a markdown table."""
     lines = [f"### Shortest moves of {result['distance']:g} under |v| <= "
              f"{result['u_max']:g} {result['unit']} ({result['case']})", "",
-             "| method | shortest duration [s] | robust move saves [s] | [%] | evaluations |",
-             "|---|---|---|---|---|"]
+             f"| method | shortest duration [s] | robust move saves [s] | [%] | "
+             f"evaluations | residual [{result['sway_unit']}] | worst residual, "
+             f"{'/'.join(result['perturbed'])} -+20 % [{result['sway_unit']}] |",
+             "|---|---|---|---|---|---|---|"]
     for r in result["rows"]:
         saved = (f"{r['saved_s']:.3f} | {r['saved_percent']:.1f}" if "saved_s" in r
                  else "– | –")
+        res = (f"{r['residual']:.3g} | {r['worst_residual_20']:.3g}" if "residual" in r
+               else "– | –")
         lines.append(f"| {r['method']} | {r['duration_s']:.3f} | {saved} | "
-                     f"{r['evaluations']} |")
+                     f"{r['evaluations']} | {res} |")
     return "\n".join(lines) + "\n"
