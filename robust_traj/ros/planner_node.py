@@ -119,6 +119,11 @@ class PlannerNode(Node):
         self.gate = Gate(**{f: p[f] for f in _GATE_FIELDS})
         self.threads = p["threads"]
         self.planner = Planner()
+        # first, so that it is done (or well on its way) when the service appears
+        self._prebuild = parse_prebuild(p["prebuild"], self.scenarios)
+        if self._prebuild:
+            threading.Thread(target=self._prebuild_all, name="prebuild",
+                             daemon=True).start()
         self._ids = itertools.count(1)
         self._id_prefix = f"{socket.gethostname()}-{os.getpid()}"
         self._plans = queue.Queue()
@@ -132,10 +137,6 @@ class PlannerNode(Node):
                                            qos_profile=SERVICE_QOS,
                                            callback_group=ReentrantCallbackGroup())
         self._publisher.start()
-        self._prebuild = parse_prebuild(p["prebuild"], self.scenarios)
-        if self._prebuild:
-            threading.Thread(target=self._prebuild_all, name="prebuild",
-                             daemon=True).start()
         self.get_logger().info(
             f"serving {self.service.srv_name} for plants {', '.join(sorted(self.scenarios))};"
             f" plans on {self.plan_pub.topic_name}")
