@@ -45,7 +45,8 @@ CASES = [pytest.param(state, pattern, id=f"{state}-{pattern}",
 FORBIDDEN = ("Traceback", "KeyboardInterrupt", "[ERROR]", "[FATAL]",
              "exception was never retrieved", "Exception ignored")
 EXIT_BOUND = 10.0  # s from the first signal to the exit: "within a few seconds"
-ROBUST_REQUESTS = 2  # robust crane solves in flight (about 4 s each here) at the signal
+ROBUST_REQUESTS = 2  # robust crane solves in flight (60 s moves: 1.2-1.5 s each alone,
+#                      a warm cache and the prebuilt problem load in milliseconds)
 
 
 def forbidden_lines(text: str) -> list:
@@ -134,7 +135,8 @@ class Nodes:
         assert self.spin_until(lambda: f"trajectory {res.plan_id}" in plant.output(), 15), \
             self.logs()
         assert "refused" not in plant.output(), self.logs()
-        robust = self.request(plant="crane", uncertain_parameters=["L1"], beta=20.0)
+        robust = self.request(plant="crane", uncertain_parameters=["L1"], beta=20.0,
+                              duration=60.0)
         solving = [self.client.call_async(robust) for _ in range(ROBUST_REQUESTS)]
         self.spin_for(0.7)  # the requests reach the planner's workers; sway is recorded
         # still busy: the move (3 s + 3 s window at real time) has not ended, no robust
