@@ -161,7 +161,3 @@ def declare_all(node, specs, on_change=None) -> dict:
     node.add_on_set_parameters_callback(on_set)
     node.add_post_set_parameters_callback(post_set)
     return values
-
-
-def topic_param(name: str, default: str, what: str) -> Param:
-    return Param(name, default, what)
