@@ -106,3 +106,35 @@ class ClientNode:
 
     def __exit__(self, *exc):
         self.close()
+
+
+# ------------------------------------------------------------------ parameters
+def _param_client(system, node_name, srv_type, verb):
+    client = system.node.create_client(srv_type, f"/{node_name}/{verb}")
+    assert client.wait_for_service(timeout_sec=20)
+    return client
+
+
+def set_params(system, node_name, **values):
+    """What ``ros2 param set`` does: the node's set_parameters service."""
+    from rcl_interfaces.srv import SetParameters
+    from rclpy.parameter import Parameter
+    client = _param_client(system, node_name, SetParameters, "set_parameters")
+    req = SetParameters.Request()
+    req.parameters = [Parameter(k, value=v).to_parameter_msg() for k, v in values.items()]
+    return call(system.node, client, req, timeout=20).results
+
+
+def get_params(system, node_name, *names):
+    from rcl_interfaces.srv import GetParameters
+    from rclpy.parameter import parameter_value_to_python
+    client = _param_client(system, node_name, GetParameters, "get_parameters")
+    res = call(system.node, client, GetParameters.Request(names=list(names)), timeout=20)
+    return [(v.type, parameter_value_to_python(v)) for v in res.values]
+
+
+def describe(system, node_name, *names):
+    from rcl_interfaces.srv import DescribeParameters
+    client = _param_client(system, node_name, DescribeParameters, "describe_parameters")
+    return call(system.node, client, DescribeParameters.Request(names=list(names)),
+                timeout=20).descriptors

@@ -5,7 +5,7 @@ import time
 import numpy as np
 import pytest
 
-from ros_support import call, spin_until
+from ros_support import call, set_params, spin_until
 
 from robust_traj.simulation.verify import sway_peaks
 from robust_traj.planning.planner import Planner
@@ -217,14 +217,23 @@ def test_execute_plan_command_sends_a_published_plan(ros_system):
 
 def test_plant_streams_sway_and_joint_states(ros_system):
     """During a move the plant publishes every sway measure with its unit and every
-    coordinate, stamped with simulation time."""
+    coordinate, stamped with simulation time.
+
+    The streams are best effort (sensor-data QoS): at ``rate_factor`` 0 a move's samples
+    leave in a burst and a loaded machine drops most of them, as a real network may. The
+    move here is paced (``ros2 param set /plant rate_factor 4``) so that the count and the
+    peak are the stream's, not the luck of a burst."""
     res = call(ros_system.node, ros_system.client, ros_system.request(plant="crane"))
     assert res.success, res.message
     ros_system.reset_plant()
-    n_sway, n_js = len(ros_system.sway), len(ros_system.joint_states)
-    ros_system.trajectory_pub.publish(res.trajectory)
-    summary = spin_until(ros_system.node, lambda: next(
-        (m for m in ros_system.summaries if m.plan_id == res.plan_id), None), 60)
+    assert set_params(ros_system, "plant", rate_factor=4.0)[0].successful
+    try:
+        n_sway, n_js = len(ros_system.sway), len(ros_system.joint_states)
+        ros_system.trajectory_pub.publish(res.trajectory)
+        summary = spin_until(ros_system.node, lambda: next(
+            (m for m in ros_system.summaries if m.plan_id == res.plan_id), None), 60)
+    finally:
+        assert set_params(ros_system, "plant", rate_factor=0.0)[0].successful
     assert summary is not None and summary.status == "done"
     # the stream's samples may still be queued behind the summary: take them too
     count = [-1]
@@ -242,7 +251,9 @@ def test_plant_streams_sway_and_joint_states(ros_system):
         return [m for m in messages if begin <= seconds(m.header.stamp) <= end + 1e-6]
     sway = of_this_move(ros_system.sway[n_sway:])
     js = of_this_move(ros_system.joint_states[n_js:])
-    assert len(sway) > 100 and len(js) > 100
+    published = (summary.duration + summary.residual_window) * 100.0  # publish_rate, Hz
+    assert len(sway) > 0.5 * published and len(js) > 0.5 * published, \
+        (len(sway), len(js), published)
     assert list(sway[-1].names) == ["physical", "paper"] and list(sway[-1].units) == ["m", "m"]
     assert list(js[-1].name) == ["th1", "th2", "cart"]
     stamps = [seconds(m.header.stamp) for m in sway]

@@ -14,8 +14,8 @@ from pathlib import Path
 
 import pytest
 
-from ros_support import (ClientNode, NodeProcess, call, pick_domain_id, plan_request, ros_env,
-                          spin_until)
+from ros_support import (ClientNode, NodeProcess, _param_client, call, describe, get_params,
+                         pick_domain_id, plan_request, ros_env, set_params, spin_until)
 
 pytestmark = pytest.mark.ros
 
@@ -130,37 +130,6 @@ def test_plant_refuses_a_known_plan_made_for_another_plant(ros_system):
 
 
 # ------------------------------------------------------------------ parameters
-def _param_client(system, node_name, srv_type, verb):
-    client = system.node.create_client(srv_type, f"/{node_name}/{verb}")
-    assert client.wait_for_service(timeout_sec=20)
-    return client
-
-
-def set_params(system, node_name, **values):
-    """What ``ros2 param set`` does: the node's set_parameters service."""
-    from rcl_interfaces.srv import SetParameters
-    from rclpy.parameter import Parameter
-    client = _param_client(system, node_name, SetParameters, "set_parameters")
-    req = SetParameters.Request()
-    req.parameters = [Parameter(k, value=v).to_parameter_msg() for k, v in values.items()]
-    return call(system.node, client, req, timeout=20).results
-
-
-def get_params(system, node_name, *names):
-    from rcl_interfaces.srv import GetParameters
-    from rclpy.parameter import parameter_value_to_python
-    client = _param_client(system, node_name, GetParameters, "get_parameters")
-    res = call(system.node, client, GetParameters.Request(names=list(names)), timeout=20)
-    return [(v.type, parameter_value_to_python(v)) for v in res.values]
-
-
-def describe(system, node_name, *names):
-    from rcl_interfaces.srv import DescribeParameters
-    client = _param_client(system, node_name, DescribeParameters, "describe_parameters")
-    return call(system.node, client, DescribeParameters.Request(names=list(names)),
-                timeout=20).descriptors
-
-
 def test_read_only_parameters_are_refused_with_a_reason(ros_system):
     """``ros2 param set /plant plant beam`` is refused (it cannot take effect while the
     crane runs) and the value stays; so are the planner's structural parameters."""
