@@ -72,6 +72,19 @@ def test_round_trip(ros_system, plant, robust):
     assert plan.predicted_residual_sway == res.predicted_residual_sway
 
 
+def test_the_service_names_the_redundant_parameters(ros_system):
+    """``uncertain_parameters: [L1, L2]``: L2's end conditions are implied by L1's to first
+    order; the plan is robust to both, and the response says which was dropped."""
+    res = call(ros_system.node, ros_system.client,
+               ros_system.request(plant="crane", uncertain_parameters=["L1", "L2"]))
+    assert res.success, res.message
+    assert list(res.redundant_parameters) == ["L2"] and "L2 is redundant" in res.message
+    assert set(res.perturbation_labels) >= {"L1*0.8", "L1*1.2", "L2*0.8", "L2*1.2"}
+    one = call(ros_system.node, ros_system.client,
+               ros_system.request(plant="crane", uncertain_parameters=["L1"]))
+    assert one.success and list(one.redundant_parameters) == []
+
+
 def test_plant_node_matches_offline_simulation(ros_system):
     """A robust crane plan executed by the plant node (L1 + 20 %, config/plant.yaml)
     measures the transient peak and residual sway of the offline re-simulation of the

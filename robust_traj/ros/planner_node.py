@@ -218,6 +218,7 @@ class PlannerNode(Node):
         response.perturbed_residual_sway = [float(v) for v in result.perturbed.values()]
         response.residual_window = float(result.residual_window)
         response.plan_id = plan_id
+        response.redundant_parameters = list(result.redundant)
         msg = Plan()
         msg.header.stamp = stamp
         msg.plan_id = plan_id
