@@ -311,14 +311,38 @@ def test_signals_during_init_construction_and_cleanup(tmp_path, phase):
     assert out.stdout.split() == ["built", "stop", "destroyed", "returned"], text
 
 
+# shared objects the node's heavy imports load (numpy, casadi, rclpy), never the
+# interpreter's start-up or the entry point (which imports only ``signal``)
+HEAVY_LIBRARIES = ("_multiarray_umath", "_casadi", "_rclpy_pybind11", "librcl")
+
+
+def wait_for_heavy_import(pid: int, timeout: float = 30.0) -> bool:
+    """True once the process maps one of HEAVY_LIBRARIES (/proc/PID/maps): its entry
+    point has run and the node's module is being imported."""
+    end = time.monotonic() + timeout
+    while time.monotonic() < end:
+        try:
+            maps = Path(f"/proc/{pid}/maps").read_text()
+        except OSError:
+            return False
+        if any(name in maps for name in HEAVY_LIBRARIES):
+            return True
+        time.sleep(0.005)
+    return False
+
+
 @pytest.mark.parametrize("executable", ["planner_node", "plant_node", "bag_recorder"])
-@pytest.mark.parametrize("delay", [0.15, 0.5])
+@pytest.mark.parametrize("delay", [0.0, 0.3])
 def test_a_signal_while_the_node_still_imports(tmp_path, executable, delay):
-    """Ctrl-C in the first second, while the console script still imports the node's
-    module (rclpy, casadi): status 0, no KeyboardInterrupt traceback (the entry point
-    catches the stop signals before it imports anything heavy)."""
+    """Ctrl-C while the console script still imports the node's module (rclpy, casadi):
+    status 0, no KeyboardInterrupt traceback (the entry point catches the stop signals
+    before it imports anything heavy).  The signal goes ``delay`` s after the first heavy
+    library is mapped, not after a fixed time from the start: on a loaded machine the
+    interpreter's own start-up (before any code of the package runs, where Python's
+    default Ctrl-C handler applies) can take longer than a fixed delay."""
     extra = ["-p", f"output:={tmp_path / 'bag'}"] if executable == "bag_recorder" else []
     proc = NodeProcess(executable, extra, ros_env(pick_domain_id()), tmp_path / "node.log")
+    assert wait_for_heavy_import(proc.proc.pid), proc.log_path.read_text()
     time.sleep(delay)
     proc.send_signal(signal.SIGINT)
     try:
