@@ -3,6 +3,9 @@
     robust-traj plan SCENARIO [--robust NAME ...] [--nominal] [--beta B] [--gamma G]
                      [--u-max U] [--tf T | --shortest] [--start X0] [--goal X1] [--set NAME=VALUE ...]
                      [--smooth] [--cost-form squared|paper] [--json] [--out FILE.csv]
+    robust-traj plan SCENARIO --robust-range NAME=REL [...] --residual-tol TOL [--tf T]
+                     [--u-max U] [--start X0] [--goal X1] [--set NAME=VALUE ...] [--json]
+                     [--out FILE.csv]
     robust-traj compare crane|beam|joint [--out DIR] [--json] [--points N] [--shortest U]
     robust-traj sweep crane|beam|joint [--profile LABEL] (--grid NAME=LO:HI:N ... |
                      --monte-carlo N [--spread NAME=REL ...]) [--out DIR] [--workers N]
@@ -79,8 +82,13 @@ def cmd_plan(args) -> int:
               beta=sc.beta if args.beta is None else args.beta,
               gamma=sc.gamma if args.gamma is None else args.gamma, u_max=u_max,
               smooth=args.smooth or sc.smooth, cost_form=args.cost_form or sc.cost_form)
-    search = None
-    if args.shortest:
+    search = rng = None
+    if args.robust_range or args.residual_tol is not None:
+        rng = _range_plan(sc, plant, params, args, kw)
+        robust, duration = rng.names, rng.duration
+        plan = rng.plan if rng.success else _failed_plan(plant, params, kw, duration,
+                                                          rng.message)
+    elif args.shortest:
         search = _shortest(Planner(), plant, params, args, kw)
         plan, duration = search.plan, search.duration
     else:
@@ -99,6 +107,8 @@ def cmd_plan(args) -> int:
            "u_max_needed": plan.options.get("u_max_needed")}
     if search is not None:
         out["shortest"] = {k: v for k, v in search.summary().items() if k != "trials"}
+    if rng is not None:
+        out["range"] = rng.summary()
     if plan.success:
         check = check_plan(plant, plan, sc.residual_window, sc.perturbation)
         out.update(v_max=plan.v_max, residual_sway=check["residual_sway"],
@@ -116,6 +126,53 @@ def cmd_plan(args) -> int:
     else:
         _print_summary(out)
     return 0 if plan.success else 1
+
+
+def _parse_range(items) -> dict:
+    """``NAME=REL`` items of ``--robust-range`` -> {name: rel}."""
+    out = {}
+    for item in items or ():
+        name, sep, rel = item.partition("=")
+        if not sep or not name.strip():
+            raise InputError("--robust-range", f"expected NAME=REL, got {item!r}")
+        if name.strip() in out:
+            raise InputError("--robust-range", f"{name.strip()} given twice")
+        try:
+            out[name.strip()] = float(rel)
+        except ValueError:
+            raise InputError("--robust-range", f"{name.strip()}: REL must be a number, "
+                             f"got {rel!r}") from None
+    return out
+
+
+def _failed_plan(plant, params, kw, duration, message):
+    from ..planning.result import PlanResult
+    return PlanResult(False, message, plant.name, dict(params), kw["robust"], {},
+                      kw["start"], kw["goal"], duration)
+
+
+def _range_plan(sc, plant, params, args, kw):
+    """``plan --robust-range NAME=REL ... --residual-tol TOL``
+    (``simulation.over_range``)."""
+    from ..simulation.over_range import plan_over_range
+
+    if not args.robust_range:
+        raise InputError("--residual-tol", "goes with --robust-range NAME=REL")
+    if args.residual_tol is None:
+        raise InputError("--residual-tol", "--robust-range needs the tolerance of the "
+                         "residual sway (--residual-tol TOL, in the sway's unit)")
+    for flag, given in (("--shortest", args.shortest), ("--nominal", args.nominal),
+                        ("--robust", args.robust is not None), ("--smooth", args.smooth),
+                        ("--beta", args.beta is not None),
+                        ("--cost-form", args.cost_form is not None)):
+        if given:
+            raise InputError(flag, "does not apply to --robust-range (a least-effort plan "
+                             "with the residual bounded over the range)")
+    ranges = _parse_range(args.robust_range)
+    return plan_over_range(plant, params, ranges, args.residual_tol, start=kw["start"],
+                           goal=kw["goal"], duration=args.tf if args.tf is not None
+                           else sc.duration_for(tuple(ranges)),
+                           window=sc.residual_window, u_max=kw["u_max"])
 
 
 def _shortest(planner, plant, params, args, kw):
@@ -147,8 +204,11 @@ def _print_summary(out):
               f"({sh['refused_s']:g} s refused, the bound estimate allows "
               f"{sh['estimate_s']:g} s; {sh['evaluations']} plans and {sh['estimates']} "
               f"estimates in {sh['search_time_s']:.2f} s)")
-    print(f"{out['scenario']}: {'robust to ' + ', '.join(out['robust']) if out['robust'] else 'nominal'}"
-          f" plan, {out['duration_s']:g} s  ({out['message']})")
+    kind = 'robust to ' + ', '.join(out['robust']) if out['robust'] else 'nominal'
+    if "range" in out:
+        kind = "range (" + ", ".join(f"{n} +-{100 * r:g} %" for n, r in zip(
+            out["range"]["parameters"], out["range"]["half_widths"])) + ")"
+    print(f"{out['scenario']}: {kind} plan, {out['duration_s']:g} s  ({out['message']})")
     print(f"  cost {out['cost']:.6g}, effort {out['effort']:.6g}, "
           f"peak reference {out['v_max']:.4g} {out['v_unit']}")
     print(f"  solve {out['solve_time_s'] * 1e3:.1f} ms on {out['mesh_nodes']} mesh nodes "
@@ -161,6 +221,12 @@ def _print_summary(out):
     if out.get("perturbation"):
         pert = ", ".join(f"{k} x {v:g}" for k, v in out["perturbation"].items())
         print(f"  residual with {pert}: {out['residual_sway_perturbed'] * scale:.4g} {unit}")
+    if "range" in out:
+        rg = out["range"]
+        print(f"  worst residual over the range {rg['worst_residual'] * scale:.4g} {unit} "
+              f"(tolerance {rg['residual_tolerance'] * scale:g} {unit}; re-simulated on "
+              f"{rg['grid_points']} grid points), {len(rg['samples'])} sampled plants in "
+              f"{len(rg['rounds'])} rounds")
     if out["redundant"]:
         print(f"  redundant: {', '.join(out['redundant'])} (end conditions implied by "
               f"{', '.join(out['robust_planned']) or 'the rest-to-rest ones'})")
@@ -243,6 +309,12 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--tf", type=float, help="duration of the move, s")
     p.add_argument("--shortest", action="store_true", help="the shortest duration (to 1 "
                    "ms) with a plan within --u-max; duration_s is the one found")
+    p.add_argument("--robust-range", action="append", metavar="NAME=REL",
+                   help="plan so that the residual sway stays below --residual-tol for "
+                   "every value of NAME in nominal x (1 +- REL), at the least effort "
+                   "(repeatable: every combination)")
+    p.add_argument("--residual-tol", type=float, metavar="TOL", help="the residual "
+                   "tolerance of --robust-range, in the sway's unit (m, rad)")
     p.add_argument("--start", type=float, help="start position of the actuated coordinate")
     p.add_argument("--goal", type=float, help="goal position of the actuated coordinate")
     p.add_argument("--set", action="append", metavar="NAME=VALUE",

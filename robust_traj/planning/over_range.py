@@ -1,0 +1,250 @@
+"""Least-effort rest-to-rest move whose residual sway stays below a tolerance at a set of
+sampled plants: one step of the range plan (the exchange loop that picks the samples and
+re-simulates the plan on a fine grid of the range is ``simulation.over_range``).
+
+For the plant ``x' = f(x, v, p)`` and sampled parameter values ``p_0 .. p_K`` (``p_0`` the
+planning model's), every sample follows the same reference v(t) from rest at ``start``:
+
+    min  E = int_0^tf 1/2 v^2 dt
+    s.t. x_k' = f(x_k, v, p_k),   x_k(0) = rest(start)         (k = 0..K, one shared v)
+         y(tf) = goal, y'(tf) = 0, a(tf) = 0 for p_0   (the actuated coordinate at rest)
+         |s_k(t_j)| <= tol_k,  t_j = j W / M, j = 0..M          (k = 0..K)
+
+with ``s_k(t) = C_k e^{A_k t} (x_k(tf) - rest(goal))`` the linearised free oscillation of
+sample k after the move (``A_k = df/dx``, ``C_k = ds/dx`` at rest at the goal with v = 0)
+over the residual window ``W``, on a time grid fine enough that ``omega_max W / M <= 0.2``
+(a sampled peak within 0.5 % of the continuous one).  The rows are linear in the
+terminal state, scaled by ``1/tol_k``.  With ``exact=True`` the planning model instead
+ends exactly at rest (``x_0(tf) = rest(goal)``, no rows for k = 0).
+
+The optimal control problem is transcribed as in ``direct`` (Hermite-Simpson collocation
+in separated form on a mesh graded towards both ends for the drive lag; the reference is
+the quadratic through v at each interval's node, midpoint and node), the K + 1 plants
+stacked into one state so that the stacked dynamics are one SX function mapped over the
+points; IPOPT solves it (exact Hessian).  ``|v| <= u_max`` is a hard bound when given.
+"""
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+
+import casadi as ca
+import numpy as np
+from scipy.interpolate import PPoly
+from scipy.linalg import expm
+
+from ..errors import InputError
+from ..models.base import Plant
+from .collocation import hermite_ppoly
+from .mesh import graded_mesh
+from .planner import poly5
+from .result import PlanResult
+
+OMEGA_STEP = 0.2   # omega_max * (W / M): the residual rows' time step
+MAX_ROWS = 4000    # residual rows per sample at most
+
+
+@dataclass
+class EnsembleSolution:
+    """The outcome of :func:`solve_ensemble`: ``plan`` (a PlanResult; ``success`` False
+    with IPOPT's status when it failed), the decision vector for a warm start and the
+    linearised residual of every sample (the planner's own figure, in the sway's unit)."""
+
+    plan: PlanResult
+    w: np.ndarray | None = None
+    linear_residual: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    iterations: int = 0
+    status: str = ""
+    build_time_s: float = math.nan
+    solve_time_s: float = math.nan
+
+
+def _jacobians(plant: Plant, sway: str):
+    """CasADi function (x, v, p) -> (df/dx, ds/dx), built once per plant object."""
+    fun = plant.__dict__.get("_range_jacobians", {}).get(sway)
+    if fun is None:
+        s = plant.sways[sway].expr
+        fun = ca.Function(f"{plant.name}_range_jac", [plant.x, plant.v, plant.p],
+                          [ca.jacobian(plant.f, plant.x), ca.jacobian(s, plant.x)])
+        plant.__dict__.setdefault("_range_jacobians", {})[sway] = fun
+    return fun
+
+
+def residual_rows(plant: Plant, pvals, goal: float, window: float, sway: str) -> np.ndarray:
+    """``G`` (M+1, n): ``G (x(tf) - rest(goal))`` is the linearised sway at t_j after the
+    move, t_j = j W / M (module docstring)."""
+    pvals = np.asarray(pvals, float)
+    A, C = (np.array(m) for m in _jacobians(plant, sway)(plant.rest_state(goal, pvals),
+                                                          0.0, pvals))
+    omega = float(np.max(np.abs(np.linalg.eigvals(A).imag), initial=0.0))
+    M = int(min(MAX_ROWS, max(8, math.ceil(window * omega / OMEGA_STEP))))
+    E = expm(A * (window / M))
+    rows = np.empty((M + 1, A.shape[0]))
+    row = C.reshape(-1)
+    for j in range(M + 1):
+        rows[j] = row
+        row = row @ E
+    return rows
+
+
+def _stacked_dynamics(plant: Plant, P: np.ndarray) -> ca.Function:
+    """(X stacked (n K), v) -> the K plants' right-hand sides, parameters ``P`` (K, np)
+    built in as constants: one SX function."""
+    n = plant.n_states
+    K = P.shape[0]
+    X = ca.SX.sym("X", n * K)
+    v = ca.SX.sym("v")
+    f = plant.function()
+    out = [f(X[k * n:(k + 1) * n], v, ca.DM(P[k])) for k in range(K)]
+    return ca.Function("ensemble", [X, v], [ca.vertcat(*out)])
+
+
+def _guess(plant, pvals, start, goal, tf, s):
+    """Rigid poly5 move (states of every sample, v) at normalised times ``s``."""
+    p, dp, ddp = poly5(s)
+    D = goal - start
+    acc = D * ddp / tf**2
+    X = plant.guess_states(start + D * p, D * dp / tf, acc, pvals)
+    return X, np.asarray(plant.guess_input(acc, pvals), float)
+
+
+def _quadratic_ppoly(t, v_nodes, v_mids) -> PPoly:
+    """The reference: per interval the quadratic through v at the node, midpoint, node."""
+    h = np.diff(t)
+    a, m, b = v_nodes[:-1], v_mids, v_nodes[1:]
+    c2 = 2 * (a - 2 * m + b) / h**2
+    c1 = (4 * m - 3 * a - b) / h
+    return PPoly(np.vstack([c2, c1, a]), t)
+
+
+def solve_ensemble(plant: Plant, samples, tolerances, *, start: float, goal: float,
+                   duration: float, window: float, sway: str | None = None,
+                   u_max: float | None = None, n_intervals: int = 100, warm=None,
+                   exact: bool = True, max_iter: int = 1000, time_limit: float = 60.0,
+                   print_level: int = 0) -> EnsembleSolution:
+    """Solve the problem of the module docstring.
+
+    Parameters
+    ----------
+    plant : the model; ``samples`` (K+1, n_params) parameter values, row 0 the planning
+        model's, each kept within ``tolerances`` (K+1,; K with ``exact``, row 0 then
+        planned exactly) of residual sway (the unit of ``plant.sways[sway]``) over
+        ``window`` s after the move.
+    start, goal, duration : the move.
+    u_max : hard bound on |v| (None: unbounded).
+    n_intervals : uniform intervals between the graded end layers (drive lag ``tau``).
+    warm : an earlier solution's ``(samples, w)``: each sample starts from the states of
+        the nearest earlier one, the reference from the earlier one.
+    max_iter, time_limit : IPOPT's iteration and wall-clock (s) limits.
+    """
+    t0 = time.perf_counter()
+    sway = sway or plant.cost_sway
+    P = np.atleast_2d(np.asarray(samples, float))
+    tols = np.asarray(tolerances, float).reshape(-1)
+    if len(tols) != len(P) - bool(exact) or np.any(tols <= 0):
+        raise InputError("tolerances", f"one tolerance > 0 per sample (but the first when "
+                                       f"exact), got {tols.tolist()} for {len(P)} samples")
+    Ks, n, tf = len(P), plant.n_states, float(duration)
+    names = plant.parameter_names
+    tau = P[0, names.index("tau")] if "tau" in names else 0.0
+    s = graded_mesh(tf, float(tau), n_mid=int(n_intervals))
+    t_nodes = tf * s
+    h = np.diff(t_nodes)
+    N = len(h)
+    Kp = 2 * N + 1
+    nS = n * Ks
+
+    w = ca.MX.sym("w", nS * Kp + Kp)
+    Xall = ca.reshape(w[:nS * Kp], nS, Kp)
+    U = ca.reshape(w[nS * Kp:], 1, Kp)
+    F = _stacked_dynamics(plant, P).map(Kp)(Xall, U)
+    Xk, Xm, Xk1 = Xall[:, 0:Kp - 1:2], Xall[:, 1:Kp:2], Xall[:, 2:Kp:2]
+    Fk, Fm, Fk1 = F[:, 0:Kp - 1:2], F[:, 1:Kp:2], F[:, 2:Kp:2]
+    H = ca.repmat(ca.DM(h).T, nS, 1)
+    g_mid = Xm - (Xk + Xk1) / 2 - H / 8 * (Fk - Fk1)
+    g_node = Xk1 - Xk - H / 6 * (Fk + 4 * Fm + Fk1)
+    x0 = np.concatenate([plant.rest_state(start, p) for p in P])
+    x1 = plant.rest_state(goal, P[0])
+    xf = Xall[:, Kp - 1]
+    ends = list(range(n)) if exact else [i for i in (plant.position_index,
+                                                      plant.velocity_index,
+                                                      plant.input_index) if i is not None]
+    g = [Xall[:, 0] - ca.DM(x0), ca.vec(ca.vertcat(g_mid, g_node)),
+         xf[ends] - ca.DM(x1[ends])]
+    lbg = [np.zeros(nS), np.zeros(2 * N * nS), np.zeros(len(ends))]
+    ubg = [np.zeros(nS), np.zeros(2 * N * nS), np.zeros(len(ends))]
+    rows = []
+    first = 1 if exact else 0
+    tols = np.concatenate([[np.inf], tols]) if exact else tols
+    for k in range(first, Ks):
+        G = residual_rows(plant, P[k], goal, window, sway)
+        rows.append(G)
+        rest = plant.rest_state(goal, P[k])
+        g.append(ca.mtimes(ca.DM(G / tols[k]), xf[k * n:(k + 1) * n] - ca.DM(rest)))
+        lbg.append(-np.ones(len(G)))
+        ubg.append(np.ones(len(G)))
+    Uv = U  # the control is the reference
+    effort_terms = 0.5 * Uv**2
+    J = ca.sum2(ca.DM(h).T / 6 * (effort_terms[:, 0:Kp - 1:2] + 4 * effort_terms[:, 1:Kp:2]
+                                  + effort_terms[:, 2:Kp:2]))
+    lbx = -np.inf * np.ones(w.shape[0])
+    ubx = np.inf * np.ones(w.shape[0])
+    if u_max is not None:
+        lbx[nS * Kp:], ubx[nS * Kp:] = -u_max, u_max
+
+    s_all = np.empty(Kp)
+    s_all[0::2], s_all[1::2] = s, (s[:-1] + s[1:]) / 2
+    Xg, ug = _guess(plant, P[0], start, goal, tf, s_all)
+    if u_max is not None:
+        ug = np.clip(ug, -u_max, u_max)
+    X0 = np.tile(Xg, (1, Ks))  # (Kp, nS), sample-major columns
+    if warm is not None:
+        old_P, old_w = warm
+        old_P = np.atleast_2d(old_P)
+        if len(old_w) == n * len(old_P) * Kp + Kp:  # the same mesh
+            Xold = old_w[:n * len(old_P) * Kp].reshape(Kp, n * len(old_P))
+            for k, p in enumerate(P):
+                j = int(np.argmin(np.linalg.norm((old_P - p) / P[0], axis=1)))
+                X0[:, k * n:(k + 1) * n] = Xold[:, j * n:(j + 1) * n]
+            ug = old_w[n * len(old_P) * Kp:]
+    w0 = np.concatenate([X0.ravel(), ug])
+    opts = {"print_time": False, "ipopt.hessian_approximation": "exact",
+            "ipopt.tol": 1e-9, "ipopt.constr_viol_tol": 1e-9,
+            "ipopt.max_iter": int(max_iter), "ipopt.max_wall_time": float(time_limit),
+            "ipopt.print_level": int(print_level),
+            "ipopt.sb": "yes"}
+    solver = ca.nlpsol("over_range", "ipopt", {"x": w, "f": J, "g": ca.vertcat(*g)}, opts)
+    build = time.perf_counter() - t0
+    t1 = time.perf_counter()
+    sol = solver(x0=w0, lbx=lbx, ubx=ubx, lbg=np.concatenate(lbg), ubg=np.concatenate(ubg))
+    solve = time.perf_counter() - t1
+    stats = solver.stats()
+    wopt = np.asarray(sol["x"]).ravel()
+    status = str(stats["return_status"])
+    Xopt = wopt[:nS * Kp].reshape(Kp, nS)
+    v = wopt[nS * Kp:]
+    linear = np.array([np.max(np.abs(G @ (Xopt[-1, k * n:(k + 1) * n]
+                                          - plant.rest_state(goal, P[k]))))
+                       for k, G in zip(range(first, Ks), rows)])
+    options = dict(beta=0.0, gamma=0.0, u_max=u_max, smooth=False, sway=sway,
+                   cost_form="squared", notes=[])
+    plan = PlanResult(bool(stats["success"]), status, plant.name,
+                      plant.parameter_dict(P[0]), (), options, float(start), float(goal),
+                      tf, solve_time_s=time.perf_counter() - t0,
+                      state_names=plant.state_names, input_unit=plant.input_unit)
+    plan.newton_iterations = int(stats["iter_count"])
+    out = EnsembleSolution(plan, wopt, linear, int(stats["iter_count"]), status, build, solve)
+    if not plan.success:
+        return out
+    Xn = Xopt[:, :n]
+    fn = plant.function()
+    Fn = np.asarray(fn.map(Kp)(Xn.T, v[None, :], ca.DM(P[0]))).T
+    plan.t, plan.v = t_nodes, v[0::2].copy()
+    plan.states = Xn[0::2].copy()
+    plan.v_poly = _quadratic_ppoly(t_nodes, v[0::2], v[1::2])
+    plan.state_spline = hermite_ppoly(t_nodes, Xn[0::2], Fn[0::2])
+    plan.effort = plan.cost = float(np.sum(h / 6 * 0.5 * (v[0:-1:2]**2 + 4 * v[1::2]**2
+                                                          + v[2::2]**2)))
+    plan.mesh_nodes = N + 1
+    return out

@@ -1,0 +1,246 @@
+"""A plan robust over a range: residual sway at most ``tol`` for every value of the
+uncertain parameters in ``nominal x (1 +- rel)``, at the least effort (issue 13, section 4).
+
+The exchange loop around ``planning.over_range.solve_ensemble``:
+
+1. samples: the planning model, the corners of the range (for one parameter also the
+   middle of each half);
+2. solve the least-effort problem with residual <= ``(1 - MARGIN) tol`` at every sample,
+   the planning model included (the linearised free oscillation over the residual
+   window, from the sample's nonlinear terminal state; the actuated coordinate ends at
+   rest at the goal): the planning model is a point of the range like any other, so its
+   residual is not zero but at most ``tol`` (forcing it to zero costs 38 times the
+   effort on the crane, L1 +-20 %, 1 mm);
+3. re-simulate the plan through the nonlinear model (``verify.sway_peaks``: compiled
+   DOP853 on the 0.25 ms grid, the residual peak of ``measures.sway`` over the
+   scenario's window, output every ``GRID_DT``) on a fine grid of the range:
+   ``GRID_POINTS`` values per parameter (41 for one), never the planner's own figures;
+4. if the worst re-simulated residual is <= ``tol``: done.  Otherwise every local
+   maximum of the grid above ``tol`` becomes a sample (a grid point that is a sample
+   already gets its tolerance scaled down by ``(1 - MARGIN) tol / residual``: the linear
+   residual measure missed the nonlinear one there) and step 2 is solved again, warm.
+
+It refuses (``success`` False, the reason in ``message``) when a solve fails (IPOPT's
+status: e.g. infeasible under the bound ``u_max``, or the time limit) or when
+``MAX_ROUNDS`` rounds do not bring the worst residual below ``tol``.
+"""
+from __future__ import annotations
+
+import itertools
+import math
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..errors import InputError, check_number
+from ..models.base import Plant
+from ..planning.over_range import solve_ensemble
+from ..planning.result import PlanResult
+from ..trajectory.sampling import acceleration_driven
+from .verify import sway_peaks
+
+MARGIN = 0.01       # the samples' tolerance is (1 - MARGIN) tol
+MAX_ROUNDS = 8
+GRID_POINTS = {1: 41, 2: 9}  # fine-grid values per parameter, by the range's dimension
+GRID_POINTS_MANY = 5
+GRID_DT = 1e-3      # s, the fine grid's output step (the residual peak agrees with that
+                    # of the 0.25 ms grid to 2e-6 relative on the crane)
+
+
+@dataclass
+class RangePlan:
+    """A plan over a range and how it was checked.  ``plan`` is a ``PlanResult`` usable
+    wherever a plan is (``robust`` names the range's parameters); ``grid`` (G, d) the fine
+    grid's factors of the nominal values, ``residuals`` (G,) the re-simulated residual
+    there; ``samples`` the parameter values the planner constrained (factors, (K, d))."""
+
+    success: bool
+    message: str
+    plan: PlanResult | None
+    names: tuple
+    half_widths: tuple
+    tolerance: float
+    sway: str
+    unit: str
+    duration: float = math.nan
+    grid: np.ndarray = field(default_factory=lambda: np.zeros((0, 0)))
+    residuals: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    samples: np.ndarray = field(default_factory=lambda: np.zeros((0, 0)))
+    rounds: list = field(default_factory=list)  # per round: samples, worst, effort, s
+    solve_time_s: float = math.nan
+
+    @property
+    def worst(self) -> float:
+        return float(np.max(self.residuals)) if len(self.residuals) else math.nan
+
+    @property
+    def worst_at(self) -> dict:
+        if not len(self.residuals):
+            return {}
+        row = self.grid[int(np.argmax(self.residuals))]
+        return {n: float(f) for n, f in zip(self.names, row)}
+
+    @property
+    def effort(self) -> float:
+        return self.plan.effort if self.plan is not None and self.plan.success else math.nan
+
+    def summary(self) -> dict:
+        """The JSON of ``plan --robust-range``'s ``range`` entry."""
+        return {"parameters": list(self.names), "half_widths": list(self.half_widths),
+                "residual_tolerance": self.tolerance, "sway": self.sway,
+                "sway_unit": self.unit, "worst_residual": self.worst,
+                "worst_at": self.worst_at, "grid_points": int(len(self.grid)),
+                "grid_residuals": self.residuals.tolist(),
+                "grid_factors": self.grid.tolist(), "samples": self.samples.tolist(),
+                "rounds": self.rounds, "effort": self.effort,
+                "solve_time_s": self.solve_time_s}
+
+
+def check_range(plant: Plant, ranges, tolerance):
+    """(names, half-widths, tolerance) checked; InputError naming the field."""
+    if not ranges:
+        raise InputError("robust_range", "give at least one NAME=REL")
+    if not acceleration_driven(plant):
+        raise InputError("robust_range", f"range plans are for the acceleration-driven "
+                                         f"plants (crane, beam), not the {plant.name}")
+    names, rels = [], []
+    for name, rel in dict(ranges).items():
+        plant.parameter(name)  # unknown names raise
+        rel = check_number(f"robust_range[{name}]", rel, positive=True)
+        if rel >= 1:
+            raise InputError("robust_range", f"{name}: the relative half-width must be "
+                                             f"< 1, got {rel:g}")
+        names.append(name)
+        rels.append(rel)
+    tol = check_number("residual_tolerance", tolerance, positive=True)
+    return tuple(names), tuple(rels), tol
+
+
+def range_grid(rels, points=None) -> np.ndarray:
+    """Factors (G, d) of the fine grid: ``points`` values per parameter (default
+    ``GRID_POINTS``) from 1 - rel to 1 + rel, every combination."""
+    d = len(rels)
+    n = points or GRID_POINTS.get(d, GRID_POINTS_MANY)
+    axes = [np.linspace(1 - r, 1 + r, n) for r in rels]
+    return np.array(list(itertools.product(*axes)))
+
+
+def _values(plant, parameters, names, factors):
+    """Parameter vectors (len(factors), n_params) with ``names`` scaled by ``factors``."""
+    base = plant.parameter_vector(parameters)
+    idx = [plant.parameter_names.index(n) for n in names]
+    out = np.tile(base, (len(factors), 1))
+    out[:, idx] *= np.asarray(factors, float)
+    return out
+
+
+def grid_residuals(plant, plan, parameters, names, grid, window, sway,
+                   dt: float = 2.5e-4) -> np.ndarray:
+    """The re-simulated residual peak of ``plan`` at every row of ``grid`` (factors), on
+    the output grid ``dt``."""
+    p0 = plant.parameter_vector(parameters)
+    return np.array([sway_peaks(plant, p, plan, window, sway, reference=p0,
+                                dt=dt)["residual_peak"]
+                     for p in _values(plant, parameters, names, grid)])
+
+
+def _local_maxima(grid, res, over):
+    """Indices of the grid points above ``over`` not below any grid neighbour (one step
+    along one axis)."""
+    axes = [np.unique(grid[:, j]) for j in range(grid.shape[1])]
+    index = {tuple(np.searchsorted(a, row[j]) for j, a in enumerate(axes)): i
+             for i, row in enumerate(grid)}
+    out = []
+    for key, i in index.items():
+        if res[i] <= over:
+            continue
+        nbrs = [index.get(key[:j] + (key[j] + d,) + key[j + 1:])
+                for j in range(len(key)) for d in (-1, 1)]
+        if all(res[i] >= res[k] for k in nbrs if k is not None):
+            out.append(i)
+    return out
+
+
+def plan_over_range(plant: Plant, parameters: dict, ranges: dict, tolerance: float, *,
+                    start: float, goal: float, duration: float, window: float,
+                    sway: str | None = None, u_max: float | None = None,
+                    points: int | None = None, time_limit: float = 120.0,
+                    max_rounds: int = MAX_ROUNDS) -> RangePlan:
+    """The least-effort plan of ``start -> goal`` in ``duration`` s whose re-simulated
+    residual ``sway`` (over ``window`` s after the move) is at most ``tolerance`` for every
+    value of each parameter in ``ranges`` ({name: relative half-width}) on the fine grid
+    (module docstring).  InputError for bad input; a refusal is ``success`` False."""
+    t0 = time.perf_counter()
+    names, rels, tol = check_range(plant, ranges, tolerance)
+    sway = sway or plant.cost_sway
+    if sway not in plant.sways:
+        raise InputError("sway", f"unknown sway {sway!r}; known: {', '.join(plant.sways)}")
+    if u_max is not None:
+        u_max = check_number("u_max", u_max, positive=True)
+    tf = check_number("duration", duration, positive=True)
+    unit = plant.sways[sway].unit
+    out = RangePlan(False, "", None, names, rels, tol, sway, unit, tf)
+    out.grid = range_grid(rels, points)
+    levels = [(1 - r, 1 - r / 2, 1 + r / 2, 1 + r) if len(rels) == 1 else (1 - r, 1 + r)
+              for r in rels]
+    factors = np.vstack([np.ones(len(names))] + [np.array(c)
+                                                 for c in itertools.product(*levels)])
+    tols = np.full(len(factors), (1 - MARGIN) * tol)
+    deadline = t0 + check_number("time_limit", time_limit, positive=True)
+    warm, what = None, f"{tol:g} {unit} over " + ", ".join(
+        f"{n} +-{100 * r:g} %" for n, r in zip(names, rels))
+    for k in range(int(max_rounds)):
+        left = deadline - time.perf_counter()
+        if left <= 0:
+            out.message = f"no plan within the time limit ({time_limit:g} s) for {what}"
+            break
+        P = _values(plant, parameters, names, factors)
+        sol = solve_ensemble(plant, P, tols, start=start, goal=goal, duration=tf,
+                             window=window, sway=sway, u_max=u_max, warm=warm,
+                             exact=False, time_limit=left)
+        out.samples = factors.copy()
+        if not sol.plan.success:
+            bound = f" with |v| <= {u_max:g} {plant.input_unit}" if u_max else ""
+            why = "infeasible" if "Infeasible" in sol.status else sol.status
+            out.message = (f"the residual tolerance {what} cannot be met in {tf:g} s{bound}"
+                           f" (the least-effort problem on {len(P)} sampled plants: {why})")
+            break
+        warm = (P, sol.w)
+        plan = sol.plan
+        res = grid_residuals(plant, plan, parameters, names, out.grid, window, sway,
+                             dt=GRID_DT)
+        worst = float(res.max())
+        out.rounds.append({"samples": int(len(P)), "worst_residual": worst,
+                           "effort": plan.effort, "time_s": time.perf_counter() - t0})
+        out.plan, out.residuals = plan, res
+        if worst <= tol:
+            out.success = True
+            break
+        for i in _local_maxima(out.grid, res, tol):
+            near = np.flatnonzero(np.all(np.isclose(factors, out.grid[i], rtol=0,
+                                                    atol=1e-9), axis=1))
+            if len(near):
+                tols[near] *= (1 - MARGIN) * tol / res[i]
+            else:
+                factors = np.vstack([factors, out.grid[i]])
+                tols = np.append(tols, (1 - MARGIN) * tol)
+    else:
+        out.message = (f"the residual tolerance {what} was not reached in {max_rounds} "
+                       f"rounds (worst re-simulated residual {out.worst:.4g} {unit})")
+    out.solve_time_s = time.perf_counter() - t0
+    if out.success:
+        plan = out.plan
+        plan.robust = names
+        plan.solve_time_s = out.solve_time_s
+        plan.options.update(robust_range=dict(zip(names, rels)), residual_tolerance=tol,
+                            range_worst_residual=out.worst, range_samples=len(factors),
+                            range_rounds=len(out.rounds))
+        out.message = plan.message = (
+            f"converged: residual <= {what} (worst re-simulated {out.worst:.4g} {unit} at "
+            + ", ".join(f"{n} x {f:.4g}" for n, f in out.worst_at.items())
+            + f", {len(out.grid)} grid points; {len(factors)} sampled plants, "
+            f"{len(out.rounds)} rounds)")
+    else:
+        out.plan = None
+    return out
