@@ -67,6 +67,7 @@ def write_profile_csv(path, plant, plan, dt):
 def cmd_plan(args) -> int:
     from ..simulation.verify import check_plan
     from ..planning.planner import Planner
+    from ..planning.result import PlanResult
     from ..models.scenarios import load_scenario
 
     sc = load_scenario(args.scenario)
@@ -84,10 +85,12 @@ def cmd_plan(args) -> int:
               smooth=args.smooth or sc.smooth, cost_form=args.cost_form or sc.cost_form)
     search = rng = None
     if args.robust_range or args.residual_tol is not None:
-        rng = _range_plan(sc, plant, params, args, kw)
+        from .range_command import range_plan
+        rng = range_plan(sc, plant, params, args, kw)
         robust, duration = rng.names, rng.duration
-        plan = rng.plan if rng.success else _failed_plan(plant, params, kw, duration,
-                                                          rng.message)
+        plan = rng.plan if rng.success else PlanResult(
+            False, rng.message, plant.name, dict(params), robust, {}, kw["start"],
+            kw["goal"], duration)
     elif args.shortest:
         search = _shortest(Planner(), plant, params, args, kw)
         plan, duration = search.plan, search.duration
@@ -126,53 +129,6 @@ def cmd_plan(args) -> int:
     else:
         _print_summary(out)
     return 0 if plan.success else 1
-
-
-def _parse_range(items) -> dict:
-    """``NAME=REL`` items of ``--robust-range`` -> {name: rel}."""
-    out = {}
-    for item in items or ():
-        name, sep, rel = item.partition("=")
-        if not sep or not name.strip():
-            raise InputError("--robust-range", f"expected NAME=REL, got {item!r}")
-        if name.strip() in out:
-            raise InputError("--robust-range", f"{name.strip()} given twice")
-        try:
-            out[name.strip()] = float(rel)
-        except ValueError:
-            raise InputError("--robust-range", f"{name.strip()}: REL must be a number, "
-                             f"got {rel!r}") from None
-    return out
-
-
-def _failed_plan(plant, params, kw, duration, message):
-    from ..planning.result import PlanResult
-    return PlanResult(False, message, plant.name, dict(params), kw["robust"], {},
-                      kw["start"], kw["goal"], duration)
-
-
-def _range_plan(sc, plant, params, args, kw):
-    """``plan --robust-range NAME=REL ... --residual-tol TOL``
-    (``simulation.over_range``)."""
-    from ..simulation.over_range import plan_over_range
-
-    if not args.robust_range:
-        raise InputError("--residual-tol", "goes with --robust-range NAME=REL")
-    if args.residual_tol is None:
-        raise InputError("--residual-tol", "--robust-range needs the tolerance of the "
-                         "residual sway (--residual-tol TOL, in the sway's unit)")
-    for flag, given in (("--shortest", args.shortest), ("--nominal", args.nominal),
-                        ("--robust", args.robust is not None), ("--smooth", args.smooth),
-                        ("--beta", args.beta is not None),
-                        ("--cost-form", args.cost_form is not None)):
-        if given:
-            raise InputError(flag, "does not apply to --robust-range (a least-effort plan "
-                             "with the residual bounded over the range)")
-    ranges = _parse_range(args.robust_range)
-    return plan_over_range(plant, params, ranges, args.residual_tol, start=kw["start"],
-                           goal=kw["goal"], duration=args.tf if args.tf is not None
-                           else sc.duration_for(tuple(ranges)),
-                           window=sc.residual_window, u_max=kw["u_max"])
 
 
 def _shortest(planner, plant, params, args, kw):

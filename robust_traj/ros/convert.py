@@ -12,8 +12,11 @@ from ..service.request import MotionRequest
 
 REQUEST_FIELDS = ("plant", "parameter_names", "parameter_values", "uncertain_parameters",
                   "start_position", "goal_position", "duration", "beta", "gamma",
-                  "max_input", "sample_period", "smooth", "sway_measure", "method", "shortest")
-_LISTS = ("parameter_names", "parameter_values", "uncertain_parameters")
+                  "max_input", "sample_period", "smooth", "sway_measure", "method", "shortest",
+                  "range_parameters", "range_half_widths", "residual_tolerance")
+_LISTS = ("parameter_names", "parameter_values", "uncertain_parameters", "range_parameters",
+          "range_half_widths")
+_FLOAT_LISTS = ("parameter_values", "range_half_widths")
 # the trajectory's joint per built-in plant (planner_node's joint_names, plant_node's
 # joint_name override it): distinct, so that a plant refuses another machine's plan
 DEFAULT_JOINTS = {"crane": "cart", "beam": "beam_cart", "joint": "motor"}
@@ -30,7 +33,7 @@ def fill_request_msg(msg, req: MotionRequest):
     for f in REQUEST_FIELDS:
         value = getattr(req, f)
         if f in _LISTS:
-            value = [float(v) for v in value] if f == "parameter_values" else \
+            value = [float(v) for v in value] if f in _FLOAT_LISTS else \
                 [str(v) for v in value]
         elif f in ("smooth", "shortest"):
             value = bool(value)

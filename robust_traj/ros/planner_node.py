@@ -197,6 +197,7 @@ class PlannerNode(Node):
         response.success = result.success
         response.message = result.message
         response.solve_time = float(result.solve_time)
+        response.range_worst_residual_sway = float(result.range_worst_residual)  # NaN: none
         if not result.success:
             self.get_logger().warn(f"plan refused: {result.message}")
             return response

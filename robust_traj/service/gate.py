@@ -8,6 +8,8 @@ import numpy as np
 
 from ..models.base import Plant
 
+RANGE_SLACK = 1e-3  # relative: a range plan's residual from its sampled points
+
 
 @dataclass(frozen=True)
 class Gate:
@@ -27,8 +29,12 @@ class Gate:
     shaped_residual_tolerance: float = 0.5
 
     def refusal(self, plant: Plant, goal: float, end_state, peak: float,
-                residual: float, unit: str, shaped: bool = False) -> str:
-        """Why the re-simulated plan fails the gate, or "" when it passes."""
+                residual: float, unit: str, shaped: bool = False,
+                range_tolerance: float | None = None) -> str:
+        """Why the re-simulated plan fails the gate, or "" when it passes.  A range plan
+        (``range_tolerance``: the request's residual tolerance) must leave at most that
+        residual, within ``RANGE_SLACK`` (its points' sampling), instead of a fraction
+        of its transient peak: the planning model is one point of its range."""
         x = np.asarray(end_state, float)
         p, w = x[plant.position_index], x[plant.velocity_index]
         if not (np.all(np.isfinite(x)) and math.isfinite(peak) and math.isfinite(residual)):
@@ -39,6 +45,12 @@ class Gate:
         if abs(w) > self.rest_tolerance:
             return (f"re-simulated, it ends moving at {w:.4g} per s (rest_tolerance "
                     f"{self.rest_tolerance:g})")
+        if range_tolerance is not None:
+            if residual > range_tolerance * (1 + RANGE_SLACK):
+                return (f"re-simulated on its own model, it leaves a residual sway of "
+                        f"{residual:.4g} {unit}, above the range plan's "
+                        f"residual_tolerance {range_tolerance:g} {unit}")
+            return ""
         limit, name = ((self.shaped_residual_tolerance, "shaped_residual_tolerance")
                        if shaped else (self.residual_tolerance, "residual_tolerance"))
         if residual > limit * peak:

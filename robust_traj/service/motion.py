@@ -6,7 +6,8 @@ Every returned plan is re-simulated through the nonlinear model before it is ret
 on the planning model (transient peak and RMS, residual peak over the scenario's residual
 window; the gate's end and residual checks) and with each uncertain parameter (the
 scenario's for a nominal plan) at ``1 - PERTURBATION`` and ``1 + PERTURBATION`` times its
-value (the worst residual).
+value (the worst residual); for a range plan, with each of its parameters at both ends
+of its range.
 """
 from __future__ import annotations
 
@@ -22,6 +23,7 @@ from ..planning.planner import Planner
 from ..planning.result import PlanResult
 from ..planning.shortest import TRIAL_TIME_LIMIT, shortest_plan
 from ..shaping.shaped_plan import ShapedPlan, shaped_plan
+from ..simulation.over_range import RangePlan, plan_over_range
 from ..simulation.plant_simulator import execute
 from ..trajectory.sampling import TrajectorySamples, sample_plan
 from .gate import Gate
@@ -50,6 +52,13 @@ class MotionPlan:
     residual_window: float = math.nan
     solve_time: float = math.nan
     redundant: tuple = ()  # uncertain parameters whose end conditions the others imply
+    ranged: RangePlan | None = None  # a range plan's fine grid, samples and rounds
+
+    @property
+    def range_worst_residual(self) -> float:
+        """The range plan's worst re-simulated residual on its fine grid (NaN for
+        other plans)."""
+        return self.ranged.worst if self.ranged is not None and self.success else math.nan
 
     @property
     def predicted_worst_residual(self) -> float:
@@ -88,8 +97,13 @@ def plan_motion(planner: Planner, req: MotionRequest, scenarios: dict,
     problem, never samples.  The perturbed predictions are those of the uncertain
     parameters, or of the scenario's for a nominal plan (what it would leave).  With
     ``req.shortest`` the duration is searched (``planning.shortest``) and ``time_limit``
-    bounds each plan of the search (at most ``TRIAL_TIME_LIMIT``)."""
+    bounds each plan of the search (at most ``TRIAL_TIME_LIMIT``).  With ``req``'s
+    ``range_parameters`` it is a range plan (``simulation.over_range``; ``time_limit`` over
+    its whole exchange loop), whose perturbed predictions are those of the range's
+    parameters and whose gate bounds the nominal residual by the request's
+    ``residual_tolerance``."""
     t0 = time.perf_counter()
+    ranged = None
     try:
         r = resolve_request(req, scenarios)
         if r.shortest:
@@ -103,6 +117,15 @@ def plan_motion(planner: Planner, req: MotionRequest, scenarios: dict,
                                   f"{search.refused:g} s (shortest)", r,
                                   solve_time=time.perf_counter() - t0)
             plan, r = search.plan, replace(r, duration=search.duration)
+        elif r.ranges:
+            ranged = plan_over_range(r.plant, r.parameters, r.ranges, r.residual_tolerance,
+                                     start=r.start, goal=r.goal, duration=r.duration,
+                                     window=r.scenario.residual_window, sway=r.sway,
+                                     u_max=r.u_max, time_limit=time_limit)
+            if not ranged.success:
+                return MotionPlan(False, ranged.message, r, ranged=ranged,
+                                  solve_time=time.perf_counter() - t0)
+            plan = ranged.plan
         elif r.method is None:
             plan = planner.plan(r.plant, r.parameters, start=r.start, goal=r.goal,
                                 duration=r.duration, robust=r.robust, beta=r.beta,
@@ -125,24 +148,34 @@ def plan_motion(planner: Planner, req: MotionRequest, scenarios: dict,
         return MotionPlan(False, "the plan did not verify: non-finite accelerations", r,
                           solve_time=time.perf_counter() - t0)
     pred = predict(r.plant, plan.parameters, r.start, samples, r.sway, window,
-                   r.robust or r.scenario.robust)
+                   () if r.ranges else r.robust or r.scenario.robust)
+    for name, width in r.ranges.items():  # a range plan: at the ends of its range
+        pred["perturbed"].update(predict(r.plant, plan.parameters, r.start, samples,
+                                         r.sway, window, (name,), width)["perturbed"])
     why = gate.refusal(r.plant, r.goal, pred["end_state"], pred["peak"], pred["residual"],
-                       unit, shaped=r.method is not None)
+                       unit, shaped=r.method is not None,
+                       range_tolerance=r.residual_tolerance if r.ranges else None)
     if why:
         return MotionPlan(False, f"the plan did not verify: {why}", r,
                           solve_time=time.perf_counter() - t0)
     out = MotionPlan(True, "", r, plan, samples, pred["peak"], pred["rms"], pred["residual"],
-                     pred["perturbed"], window, time.perf_counter() - t0)
+                     pred["perturbed"], window, time.perf_counter() - t0, ranged=ranged)
     kind = ('robust to ' + ', '.join(r.robust) if r.robust else 'nominal') \
         if r.method is None else f"{r.method[0]}-shaped {r.method[1]}"
     if r.shortest:
         kind = f"shortest (within {r.u_max:g} {r.plant.input_unit}) {kind}"
     notes = plan.options.get("notes", []) if r.method is None else []
+    if ranged is not None:
+        kind = "range (" + ", ".join(f"{n} +-{100 * w:g} %" for n, w in r.ranges.items()) + ")"
+        notes = [f"worst re-simulated residual over the range {ranged.worst:.4g} {unit} "
+                 f"(residual_tolerance {r.residual_tolerance:g}; {len(ranged.grid)} grid "
+                 f"points, {len(ranged.samples)} sampled plants, effort {plan.effort:.4g})"]
     out.redundant = tuple(plan.options.get("redundant", ())) if r.method is None else ()
     out.message = (f"{r.scenario.name}: {kind}"
                    f" plan of {r.start:g} -> {r.goal:g} in {r.duration:g} s; predicted "
                    f"{r.sway} sway: peak {pred['peak']:.4g} {unit}, residual "
-                   f"{pred['residual']:.3g} {unit}, worst residual at +-20 % "
+                   f"{pred['residual']:.3g} {unit}, worst residual at "
+                   f"{'the range ends' if r.ranges else '+-20 %'} "
                    f"{out.predicted_worst_residual:.3g} {unit}"
                    + "".join(f"; {note}" for note in notes))
     return out

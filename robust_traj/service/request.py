@@ -4,7 +4,10 @@ the same request resolved against its scenario and checked.
 Conventions: ``duration``, ``sample_period`` and ``gamma`` equal to 0 take the scenario's
 values; ``max_input = 0`` is unbounded; ``start_position = goal_position = 0`` takes the
 scenario's move; ``beta`` is used as given; ``shortest`` searches the shortest duration
-(``planning.shortest``; ``duration`` 0 and ``max_input`` > 0 then).  ``method``: ``""`` or ``"tpbvp"`` is the
+(``planning.shortest``; ``duration`` 0 and ``max_input`` > 0 then); ``range_parameters``
+with ``range_half_widths`` and ``residual_tolerance`` ask for a range plan
+(``simulation.over_range``: the residual at most the tolerance for every value in
+nominal x (1 +- half-width), at the least effort; max_input its hard bound).  ``method``: ``""`` or ``"tpbvp"`` is the
 planner (robust to ``uncertain_parameters``, nominal when empty); a shaper, e.g. ``"zvd"``
 or ``"nzv/harmonic"``, is that input-shaped baseline (``shaping.shaped_plan``;
 acceleration-driven plants), whose ``uncertain_parameters`` only choose the perturbed
@@ -40,6 +43,9 @@ class MotionRequest:
     sway_measure: str = ""
     method: str = ""
     shortest: bool = False
+    range_parameters: list = field(default_factory=list)
+    range_half_widths: list = field(default_factory=list)
+    residual_tolerance: float = 0.0
 
 
 @dataclass
@@ -61,6 +67,8 @@ class ResolvedRequest:
     sway: str
     method: tuple | None = None  # None: the planner; (SHAPER, profile): a shaped baseline
     shortest: bool = False  # search the shortest duration (``duration`` the one found)
+    ranges: dict = field(default_factory=dict)  # range plan: {name: relative half-width}
+    residual_tolerance: float = 0.0  # of the range plan, in the sway's unit
 
     def as_request(self) -> MotionRequest:
         """The resolved values in the request's own form (for the Plan message)."""
@@ -71,7 +79,9 @@ class ResolvedRequest:
             goal_position=self.goal, duration=self.duration, beta=self.beta,
             gamma=self.gamma, max_input=self.u_max or 0.0, sample_period=self.sample_period,
             smooth=self.smooth, sway_measure=self.sway, method=method_name(self.method),
-            shortest=self.shortest)
+            shortest=self.shortest, range_parameters=list(self.ranges),
+            range_half_widths=[float(v) for v in self.ranges.values()],
+            residual_tolerance=self.residual_tolerance)
 
 
 def resolve_request(req: MotionRequest, scenarios: dict) -> ResolvedRequest:
@@ -109,7 +119,9 @@ def resolve_request(req: MotionRequest, scenarios: dict) -> ResolvedRequest:
         start, goal = sc.start, sc.goal
     if start == goal:
         raise InputError("goal_position", f"equals start_position ({start}): nothing to move")
-    duration = _finite("duration", req.duration, nonnegative=True) or sc.duration_for(robust)
+    ranges, tol = _ranges(req, plant, robust)
+    duration = (_finite("duration", req.duration, nonnegative=True)
+                or sc.duration_for(tuple(ranges) or robust))
     shortest = bool(req.shortest)
     if shortest and req.duration:
         raise InputError("duration", "must be 0 with shortest: the duration is searched")
@@ -135,5 +147,54 @@ def resolve_request(req: MotionRequest, scenarios: dict) -> ResolvedRequest:
                                    f"acceleration profile; use the planner ('')")
     if shortest and method is not None:
         raise InputError("method", "shortest is the planner's: leave method empty")
+    if ranges:
+        for name, given in (("method", method is not None), ("shortest", shortest),
+                            ("smooth", bool(req.smooth)), ("beta", beta > 0)):
+            if given:
+                raise InputError(name, "does not apply to a range plan (range_parameters: "
+                                       "the least effort with the residual bounded)")
     return ResolvedRequest(sc, plant, params, robust, start, goal, duration, beta, gamma,
-                           u_max, dt, bool(req.smooth), sway, method, shortest)
+                           u_max, dt, bool(req.smooth), sway, method, shortest, ranges, tol)
+
+
+def _ranges(req: MotionRequest, plant: Plant, robust: tuple):
+    """({name: half-width}, tolerance) of a range plan, ({}, 0.0) for another plan;
+    InputError naming the field."""
+    names, widths = list(req.range_parameters), list(req.range_half_widths)
+    tol = _finite("residual_tolerance", req.residual_tolerance, nonnegative=True)
+    if not names:
+        if widths:
+            raise InputError("range_half_widths", f"{len(widths)} half-widths but no "
+                                                  f"range_parameters")
+        if tol:
+            raise InputError("residual_tolerance", "applies to a range plan: give "
+                                                   "range_parameters and range_half_widths")
+        return {}, 0.0
+    if len(names) != len(widths):
+        raise InputError("range_half_widths", f"{len(names)} range_parameters but "
+                                              f"{len(widths)} range_half_widths")
+    if len(set(names)) != len(names):
+        raise InputError("range_parameters", f"repeated names in {names}")
+    for n in names:
+        if n not in plant.parameter_names:
+            raise InputError("range_parameters", f"unknown parameter {n!r} of "
+                                                 f"{plant.name}; known: "
+                                                 f"{', '.join(plant.parameter_names)}")
+    if not acceleration_driven(plant):
+        raise InputError("range_parameters", f"range plans are for the acceleration-"
+                                             f"driven plants (crane, beam), not the "
+                                             f"{plant.name}")
+    out = {}
+    for n, w in zip(names, widths):
+        w = _finite(f"range_half_widths[{n}]", w, positive=True)
+        if w >= 1:
+            raise InputError("range_half_widths", f"{n}: the relative half-width must be "
+                                                  f"< 1, got {w:g}")
+        out[n] = w
+    if tol <= 0:
+        raise InputError("residual_tolerance", "a range plan needs a tolerance > 0 (in "
+                                               "the sway's unit)")
+    if robust:
+        raise InputError("uncertain_parameters", "leave empty with range_parameters (the "
+                                                 "predictions perturb the range's)")
+    return out, tol

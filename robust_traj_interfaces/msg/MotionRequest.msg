@@ -14,3 +14,6 @@ bool smooth
 string sway_measure
 string method
 bool shortest
+string[] range_parameters
+float64[] range_half_widths
+float64 residual_tolerance

@@ -1,0 +1,54 @@
+"""``robust-traj plan --robust-range NAME=REL ... --residual-tol TOL``: the command's part
+of the range plan (``simulation.over_range``), and ``compare --range``'s."""
+from __future__ import annotations
+
+from ..errors import InputError
+
+
+def parse_range(items, flag="--robust-range") -> dict:
+    """``NAME=REL`` items of ``flag`` -> {name: rel}."""
+    out = {}
+    for item in items or ():
+        name, sep, rel = item.partition("=")
+        if not sep or not name.strip():
+            raise InputError(flag, f"expected NAME=REL, got {item!r}")
+        if name.strip() in out:
+            raise InputError(flag, f"{name.strip()} given twice")
+        try:
+            out[name.strip()] = float(rel)
+        except ValueError:
+            raise InputError(flag, f"{name.strip()}: REL must be a number, "
+                             f"got {rel!r}") from None
+    return out
+
+
+def range_plan(sc, plant, params, args, kw):
+    """``plan --robust-range NAME=REL ... --residual-tol TOL``
+    (``simulation.over_range``)."""
+    from ..simulation.over_range import plan_over_range
+
+    if not args.robust_range:
+        raise InputError("--residual-tol", "goes with --robust-range NAME=REL")
+    ranges = parse_range(args.robust_range)
+    if args.residual_tol is None:
+        raise InputError("--residual-tol", "--robust-range needs the tolerance of the "
+                         "residual sway (--residual-tol TOL, in the sway's unit)")
+    for flag, given in (("--shortest", args.shortest), ("--nominal", args.nominal),
+                        ("--robust", args.robust is not None), ("--smooth", args.smooth),
+                        ("--beta", args.beta is not None),
+                        ("--cost-form", args.cost_form is not None)):
+        if given:
+            raise InputError(flag, "does not apply to --robust-range (a least-effort plan "
+                             "with the residual bounded over the range)")
+    try:
+        return plan_over_range(plant, params, ranges, args.residual_tol,
+                               start=kw["start"], goal=kw["goal"],
+                               duration=args.tf if args.tf is not None
+                               else sc.duration_for(tuple(ranges)),
+                               window=sc.residual_window, u_max=kw["u_max"])
+    except InputError as exc:  # the library's names as the command's flags
+        flag = {"residual_tolerance": "--residual-tol", "u_max": "--u-max",
+                "duration": "--tf"}.get(exc.field, exc.field)
+        if flag.startswith("robust_range"):
+            flag = "--robust-range"
+        raise InputError(flag, exc.message) from None

@@ -1,0 +1,223 @@
+"""The range plan (issue 13 section 4): residual sway below a tolerance for every value of
+a parameter in a range, at the least effort.  Every residual here is re-simulated by
+solve_ivp (DOP853, rtol 1e-10, the numpy right-hand side: ``simulate_batch``) on a grid
+of its own, never the planner's samples nor its compiled re-simulation."""
+import json
+
+import numpy as np
+import pytest
+from scipy.integrate import trapezoid
+
+from robust_traj.apps.cli import main
+from robust_traj.measures.sway import sway_figures
+from robust_traj.models.scenarios import load_scenario
+from robust_traj.planning.planner import Planner
+from robust_traj.service.motion import plan_motion
+from robust_traj.service.request import MotionRequest
+from robust_traj.simulation.over_range import plan_over_range
+from robust_traj.simulation.simulate import simulate_batch
+from robust_traj.trajectory.sampling import sample_plan
+
+CRANE = load_scenario("crane")
+TOL, REL = 2e-3, 0.1  # crane, L1 +-10 %: a few seconds
+GRID = np.linspace(1 - REL, 1 + REL, 81)  # the planner's 41 points and every midpoint
+SLACK = 1e-3  # relative: between the fine grid's points the residual may rise this much
+
+
+def independent_residuals(reference, duration, breakpoints, factors, name="L1",
+                          sc=CRANE):
+    """Residual peak of the move ``reference`` on the scenario's plant with ``name`` x
+    every factor, by solve_ivp through the numpy model."""
+    plant = sc.plant()
+    p0 = plant.parameter_vector(sc.parameters)
+    P = np.tile(p0, (len(factors), 1))
+    P[:, plant.parameter_names.index(name)] *= factors
+    sway = plant.cost_sway
+    t, Y = simulate_batch(plant, P, reference, duration,
+                          t_end=duration + sc.residual_window,
+                          x0=plant.rest_state(sc.start, p0), dt=2.5e-4,
+                          breakpoints=breakpoints, outputs=lambda X: plant.sway_numeric(
+                              X.transpose(1, 0, 2), sway, P.T[:, :, None])[:, None, :])
+    return np.array([sway_figures(t, Y[k, 0], duration, sc.residual_window).residual_peak
+                     for k in range(len(factors))])
+
+
+def plan_range(tol=TOL, rel=REL, **kw):
+    plant = CRANE.plant()
+    return plan_over_range(plant, CRANE.parameters, {"L1": rel}, tol, start=CRANE.start,
+                           goal=CRANE.goal, duration=CRANE.duration,
+                           window=CRANE.residual_window, **kw)
+
+
+@pytest.fixture(scope="module")
+def crane_range():
+    out = plan_range()
+    assert out.success, out.message
+    return out
+
+
+def test_worst_residual_is_below_the_tolerance_on_an_independent_grid(crane_range):
+    plan = crane_range.plan
+    res = independent_residuals(plan.reference, plan.duration, plan.v_poly.x, GRID)
+    assert res.max() <= TOL * (1 + SLACK), res.max()
+    # the planner's own fine-grid figures agree with the independent ones
+    assert np.allclose(res[::2], crane_range.residuals, rtol=1e-4, atol=1e-9)
+    assert crane_range.worst == pytest.approx(res[::2].max(), rel=1e-4)
+
+
+def test_the_tolerance_is_active_and_no_cheaper_move_meets_it(crane_range):
+    """Least effort: the worst residual is at the tolerance, not far below, and moving
+    towards the cheaper nominal plan (both rest-to-rest, the cart's chain is linear in
+    v, so every blend is a move of the same stroke) breaks the tolerance at once."""
+    plan = crane_range.plan
+    assert crane_range.worst >= 0.97 * TOL
+    nominal = Planner().plan(CRANE.plant(), CRANE.parameters, start=CRANE.start,
+                             goal=CRANE.goal, duration=CRANE.duration)
+    assert nominal.success and nominal.effort < plan.effort
+    lam = 0.05
+    blend = lambda t: (1 - lam) * plan.reference(t) + lam * nominal.reference(t)
+    tt = np.linspace(0.0, plan.duration, 20001)
+    effort = 0.5 * trapezoid(blend(tt) ** 2, tt)
+    assert effort < plan.effort
+    breaks = np.union1d(plan.v_poly.x, nominal.v_poly.x)
+    res = independent_residuals(blend, plan.duration, breaks, GRID[::4])
+    assert res.max() > TOL * (1 + SLACK), res.max()
+
+
+def test_the_first_order_robust_plan_misses_the_range_the_range_plan_meets():
+    """At L1 +-20 % the first-order robust plan leaves 1.7 mm; the range plan for 1.8 mm
+    meets it (the comparison of the README, in a form quick enough for every run)."""
+    robust = Planner().plan(CRANE.plant(), CRANE.parameters, start=CRANE.start,
+                            goal=CRANE.goal, duration=CRANE.duration, robust=("L1",))
+    ends = independent_residuals(robust.reference, robust.duration, robust.v_poly.x,
+                                 np.array([0.8, 1.2]))
+    assert ends.max() > 1.7e-3
+
+
+def test_an_impossible_tolerance_is_refused():
+    """1 mm over L1 +-20 % in 3 s needs a peak reference above 0.3 m/s^2; with |v| <=
+    0.14 (the rigid move alone needs 0.133) it cannot be met, and the plan says so."""
+    out = plan_range(tol=1e-3, rel=0.2, u_max=0.14)
+    assert not out.success and out.plan is None
+    assert "cannot be met in 3 s with |v| <= 0.14" in out.message
+    assert "infeasible" in out.message
+
+
+@pytest.mark.slow
+def test_a_tighter_tolerance_costs_more_effort(crane_range):
+    tight = plan_range(tol=0.75 * TOL)
+    assert tight.success, tight.message
+    assert tight.effort > crane_range.effort * 1.001
+    assert 0.97 * 0.75 * TOL <= tight.worst <= 0.75 * TOL
+
+
+def test_the_range_plan_is_a_plan(crane_range, tmp_path):
+    """Sampled into points, it is a rest-to-rest move to the goal; the service's
+    predictions are re-simulated from those points."""
+    plant = CRANE.plant()
+    s = sample_plan(plant, crane_range.plan, 0.01)
+    assert s.positions[-1] == pytest.approx(CRANE.goal, abs=1e-7)
+    assert abs(s.velocities[-1]) < 1e-7
+    assert crane_range.plan.robust == ("L1",)
+    summary = crane_range.summary()
+    assert summary["worst_residual"] <= TOL and summary["grid_points"] == 41
+    assert len(summary["samples"]) >= 5 and summary["effort"] == crane_range.effort
+
+
+# ---------------------------------------------------------------- the command line
+def test_cli_range_plan_json_and_profile(tmp_path, capsys):
+    out_csv = tmp_path / "range.csv"
+    code = main(["plan", "crane", "--robust-range", f"L1={REL}", "--residual-tol",
+                 str(TOL), "--json", "--out", str(out_csv)])
+    out = json.loads(capsys.readouterr().out)
+    assert code == 0 and out["success"], out["message"]
+    rg = out["range"]
+    assert rg["parameters"] == ["L1"] and rg["half_widths"] == [REL]
+    assert rg["worst_residual"] <= TOL and rg["grid_points"] == 41
+    assert rg["effort"] == out["effort"] and len(rg["samples"]) >= 5
+    assert out["robust"] == ["L1"] and out["residual_sway"] <= TOL * (1 + SLACK)
+    rows = np.loadtxt(out_csv, delimiter=",", skiprows=1)
+    assert rows[-1, 4] == pytest.approx(CRANE.goal, abs=1e-7)
+
+
+@pytest.mark.parametrize("argv, named", [
+    (["--robust-range", "L1"], "--robust-range"),
+    (["--robust-range", "L1=x", "--residual-tol", "0.001"], "--robust-range"),
+    (["--robust-range", "L1=0.2"], "--residual-tol"),
+    (["--residual-tol", "0.001"], "--residual-tol"),
+    (["--robust-range", "L1=0.2", "--residual-tol", "0"], "--residual-tol"),
+    (["--robust-range", "L1=1.2", "--residual-tol", "0.001"], "--robust-range"),
+    (["--robust-range", "L9=0.2", "--residual-tol", "0.001"], "L9"),
+    (["--robust-range", "L1=0.2", "--residual-tol", "0.001", "--shortest", "--u-max",
+      "0.5"], "--shortest"),
+    (["--robust-range", "L1=0.2", "--residual-tol", "0.001", "--smooth"], "--smooth"),
+])
+def test_cli_bad_range_input_exits_2_naming_the_field(argv, named, capsys):
+    assert main(["plan", "crane", *argv]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith(f"robust-traj: error: {named}"), err
+
+
+def test_cli_range_plan_of_the_joint_is_refused(capsys):
+    assert main(["plan", "joint", "--robust-range", "k=0.2", "--residual-tol",
+                 "0.001"]) == 2
+    assert "acceleration-driven" in capsys.readouterr().err
+
+
+# ---------------------------------------------------------------- the service body
+def test_service_range_plan_predicts_at_the_range_ends():
+    out = plan_motion(Planner(), MotionRequest("crane", range_parameters=["L1"],
+                                               range_half_widths=[REL],
+                                               residual_tolerance=TOL),
+                      {"crane": CRANE})
+    assert out.success, out.message
+    assert set(out.perturbed) == {"L1*0.9", "L1*1.1"}
+    # re-simulated from the sampled points as the plant executes them
+    assert out.predicted_worst_residual <= TOL * (1 + SLACK)
+    assert out.range_worst_residual <= TOL and "range (L1 +-10 %)" in out.message
+    back = out.resolved.as_request()
+    assert back.range_parameters == ["L1"] and back.range_half_widths == [REL]
+    assert back.residual_tolerance == TOL
+
+
+@pytest.mark.parametrize("fields, named", [
+    (dict(range_parameters=["L1"], range_half_widths=[0.2]), "residual_tolerance"),
+    (dict(residual_tolerance=1e-3), "residual_tolerance"),
+    (dict(range_half_widths=[0.2]), "range_half_widths"),
+    (dict(range_parameters=["L1"], range_half_widths=[0.2, 0.1], residual_tolerance=1e-3),
+     "range_half_widths"),
+    (dict(range_parameters=["L1", "L1"], range_half_widths=[0.2, 0.1],
+          residual_tolerance=1e-3), "range_parameters"),
+    (dict(range_parameters=["L9"], range_half_widths=[0.2], residual_tolerance=1e-3),
+     "range_parameters"),
+    (dict(range_parameters=["L1"], range_half_widths=[1.0], residual_tolerance=1e-3),
+     "range_half_widths"),
+    (dict(range_parameters=["L1"], range_half_widths=[float("nan")],
+          residual_tolerance=1e-3), "range_half_widths[L1]"),
+    (dict(range_parameters=["L1"], range_half_widths=[0.2], residual_tolerance=-1.0),
+     "residual_tolerance"),
+    (dict(range_parameters=["L1"], range_half_widths=[0.2], residual_tolerance=1e-3,
+          method="zvd"), "method"),
+    (dict(range_parameters=["L1"], range_half_widths=[0.2], residual_tolerance=1e-3,
+          uncertain_parameters=["L1"]), "uncertain_parameters"),
+    (dict(plant="joint", range_parameters=["k"], range_half_widths=[0.2],
+          residual_tolerance=1e-3), "range_parameters"),
+])
+def test_service_bad_range_request_names_the_field(fields, named):
+    fields = {"plant": "crane", **fields}
+    out = plan_motion(Planner(), MotionRequest(**fields),
+                      {"crane": CRANE, "joint": load_scenario("joint")})
+    assert not out.success and out.samples is None
+    assert out.message.startswith(f"bad request: {named}:"), out.message
+
+
+def test_range_fields_round_trip_through_the_messages():
+    pytest.importorskip("robust_traj_interfaces")
+    from robust_traj_interfaces.msg import MotionRequest as MotionRequestMsg
+    from robust_traj_interfaces.srv import PlanMotion
+    from robust_traj.ros.convert import fill_request_msg, request_from_msg
+
+    req = MotionRequest("crane", range_parameters=["L1", "L2"],
+                        range_half_widths=[0.2, 0.1], residual_tolerance=1e-3)
+    for msg in (MotionRequestMsg(), PlanMotion.Request()):
+        assert request_from_msg(fill_request_msg(msg, req)) == req
