@@ -1,0 +1,50 @@
+"""A range plan through the real planner node, executed by the real plant node (the
+session's ros_system: the simulated crane's L1 is 0.47 x 1.2 = 0.564 m)."""
+import math
+
+import pytest
+
+from ros_support import call, spin_until
+
+from robust_traj.ros.convert import samples_from_msg
+
+TOL, REL = 2e-3, 0.1
+PLANT_L1 = 0.47 * 1.2  # config/plant.yaml
+
+
+def test_range_plan_through_the_nodes_meets_the_tolerance_on_the_plant(ros_system):
+    """Planned on a model whose L1 is the plant's / 1.1, so the plant sits at the top of
+    the range L1 +-10 %: the residual the plant node measures is within the tolerance
+    and matches the prediction at that end."""
+    planned_L1 = PLANT_L1 / (1 + REL)
+    res = call(ros_system.node, ros_system.client, ros_system.request(
+        plant="crane", parameter_names=["L1"], parameter_values=[planned_L1],
+        range_parameters=["L1"], range_half_widths=[REL], residual_tolerance=TOL))
+    assert res.success, res.message
+    assert "range (L1 +-10 %)" in res.message
+    assert 0.97 * TOL <= res.range_worst_residual_sway <= TOL
+    assert list(res.perturbation_labels) == ["L1*0.9", "L1*1.1"]
+    assert max(res.perturbed_residual_sway) <= TOL * (1 + 1e-3)
+    assert res.predicted_residual_sway <= TOL * (1 + 1e-3)
+    s = samples_from_msg(res.trajectory)
+    assert s.positions[-1] == pytest.approx(0.3, abs=1e-6) and abs(s.velocities[-1]) < 1e-6
+
+    before = len(ros_system.summaries)
+    ros_system.reset_plant()
+    ros_system.trajectory_pub.publish(res.trajectory)
+    summary = spin_until(ros_system.node, lambda: next(
+        (m for m in ros_system.summaries[before:] if m.plan_id == res.plan_id), None), 60)
+    assert summary is not None, ros_system.plant.output()
+    assert summary.status == "done", summary.message
+    params = dict(zip(summary.parameter_names, summary.parameter_values))
+    assert params["L1"] == pytest.approx(PLANT_L1)
+    assert summary.residual_peak_sway <= TOL * (1 + 1e-3)
+    at_end = res.perturbed_residual_sway[list(res.perturbation_labels).index("L1*1.1")]
+    assert summary.residual_peak_sway == pytest.approx(at_end, rel=1e-3)
+
+    bad = call(ros_system.node, ros_system.client, ros_system.request(
+        plant="crane", range_parameters=["L1"], range_half_widths=[0.2]))
+    assert not bad.success and bad.message.startswith("bad request: residual_tolerance")
+    other = call(ros_system.node, ros_system.client,
+                 ros_system.request(plant="crane", uncertain_parameters=["L1"]))
+    assert other.success and math.isnan(other.range_worst_residual_sway)
