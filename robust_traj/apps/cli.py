@@ -7,6 +7,8 @@
                      [--u-max U] [--start X0] [--goal X1] [--set NAME=VALUE ...] [--json]
                      [--out FILE.csv]
     robust-traj compare crane|beam|joint [--out DIR] [--json] [--points N] [--shortest U]
+    robust-traj compare crane|beam --range NAME=REL [...] --residual-tol TOL [--points N]
+                     [--out DIR] [--json]
     robust-traj sweep crane|beam|joint [--profile LABEL] (--grid NAME=LO:HI:N ... |
                      --monte-carlo N [--spread NAME=REL ...]) [--out DIR] [--workers N]
     robust-traj analyze-bag BAG [--json] [--plot FILE.png] [--topics TOPIC ...] [--settle X]
@@ -192,6 +194,9 @@ def _print_summary(out):
 
 
 def cmd_compare(args) -> int:
+    if args.range or args.residual_tol is not None:
+        from .range_command import compare_range
+        return compare_range(args)
     if args.out:
         require("matplotlib", "compare --out (its figures)")
     from ..studies.compare import Comparison
@@ -294,6 +299,11 @@ def build_parser() -> argparse.ArgumentParser:
     c.add_argument("--points", type=int, help="points of the sensitivity curves")
     c.add_argument("--shortest", type=float, metavar="U", help="also the shortest robust "
                    "move and the shortest ZV, ZVD and EI shaped poly5 moves under |v| <= U")
+    c.add_argument("--range", action="append", metavar="NAME=REL", help="instead: the "
+                   "range plan beside the first-order robust plan, EI and ZVD over NAME x "
+                   "(1 +- REL) (crane, beam; with --residual-tol)")
+    c.add_argument("--residual-tol", type=float, metavar="TOL", help="the range plan's "
+                   "residual tolerance (sway's unit)")
     c.set_defaults(func=cmd_compare)
 
     w = sub.add_parser("sweep", help="sensitivity curves / Monte Carlo of one profile")

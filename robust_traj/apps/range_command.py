@@ -52,3 +52,39 @@ def range_plan(sc, plant, params, args, kw):
         if flag.startswith("robust_range"):
             flag = "--robust-range"
         raise InputError(flag, exc.message) from None
+
+
+def compare_range(args) -> int:
+    """``compare CASE --range NAME=REL ... --residual-tol TOL [--points N] [--out DIR]
+    [--json]``: the range plan beside the first-order robust plan and the EI and ZVD
+    shapers (``studies.over_range``), instead of the papers' comparison."""
+    import json
+
+    from ..errors import require
+    from ..studies.over_range import range_comparison, range_markdown, write_range_outputs
+
+    if not args.range:
+        raise InputError("--residual-tol", "goes with --range NAME=REL")
+    ranges = parse_range(args.range, "--range")
+    if args.residual_tol is None:
+        raise InputError("--residual-tol", "--range needs the residual tolerance "
+                         "(--residual-tol TOL, in the sway's unit)")
+    if args.shortest is not None:
+        raise InputError("--shortest", "compare --range and --shortest are separate runs")
+    if args.out:
+        require("matplotlib", "compare --out (its figures)")
+    try:
+        result = range_comparison(args.case, ranges, args.residual_tol,
+                                  points=args.points or 41)
+    except InputError as exc:
+        flag = {"residual_tolerance": "--residual-tol"}.get(exc.field, exc.field)
+        raise InputError("--range" if flag.startswith("robust_range") else flag,
+                         exc.message) from None
+    files = write_range_outputs(result, args.out) if args.out else []
+    if args.json:
+        print(json.dumps(result, indent=2))
+    else:
+        print(range_markdown(result))
+        if files:
+            print(f"wrote {', '.join(files)}")
+    return 0
