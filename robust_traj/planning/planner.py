@@ -100,7 +100,7 @@ class Planner:
              robust=(), beta=0.0, gamma=500.0, u_max=None, smooth=False, smooth_time=None,
              cost_form="squared", sway=None, nu=1e-9, tol=1e-6, max_nodes=20000,
              max_iter=30, max_refinements=12, time_limit=60.0, warm_start=None,
-             n_mid=None) -> PlanResult:
+             n_mid=None, bound_check=True, continuation=True) -> PlanResult:
         """Plan the move ``start -> goal`` of the actuated coordinate in ``duration`` s.
 
         Minimises ``int_0^tf 1/2 v^2 + beta exp(gamma s^2) dt`` (``s`` the sway; the
@@ -153,6 +153,14 @@ class Planner:
             A plan of the same problem structure to start from.
         n_mid : int, optional
             Nodes of the initial graded mesh between its end layers.
+        bound_check : bool
+            With ``u_max``: refuse a bound below the estimate and try the unbounded plan
+            first (see ``u_max``).  False solves the bounded problem at once, for a
+            caller that has made both checks (``shortest``); ``options["u_max_needed"]``
+            is then None.
+        continuation : bool
+            When the direct solve fails (beta > 0 or a bound), try again by continuation
+            in beta and nu from the default guess.  False reports the failure at once.
 
         Returns
         -------
@@ -199,10 +207,16 @@ class Planner:
         job = dict(plant=plant, pvals=pvals, ends=ends, start=start, goal=goal, tf=tf,
                    beta=beta, gamma=gamma, nu=nu, eps=eps, smooth=smooth,
                    cost_form=cost_form, sway=sway, n_mid=n_mid, warm_start=warm_start,
-                   kw=kw, options=options, t_start=t_start)
+                   kw=kw, options=options, t_start=t_start,
+                   continuation=bool(continuation))
         if u_max is None:
             return self._solve(job, None)
         u_max = _finite("u_max", u_max, positive=True)
+        if not bound_check:
+            options.update(u_max=u_max, u_max_needed=None)
+            result = self._solve(job, u_max)
+            result.options.update(bound_active=True)
+            return result
         need = self.bound_needed(plant, ends, start, goal, tf, pvals)
         options.update(u_max=u_max, u_max_needed=need)
         if u_max < need:
@@ -288,7 +302,7 @@ class Planner:
         steps = []
         sol = prob.solver.solve(s, Y, P, bc, **kw)
         steps.append(("direct", sol.success, sol.message))
-        if not sol.success and (beta > 0 or bounded):
+        if not sol.success and (beta > 0 or bounded) and job["continuation"]:
             sol = self._continuation(prob, plant, pvals, start, goal, tf, smooth, n_mid,
                                      P, bc, beta, nu, bounded, kw, steps)
         solve_time = time.perf_counter() - job["t_start"]

@@ -10,9 +10,10 @@ to C (``codegen``) and maps them over any mesh; then, from a mesh and a guess:
             stop if max e_i <= tol; else split the intervals above tol (``mesh.refine``)
             and interpolate the solution onto the new mesh,
 
-within ``max_refinements`` refinements, ``max_nodes`` nodes and a deadline.  The rate
-scale of the error estimate is 1 + max_t |F_j| per component (so that a stiff lag state
-in quasi-equilibrium does not dominate).  For MIRK6 the estimate is multiplied by
+within ``max_refinements`` refinements, ``max_nodes`` nodes and a deadline; intervals
+shorter than ``H_MIN`` count as resolved.  The rate scale of the error estimate is
+1 + max_t |F_j| per component (so that a stiff lag state in quasi-equilibrium does not
+dominate).  For MIRK6 the estimate is multiplied by
 ``MIRK6_ERROR_FACTOR`` = 10, calibrated so that a given tol yields about the accuracy
 Hermite-Simpson reaches at that tol.  A solve that succeeds keeps its last factorisation
 (per thread and linear solver, up to KEEP_BYTES): a later solve starting on the same mesh,
@@ -36,6 +37,16 @@ from .newton import (DEFAULT_LINEAR_SOLVER, LINEAR_SOLVERS, linear_solver, newto
 
 MIRK6_ERROR_FACTOR = 10.0  # see CollocationSolver.__init__
 KEEP_BYTES = 32 << 20  # larger factors are not kept for later solves (memory)
+# points per evaluation of a mapped function (``CollocationSolver._call``): larger point
+# sets are evaluated in blocks of CHUNK, the rest padded to a power of two >= MIN_CHUNK
+CHUNK, MIN_CHUNK = 256, 16
+# Intervals shorter than H_MIN (normalised time) are left out of the error test and
+# never split.  A bounded plan near the shortest duration its bound allows has large
+# costates, and its smooth saturation (nu = 1e-9) turns corners within 1e-10 of the move
+# (near the end's lag layer): refining towards them drove the estimate up, not down, and
+# the mesh past 20000 nodes (bench/README.md, the shortest move).  An unresolved corner
+# that short moves the states by about H_MIN times the rate: far below any tol.
+H_MIN = 1e-8
 
 
 @dataclass
@@ -103,16 +114,17 @@ class CollocationSolver:
 
     # ------------------------------------------------------------------ evaluation
     def _mapped(self, kind: str, n: int):
-        """(buffer, eval) of ``kind`` mapped over n points; per thread (buffers hold
-        pointers to the caller's arrays, so threads must not share them)."""
+        """(function, buffer, eval) of ``kind`` mapped over n points; per thread (buffers
+        hold pointers to the caller's arrays, so threads must not share them).  Only the
+        sizes of ``_chunks`` are mapped: creating a map takes time linear in its size
+        (about 60 ms for 1000 collocation intervals), which a new size per mesh
+        refinement used to pay."""
         maps = getattr(self._local, "maps", None)
         if maps is None:
             maps = self._local.maps = {}
         key = (kind, n)
         entry = maps.get(key)
         if entry is None:
-            if len(maps) > 64:
-                maps.clear()
             base = self._base[kind]
             # P (and the error scale) are the same for every point: not mapped
             first_shared = self._first_shared.get(kind, 1)
@@ -121,17 +133,52 @@ class CollocationSolver:
             entry = maps[key] = (fun, *fun.buffer())
         return entry
 
+    @staticmethod
+    def _chunks(n: int):
+        """(first point, points, map size) covering n points: blocks of CHUNK points, the
+        rest on the next power of two (at least MIN_CHUNK), padded."""
+        out = []
+        first = 0
+        while n - first >= CHUNK:
+            out.append((first, CHUNK, CHUNK))
+            first += CHUNK
+        rest = n - first
+        if rest:
+            out.append((first, rest, max(MIN_CHUNK, 1 << (rest - 1).bit_length())))
+        return out
+
     def _call(self, kind, n, args, out_shapes):
         """Evaluate with numpy arrays in place: CasADi's column-major m x n matrices are
-        C-ordered (n, m) arrays here."""
-        _, buf, run = self._mapped(kind, n)
+        C-ordered (n, m) arrays here, each point's values contiguous, so that a block of
+        points is a slice of rows.  The first ``_first_shared`` inputs (and every output)
+        are per point; the rest are shared."""
         args = [np.ascontiguousarray(a, dtype=float) for a in args]
         outs = [np.empty(shape) for shape in out_shapes]
-        for k, a in enumerate(args):
-            buf.set_arg(k, memoryview(a))
-        for k, o in enumerate(outs):
-            buf.set_res(k, memoryview(o))
-        run()
+        n_mapped = self._first_shared.get(kind, 1)
+        for first, size, width in self._chunks(n):
+            _, buf, run = self._mapped(kind, width)
+            if size == width:
+                ins = [a[first:first + size] if k < n_mapped else a
+                       for k, a in enumerate(args)]
+                res = [o[first:first + size] for o in outs]
+            else:  # padded with the last point
+                ins = []
+                for k, a in enumerate(args):
+                    if k < n_mapped:
+                        block = np.empty((width,) + a.shape[1:])
+                        block[:size] = a[first:]
+                        block[size:] = a[-1]
+                        a = block
+                    ins.append(a)
+                res = [np.empty((width,) + o.shape[1:]) for o in outs]
+            for k, a in enumerate(ins):
+                buf.set_arg(k, memoryview(a))
+            for k, o in enumerate(res):
+                buf.set_res(k, memoryview(o))
+            run()
+            if size != width:
+                for o, r in zip(outs, res):
+                    o[first:] = r[:size]
         return outs
 
     def rhs_at(self, Y: np.ndarray, P: np.ndarray) -> np.ndarray:
@@ -270,6 +317,9 @@ class CollocationSolver:
                                    refinements=ref, history=history, jacobians=total_jac)
             F, G = self.derivatives(Y, P)
             err = self.errors(s, Y, P, F, G)
+            # an interval shorter than H_MIN is not split again: there the estimate
+            # measures a corner no mesh resolves (see H_MIN), not the solution's error
+            err = np.where(np.diff(s) < H_MIN, 0.0, err)
             emax = float(np.max(err))
             history.append((len(s), its, emax))
             if emax <= tol:
