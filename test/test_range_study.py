@@ -39,3 +39,26 @@ def test_compare_range_crane_tables_and_figure(tmp_path, capsys):
 def test_compare_range_bad_input_exits_2(argv, named, capsys):
     assert main(["compare", *argv]) == 2
     assert capsys.readouterr().err.startswith(f"robust-traj: error: {named}")
+
+
+@pytest.mark.slow
+def test_sweep_range_plan_beyond_its_range(tmp_path, capsys):
+    """sweep --range: the range plan (L1 +-10 %, 2 mm) through a grid of L1 on the
+    evaluation plant: within the range at most the tolerance, well beyond it more."""
+    assert main(["sweep", "crane", "--range", "L1=0.1", "--residual-tol", "0.002",
+                 "--grid", "L1=0.329:0.517:3", "--workers",
+                 "1", "--quiet", "--out", str(tmp_path)]) == 0
+    out = capsys.readouterr().out
+    assert "range plan (L1 +-10 %, 0.002 m)" in out and "'physical'" in out
+    import numpy as np
+    rows = np.loadtxt(tmp_path / "sweep_crane_grid.csv", delimiter=",", skiprows=1)
+    L1, residual = rows[:, 0], rows[:, 3]
+    inside = (L1 >= 0.423 - 1e-9) & (L1 <= 0.517 + 1e-9)
+    assert np.all(residual[inside] <= 0.002 * 1.001)
+    assert np.all(residual[~inside] > 0.002)
+
+
+def test_sweep_range_bad_input_exits_2(capsys):
+    assert main(["sweep", "crane", "--residual-tol", "0.001", "--grid",
+                 "L1=0.4:0.5:3"]) == 2
+    assert capsys.readouterr().err.startswith("robust-traj: error: --residual-tol")

@@ -9,8 +9,9 @@
     robust-traj compare crane|beam|joint [--out DIR] [--json] [--points N] [--shortest U]
     robust-traj compare crane|beam --range NAME=REL [...] --residual-tol TOL [--points N]
                      [--out DIR] [--json]
-    robust-traj sweep crane|beam|joint [--profile LABEL] (--grid NAME=LO:HI:N ... |
-                     --monte-carlo N [--spread NAME=REL ...]) [--out DIR] [--workers N]
+    robust-traj sweep crane|beam|joint [--profile LABEL | --range NAME=REL ... --residual-tol TOL]
+                     (--grid NAME=LO:HI:N ... | --monte-carlo N [--spread NAME=REL ...])
+                     [--out DIR] [--workers N]
     robust-traj analyze-bag BAG [--json] [--plot FILE.png] [--topics TOPIC ...] [--settle X]
                      [--window W]
 
@@ -238,10 +239,11 @@ def cmd_sweep(args) -> int:
     if args.out:
         require("matplotlib", "sweep --out (its figure)")
     from ..studies.sweeps import run_sweep, write_outputs
+    from .range_command import sweep_range
     res = run_sweep(args.case, args.profile, grid=args.grid or (),
                     montecarlo=args.monte_carlo or 0, spread=args.spread or (),
                     sway=args.sway, seed=args.seed, workers=args.workers, dt=args.dt,
-                    progress=not args.quiet)
+                    progress=not args.quiet, ranged=sweep_range(args))
     files = write_outputs(res, args.out) if args.out else []
     scale, unit = (1e3, "mm") if res.unit == "m" else (1.0, res.unit)
     for key in ("transient_peak", "residual_peak"):
@@ -321,6 +323,10 @@ def build_parser() -> argparse.ArgumentParser:
     w.add_argument("--dt", type=float, default=1e-3, help="output sample period, s")
     w.add_argument("--out", metavar="DIR", help="write CSV and PNG")
     w.add_argument("--quiet", action="store_true", help="no progress bar")
+    w.add_argument("--range", action="append", metavar="NAME=REL", help="sweep the range "
+                   "plan of NAME x (1 +- REL) instead of a profile (with --residual-tol)")
+    w.add_argument("--residual-tol", type=float, metavar="TOL", help="the range plan's "
+                   "residual tolerance (sway's unit)")
     w.set_defaults(func=cmd_sweep)
     add_analyze_bag_parser(sub)
     return ap

@@ -88,3 +88,17 @@ def compare_range(args) -> int:
         if files:
             print(f"wrote {', '.join(files)}")
     return 0
+
+
+def sweep_range(args):
+    """``(ranges, tolerance)`` of ``sweep --range NAME=REL ... --residual-tol TOL``, None
+    without ``--range``."""
+    if not args.range and args.residual_tol is None:
+        return None
+    if not args.range:
+        raise InputError("--residual-tol", "goes with --range NAME=REL")
+    ranges = parse_range(args.range, "--range")
+    if args.residual_tol is None:
+        raise InputError("--residual-tol", "--range needs the residual tolerance "
+                         "(--residual-tol TOL, in the sway's unit)")
+    return ranges, args.residual_tol

@@ -2,6 +2,7 @@
 plants, in batches (``simulate_batch``) spread over processes (``spawn`` context).
 
 * grid: every combination of ``NAME=LO:HI:N`` (N values from LO to HI, absolute);
+  ``ranged``: the profile is the range plan (``sweep --range NAME=REL --residual-tol``);
 * Monte Carlo: N samples, each parameter uniform in nominal x (1 +- REL), independently
   (``NAME=REL``; by default every parameter but the lag ``tau`` and gravity ``g`` at
   +-10 %), seeded.
@@ -152,14 +153,23 @@ class Progress:
 
 
 def run_sweep(scenario, profile=None, grid=(), montecarlo=0, spread=(), sway=None, seed=0,
-              workers=None, chunk=None, dt=1e-3, rtol=1e-10, progress=True) -> SweepResult:
-    """Run a sweep of one profile of ``scenario`` (a comparison case: crane, beam, joint)."""
+              workers=None, chunk=None, dt=1e-3, rtol=1e-10, progress=True,
+              ranged=None) -> SweepResult:
+    """Run a sweep of one profile of ``scenario`` (a comparison case: crane, beam, joint);
+    ``ranged = (ranges, tolerance)``: the range plan (``simulation.over_range``) planned on
+    the scenario's planning model instead (its cost sway by default)."""
     from .compare import Comparison
     t0 = time.perf_counter()
     cmp = Comparison(scenario, points=2)
     plant = cmp.eval_plant
-    profiles = {label: ref for label, ref, _, _ in _select(cmp, profile)}
-    label, ref = next(iter(profiles.items()))
+    if ranged is not None:
+        if profile:
+            raise InputError("--profile", "--range sweeps the range plan: leave out --profile")
+        label, ref = _range_profile(cmp, *ranged)
+        sway = sway or plant.cost_sway
+    else:
+        profiles = {label: ref for label, ref, _, _ in _select(cmp, profile)}
+        label, ref = next(iter(profiles.items()))
     sway = sway or (plant.cost_sway if scenario != "crane" else "paper")
     if sway not in plant.sways:
         raise InputError("--sway", f"unknown sway {sway!r}; known: {', '.join(plant.sways)}")
@@ -214,6 +224,22 @@ def run_sweep(scenario, profile=None, grid=(), montecarlo=0, spread=(), sway=Non
                        [plant.parameter(k).unit for k in names], samples,
                        {f: values[:, j] for j, f in enumerate(FIELDS)},
                        time.perf_counter() - t0, workers)
+
+
+def _range_profile(cmp, ranges, tolerance):
+    """(label, reference) of the range plan of ``ranges`` within ``tolerance``."""
+    from ..planning.reference import PlanReference
+    from ..simulation.over_range import plan_over_range
+    sc = cmp.sc
+    out = plan_over_range(cmp.plant, sc.parameters, ranges, tolerance, start=sc.start,
+                          goal=sc.goal, duration=sc.duration_for(tuple(ranges)),
+                          window=sc.residual_window)
+    if not out.success:
+        raise InputError("--residual-tol", out.message)
+    unit = out.unit
+    label = ("range plan (" + ", ".join(f"{n} +-{100 * r:g} %" for n, r in ranges.items())
+             + f", {tolerance:g} {unit})")
+    return label, PlanReference(out.plan, label)
 
 
 def _select(cmp, profile):
