@@ -9,7 +9,7 @@ The exchange loop around ``planning.over_range.solve_ensemble``:
    the planning model included (the linearised free oscillation over the residual
    window, from the sample's nonlinear terminal state; the actuated coordinate ends at
    rest at the goal): the planning model is a point of the range like any other, so its
-   residual is not zero but at most ``tol`` (forcing it to zero costs 38 times the
+   residual is not zero but at most ``tol`` (forcing it to zero costs 37 times the
    effort on the crane, L1 +-20 %, 1 mm);
 3. re-simulate the plan through the nonlinear model (``verify.sway_peaks``: compiled
    DOP853 on the 0.25 ms grid, the residual peak of ``measures.sway`` over the
