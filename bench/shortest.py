@@ -7,10 +7,13 @@ In one process, so that the figures are ratios on the same (shared) machine:
 1. the problem structures (unbounded and bounded, robust to L1) built and compiled
    beforehand, untimed (a cold cache compiles them once);
 2. ``single``: one bounded robust plan, cold (default guess), at 1.1 times the estimated
-   shortest duration, where the bound binds (median of REPEATS);
+   shortest duration, where the bound binds (``Planner.plan`` as a user calls it: the
+   bound estimate, the unbounded plan, the bounded one; median of REPEATS);
 3. ``search``: ``shortest_plan`` to 1 ms (REPEATS runs on a fresh Planner each, problems
    kept: nothing warm from the runs before but the compiled code), median wall time, its
-   plans and estimates counted and the duration found;
+   plans and estimates counted and the duration found, the time split into the
+   estimates, the trial plans and the plans at the caller's tolerance; the single plans
+   and the searches interleaved;
 4. the ratio search / single.
 
 Run from the repository root:  .venv/bin/python bench/shortest.py [--u-max U] [--json]
@@ -28,7 +31,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent.parent))  # run from a fr
 
 from robust_traj.models.scenarios import load_scenario  # noqa: E402
 from robust_traj.planning.planner import Planner  # noqa: E402
-from robust_traj.planning.shortest import shortest_plan  # noqa: E402
+from robust_traj.planning.shortest import TRIAL_TOL, shortest_plan  # noqa: E402
 
 REPEATS = 3
 
@@ -56,20 +59,27 @@ def main(argv=None) -> int:
         planner._problems = base._problems  # compiled problems, no warm plans
         return planner
 
-    searches = []
-    for _ in range(args.repeats):
+    def search_once():
         planner = fresh()
         t0 = time.perf_counter()
         found = shortest_plan(planner, plant, params, u_max=args.u_max, **move)
-        searches.append((time.perf_counter() - t0, found))
-    T_single = round(1.1 * searches[0][1].estimate, 3)
-    singles = []
-    for _ in range(args.repeats):
+        return time.perf_counter() - t0, found
+
+    def single_once():
         planner = fresh()
         t0 = time.perf_counter()
         plan = planner.plan(plant, params, duration=T_single, u_max=args.u_max, **move)
-        singles.append(time.perf_counter() - t0)
         assert plan.success and plan.options.get("bound_active"), plan.message
+        return time.perf_counter() - t0
+
+    # interleaved, so that a change of the machine's load hits both alike
+    searches = [search_once()]
+    T_single = round(1.1 * searches[0][1].estimate, 3)
+    singles = []
+    for k in range(args.repeats):
+        singles.append(single_once())
+        if k:
+            searches.append(search_once())
     single = statistics.median(singles)
     search = statistics.median(s for s, _ in searches)
     found = searches[0][1]
@@ -81,6 +91,13 @@ def main(argv=None) -> int:
                estimates=[f.estimates for _, f in searches],
                failed_plans_s=[round(sum(t[4] for t in f.trials if not t[1]), 3)
                                for _, f in searches],
+               estimate_time_s=[round(f.estimate_time_s, 3) for _, f in searches],
+               trial_plans_s=[round(sum(t[4] for t in f.trials if t[5] > 1e-6), 3)
+                              for _, f in searches],
+               full_tol_plans_s=[round(sum(t[4] for t in f.trials if t[5] <= 1e-6), 3)
+                                 for _, f in searches],
+               trials=[[(t[0], t[1], round(t[4], 3), t[5]) for t in f.trials]
+                       for _, f in searches],
                ratio_search_to_single=search / single)
     if args.json:
         print(json.dumps(out, indent=2))
@@ -93,6 +110,13 @@ def main(argv=None) -> int:
           f"{out['durations_found_s']} s, estimate {found.estimate:g} s; plans "
           f"{out['evaluations']}, estimates {out['estimates']}; time in failed plans "
           f"{out['failed_plans_s']} s")
+    print(f"  of which: estimates {out['estimate_time_s']} s, trial plans (tol "
+          f"{TRIAL_TOL:g}) {out['trial_plans_s']} s, plans at tol 1e-6 "
+          f"{out['full_tol_plans_s']} s")
+    for k, trials in enumerate(out["trials"]):
+        print(f"  search {k + 1}: " + ", ".join(
+            f"{T:g}{'' if ok else ' refused'}{' (1e-6)' if tol <= 1e-6 else ''} {w:.2f}s"
+            for T, ok, w, tol in trials))
     print(f"ratio_search_to_single: {out['ratio_search_to_single']:.1f}")
     return 0
 

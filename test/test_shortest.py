@@ -30,8 +30,17 @@ def _check_shortest(planner, plant, robust):
     assert found.estimate <= T
     assert found.refused == pytest.approx(T - 1e-3)
     assert found.evaluations == len(found.trials)
-    shorter = [t for t in found.trials if t[0] < T]
-    assert shorter and not any(t[1] for t in shorter)
+    # the plan returned is one solved at the caller's tolerance (1e-6); every shorter
+    # duration tried was refused (the last plan at each: a trial plan that converged
+    # there and failed at 1e-6 counts as refused)
+    final = [t for t in found.trials if t[0] == T and t[1]]
+    assert final and final[-1][5] == 1e-6
+    last = {}
+    for t in found.trials:
+        last[t[0]] = t
+    assert not any(t[1] for d, t in last.items() if d < T)
+    # 1 ms shorter: refused by the estimate or by a plan that failed there
+    assert found.refused < found.estimate or not last[found.refused][1]
     # 1 % shorter is infeasible: the bound needed (a lower bound on the peak of any input
     # meeting the end conditions, linearised model) exceeds u_max, so plan() refuses it;
     # otherwise the planner must fail or exceed the bound there
@@ -54,12 +63,35 @@ def test_shortest_nominal_crane(planner):
     assert found.duration >= 2 * math.sqrt(GOAL / U_MAX)
 
 
-@pytest.mark.slow
 def test_shortest_robust_crane(planner):
     found = _check_shortest(planner, Crane(), ("L1",))
+    # the planner reaches the nearly bang-bang plans close to the estimate's floor
+    # (2.631 s against 2.630 s when written; the search before H_MIN stopped 1 % above)
+    assert found.duration <= found.estimate * 1.002
     nominal = shortest_plan(planner, Crane(), PARAMS, u_max=U_MAX, goal=GOAL)
     # robustness to L1 costs time
     assert found.duration > nominal.duration
+
+
+def test_estimate_search_brackets_the_root_on_the_grid():
+    """``_estimate``: consecutive grid points around the root of a falling function
+    shaped like log(bound needed / u_max), in a handful of evaluations."""
+    from robust_traj.planning.shortest import _estimate
+    for root, k, floor in ((2.6304, 10.0, 1.549), (1.9727, 4.5, 1.549), (0.8, 3.0, 0.1),
+                           (7.2345, 12.0, 1.0)):
+        calls = []
+
+        def f(T):
+            calls.append(T)
+            # convex in log T, steeper below the root, as the linear programme's bound
+            x = math.log(root / T)
+            return k * x + 2.0 * x * abs(x)
+
+        lo, hi = _estimate(f, floor, 1e-3)
+        assert hi == pytest.approx(lo + 1e-3) and f(lo) > 0 >= f(hi)
+        assert lo < root <= hi + 1e-12
+        assert all(abs(T * 1000 - round(T * 1000)) < 1e-6 for T in calls)
+        assert len(calls) <= 12, calls
 
 
 @pytest.mark.parametrize("robust", [(), ("L1",)])
@@ -138,7 +170,6 @@ def test_shortest_shaped_moves():
     assert found["ZV"] < found["ZVD"]
 
 
-@pytest.mark.slow
 def test_shortest_comparison_crane(planner):
     from robust_traj.studies.shortest import shortest_comparison, shortest_markdown
     result = shortest_comparison("crane", U_MAX, planner)

@@ -9,22 +9,30 @@ The search (``shortest_plan``):
    included) on the linearised model: the larger of the plant's rigid-body bound and the
    dual bound of a linear programme (``Linearised.min_peak``).  A move that can be made
    in T can be made in any longer time (wait at rest first: the sensitivities of a plant
-   at rest stay zero), so the bound needed falls as T grows and bisection on it gives
-   ``T_est``, the shortest T the estimate allows, to ``resolution``.  No plan shorter
-   than ``T_est - resolution`` exists on the linearised model.
-2. **Confirm.** Real bounded plans (``Planner.plan`` with ``u_max``): a duration is
-   feasible when the plan converges and its peak |v| is within the bound.  From 5 %
-   above ``T_est`` upwards in growing steps until one is feasible, then bisection
-   between the longest infeasible (at first ``T_est - resolution``) and the shortest
-   feasible duration to ``resolution``, every plan warm-started from the feasible plan
-   nearest to it.  A plan that fails (or runs out of its ``time_limit``) counts as
-   infeasible: the result is the shortest duration this planner reaches, which can lie
-   a little above the true shortest when the solver cannot reach a nearly bang-bang
-   input.
+   at rest stay zero), so the bound needed falls as T grows.  Its root ``T_est``, the
+   shortest T the estimate allows, is found to ``resolution`` by secant steps in
+   (log T, log bound) kept inside a bracket (each estimate is a linear programme, tens
+   of ms).  ``plan`` refuses every T below ``T_est``; no plan shorter exists on the
+   linearised model.
+2. **Approach.** Trial plans (``Planner.plan`` with ``u_max``, the estimate's check
+   already made, at the looser tolerance ``TRIAL_TOL`` and the work limits
+   ``TRIAL_LIMITS``): the first cold, 5 % above ``T_est`` (growing until one is
+   feasible); then each warm-started from the shortest feasible plan, a tenth of the
+   gap between the two above the longest refused duration (at first ``T_est -
+   resolution``) until a trial fails, halfway after that, down to ``resolution``
+   (``APPROACH``).  A trial is feasible
+   when it converges; one that fails (below the shortest duration the nonlinear plant
+   allows Newton's method stalls: the costates blow up) or runs out of ``time_limit``
+   refuses its duration.
+3. **Plan.** The plan at the shortest feasible trial duration, solved at the caller's
+   tolerance and limits, warm-started from the trial plan there, and feasible when it
+   converges with its peak |v| within the bound.  Should it fail, that duration is
+   refused too and step 2 continues above it with plans at the caller's tolerance.
 
 The found duration is feasible; the one ``resolution`` shorter was refused (by the
-planner or by the estimate).  A bound on the actuated velocity (the cart's speed) is not
-offered: the planner has no state constraints, only the bound on |v|.
+estimate, or by a plan warm-started from a feasible plan at most a few ms longer).  A
+bound on the actuated velocity (the cart's speed) is not offered: the planner has no
+state constraints, only the bound on |v|.
 """
 from __future__ import annotations
 
@@ -37,10 +45,19 @@ from ..errors import InputError, check_number
 # peak |v| allowed above u_max: the sampled quartic reference of a saturated plan
 PEAK_TOLERANCE = 1e-6
 # wall-clock limit of each plan of the search (s; ``time_limit`` among ``plan_kw``
-# overrides it): near the shortest duration the input is nearly bang-bang and a failing
-# solve would otherwise run to the planner's 60 s; a plan that runs out of time counts
-# as refused
+# overrides it): a plan that runs out of time counts as refused.  The trials' work
+# limits (TRIAL_LIMITS) end a failing trial well before it
 TRIAL_TIME_LIMIT = 3.0
+# tolerance of the trial plans (the caller's when that is looser): the found duration's
+# plan is solved again at the caller's tolerance
+TRIAL_TOL = 3e-2
+# work limits of a trial plan: Newton iterations per mesh, refinements, mesh nodes
+TRIAL_LIMITS = dict(max_iter=20, max_refinements=8, max_nodes=5000)
+# the next trial lies this fraction of the gap between the longest refused and the
+# shortest feasible duration above the refused one while no trial has failed (halfway
+# afterwards): the bound estimate is close, the crane's shortest duration 1 ms above it,
+# the joint's and the beam's on it (bench/README.md)
+APPROACH = 0.1
 
 
 @dataclass
@@ -49,8 +66,8 @@ class ShortestResult:
     duration up to ``t_max`` was feasible); ``refused`` the longest duration found
     infeasible (``duration - resolution`` after a full search); ``estimate`` the shortest
     duration the linear-programme bound allows; ``evaluations`` the real plans solved,
-    ``estimates`` the bound estimates; ``trials`` (duration, feasible, peak, message, wall time in s) of
-    every real plan in the order solved."""
+    ``estimates`` the bound estimates; ``trials`` (duration, feasible, peak, message,
+    wall time in s, tolerance) of every real plan in the order solved."""
     plan: object
     duration: float
     refused: float
@@ -61,6 +78,7 @@ class ShortestResult:
     estimates: int = 0
     time_s: float = 0.0
     trials: list = field(default_factory=list)
+    estimate_time_s: float = 0.0
 
     @property
     def success(self) -> bool:
@@ -72,8 +90,10 @@ class ShortestResult:
                     estimate_s=self.estimate, u_max=self.u_max,
                     resolution_s=self.resolution, evaluations=self.evaluations,
                     estimates=self.estimates, search_time_s=self.time_s,
-                    trials=[dict(duration_s=t, feasible=f, peak=p, message=m, time_s=w)
-                            for t, f, p, m, w in self.trials])
+                    estimate_time_s=self.estimate_time_s,
+                    trials=[dict(duration_s=t, feasible=f, peak=p, message=m, time_s=w,
+                                 tol=tol)
+                            for t, f, p, m, w, tol in self.trials])
 
 
 def _grid(T, res, up=True) -> float:
@@ -83,11 +103,56 @@ def _grid(T, res, up=True) -> float:
     return round(k * res, 9)
 
 
+def _estimate(f, T_floor, res):
+    """(lo, hi): consecutive grid durations with f(lo) > 0 >= f(hi), f = log(bound
+    needed / u_max) falling in T and positive at ``T_floor`` (a duration the rigid bound
+    already refuses).  Secant steps in (log T, f) through the two latest points, rounded
+    to the grid and kept inside the bracket (the bracket's log-midpoint when a step
+    leaves it, or after four steps in a row that halved it less); before any duration is
+    allowed the secant extrapolates, at most doubling T."""
+    lo = _grid(T_floor, res, up=False)
+    f_lo = f(lo) if lo > res else math.inf
+    while lo > res and f_lo <= 0:
+        lo = _grid(lo / 2, res, up=False)
+        f_lo = f(lo) if lo > res else math.inf
+    hi = None
+    # the first guess: the bound needed falling as T^-10 (the robust crane's slope
+    # between the rigid floor and its root; 5 for the nominal crane)
+    T = _grid(lo * math.exp(min(f_lo / 10, math.log(2))) if math.isfinite(f_lo)
+              else 2 * lo, res)
+    T = max(T, round(lo + res, 9))
+    prev = (lo, f_lo)
+    slow = 0
+    while True:
+        f_T = f(T)
+        width = (hi if hi is not None else math.inf) - lo
+        if f_T > 0:
+            lo = T
+        else:
+            hi = T
+        if hi is not None and hi - lo < 1.5 * res:
+            return lo, hi
+        slow = slow + 1 if hi is not None and hi - lo > 0.5 * width else 0
+        (T1, f1), (T2, f2) = prev, (T, f_T)
+        prev = (T, f_T)
+        x = math.nan
+        if math.isfinite(f1) and f1 != f2:
+            x = math.log(T2) - f2 * (math.log(T2) - math.log(T1)) / (f2 - f1)
+        if hi is None:  # extrapolate upwards, at most doubling
+            x = min(x, math.log(2 * T)) if math.isfinite(x) else math.log(2 * T)
+            T = max(_grid(math.exp(x), res), round(lo + res, 9))
+            continue
+        if not (math.log(lo) <= x <= math.log(hi)) or slow >= 4:
+            x, slow = 0.5 * (math.log(lo) + math.log(hi)), 0
+        T = round(round(math.exp(x) / res) * res, 9)
+        T = round(min(max(T, lo + res), hi - res), 9)
+
+
 def shortest_plan(planner, plant, params=None, *, u_max, start=0.0, goal=1.0, robust=(),
                   resolution=1e-3, t_max=None, **plan_kw) -> ShortestResult:
     """The shortest duration (a multiple of ``resolution`` s) for which ``planner.plan``
     finds a plan ``start -> goal`` robust to ``robust`` with peak |v| <= ``u_max``, and
-    that plan.  ``plan_kw`` go to every ``plan`` call (beta, gamma, smooth, ...);
+    that plan.  ``plan_kw`` go to every ``plan`` call (beta, gamma, smooth, tol, ...);
     ``t_max`` (s; default 20 times the estimate) ends the search with no plan; each plan
     has ``time_limit`` ``TRIAL_TIME_LIMIT`` unless ``plan_kw`` gives one.
 
@@ -103,65 +168,68 @@ def shortest_plan(planner, plant, params=None, *, u_max, start=0.0, goal=1.0, ro
         raise InputError("goal", "a move of zero distance has no shortest duration")
     robust = tuple(robust or ())
     plan_kw.setdefault("time_limit", TRIAL_TIME_LIMIT)
+    for name in ("bound_check", "continuation", "warm_start"):
+        plan_kw.pop(name, None)
     pvals = plant.parameter_vector(params)
     ends = planner.end_conditions(plant, robust, pvals, start, goal)
     out = ShortestResult(None, math.nan, math.nan, math.nan, u_max, res)
 
-    def need(T):
+    def f(T):  # > 0: refused by the estimate
         out.estimates += 1
-        return planner.bound_needed(plant, ends, start, goal, T, pvals)
+        return math.log(planner.bound_needed(plant, ends, start, goal, T, pvals) / u_max)
 
-    # 1. the estimate: need(lo) > u_max >= need(hi); the rigid bound 4 |D| / T^2 is a
-    # lower bound of need, so T below 2 sqrt(|D| / u_max) is out
-    lo = _grid(2.0 * math.sqrt(abs(goal - start) / u_max), res, up=False)
-    f = lambda T: math.log(need(T) / u_max)  # > 0: infeasible by the estimate
-    while lo > res and f(lo) <= 0:
-        lo = _grid(lo / 2, res, up=False)
-    f_lo = f(lo) if lo > res else math.inf
-    hi = max(_grid(1.5 * lo, res), lo + res)
-    while (f_hi := f(hi)) > 0:
-        lo, f_lo, hi = hi, f_hi, _grid(2 * hi, res)
-    # regula falsi in log(need), kept inside the middle 80 % of the bracket, to the grid
-    while hi - lo > 1.5 * res:
-        w = hi - lo
-        x = lo + w * f_lo / (f_lo - f_hi) if math.isfinite(f_lo) else lo + w / 2
-        mid = _grid(min(max(x, lo + 0.1 * w), hi - 0.1 * w), res)
-        mid = round(min(max(mid, lo + res), hi - res), 9)
-        f_mid = f(mid)
-        if f_mid > 0:
-            lo, f_lo = mid, f_mid
-        else:
-            hi, f_hi = mid, f_mid
-    out.estimate, refused = hi, lo
-    t_max = 20.0 * hi if t_max is None else check_number("t_max", t_max, positive=True)
+    # 1. the estimate; the rigid bound 4 |D| / T^2 is a lower bound of the bound
+    # needed, so T below 2 sqrt(|D| / u_max) is out
+    refused, est = _estimate(f, 2.0 * math.sqrt(abs(goal - start) / u_max), res)
+    out.estimate = est
+    out.estimate_time_s = time.perf_counter() - t0
+    t_max = 20.0 * est if t_max is None else check_number("t_max", t_max, positive=True)
 
-    # 2. real plans
-    feasible = {}  # duration -> plan
+    # 2. trial plans, then the plan at the caller's tolerance
+    tol = check_number("tol", plan_kw.get("tol", 1e-6), positive=True)
+    full_kw = dict(plan_kw, tol=tol)
+    trial_kw = dict(plan_kw, tol=max(TRIAL_TOL, tol))
+    for name, limit in TRIAL_LIMITS.items():
+        trial_kw[name] = min(limit, plan_kw.get(name, limit))
+    trial_ok, full_ok = {}, {}  # duration -> feasible plan, per tolerance
 
-    def attempt(T):
-        nearest = min(feasible, key=lambda d: abs(d - T)) if feasible else None
+    def attempt(T, full, warm):
+        kw = full_kw if full else trial_kw
         t1 = time.perf_counter()
-        try:
-            plan = planner.plan(plant, params, start=start, goal=goal, duration=T,
-                                robust=robust, u_max=u_max,
-                                warm_start=feasible.get(nearest), **plan_kw)
-        except InputError as exc:
-            if exc.field != "u_max":
-                raise
-            out.trials.append((T, False, math.nan, str(exc), time.perf_counter() - t1))
-            return False
+        plan = planner.plan(plant, params, start=start, goal=goal, duration=T,
+                            robust=robust, u_max=u_max, warm_start=warm,
+                            bound_check=False, continuation=warm is None, **kw)
         out.evaluations += 1
         peak = planner._peak(plan) if plan.success else math.nan
-        ok = plan.success and peak <= u_max * (1 + PEAK_TOLERANCE)
-        out.trials.append((T, ok, peak, plan.message, time.perf_counter() - t1))
+        # a trial counts when it converges: the saturation holds |v| within the bound at
+        # every collocation point, and on a trial's coarse mesh the quartic between
+        # them overshoots it (by up to 2e-3 relative near the shortest duration)
+        ok = plan.success and (not full or peak <= u_max * (1 + PEAK_TOLERANCE))
+        out.trials.append((T, ok, peak, plan.message, time.perf_counter() - t1,
+                           kw["tol"]))
         if ok:
-            feasible[T] = plan
+            (full_ok if full else trial_ok)[T] = plan
         return ok
+
+    def approach(refused, best, full):
+        """The shortest feasible duration above ``refused`` (``best`` is feasible), each
+        plan warm-started from the shortest feasible one (trial plans, or with ``full``
+        plans at the caller's tolerance).  Returns (refused, best)."""
+        frac = APPROACH
+        while best - refused > 1.5 * res:
+            T = _grid(refused + frac * (best - refused), res)
+            T = round(min(max(T, refused + res), best - res), 9)
+            warm = full_ok.get(best) or trial_ok[best]
+            if attempt(T, full, warm):
+                best = T
+            else:
+                refused, frac = T, 0.5
+        return refused, best
 
     # near the estimate's duration the input is nearly bang-bang, hard from the default
     # guess: the first plan 5 % above it, the shorter ones warm-started from it
-    T, step = max(_grid(1.05 * hi, res), hi), 0.05
-    while not attempt(T):
+    T, step = max(_grid(1.05 * est, res), est), 0.05
+    while not attempt(T, False, None):
         refused = T
         if T >= t_max:
             out.refused, out.time_s = refused, time.perf_counter() - t0
@@ -169,13 +237,21 @@ def shortest_plan(planner, plant, params=None, *, u_max, start=0.0, goal=1.0, ro
         T = min(_grid(T * (1 + step), res), _grid(t_max, res, up=False))
         T = max(T, refused + res)
         step *= 2
-    best = T
-    while best - refused > 1.5 * res:
-        mid = _grid((refused + best) / 2, res)
-        if attempt(mid):
-            best = mid
+    refused, best = approach(refused, T, False)
+    # 3. the plan at the caller's tolerance, from the trial plan; should it fail there,
+    # the search continues above it at that tolerance
+    if best not in full_ok:
+        failed = None
+        for T in sorted(T for T in trial_ok if T >= best):
+            if attempt(T, True, trial_ok[T]):
+                best = T
+                if failed is not None:  # the trial-feasible durations below T failed
+                    refused, best = approach(failed, T, True)
+                break
+            failed = T
         else:
-            refused = mid
-    out.plan, out.duration, out.refused = feasible[best], best, refused
+            out.refused, out.time_s = failed, time.perf_counter() - t0
+            return out
+    out.plan, out.duration, out.refused = full_ok[best], best, refused
     out.time_s = time.perf_counter() - t0
     return out
