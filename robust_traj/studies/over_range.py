@@ -7,9 +7,9 @@ independently of the planner's own checks: ``simulate_batch`` (solve_ivp, DOP853
 1e-10, the numpy right-hand side) through the nonlinear planning model on a fine grid of
 the range (``points`` values per parameter, every combination), the residual peak of the
 cost sway over the scenario's window after the move (``measures.sway``).  For the beam the
-same grid is also run on the scenario's evaluation model (two elements), on which no
-profile was designed.  The figures: the worst residual over the range and where, the
-effort ``int 1/2 v^2 dt``, the peak reference and the nominal transient peak.
+same grid is also run on the scenario's evaluation model (two elements), and a second
+range plan is designed on that model.  The figures: the worst residual over the range and
+where, the effort ``int 1/2 v^2 dt``, the peak reference and the nominal transient peak.
 """
 from __future__ import annotations
 
@@ -75,6 +75,15 @@ def range_comparison(case: str, ranges: dict, tolerance: float, points: int = 41
     grid = _grid(names, rels, int(points))
     profiles = [("range plan", PlanReference(ranged.plan), ranged.plan.effort,
                  ranged.plan.v_poly.x)]
+    richer = eval_plant.structure != plant.structure
+    if richer:  # the beam: the same range plan designed on the evaluation model
+        on_eval = plan_over_range(eval_plant, sc.parameters, ranges, tolerance,
+                                  window=sc.residual_window, u_max=u_max, **kw)
+        if not on_eval.success:
+            raise InputError("--residual-tol", f"on the evaluation model: {on_eval.message}")
+        profiles.append(("range plan, designed on the evaluation model",
+                         PlanReference(on_eval.plan), on_eval.plan.effort,
+                         on_eval.plan.v_poly.x))
     robust = Planner().plan(plant, sc.parameters, robust=names, gamma=sc.gamma,
                             cost_form=sc.cost_form, **kw)
     if not robust.success:
@@ -95,9 +104,11 @@ def range_comparison(case: str, ranges: dict, tolerance: float, points: int = 41
                "meets_tolerance": bool(res[k] <= tolerance), "effort": float(effort),
                "v_max": float(np.max(np.abs(ref.accel(np.linspace(0, duration, 20001))))),
                "transient_peak": float(peak), "residuals": res.tolist()}
-        if case == "beam":  # the two-element evaluation model
+        if richer:  # the beam's two-element evaluation model
             ev, _ = residuals_over(eval_plant, sc, names, grid, ref, duration, breaks)
-            row["worst_residual_evaluation_model"] = float(ev.max())
+            row.update(worst_residual_evaluation_model=float(ev.max()),
+                       meets_tolerance_evaluation_model=bool(ev.max() <= tolerance),
+                       residuals_evaluation_model=ev.tolist())
         rows.append(row)
         if progress:
             progress(label)
@@ -117,7 +128,8 @@ def range_markdown(result: dict) -> str:
             f"{result['residual_tolerance'] * scale:g} {unit}, {result['duration_s']:g} s, "
             f"{len(result['grid_factors'])} grid points, re-simulated by solve_ivp)\n\n"
             f"| profile | worst residual [{unit}] | at | meets | effort | peak v | "
-            f"transient peak [{unit}] |" + (f" worst, 2 elements [{unit}] |" if beam else "")
+            f"transient peak [{unit}] |"
+            + (f" worst on the evaluation model [{unit}] (meets) |" if beam else "")
             + "\n|---|---|---|---|---|---|---|" + ("---|" if beam else "") + "\n")
     lines = []
     for r in result["rows"]:
@@ -125,7 +137,8 @@ def range_markdown(result: dict) -> str:
         lines.append(f"| {r['profile']} | {r['worst_residual'] * scale:.4g} | {at} | "
                      f"{'yes' if r['meets_tolerance'] else 'no'} | {r['effort']:.4g} | "
                      f"{r['v_max']:.4g} | {r['transient_peak'] * scale:.4g} |"
-                     + (f" {r['worst_residual_evaluation_model'] * scale:.4g} |"
+                     + (f" {r['worst_residual_evaluation_model'] * scale:.4g} "
+                        f"({'yes' if r['meets_tolerance_evaluation_model'] else 'no'}) |"
                         if beam else ""))
     rp = result["range_plan"]
     foot = (f"\nRange plan: {len(rp['samples'])} sampled plants, {len(rp['rounds'])} "
@@ -134,8 +147,8 @@ def range_markdown(result: dict) -> str:
 
 
 def range_figure(result: dict, path) -> str:
-    """Residual against the (first) range parameter for every profile, tolerance marked;
-    the right panel zoomed to the tolerance."""
+    """Residual against the (first) range parameter for every profile (dotted: on the
+    evaluation model), tolerance marked; the right panel zoomed to the tolerance."""
     from .plots import _plt
     plt = _plt()
     scale, unit = (1e3, "mm") if result["sway_unit"] == "m" else (1.0, result["sway_unit"])
@@ -143,19 +156,27 @@ def range_figure(result: dict, path) -> str:
     grid = np.asarray(result["grid_factors"])
     x = 100 * (grid[:, 0] - 1)
     tol = result["residual_tolerance"] * scale
-    fig, axes = plt.subplots(1, 2, figsize=(11, 4))
+    fig, axes = plt.subplots(1, 2, figsize=(12, 4.8))
     for ax, top in zip(axes, (None, 2.5 * tol)):
-        for r in result["rows"]:
-            y = np.asarray(r["residuals"]) * scale
-            if grid.shape[1] > 1:  # several parameters: the worst over the others
-                keys = np.round(grid[:, 0], 12)
-                xs = np.unique(keys)
-                y = np.array([y[keys == k].max() for k in xs])
-                xx = 100 * (xs - 1)
-            else:
+        for i, r in enumerate(result["rows"]):
+            color = f"C{i}"
+            for key, style, what in (("residuals", "-", ""),
+                                     ("residuals_evaluation_model", ":",
+                                      ", evaluation model")):
+                if key not in r:
+                    continue
+                y = np.asarray(r[key]) * scale
                 xx = x
-            ax.plot(xx, y, label=f"{r['profile']} (effort {r['effort']:.3g})")
+                if grid.shape[1] > 1:  # several parameters: the worst over the others
+                    keys = np.round(grid[:, 0], 12)
+                    xs = np.unique(keys)
+                    y = np.array([y[keys == k].max() for k in xs])
+                    xx = 100 * (xs - 1)
+                ax.plot(xx, y, style, color=color, label="_nolegend_" if what else
+                        f"{r['profile']} (effort {r['effort']:.3g})")
         ax.axhline(tol, color="k", ls="--", lw=1, label=f"tolerance {tol:g} {unit}")
+        if "residuals_evaluation_model" in result["rows"][0]:
+            ax.plot([], [], ":", color="gray", label="dotted: on the evaluation model")
         ax.set_xlabel(f"{name} error [%]")
         ax.set_ylabel(f"residual sway [{unit}]")
         if top is not None:
