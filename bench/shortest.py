@@ -17,6 +17,7 @@ In one process, so that the figures are ratios on the same (shared) machine:
 4. the ratio search / single.
 
 Run from the repository root:  .venv/bin/python bench/shortest.py [--u-max U] [--json]
+                               [--repeats N] [--others]
 """
 from __future__ import annotations
 
@@ -41,6 +42,8 @@ def main(argv=None) -> int:
     ap.add_argument("--u-max", type=float, default=0.5)
     ap.add_argument("--repeats", type=int, default=REPEATS)
     ap.add_argument("--json", action="store_true")
+    ap.add_argument("--others", action="store_true",
+                    help="also the nominal crane, the joint and the beam (OTHERS)")
     args = ap.parse_args(argv)
     sc = load_scenario("crane")
     plant, params, robust = sc.plant(), dict(sc.parameters), ("L1",)
@@ -117,8 +120,52 @@ def main(argv=None) -> int:
         print(f"  search {k + 1}: " + ", ".join(
             f"{T:g}{'' if ok else ' refused'}{' (1e-6)' if tol <= 1e-6 else ''} {w:.2f}s"
             for T, ok, w, tol in trials))
+    if args.others:
+        for line in others(args.repeats):
+            print(line)
     print(f"ratio_search_to_single: {out['ratio_search_to_single']:.1f}")
     return 0
+
+
+OTHERS = (("crane", (), 0.5), ("joint", ("k",), 3.0), ("beam", ("m_p",), 3.0))
+
+
+def others(repeats):
+    """One line per further case of OTHERS: the search and a cold bounded plan at 1.1
+    times its estimate (medians of ``repeats``, interleaved, fresh planners)."""
+    for case, robust, u_max in OTHERS:
+        sc = load_scenario(case)
+        plant, params = sc.plant(), dict(sc.parameters)
+        move = dict(start=sc.start, goal=sc.goal, robust=robust)
+        base = Planner(background=False)
+        ends = base.end_conditions(plant, robust, plant.parameter_vector(params),
+                                   sc.start, sc.goal)
+        for bounded in (False, True):
+            base.problem(plant, ends.planned, bounded, False, sc.cost_form, None)
+        searches, singles = [], []
+        for _ in range(repeats):
+            planner = Planner(background=False)
+            planner._problems = base._problems
+            t0 = time.perf_counter()
+            found = shortest_plan(planner, plant, params, u_max=u_max, **move)
+            searches.append((time.perf_counter() - t0, found))
+            planner = Planner(background=False)
+            planner._problems = base._problems
+            t0 = time.perf_counter()
+            plan = planner.plan(plant, params, duration=round(1.1 * found.estimate, 3),
+                                u_max=u_max, **move)
+            singles.append(time.perf_counter() - t0)
+            assert plan.success, plan.message
+        search = statistics.median(s for s, _ in searches)
+        single = statistics.median(singles)
+        f = searches[0][1]
+        by = "the estimate" if f.refused < f.estimate else "a plan"
+        what = f"robust to {', '.join(robust)}" if robust else "nominal"
+        yield (f"  {case} {what}, |v| <= {u_max:g} {plant.input_unit}: "
+               f"{[g.duration for _, g in searches]} s (estimate {f.estimate:g} s, "
+               f"{f.refused:g} s refused by {by}); plans {f.evaluations}, estimates "
+               f"{f.estimates}; search {search:.2f} s, single plan {single * 1e3:.0f} ms, "
+               f"ratio {search / single:.1f}")
 
 
 if __name__ == "__main__":
