@@ -42,6 +42,28 @@ def independent_residuals(reference, duration, breakpoints, factors, name="L1",
                      for k in range(len(factors))])
 
 
+def test_the_linearised_residual_rows_match_the_re_simulated_residual():
+    """The planner's residual measure: from the re-simulated terminal state of the
+    first-order robust plan at L1 x 0.8 and x 1.2, ``max |G (x(tf) - rest)|`` is the
+    residual peak the nonlinear re-simulation gives over the window, to 1e-4."""
+    from robust_traj.planning.over_range import residual_rows
+    from robust_traj.simulation.verify import run_plan, sway_peaks
+    plant = CRANE.plant()
+    p0 = plant.parameter_vector(CRANE.parameters)
+    robust = Planner().plan(plant, CRANE.parameters, start=CRANE.start, goal=CRANE.goal,
+                            duration=CRANE.duration, robust=("L1",))
+    for factor in (0.8, 1.2):
+        p = p0.copy()
+        p[plant.parameter_names.index("L1")] *= factor
+        sim = run_plan(plant, p, robust, CRANE.residual_window)
+        x_tf = sim.x[np.searchsorted(sim.t, CRANE.duration - 1e-9)]
+        G = residual_rows(plant, p, CRANE.goal, CRANE.residual_window, "physical")
+        linear = np.max(np.abs(G @ (x_tf - plant.rest_state(CRANE.goal, p))))
+        resim = sway_peaks(plant, p, robust, CRANE.residual_window, "physical",
+                           reference=p0, sim=sim)["residual_peak"]
+        assert linear == pytest.approx(resim, rel=1e-4) and resim > 1e-3
+
+
 def plan_range(tol=TOL, rel=REL, **kw):
     plant = CRANE.plant()
     return plan_over_range(plant, CRANE.parameters, {"L1": rel}, tol, start=CRANE.start,
