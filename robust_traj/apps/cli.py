@@ -170,8 +170,9 @@ def _print_summary(out):
     print(f"{out['scenario']}: {kind} plan, {out['duration_s']:g} s  ({out['message']})")
     print(f"  cost {out['cost']:.6g}, effort {out['effort']:.6g}, "
           f"peak reference {out['v_max']:.4g} {out['v_unit']}")
+    steps = "IPOPT iterations, last round" if "range" in out else "Newton iterations"
     print(f"  solve {out['solve_time_s'] * 1e3:.1f} ms on {out['mesh_nodes']} mesh nodes "
-          f"({out['newton_iterations']} Newton iterations)")
+          f"({out['newton_iterations']} {steps})")
     scale, unit = (1e3, "mm") if out["sway_unit"] == "m" else (1.0, out["sway_unit"])
     for name, s in out["sways"].items():
         print(f"  sway '{name}': transient peak {s['transient_peak'] * scale:.4g} {unit}, "
