@@ -126,6 +126,32 @@ def test_an_impossible_tolerance_is_refused():
 
 
 @pytest.mark.slow
+def test_two_parameters_every_combination_within_the_tolerance():
+    """L1 +-10 % and m2 +-20 %: the fine grid is 9 x 9; an independent 5 x 5 grid of
+    other points (solve_ivp) stays within the tolerance."""
+    plant = CRANE.plant()
+    out = plan_over_range(plant, CRANE.parameters, {"L1": 0.1, "m2": 0.2}, TOL,
+                          start=CRANE.start, goal=CRANE.goal, duration=CRANE.duration,
+                          window=CRANE.residual_window)
+    assert out.success, out.message
+    assert len(out.grid) == 81 and out.worst <= TOL
+    p0 = plant.parameter_vector(CRANE.parameters)
+    f1, f2 = np.meshgrid(np.linspace(0.91, 1.09, 5), np.linspace(0.82, 1.18, 5))
+    P = np.tile(p0, (25, 1))
+    P[:, plant.parameter_names.index("L1")] *= f1.ravel()
+    P[:, plant.parameter_names.index("m2")] *= f2.ravel()
+    plan = out.plan
+    t, Y = simulate_batch(plant, P, plan.reference, plan.duration,
+                          t_end=plan.duration + CRANE.residual_window,
+                          x0=plant.rest_state(CRANE.start, p0), dt=2.5e-4,
+                          breakpoints=plan.v_poly.x, outputs=lambda X: plant.sway_numeric(
+                              X.transpose(1, 0, 2), "physical", P.T[:, :, None])[:, None])
+    res = [sway_figures(t, Y[k, 0], plan.duration, CRANE.residual_window).residual_peak
+           for k in range(len(P))]
+    assert max(res) <= TOL * (1 + SLACK), max(res)
+
+
+@pytest.mark.slow
 def test_a_tighter_tolerance_costs_more_effort(crane_range):
     tight = plan_range(tol=0.75 * TOL)
     assert tight.success, tight.message
