@@ -111,6 +111,16 @@ def test_estimate_is_a_lower_bound(planner, robust):
     assert all(a > b for a, b in zip(needs, needs[1:]))
 
 
+def test_a_loose_tolerance_bounds_the_peak_to_it(planner):
+    """At tol 1e-2 the quartic reference overshoots the bound between the collocation
+    points by more than 1e-6; the search holds the peak to the plan's tolerance instead
+    (it used to refuse every duration)."""
+    found = shortest_plan(planner, Crane(), PARAMS, u_max=U_MAX, goal=GOAL, tol=1e-2)
+    assert found.success and found.plan.max_error <= 1e-2
+    assert found.refused == pytest.approx(found.duration - 1e-3)
+    assert planner._peak(found.plan) <= U_MAX * (1 + 1e-2)
+
+
 def test_bad_input(planner):
     plant = Crane()
     with pytest.raises(InputError, match="duration"):

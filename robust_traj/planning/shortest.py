@@ -26,8 +26,10 @@ The search (``shortest_plan``):
    refuses its duration.
 3. **Plan.** The plan at the shortest feasible trial duration, solved at the caller's
    tolerance and limits, warm-started from the trial plan there, and feasible when it
-   converges with its peak |v| within the bound.  Should it fail, that duration is
-   refused too and step 2 continues above it with plans at the caller's tolerance.
+   converges with its peak |v| within the bound (``PEAK_TOLERANCE`` relative, or the
+   tolerance when larger).  Should it fail, that duration is refused too and step 2
+   continues above it with plans at the caller's tolerance (from the longer trial plans,
+   else cold at growing durations).
 
 The found duration is feasible; the one ``resolution`` shorter was refused (by the
 estimate, or by a plan warm-started from a feasible plan at most a few ms longer).  A
@@ -42,7 +44,9 @@ from dataclasses import dataclass, field
 
 from ..errors import InputError, check_number
 
-# peak |v| allowed above u_max: the sampled quartic reference of a saturated plan
+# peak |v| allowed above u_max, relative: the sampled quartic reference of a saturated
+# plan overshoots the bound between the collocation points (where the saturation holds
+# it) by about the mesh's error; the plan's tolerance when that is larger
 PEAK_TOLERANCE = 1e-6
 # wall-clock limit of each plan of the search (s; ``time_limit`` among ``plan_kw``
 # overrides it): a plan that runs out of time counts as refused.  The trials' work
@@ -192,6 +196,7 @@ def shortest_plan(planner, plant, params=None, *, u_max, start=0.0, goal=1.0, ro
     for name, limit in TRIAL_LIMITS.items():
         trial_kw[name] = min(limit, plan_kw.get(name, limit))
     trial_ok, full_ok = {}, {}  # duration -> feasible plan, per tolerance
+    peak_margin = max(PEAK_TOLERANCE, tol)
 
     def attempt(T, full, warm):
         kw = full_kw if full else trial_kw
@@ -204,7 +209,7 @@ def shortest_plan(planner, plant, params=None, *, u_max, start=0.0, goal=1.0, ro
         # a trial counts when it converges: the saturation holds |v| within the bound at
         # every collocation point, and on a trial's coarse mesh the quartic between
         # them overshoots it (by up to 2e-3 relative near the shortest duration)
-        ok = plan.success and (not full or peak <= u_max * (1 + PEAK_TOLERANCE))
+        ok = plan.success and (not full or peak <= u_max * (1 + peak_margin))
         out.trials.append((T, ok, peak, plan.message, time.perf_counter() - t1,
                            kw["tol"]))
         if ok:
@@ -249,9 +254,18 @@ def shortest_plan(planner, plant, params=None, *, u_max, start=0.0, goal=1.0, ro
                     refused, best = approach(failed, T, True)
                 break
             failed = T
-        else:
-            out.refused, out.time_s = failed, time.perf_counter() - t0
-            return out
+        else:  # every trial-feasible duration failed there: longer ones, cold
+            T, step = failed, 0.05
+            while True:
+                T = max(_grid(T * (1 + step), res), round(failed + res, 9))
+                step *= 2
+                if T > t_max:
+                    out.refused, out.time_s = failed, time.perf_counter() - t0
+                    return out
+                if attempt(T, True, None):
+                    refused, best = approach(failed, T, True)
+                    break
+                failed = T
     out.plan, out.duration, out.refused = full_ok[best], best, refused
     out.time_s = time.perf_counter() - t0
     return out
