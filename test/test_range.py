@@ -116,6 +116,18 @@ def test_the_first_order_robust_plan_misses_the_range_the_range_plan_meets():
     assert ends.max() > 1.7e-3
 
 
+def test_a_bound_holds_everywhere_and_costs_effort(crane_range):
+    """|v| <= U below the unbounded range plan's peak: the bound holds between the
+    collocation points too, the tolerance still holds, and the effort rises."""
+    tt = np.linspace(0.0, CRANE.duration, 300001)
+    free_peak = np.max(np.abs(crane_range.plan.reference(tt)))
+    u_max = 0.9 * free_peak
+    out = plan_range(u_max=u_max)
+    assert out.success, out.message
+    assert np.max(np.abs(out.plan.reference(tt))) <= u_max * (1 + 1e-9)
+    assert out.worst <= TOL and out.effort > crane_range.effort
+
+
 def test_an_impossible_tolerance_is_refused():
     """1 mm over L1 +-20 % in 3 s needs a peak reference above 0.3 m/s^2; with |v| <=
     0.14 (the rigid move alone needs 0.133) it cannot be met, and the plan says so."""

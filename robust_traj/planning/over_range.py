@@ -21,7 +21,9 @@ The optimal control problem is transcribed as in ``direct`` (Hermite-Simpson col
 in separated form on a mesh graded towards both ends for the drive lag; the reference is
 the quadratic through v at each interval's node, midpoint and node), the K + 1 plants
 stacked into one state so that the stacked dynamics are one SX function mapped over the
-points; IPOPT solves it (exact Hessian).  ``|v| <= u_max`` is a hard bound when given.
+points; IPOPT solves it (exact Hessian).  ``|v| <= u_max`` is a hard bound when given:
+v is then linear on each interval (its midpoint value the mean of the nodes'), so that
+the bound at the nodes holds everywhere.
 """
 from __future__ import annotations
 
@@ -190,8 +192,11 @@ def solve_ensemble(plant: Plant, samples, tolerances, *, start: float, goal: flo
                                   + effort_terms[:, 2:Kp:2]))
     lbx = -np.inf * np.ones(w.shape[0])
     ubx = np.inf * np.ones(w.shape[0])
-    if u_max is not None:
+    if u_max is not None:  # v linear on each interval: within the bound everywhere
         lbx[nS * Kp:], ubx[nS * Kp:] = -u_max, u_max
+        g.append((U[:, 1:Kp:2] - (U[:, 0:Kp - 1:2] + U[:, 2:Kp:2]) / 2).T)
+        lbg.append(np.zeros(N))
+        ubg.append(np.zeros(N))
 
     s_all = np.empty(Kp)
     s_all[0::2], s_all[1::2] = s, (s[:-1] + s[1:]) / 2
