@@ -113,7 +113,7 @@ def _estimate(f, T_floor, res):
     already refuses).  Secant steps in (log T, f) through the two latest points, rounded
     to the grid and kept inside the bracket (the bracket's log-midpoint when a step
     leaves it, or after four steps in a row that halved it less); before any duration is
-    allowed the secant extrapolates, at most doubling T."""
+    allowed the secant extrapolates, at most quadrupling T."""
     lo = _grid(T_floor, res, up=False)
     f_lo = f(lo) if lo > res else math.inf
     while lo > res and f_lo <= 0:
@@ -122,7 +122,7 @@ def _estimate(f, T_floor, res):
     hi = None
     # the first guess: the bound needed falling as T^-10 (the robust crane's slope
     # between the rigid floor and its root; 5 for the nominal crane)
-    T = _grid(lo * math.exp(min(f_lo / 10, math.log(2))) if math.isfinite(f_lo)
+    T = _grid(lo * math.exp(min(f_lo / 10, math.log(4))) if math.isfinite(f_lo)
               else 2 * lo, res)
     T = max(T, round(lo + res, 9))
     prev = (lo, f_lo)
@@ -142,8 +142,9 @@ def _estimate(f, T_floor, res):
         x = math.nan
         if math.isfinite(f1) and f1 != f2:
             x = math.log(T2) - f2 * (math.log(T2) - math.log(T1)) / (f2 - f1)
-        if hi is None:  # extrapolate upwards, at most doubling
-            x = min(x, math.log(2 * T)) if math.isfinite(x) else math.log(2 * T)
+        if hi is None:  # extrapolate upwards, at most four times T (f is convex in
+            # log T: the secant's root lies below f's)
+            x = min(x, math.log(4 * T)) if math.isfinite(x) else math.log(2 * T)
             T = max(_grid(math.exp(x), res), round(lo + res, 9))
             continue
         if not (math.log(lo) <= x <= math.log(hi)) or slow >= 4:
