@@ -209,7 +209,7 @@ def shortest_plan(planner, plant, params=None, *, u_max, start=0.0, goal=1.0, ro
         peak = planner._peak(plan) if plan.success else math.nan
         # a trial counts when it converges: the saturation holds |v| within the bound at
         # every collocation point, and on a trial's coarse mesh the quartic between
-        # them overshoots it (by up to 2e-3 relative near the shortest duration)
+        # them overshoots it (by up to 9e-3 relative at 3e-2 near the shortest duration)
         ok = plan.success and (not full or peak <= u_max * (1 + peak_margin))
         out.trials.append((T, ok, peak, plan.message, time.perf_counter() - t1,
                            kw["tol"]))
