@@ -179,15 +179,16 @@ class Linearised:
         M = U.T @ cols
         scale = np.linalg.norm(M, axis=1).clip(1e-300)
         M, bs = M / scale[:, None], b / scale
-        eye = np.eye(pieces)
-        ones = np.ones((pieces, 1))
-        A_ub = np.block([[eye, -ones], [-eye, -ones]])
-        res = linprog(np.r_[np.zeros(pieces), 1.0], A_ub=A_ub, b_ub=np.zeros(2 * pieces),
-                      A_eq=np.hstack([M, np.zeros((M.shape[0], 1))]), b_eq=bs,
-                      bounds=[(None, None)] * pieces + [(0, None)], method="highs")
-        if res.status != 0:
+        # max s subject to M w = s b, |w_k| <= 1 (v = w / s): the same optimum, 1 / s, with
+        # simple bounds instead of 2 pieces inequality rows (about 3 times faster); the
+        # multipliers of its equality rows are those below up to a factor, which the
+        # bound divides out
+        res = linprog(np.r_[np.zeros(pieces), -1.0], A_eq=np.hstack([M, -bs[:, None]]),
+                      b_eq=np.zeros(len(bs)), bounds=[(-1.0, 1.0)] * pieces + [(0, None)],
+                      method="highs")
+        if res.status != 0 or not res.x[-1] > 0:
             return math.nan, math.nan
-        upper = float(res.x[-1])
+        upper = 1.0 / float(res.x[-1])
         y = (U @ (res.eqlin.marginals / scale))  # multipliers of z(tf), z coordinates
         fastest = float(np.max(np.abs(np.linalg.eigvals(self.A[:self.aug.plant.n_states,
                                                                :self.aug.plant.n_states]))))
