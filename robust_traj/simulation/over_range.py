@@ -21,7 +21,8 @@ The exchange loop around ``planning.over_range.solve_ensemble``:
    residual measure missed the nonlinear one there) and step 2 is solved again, warm.
 
 It refuses (``success`` False, the reason in ``message``) when a solve fails (IPOPT's
-status: e.g. infeasible under the bound ``u_max``, or the time limit) or when
+status: e.g. infeasible under the bound ``u_max``, or the time limit; a warm-started
+solve that fails otherwise is tried once more from the rigid guess) or when
 ``MAX_ROUNDS`` rounds do not bring the worst residual below ``tol``.
 """
 from __future__ import annotations
@@ -196,9 +197,13 @@ def plan_over_range(plant: Plant, parameters: dict, ranges: dict, tolerance: flo
             out.message = f"no plan within the time limit ({time_limit:g} s) for {what}"
             break
         P = _values(plant, parameters, names, factors)
-        sol = solve_ensemble(plant, P, tols, start=start, goal=goal, duration=tf,
-                             window=window, sway=sway, u_max=u_max, warm=warm,
-                             exact=False, time_limit=left)
+        solve = dict(start=start, goal=goal, duration=tf, window=window, sway=sway,
+                     u_max=u_max, exact=False)
+        sol = solve_ensemble(plant, P, tols, warm=warm, time_limit=left, **solve)
+        left = deadline - time.perf_counter()
+        if not sol.plan.success and warm is not None and left > 0 \
+                and "Infeasible" not in sol.status:  # once more, from the rigid guess
+            sol = solve_ensemble(plant, P, tols, time_limit=left, **solve)
         out.samples = factors.copy()
         if not sol.plan.success:
             bound = f" with |v| <= {u_max:g} {plant.input_unit}" if u_max else ""
