@@ -66,6 +66,16 @@ def call(node, client, request, timeout: float = 120.0):
     return future.result()
 
 
+def execute_and_wait(system, trajectory, plan_id: str, timeout: float = 60.0):
+    """The plant reset, ``trajectory`` published to it, and the summary of that plan
+    received after the publication (None when none came within ``timeout`` s)."""
+    before = len(system.summaries)
+    system.reset_plant()
+    system.trajectory_pub.publish(trajectory)
+    return spin_until(system.node, lambda: next(
+        (m for m in system.summaries[before:] if m.plan_id == plan_id), None), timeout)
+
+
 class ClientNode:
     """A client node on a context of its own for ``domain_id`` (the session's ros_system
     keeps the default context), spun by its own executor; a context manager."""

@@ -4,7 +4,7 @@ import math
 
 import pytest
 
-from ros_support import call, spin_until
+from ros_support import call, execute_and_wait
 
 from robust_traj.ros.convert import samples_from_msg
 
@@ -29,11 +29,7 @@ def test_range_plan_through_the_nodes_meets_the_tolerance_on_the_plant(ros_syste
     s = samples_from_msg(res.trajectory)
     assert s.positions[-1] == pytest.approx(0.3, abs=1e-6) and abs(s.velocities[-1]) < 1e-6
 
-    before = len(ros_system.summaries)
-    ros_system.reset_plant()
-    ros_system.trajectory_pub.publish(res.trajectory)
-    summary = spin_until(ros_system.node, lambda: next(
-        (m for m in ros_system.summaries[before:] if m.plan_id == res.plan_id), None), 60)
+    summary = execute_and_wait(ros_system, res.trajectory, res.plan_id)
     assert summary is not None, ros_system.plant.output()
     assert summary.status == "done", summary.message
     params = dict(zip(summary.parameter_names, summary.parameter_values))

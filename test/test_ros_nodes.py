@@ -5,7 +5,7 @@ import time
 import numpy as np
 import pytest
 
-from ros_support import call, set_params, spin_until
+from ros_support import call, execute_and_wait, set_params, spin_until
 
 from robust_traj.simulation.verify import sway_peaks
 from robust_traj.planning.planner import Planner
@@ -92,11 +92,7 @@ def test_plant_node_matches_offline_simulation(ros_system):
     res = call(ros_system.node, ros_system.client,
                ros_system.request(plant="crane", uncertain_parameters=["L1"]))
     assert res.success, res.message
-    before = len(ros_system.summaries)
-    ros_system.reset_plant()
-    ros_system.trajectory_pub.publish(res.trajectory)
-    summary = spin_until(ros_system.node, lambda: next(
-        (m for m in ros_system.summaries[before:] if m.plan_id == res.plan_id), None), 60)
+    summary = execute_and_wait(ros_system, res.trajectory, res.plan_id)
     assert summary is not None, ros_system.plant.output()
     params = dict(zip(summary.parameter_names, summary.parameter_values))
     assert params["L1"] == pytest.approx(0.47 * 1.2)

@@ -63,18 +63,13 @@ def compare_range(args) -> int:
     from ..errors import require
     from ..studies.over_range import range_comparison, range_markdown, write_range_outputs
 
-    if not args.range:
-        raise InputError("--residual-tol", "goes with --range NAME=REL")
-    ranges = parse_range(args.range, "--range")
-    if args.residual_tol is None:
-        raise InputError("--residual-tol", "--range needs the residual tolerance "
-                         "(--residual-tol TOL, in the sway's unit)")
+    ranges, tolerance = range_flags(args)
     if args.shortest is not None:
         raise InputError("--shortest", "compare --range and --shortest are separate runs")
     if args.out:
         require("matplotlib", "compare --out (its figures)")
     try:
-        result = range_comparison(args.case, ranges, args.residual_tol,
+        result = range_comparison(args.case, ranges, tolerance,
                                   points=args.points or 41)
     except InputError as exc:
         flag = {"residual_tolerance": "--residual-tol"}.get(exc.field, exc.field)
@@ -90,11 +85,9 @@ def compare_range(args) -> int:
     return 0
 
 
-def sweep_range(args):
-    """``(ranges, tolerance)`` of ``sweep --range NAME=REL ... --residual-tol TOL``, None
-    without ``--range``."""
-    if not args.range and args.residual_tol is None:
-        return None
+def range_flags(args):
+    """``(ranges, tolerance)`` of ``--range NAME=REL ... --residual-tol TOL`` (compare,
+    sweep), checked: each needs the other."""
     if not args.range:
         raise InputError("--residual-tol", "goes with --range NAME=REL")
     ranges = parse_range(args.range, "--range")
@@ -102,3 +95,10 @@ def sweep_range(args):
         raise InputError("--residual-tol", "--range needs the residual tolerance "
                          "(--residual-tol TOL, in the sway's unit)")
     return ranges, args.residual_tol
+
+
+def sweep_range(args):
+    """``range_flags`` of ``sweep``, None without ``--range`` and ``--residual-tol``."""
+    if not args.range and args.residual_tol is None:
+        return None
+    return range_flags(args)
