@@ -5,6 +5,8 @@ plant:
     plant: crane                    # scenario name or file: the model and its nominal values
     parameter_names: ["L1"]         # the simulated plant's parameters where they differ
     parameter_values: [0.564]       #   from the scenario's: here the crane's L1 + 20 %
+    model: planning                 # planning (the model plans are made on) or evaluation (the
+                                    #   scenario's evaluation model: beam 2 elements, beam5 the full 5)
     elements: 0                     # beam elements of the simulated model (0 = scenario's)
     residual_window: 0.0            # s after each move (0 = the scenario's)
     initial_position: .nan          # m or rad, at rest at start-up and after reset (.nan = the scenario's start)

@@ -165,3 +165,46 @@ def test_a_bound_that_does_not_bind_gives_the_unbounded_plan():
     assert "does not bind" in data["message"]
     assert data["cost"] == pytest.approx(free["cost"], rel=1e-12)
     assert data["v_max"] == pytest.approx(free["v_max"], rel=1e-12)
+
+
+@pytest.mark.slow  # about 25 s: two solve_ivp runs of the 23-state model through numpy
+def test_plan_reports_the_residual_on_the_scenarios_evaluation_model():
+    """``plan beam5`` plans on the two-mode reduction of the five-element beam and reports
+    the residual of the same plan on the full five-element model too (the scenario's
+    evaluation model), as an independent solve_ivp of the full model's numpy right-hand
+    side driven by the plan's v(t) gives it (peaks by numpy over the residual window)."""
+    import numpy as np
+
+    from robust_traj.models import make_plant
+    from robust_traj.models.scenarios import load_scenario
+    from robust_traj.planning.planner import Planner
+    from robust_traj.simulation.simulate import simulate
+    from robust_traj.simulation.verify import plan_reference
+
+    proc = run("plan", "beam5", "--json")
+    assert proc.returncode == 0, proc.stderr
+    data = json.loads(proc.stdout)
+    ev = data["evaluation"]
+    assert ev["model_options"] == {"elements": 5, "modes": 0}
+    sc = load_scenario("beam5")
+    plan = Planner().plan(sc.plant(), sc.parameters, start=sc.start, goal=sc.goal,
+                          duration=sc.duration, robust=sc.robust)
+    assert plan.success and plan.effort == pytest.approx(data["effort"], rel=1e-9)
+    full = make_plant("beam", elements=5, modes=0)
+    assert full.n_states > sc.plant().n_states
+    window = sc.residual_window
+
+    def residual(params):
+        pv = full.parameter_vector(params)
+        sim = simulate(full, pv, plan_reference(plan), plan.duration,
+                       t_end=plan.duration + window, x0=full.rest_state(sc.start, pv),
+                       breakpoints=plan.v_poly.x)
+        after = sim.t > plan.duration + 1e-6
+        return float(np.max(np.abs(full.sway_numeric(sim.x[after].T, "tip", pv))))
+
+    nominal = residual(dict(sc.parameters))
+    perturbed = residual({**sc.parameters, "m_p": sc.parameters["m_p"] * 1.2})
+    assert ev["residual_sway"] == pytest.approx(nominal, rel=2e-2)
+    assert ev["residual_sway_perturbed"] == pytest.approx(perturbed, rel=2e-3)
+    # the reduced model's own residual is the planner's (about zero); the full one's is not
+    assert data["residual_sway"] < 1e-8 < 1e-6 < ev["residual_sway"]

@@ -293,6 +293,7 @@ def test_plant_refuses_a_malformed_trajectory_and_keeps_running(ros_system):
     ("plant_node", ["-p", "step:=-0.001"], "step"),
     ("plant_node", ["-p", "rate_factor:=-1.0"], "rate_factor"),
     ("plant_node", ["-p", "plant:=no_such_plant"], "no_such_plant"),
+    ("plant_node", ["-p", "model:=full"], "model: must be one of planning, evaluation"),
     ("planner_node", ["-p", "joint_names:=['crane']"], "joint_names"),
     ("planner_node", ["-p", "plan_history:=0"], "plan_history: must be >= 1"),
     ("planner_node", ["-p", "tolerance:=0"], "tolerance: must be > 0"),
@@ -301,7 +302,7 @@ def test_plant_refuses_a_malformed_trajectory_and_keeps_running(ros_system):
     ("plant_node", ["-p", "queue_size:=0"], "queue_size: must be >= 1"),
     ("bag_recorder", ["-p", "drain_time:=0"], "drain_time: must be > 0"),
     ("bag_recorder", ["-p", "storage:=zip"], "storage: must be one of mcap, sqlite3"),
-], ids=["publish_rate", "step", "rate_factor", "plant", "joint_names", "plan_history",
+], ids=["publish_rate", "step", "rate_factor", "plant", "model", "joint_names", "plan_history",
         "tolerance", "time_limit", "start_tolerance", "queue_size", "drain_time",
         "storage"])
 def test_node_with_unusable_parameters_exits_2_with_one_line(tmp_path, executable, params,

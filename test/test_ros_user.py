@@ -455,3 +455,27 @@ def test_a_fault_in_the_simulation_refuses_everything_after(own):
     own.spin(fut.done, 20)
     assert not fut.result().success and "restart" in fut.result().message
     assert own.plant.alive() and "[FATAL]" in own.plant.output()
+
+
+@pytest.mark.parametrize("model, coordinates", [
+    ("planning", ["q1", "q2", "qs", "beam_cart"]),
+    ("evaluation", [f"{c}{i}" for i in range(1, 6) for c in "wr"] + ["beam_cart"]),
+])
+def test_the_plant_simulates_the_model_it_is_told(tmp_path, model, coordinates):
+    """``plant: beam5`` simulates the two-mode reduction its plans are made on, or with
+    ``model: evaluation`` the full five-element beam the scenario judges them on (every
+    coordinate on joint_states; the actuated one under the beam's joint name)."""
+    from sensor_msgs.msg import JointState
+
+    from robust_traj.ros.qos import STREAM_QOS
+    domain = pick_domain_id()
+    plant = NodeProcess("plant_node", ["-p", "plant:=beam5", "-p", f"model:={model}"],
+                        ros_env(domain), tmp_path / "plant.log")
+    try:
+        with ClientNode(domain) as probe:
+            got = []
+            probe.node.create_subscription(JointState, "joint_states", got.append, STREAM_QOS)
+            assert probe.spin(lambda: got, 30), plant.output()
+            assert list(got[-1].name) == coordinates
+    finally:
+        assert plant.stop() == 0, plant.output()

@@ -124,6 +124,14 @@ def cmd_plan(args) -> int:
                    sensitivity_ratio_tf=check["sensitivity_ratio_tf"],
                    residual_sway_perturbed=check.get("residual_sway_perturbed"),
                    perturbation=check.get("perturbation"), sways=check["sways"])
+        if sc.evaluation_options is not None:  # the scenario judges plans on another model
+            ev = check_plan(sc.evaluation_plant(), plan, sc.residual_window,
+                            sc.perturbation, sensitivities=False)
+            out["evaluation"] = {
+                "model_options": {**sc.model_options, **sc.evaluation_options},
+                "residual_sway": ev["residual_sway"],
+                "residual_sway_perturbed": ev.get("residual_sway_perturbed"),
+                "sways": ev["sways"]}
         if args.out:
             write_profile_csv(args.out, plant, plan, args.dt)
             out["profile_csv"] = args.out
@@ -181,6 +189,14 @@ def _print_summary(out):
     if out.get("perturbation"):
         pert = ", ".join(f"{k} x {v:g}" for k, v in out["perturbation"].items())
         print(f"  residual with {pert}: {out['residual_sway_perturbed'] * scale:.4g} {unit}")
+    if "evaluation" in out:
+        ev = out["evaluation"]
+        opts = ", ".join(f"{k} {v}" for k, v in ev["model_options"].items())
+        line = (f"  on the evaluation model ({opts}): residual peak "
+                f"{ev['residual_sway'] * scale:.4g} {unit}")
+        if ev.get("residual_sway_perturbed") is not None:
+            line += f", {ev['residual_sway_perturbed'] * scale:.4g} {unit} with {pert}"
+        print(line)
     if "range" in out:
         rg = out["range"]
         print(f"  worst residual over the range {rg['worst_residual'] * scale:.4g} {unit} "

@@ -17,9 +17,15 @@ REQUEST_FIELDS = ("plant", "parameter_names", "parameter_values", "uncertain_par
 _LISTS = ("parameter_names", "parameter_values", "uncertain_parameters", "range_parameters",
           "range_half_widths")
 _FLOAT_LISTS = ("parameter_values", "range_half_widths")
-# the trajectory's joint per built-in plant (planner_node's joint_names, plant_node's
-# joint_name override it): distinct, so that a plant refuses another machine's plan
+# the trajectory's joint per model (a scenario's ``model``: beam5 is a beam; planner_node's
+# joint_names, per scenario name, and plant_node's joint_name override it): distinct, so
+# that a plant refuses another machine's plan
 DEFAULT_JOINTS = {"crane": "cart", "beam": "beam_cart", "joint": "motor"}
+
+
+def default_joint(scenario) -> str:
+    """The actuated joint's name for ``scenario``'s model ("actuated" for another)."""
+    return DEFAULT_JOINTS.get(scenario.model, "actuated")
 
 
 def request_from_msg(msg) -> MotionRequest:

@@ -36,7 +36,8 @@ from ..service.gate import Gate
 from ..service.motion import plan_motion
 from ..service.request import MotionRequest
 from ..models.scenarios import builtin_names, load_scenario
-from .convert import DEFAULT_JOINTS, fill_request_msg, request_from_msg, trajectory_msg
+from .convert import (DEFAULT_JOINTS, default_joint, fill_request_msg, request_from_msg,
+                      trajectory_msg)
 from .parameters import Param, declare_all
 from .qos import SERVICE_QOS
 from .spin import run_node
@@ -77,8 +78,8 @@ PARAMETERS = (
           "(transient local)"),
     Param("plan_history", 1, "plans a late subscriber receives (the newest ones)", low=1),
     Param("scenario_files", [""], "extra scenario YAML files, served under their name"),
-    Param("joint_names", [""], "'plant:joint' pairs naming the trajectory's joint "
-          "(default crane:cart, beam:beam_cart, joint:motor)"),
+    Param("joint_names", [""], "'plant:joint' pairs naming the trajectory's joint per "
+          "scenario (default the model's: crane cart, beam beam_cart, joint motor)"),
     Param("tolerance", 1e-6, "TPBVP collocation tolerance (relative)", low=0.0,
           low_open=True, high=1e-2, live=True),
     Param("time_limit", 60.0, "wall-clock limit per solve", "s", low=0.0, low_open=True,
@@ -204,8 +205,8 @@ class PlannerNode(Node):
         r, plan = result.resolved, result.plan
         plan_id = f"{self._id_prefix}-{next(self._ids)}"
         stamp = self.get_clock().now().to_msg()
-        traj = trajectory_msg(result.samples, self.joint_names.get(r.scenario.name,
-                                                                   "actuated"),
+        traj = trajectory_msg(result.samples, self.joint_names.get(r.scenario.name)
+                              or default_joint(r.scenario),
                               stamp=stamp, frame_id=plan_id)
         response.trajectory = traj
         response.effort = float(plan.effort)

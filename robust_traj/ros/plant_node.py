@@ -53,7 +53,7 @@ from ..errors import InputError
 from ..simulation.plant_simulator import START_TOLERANCE, FinishedMove, PlantSimulator
 from ..models import make_plant
 from ..models.scenarios import load_scenario
-from .convert import DEFAULT_JOINTS, samples_from_msg
+from .convert import default_joint, samples_from_msg
 from .parameters import Param, declare_all
 from .qos import LAST_ONE_QOS, LATCHED_QOS
 from .spin import run_node
@@ -66,6 +66,10 @@ PARAMETERS = (
     Param("parameter_names", [""], "the simulated plant's parameters where they differ "
           "from the scenario's (with parameter_values)"),
     Param("parameter_values", [0.0], "values of parameter_names, same order"),
+    Param("model", "planning", "which of the scenario's models is simulated: 'planning' "
+          "(the one its plans are made on) or 'evaluation' (its evaluation.model_options: "
+          "the beam's two elements, beam5's full five-element model)",
+          choices=("planning", "evaluation")),
     Param("elements", 0, "beam elements of the simulated model (0: the scenario's)", low=0),
     Param("residual_window", 0.0, "time watched after each move (0: the scenario's)", "s",
           low=0.0),
@@ -99,6 +103,8 @@ class PlantNode(Node):
         p = declare_all(self, PARAMETERS, self.on_parameter)
         sc = load_scenario(p["plant"])
         options = dict(sc.model_options)
+        if p["model"] == "evaluation":
+            options.update(sc.evaluation_options or {})
         if p["elements"] > 0:
             options["elements"] = p["elements"]
         self.plant = make_plant(sc.model, **options)
@@ -118,7 +124,7 @@ class PlantNode(Node):
                                   p["queue_size"], p["start_tolerance"])
         self.rate_factor = p["rate_factor"]
         self.publish_period = 1.0 / p["publish_rate"]
-        self.joint_name = p["joint_name"] or DEFAULT_JOINTS.get(sc.name, "actuated")
+        self.joint_name = p["joint_name"] or default_joint(sc)
         self.coordinates = self.plant.coordinates()
         self.plans = {}
         self.lock = threading.Lock()
@@ -144,7 +150,9 @@ class PlantNode(Node):
         self._thread = threading.Thread(target=self._run, name="plant-sim", daemon=True)
         self._thread.start()
         self.get_logger().info(
-            f"simulating {self.plant.name} ({', '.join(f'{k}={v:g}' for k, v in self.params.items())})"
+            f"simulating {self.plant.name} ({p['model']} model, "
+            f"{len(self.coordinates)} coordinates; "
+            f"{', '.join(f'{k}={v:g}' for k, v in self.params.items())})"
             f" at {self.rate_factor:g}x real time; trajectories for joint "
             f"{self.joint_name!r} on {self.resolve_topic_name(p['trajectory_topic'])}")
 

@@ -64,15 +64,21 @@ def sway_peaks(plant: Plant, pvals, plan: PlanResult, window: float, sway: str,
 
 
 def check_plan(plant: Plant, plan: PlanResult, window: float, perturbation=None,
-               compiled: bool = True) -> dict:
+               compiled: bool = True, sensitivities: bool = True) -> dict:
     """The figures a user needs to trust a plan, all re-simulated: residual and transient
     sway on the planning model for every sway measure (one simulation), the residual on
     the perturbed plant (``perturbation``: {parameter: factor}) and |S(tf)| against
-    max |S|.  ``compiled=False``: every simulation by solve_ivp through numpy."""
+    max |S|.  ``compiled=False``: every simulation by solve_ivp through numpy.
+
+    ``plant`` may be another model of the same machine than the plan's (a scenario's
+    evaluation model: more beam elements, the full model of a modal reduction; the same
+    parameters and sway measures): the plan's reference v(t) drives it from rest; then
+    ``sensitivities=False`` (the plan's S are of its own model)."""
     pvals = plant.parameter_vector(plan.parameters)
     out = {"sways": {}}
+    sensitivities = sensitivities and bool(plan.robust)
     if compiled:  # a cold cache: both compiled at once
-        prepare(plant, [(), tuple(plan.robust)] if plan.robust else [()])
+        prepare(plant, [(), tuple(plan.robust)] if sensitivities else [()])
     sim = run_plan(plant, pvals, plan, window, compiled=compiled)
     for name in plant.sways:
         peaks = sway_peaks(plant, pvals, plan, window, name, sim=sim)
@@ -91,7 +97,7 @@ def check_plan(plant: Plant, plan: PlanResult, window: float, perturbation=None,
         out["residual_sway_perturbed"] = sway_peaks(plant, p1, plan, window, cost_sway,
                                                     reference=pvals,
                                                     compiled=compiled)["residual_peak"]
-    if plan.robust:
+    if sensitivities:
         x0 = plant.rest_state(plan.start, pvals)
         if compiled:
             t, S = simulate_sensitivities_compiled(plant, plan.robust, pvals, plan.v_poly,
