@@ -606,6 +606,7 @@ def test_live_bag_is_a_rosbag2_bag(live):
 
 
 # ------------------------------------------------------------------ the demo
+@pytest.mark.slow  # the whole demo, its range plan included: 50 s on the shared 2 cores
 def test_demo_bag_residual_is_the_demo_report(tmp_path):
     """``make demo``'s run (here into tmp_path): ``robust-traj analyze-bag`` on its bag
     prints the residual peaks of the demo's own report (its analyze-bag row, to the printed
@@ -615,13 +616,16 @@ def test_demo_bag_residual_is_the_demo_report(tmp_path):
     env = ros_env(pick_domain_id())
     out = tmp_path / "demo"
     p = subprocess.run([sys.executable, "-m", "robust_traj.apps.demo", "--out", str(out)],
-                       env=env, capture_output=True, text=True, timeout=240, cwd=str(ROOT))
+                       env=env, capture_output=True, text=True, timeout=600, cwd=str(ROOT))
     assert p.returncode == 0, p.stdout + p.stderr
     demo = {m.group(1): m.group(2) for m in re.finditer(
-        r"^(robust|zvd|nominal)\s+measured by plant_node\s+\S+\s+(\S+)$", p.stdout, re.M)}
+        r"^(robust|zvd|nominal|range)\s+measured by plant_node\s+\S+\s+(\S+)$", p.stdout,
+        re.M)}
     beside = {m.group(1): m.group(2) for m in re.finditer(
-        r"^(robust|zvd|nominal)\s+analyze-bag, the bag\s+\S+\s+(\S+)$", p.stdout, re.M)}
-    assert set(demo) == {"robust", "zvd", "nominal"} and set(beside) == set(demo), p.stdout
+        r"^(robust|zvd|nominal|range)\s+analyze-bag, the bag\s+\S+\s+(\S+)$", p.stdout,
+        re.M)}
+    assert set(demo) == {"robust", "zvd", "nominal", "range"} and set(beside) == set(demo), \
+        p.stdout
     for label in demo:
         assert float(beside[label]) == pytest.approx(float(demo[label]), rel=0.01), p.stdout
     a = subprocess.run([str(BIN / "robust-traj"), "analyze-bag", str(out / "bag")],

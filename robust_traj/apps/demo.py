@@ -1,6 +1,7 @@
 """The end-to-end demo (``make demo``): planner and plant nodes as separate processes, a
-robust crane plan, the ZVD-shaped move users run today (``method: zvd``) and a nominal
-plan, executed one after another on a plant whose upper cable is 20 % longer than the
+robust crane plan, the ZVD-shaped move users run today (``method: zvd``), a nominal plan
+and a plan robust over L1 +- 20 % with a residual tolerance of 1 mm (``range_parameters``),
+executed one after another on a plant whose upper cable is 20 % longer than the
 planner's model, the measured sway printed beside the predictions.
 
 Writes ``OUT/metrics.json`` and ``OUT/sway.png``, and records the run (``bag_recorder``, a
@@ -26,9 +27,14 @@ from ..ros.processes import NodeProcess
 
 ROOT = Path(__file__).resolve().parents[2]
 MM = 1e3
-# (label, uncertain parameters, method): the moves, in order
-MOVES = (("robust", ["L1"], ""), ("zvd", ["L1"], "zvd"), ("nominal", [], ""))
-COLORS = {"robust": "tab:blue", "zvd": "tab:green", "nominal": "tab:red"}
+# (label, the PlanMotion request's fields besides plant: crane): the moves, in order
+MOVES = (("robust", {"uncertain_parameters": ["L1"]}),
+         ("zvd", {"uncertain_parameters": ["L1"], "method": "zvd"}),
+         ("nominal", {}),
+         ("range", {"range_parameters": ["L1"], "range_half_widths": [0.2],
+                    "residual_tolerance": 0.001}))
+COLORS = {"robust": "tab:blue", "zvd": "tab:green", "nominal": "tab:red",
+          "range": "tab:purple"}
 
 
 def _share_config() -> Path:
@@ -51,7 +57,7 @@ def run(out: Path, rate_factor: float, timeout: float) -> dict:
     from ..simulation.simulate import simulate
     from ..trajectory.rebuild import SampledReference
     from ..models.scenarios import load_scenario
-    from ..ros.convert import samples_from_msg
+    from ..ros.convert import samples_from_msg, seconds
     from ..ros.qos import LATCHED_QOS, SERVICE_QOS, STREAM_QOS
 
     cfg = _share_config()
@@ -59,7 +65,8 @@ def run(out: Path, rate_factor: float, timeout: float) -> dict:
     env["PYTHONUNBUFFERED"] = "1"
     children = {  # by module name: the keys of the exit codes and of the logs
         "planner_node": NodeProcess("planner_node", ["--params-file",
-                                                     str(cfg / "planner.yaml")], env,
+                                                     str(cfg / "planner.yaml"),
+                                                     "-p", f"time_limit:={timeout}"], env,
                                     out / "planner_node.log", module="planner_node"),
         "plant_node": NodeProcess("plant_node", ["--params-file", str(cfg / "plant.yaml"),
                                                  "-p", f"rate_factor:={rate_factor}"], env,
@@ -97,11 +104,11 @@ def run(out: Path, rate_factor: float, timeout: float) -> dict:
             if time.monotonic() > deadline:
                 raise RuntimeError("the recorder did not subscribe to every topic")
             rclpy.spin_once(node, timeout_sec=0.1)
-        for label, robust, method in MOVES:
+        for label, fields in MOVES:
             req = PlanMotion.Request()
             req.plant = "crane"
-            req.uncertain_parameters = robust
-            req.method = method
+            for name, value in fields.items():
+                setattr(req, name, value)
             t0 = time.monotonic()
             fut = client.call_async(req)
             rclpy.spin_until_future_complete(node, fut, timeout_sec=timeout)
@@ -124,7 +131,12 @@ def run(out: Path, rate_factor: float, timeout: float) -> dict:
             if done.status != "done":
                 raise RuntimeError(f"the plant {done.status} the {label} move: "
                                    f"{done.message}")
-        for _ in range(10):
+        # the plot's stream: take the samples up to the last move's end (best effort, at
+        # rest the plant publishes too, so a backlog may still be queued behind them)
+        last = seconds(done.header.stamp)
+        end = time.monotonic() + 15
+        while time.monotonic() < end and not (
+                sway and seconds(sway[-1].header.stamp) >= last - 1e-6):
             rclpy.spin_once(node, timeout_sec=0.05)
     finally:
         node.destroy_node()
@@ -154,8 +166,13 @@ def run(out: Path, rate_factor: float, timeout: float) -> dict:
         metrics["plant_parameters"] = params
         metrics["moves"][label] = {
             "plan_id": res.plan_id,
-            "method": next(m for lab, _, m in MOVES if lab == label) or "tpbvp",
-            "robust_to": ["L1"] if label == "robust" else [],
+            "method": dict(MOVES)[label].get("method") or "tpbvp",
+            "robust_to": list(dict(MOVES)[label].get("uncertain_parameters", []))
+            if label == "robust" else [],
+            "range": {"parameters": ["L1"], "half_widths": [0.2],
+                      "residual_tolerance_mm": 1.0,
+                      "worst_residual_mm": res.range_worst_residual_sway * MM}
+            if label == "range" else None,
             "measured": {"transient_peak_mm": s.transient_peak_sway * MM,
                          "transient_rms_mm": s.transient_rms_sway * MM,
                          "residual_peak_mm": s.residual_peak_sway * MM},
@@ -226,7 +243,8 @@ def _plot(path, curves, sway, moves, by_id):
         ax.axvspan(0, s.duration, color="0.92", zorder=-1)
         ax.axvline(s.duration, color="k", lw=0.8)
         ax.set_ylabel(f"{s.sway_name} sway (mm)")
-        name = {"zvd": "ZVD-shaped poly5 move (method zvd)"}.get(label, f"{label} plan")
+        name = {"zvd": "ZVD-shaped poly5 move (method zvd)",
+                "range": "plan robust over L1 +-20 % within 1 mm"}.get(label, f"{label} plan")
         ax.set_title(f"{name} on the plant with L1 + 20 %: transient peak "
                      f"{s.transient_peak_sway * MM:.1f} mm, residual peak "
                      f"{s.residual_peak_sway * MM:.2f} mm", fontsize=10)
@@ -243,7 +261,9 @@ def main(argv=None) -> int:
     ap.add_argument("--out", default="demo_output", help="output directory")
     ap.add_argument("--rate-factor", type=float, default=10.0,
                     help="plant speed in simulated seconds per wall second (0: fastest)")
-    ap.add_argument("--timeout", type=float, default=120.0)
+    ap.add_argument("--timeout", type=float, default=240.0,
+                    help="s per step (and the planner's time_limit: the range plan takes "
+                         "20-50 s on a shared 2-core machine)")
     args = ap.parse_args(argv)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
