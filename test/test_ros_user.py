@@ -134,6 +134,7 @@ def test_read_only_parameters_are_refused_with_a_reason(ros_system):
     """``ros2 param set /plant plant beam`` is refused (it cannot take effect while the
     crane runs) and the value stays; so are the planner's structural parameters."""
     for node_name, name, value in (("plant", "plant", "beam"), ("plant", "step", 0.002),
+                                   ("plant", "model", "evaluation"),
                                    ("planner", "plan_history", 5),
                                    ("planner", "service_name", "x")):
         (result,) = set_params(ros_system, node_name, **{name: value})
