@@ -352,3 +352,37 @@ def test_a_signal_while_the_node_still_imports(tmp_path, executable, delay):
     text = proc.log_path.read_text()
     assert code == 0, text
     assert not forbidden_lines(text), text
+
+
+SWALLOWING_MODULE = r'''
+import os, signal, time
+try:  # as casadi does around ``from numpy import ...``: a bare except
+    os.kill(os.getpid(), signal.SIGINT)
+    time.sleep(0.5)
+except:  # noqa: E722
+    pass
+
+
+def main():
+    print("main ran")
+    return 0
+'''
+
+
+def test_a_signal_swallowed_during_the_import_still_stops(tmp_path):
+    """The SIGINT the entry point turns into SystemExit during a node's import can land
+    where a library catches everything and be swallowed (seen once in CI: plant_node,
+    signalled 0.3 s into its imports, started and ran on, deaf to it, for 10 s).  The
+    entry point remembers the signal: the module's ``main`` is not run and the status is
+    0.  Fails without that (checked)."""
+    pkg = tmp_path / "swallowing"
+    pkg.mkdir()
+    (pkg / "__init__.py").write_text("")
+    (pkg / "node.py").write_text(SWALLOWING_MODULE)
+    code = ("import sys; sys.path.insert(0, sys.argv[1]); "
+            "from robust_traj.ros.entry import _run; sys.exit(_run('swallowing.node'))")
+    out = subprocess.run([sys.executable, "-c", code, str(tmp_path)], cwd=str(ROOT),
+                         capture_output=True, text=True, timeout=60)
+    assert out.returncode == 0, out.stdout + out.stderr
+    assert "main ran" not in out.stdout, out.stdout
+    assert not forbidden_lines(out.stdout + out.stderr), out.stdout + out.stderr

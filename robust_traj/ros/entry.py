@@ -11,14 +11,27 @@ import importlib
 import signal
 
 
+_stop_signals = []  # the stop signals that came before the node's own handlers
+
+
 def _early_stop(signum, frame):
+    _stop_signals.append(signum)
     raise SystemExit(0)
 
 
 def _run(module: str):
+    """Import ``module`` (``robust_traj.ros.<module>``, or a dotted path) and run its
+    ``main``, unless a stop signal came during the import.  The SystemExit the signal
+    raises can land where a library catches everything (a bare ``except:``, as casadi's
+    module code has around its optional imports, or C code that clears the error of an
+    optional import) and be swallowed there: the import then completes, and the signal
+    is honoured here instead of being lost (the node would run on, deaf to it)."""
     for sig in (signal.SIGINT, signal.SIGTERM):
         signal.signal(sig, _early_stop)
-    return importlib.import_module(f"robust_traj.ros.{module}").main()
+    mod = importlib.import_module(module if "." in module else f"robust_traj.ros.{module}")
+    if _stop_signals:
+        return 0
+    return mod.main()
 
 
 def planner_node():
