@@ -150,6 +150,7 @@ def run(out: Path, rate_factor: float, timeout: float) -> dict:
     metrics = {"scenario": "crane", "sway_measure": None, "unit": "mm", "moves": {}}
     curves = {}
     for label, res in moves.items():
+        fields = dict(MOVES)[label]
         s = by_id[res.plan_id]
         params = dict(zip(s.parameter_names, s.parameter_values))
         pv = plant.parameter_vector(params)
@@ -166,13 +167,14 @@ def run(out: Path, rate_factor: float, timeout: float) -> dict:
         metrics["plant_parameters"] = params
         metrics["moves"][label] = {
             "plan_id": res.plan_id,
-            "method": dict(MOVES)[label].get("method") or "tpbvp",
-            "robust_to": list(dict(MOVES)[label].get("uncertain_parameters", []))
+            "method": fields.get("method") or "tpbvp",
+            "robust_to": list(fields.get("uncertain_parameters", []))
             if label == "robust" else [],
-            "range": {"parameters": ["L1"], "half_widths": [0.2],
-                      "residual_tolerance_mm": 1.0,
+            "range": {"parameters": fields["range_parameters"],
+                      "half_widths": fields["range_half_widths"],
+                      "residual_tolerance_mm": fields["residual_tolerance"] * MM,
                       "worst_residual_mm": res.range_worst_residual_sway * MM}
-            if label == "range" else None,
+            if "range_parameters" in fields else None,
             "measured": {"transient_peak_mm": s.transient_peak_sway * MM,
                          "transient_rms_mm": s.transient_rms_sway * MM,
                          "residual_peak_mm": s.residual_peak_sway * MM},
