@@ -36,8 +36,7 @@ from ..service.gate import Gate
 from ..service.motion import plan_motion
 from ..service.request import MotionRequest
 from ..models.scenarios import builtin_names, load_scenario
-from .convert import (DEFAULT_JOINTS, default_joint, fill_request_msg, request_from_msg,
-                      trajectory_msg)
+from .convert import default_joint, fill_request_msg, request_from_msg, trajectory_msg
 from .parameters import Param, declare_all
 from .qos import SERVICE_QOS
 from .spin import run_node
@@ -63,7 +62,8 @@ def parse_prebuild(items, scenarios) -> list:
 
 
 def parse_joint_names(items) -> dict:
-    out = dict(DEFAULT_JOINTS)
+    """{scenario name: joint} of the 'plant:joint' pairs (the rest: ``default_joint``)."""
+    out = {}
     for item in items:
         plant, sep, joint = str(item).partition(":")
         if not sep or not plant or not joint:
