@@ -114,6 +114,52 @@ def test_interval_jacobian_matches_finite_differences(scheme):
                 assert np.allclose(J[i, side * 3 + c], fd, atol=1e-7), (i, side, c)
 
 
+@pytest.mark.parametrize("scheme", ["mirk6", "hermite-simpson"])
+def test_interpolated_blocks_approach_the_exact_ones_as_h_cubed(scheme):
+    """The "approx" blocks (stage Jacobians interpolated between the nodes') against the
+    exact blocks (checked against finite differences above): the difference decays like
+    h^3 on a nonlinear problem, and vanishes where J is constant (a linear problem)."""
+    solver, _ = _known_solution_problem(scheme)
+    P = np.zeros(1)
+    diffs = []
+    for n in (8, 16, 32):
+        s = np.linspace(0, 1, n + 1)
+        Y = _exact(s)
+        _, exact = solver.colloc(s, Y, P)
+        diffs.append(np.max(np.abs(solver.approximate_blocks(s, Y, P) - exact)))
+    p = np.log2(np.array(diffs[:-1]) / np.array(diffs[1:]))
+    assert np.all(np.abs(p - 3) < 0.3), (diffs, p)
+    y, Pl = ca.SX.sym("y", 2), ca.SX.sym("P", 1)
+    linear = CollocationSolver(ca.Function("lin", [y, Pl], [ca.vertcat(y[1], -9 * y[0])]),
+                               2, 1, "linear_" + scheme.replace("-", ""), compile=False,
+                               scheme=scheme)
+    s = np.linspace(0, 1, 9)
+    Y = np.column_stack([np.sin(3 * s), 3 * np.cos(3 * s)])
+    _, exact = linear.colloc(s, Y, P)
+    assert np.max(np.abs(linear.approximate_blocks(s, Y, P) - exact)) < 1e-14
+
+
+@pytest.mark.parametrize("scheme", ["mirk6", "hermite-simpson"])
+def test_a_refined_mesh_starts_from_the_interpolated_blocks(scheme):
+    """With ``approximate_start`` every refined mesh's Newton begins with simplified
+    steps with the interpolated blocks: the same meshes and solution (to 1e-10) as with
+    exact Jacobians there, and fewer exact Jacobians evaluated."""
+    solver, bc = _known_solution_problem(scheme)
+    P = np.zeros(1)
+    s = np.linspace(0, 1, 9)
+    runs = {}
+    for flag in (True, False):
+        solver.approximate_start = flag
+        runs[flag] = solver.solve(s, _exact(s) * 0.9, P, bc, tol=1e-8)
+        assert runs[flag].success, runs[flag].message
+    on, off = runs[True], runs[False]
+    assert on.refinements >= 1 and on.refinements == off.refinements
+    assert np.array_equal(on.s, off.s)
+    assert np.max(np.abs(on.Y - off.Y)) < 1e-10
+    assert on.approximations == on.refinements and off.approximations == 0
+    assert on.jacobians < off.jacobians
+
+
 # ---------------------------------------------------------------------- linear solvers
 from robust_traj.planning import abd  # noqa: E402
 from robust_traj.planning.newton import BandedLU, linear_solver  # noqa: E402

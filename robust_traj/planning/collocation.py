@@ -34,6 +34,15 @@ mesh: F and its sparse Jacobian J per node ("node"), each interval's residual an
 dense Jacobian with respect to (y_i, y_{i+1}) from the node values ("colloc"; SX, so
 straight-line code after common-subexpression elimination), the residual alone
 ("resid"), the error estimate ("error"), F ("rhs") and (F, J F) ("rhs2").
+
+"approx": the Jacobian blocks of the same chain rule with the stage Jacobians taken by
+linear interpolation of the nodes' J instead of evaluated at the stages,
+J(s_i + c h) ~ (1 - c) J_a + c J_b.  It costs the chain rule's products alone (no J at
+the stages, about a quarter of "colloc" for the crane), is exact where J is constant
+(a linear plant) and differs from the exact blocks by O(h^3 max|d^2J/ds^2|) elsewhere.
+The solver factors it to start Newton on a refined mesh (``solver``), where the
+interpolated solution is already close: a Newton matrix that accurate contracts the
+simplified steps by about 1e-6 for the crane.
 """
 from __future__ import annotations
 
@@ -97,20 +106,10 @@ def hermite_ppoly(x, Y, D1, D2=None):
     return PPoly(c[::-1].copy(), x)
 
 
-def _mirk6_interval(fj, ya, yb, fa, fb, Ja, Jb, h, P, m):
-    """MIRK6 residual and its Jacobian blocks (see the module docstring):
-    dy_3/dy_a = 27/32 I + 9h/64 J_a,  dy_3/dy_b = 5/32 I - 3h/64 J_b,
-    dy_4/dy_a = 5/32 I + 3h/64 J_a,   dy_4/dy_b = 27/32 I - 9h/64 J_b,
-    dy_5/dy_x = dy_5/dy_x|explicit + 2h/3 (J_3 dy_3/dy_x - J_4 dy_4/dy_x),
-    dr/dy_x = -+I - h (7/90 J_x + 16/45 (J_3 dy_3/dy_x + J_4 dy_4/dy_x) + 2/15 J_5 dy_5/dy_x)."""
+def _mirk6_blocks(Ja, Jb, J3, J4, J5, h, m):
+    """MIRK6's Jacobian blocks (d r/d y_a, d r/d y_b) side by side, from J at the nodes
+    and at the three stages (see ``_mirk6_interval``)."""
     eye = ca.SX.eye(m)
-    y3 = 27 / 32 * ya + 5 / 32 * yb + h * (9 / 64 * fa - 3 / 64 * fb)
-    y4 = 5 / 32 * ya + 27 / 32 * yb + h * (3 / 64 * fa - 9 / 64 * fb)
-    f3, J3 = fj(y3, P)
-    f4, J4 = fj(y4, P)
-    y5 = (ya + yb) / 2 + h * (-5 / 24 * fa + 5 / 24 * fb + 2 / 3 * f3 - 2 / 3 * f4)
-    f5, J5 = fj(y5, P)
-    r = yb - ya - h * (7 / 90 * (fa + fb) + 16 / 45 * (f3 + f4) + 2 / 15 * f5)
     blocks = []
     for sign, Jx, c3, d3, c4, d4, c5 in ((-1, Ja, 27 / 32, 9 / 64, 5 / 32, 3 / 64, -5 / 24),
                                          (1, Jb, 5 / 32, -3 / 64, 27 / 32, -9 / 64, 5 / 24)):
@@ -120,7 +119,33 @@ def _mirk6_interval(fj, ya, yb, fa, fb, Ja, Jb, h, P, m):
         D5 = eye / 2 + h * (c5 * Jx + 2 / 3 * (J3D3 - J4D4))
         blocks.append(sign * eye - h * (7 / 90 * Jx + 16 / 45 * (J3D3 + J4D4)
                                         + 2 / 15 * ca.mtimes(J5, D5)))
-    return r, ca.densify(ca.horzcat(*blocks))
+    return ca.densify(ca.horzcat(*blocks))
+
+
+def _mirk6_interval(fj, ya, yb, fa, fb, Ja, Jb, h, P, m):
+    """MIRK6 residual and its Jacobian blocks (see the module docstring):
+    dy_3/dy_a = 27/32 I + 9h/64 J_a,  dy_3/dy_b = 5/32 I - 3h/64 J_b,
+    dy_4/dy_a = 5/32 I + 3h/64 J_a,   dy_4/dy_b = 27/32 I - 9h/64 J_b,
+    dy_5/dy_x = dy_5/dy_x|explicit + 2h/3 (J_3 dy_3/dy_x - J_4 dy_4/dy_x),
+    dr/dy_x = -+I - h (7/90 J_x + 16/45 (J_3 dy_3/dy_x + J_4 dy_4/dy_x) + 2/15 J_5 dy_5/dy_x)."""
+    y3 = 27 / 32 * ya + 5 / 32 * yb + h * (9 / 64 * fa - 3 / 64 * fb)
+    y4 = 5 / 32 * ya + 27 / 32 * yb + h * (3 / 64 * fa - 9 / 64 * fb)
+    f3, J3 = fj(y3, P)
+    f4, J4 = fj(y4, P)
+    y5 = (ya + yb) / 2 + h * (-5 / 24 * fa + 5 / 24 * fb + 2 / 3 * f3 - 2 / 3 * f4)
+    f5, J5 = fj(y5, P)
+    r = yb - ya - h * (7 / 90 * (fa + fb) + 16 / 45 * (f3 + f4) + 2 / 15 * f5)
+    return r, _mirk6_blocks(Ja, Jb, J3, J4, J5, h, m)
+
+
+def _hermite_simpson_blocks(Ja, Jb, Jm, h, m):
+    """Hermite-Simpson's Jacobian blocks side by side, from J at the nodes and at the
+    midpoint stage: dr/dy_a = -I - h/6 (J_a + 4 J_m (I/2 + h/8 J_a)),
+    dr/dy_b = I - h/6 (J_b + 4 J_m (I/2 - h/8 J_b))."""
+    eye = ca.SX.eye(m)
+    dya = -eye - h / 6 * (Ja + 4 * ca.mtimes(Jm, eye / 2 + h / 8 * Ja))
+    dyb = eye - h / 6 * (Jb + 4 * ca.mtimes(Jm, eye / 2 - h / 8 * Jb))
+    return ca.densify(ca.horzcat(dya, dyb))
 
 
 def _mirk6_residual(f, ya, yb, fa, fb, h, P):
@@ -154,11 +179,17 @@ def build_functions(rhs: ca.Function, m: int, n_params: int, name: str, scheme: 
     fa, fb = ca.SX.sym("fa", m), ca.SX.sym("fb", m)
     ga, gb = ca.SX.sym("ga", m), ca.SX.sym("gb", m)
     Ja, Jb = ca.SX.sym("Ja", jac_sparsity), ca.SX.sym("Jb", jac_sparsity)
+    # the same, as free inputs of the interpolated blocks (its own symbols: CSE of the
+    # colloc function must not see them)
+    za, zb = ca.SX.sym("za", jac_sparsity), ca.SX.sym("zb", jac_sparsity)
     h = ca.SX.sym("h")
     scale = ca.SX.sym("scale", m)
     errs = []
     if quintic:
         r, jac = _mirk6_interval(fj, ya, yb, fa, fb, Ja, Jb, h, P, m)
+        # stage Jacobians interpolated linearly at c = 1/4, 3/4, 1/2
+        approx = _mirk6_blocks(za, zb, 0.75 * za + 0.25 * zb, 0.25 * za + 0.75 * zb,
+                               (za + zb) / 2, h, m)
         r0 = _mirk6_residual(f, ya, yb, fa, fb, h, P)
         for theta in QUINTIC_ERROR_POINTS:
             wv, wd = quintic_basis(theta)
@@ -168,16 +199,12 @@ def build_functions(rhs: ca.Function, m: int, n_params: int, name: str, scheme: 
             errs.append(ca.mmax(ca.fabs(dS - f(S, P)) / scale))
     else:
         # Hermite-Simpson: y_m = (y_a + y_b)/2 + h/8 (F_a - F_b),
-        #                  r = y_b - y_a - h/6 (F_a + 4 F(y_m) + F_b),
-        # dr/dy_a = -I - h/6 (J_a + 4 J_m (I/2 + h/8 J_a)),
-        # dr/dy_b =  I - h/6 (J_b + 4 J_m (I/2 - h/8 J_b)).
+        #                  r = y_b - y_a - h/6 (F_a + 4 F(y_m) + F_b)
         ym = (ya + yb) / 2 + h / 8 * (fa - fb)
         fm, Jm = fj(ym, P)
         r = yb - ya - h / 6 * (fa + 4 * fm + fb)
-        eye = ca.SX.eye(m)
-        dya = -eye - h / 6 * (Ja + 4 * ca.mtimes(Jm, eye / 2 + h / 8 * Ja))
-        dyb = eye - h / 6 * (Jb + 4 * ca.mtimes(Jm, eye / 2 - h / 8 * Jb))
-        jac = ca.densify(ca.horzcat(dya, dyb))
+        jac = _hermite_simpson_blocks(Ja, Jb, Jm, h, m)
+        approx = _hermite_simpson_blocks(za, zb, (za + zb) / 2, h, m)
         r0 = yb - ya - h / 6 * (fa + 4 * f(ym, P) + fb)
         for theta in LOBATTO:
             (h00, h10, h01, h11), (d00, d10, d01, d11) = _hermite_basis(theta)
@@ -191,6 +218,7 @@ def build_functions(rhs: ca.Function, m: int, n_params: int, name: str, scheme: 
         ca.Function(f"{name}_node", [y, P], ca.cse([F, Jx])),
         ca.Function(f"{name}_colloc", [ya, yb, fa, fb, Ja, Jb, h, P], ca.cse([r, jac])),
         ca.Function(f"{name}_resid", [ya, yb, fa, fb, h, P], ca.cse([r0])),
+        ca.Function(f"{name}_approx", [za, zb, h], ca.cse([approx])),
         ca.Function(f"{name}_error", [ya, yb, fa, fb, ga, gb, h, P, scale],
                     ca.cse([emax])),
         ca.Function(f"{name}_rhs", [y, P], ca.cse([F])),
@@ -199,7 +227,7 @@ def build_functions(rhs: ca.Function, m: int, n_params: int, name: str, scheme: 
         ca.Function(f"{name}_rhs2", [y, P],
                     ca.cse([ca.densify(F), ca.densify(ca.jtimes(F, y, F))])),
     ]
-    kinds = ["node", "colloc", "resid", "error", "rhs", "rhs2"]
+    kinds = ["node", "colloc", "resid", "approx", "error", "rhs", "rhs2"]
     for key, fun in (extra or {}).items():  # further pointwise functions of (y, P)
         base.append(ca.Function(f"{name}_{key}", [y, P], ca.cse([fun(y, P)])))
         kinds.append(key)

@@ -5,7 +5,10 @@ with linear boundary conditions A_l y(0) = b_l and A_r y(1) = b_r (n_l + n_r = m
 to C (``codegen``) and maps them over any mesh; then, from a mesh and a guess:
 
     repeat: solve R(Y) = 0 on the mesh by damped Newton (``newton``, its linear systems
-            by the almost-block-diagonal LU of ``abd`` or the banded LU);
+            by the almost-block-diagonal LU of ``abd`` or the banded LU); on a refined
+            mesh it starts with simplified steps with the factors of the interpolated
+            Jacobian blocks (``collocation``, "approx"), and evaluates the exact
+            Jacobian only if they stop contracting;
             e_i = error estimate of interval i (``collocation``), times ERROR_FACTOR;
             stop if max e_i <= tol; else split the intervals above tol (``mesh.refine``)
             and interpolate the solution onto the new mesh,
@@ -65,6 +68,7 @@ class BVPSolution:
     history: list = field(default_factory=list)
     G: np.ndarray | None = None
     jacobians: int = 0  # Newton iterations that evaluated and factored the Jacobian
+    approximations: int = 0  # meshes whose Newton started with the interpolated blocks
 
 
 class CollocationSolver:
@@ -76,7 +80,7 @@ class CollocationSolver:
     def __init__(self, rhs: ca.Function, m: int, n_params: int, name: str, compile=True,
                  extra: dict | None = None, scheme: str = DEFAULT_SCHEME,
                  linear_solver: str = DEFAULT_LINEAR_SOLVER, jacobian_reuse: bool = True,
-                 functions=None):
+                 functions=None, approximate_start: bool = True):
         if scheme not in SCHEMES:
             raise ValueError(f"scheme must be one of {SCHEMES}, got {scheme!r}")
         if linear_solver not in LINEAR_SOLVERS:
@@ -84,6 +88,9 @@ class CollocationSolver:
                              f"{linear_solver!r}")
         self.linear_solver = linear_solver
         self.jacobian_reuse = jacobian_reuse
+        # a refined mesh's Newton starts from the interpolated Jacobian blocks (only
+        # with Jacobian reuse, which the simplified steps are)
+        self.approximate_start = approximate_start
         self.scheme = scheme
         self.quintic = scheme == "mirk6"
         # decay order of the interpolant's residual, err ~ h^order (for refinement)
@@ -109,7 +116,7 @@ class CollocationSolver:
                 funcs, f"{name}_{scheme.replace('-', '')}", enabled=compile)
         self._base = dict(zip(kinds, funcs))
         # inputs that are the same at every point (not mapped): P and the error scale
-        self._first_shared = {"colloc": 7, "resid": 5, "error": 7}
+        self._first_shared = {"colloc": 7, "resid": 5, "error": 7, "approx": 3}
         self._local = threading.local()
 
     # ------------------------------------------------------------------ evaluation
@@ -231,6 +238,13 @@ class CollocationSolver:
         return self._call("colloc", N, [Y[:-1], Y[1:], F[:-1], F[1:], J[:-1], J[1:], h, P],
                           [(N, m), (N, 2 * m, m)])
 
+    def approximate_blocks(self, s, Y, P):
+        """Jacobian blocks like ``colloc``'s with the stage Jacobians interpolated
+        linearly between the nodes' (``collocation``, "approx")."""
+        N, m = len(s) - 1, self.m
+        _, J = self._call("node", N + 1, [Y, P], [(N + 1, m), (N + 1, self.jac_sparsity.nnz())])
+        return self._call("approx", N, [J[:-1], J[1:], np.diff(s)], [(N, 2 * m, m)])[0]
+
     # ------------------------------------------------------------------ Newton
     def linear(self):
         """The linear solver of the Newton steps, by ``self.linear_solver`` ("block" or
@@ -301,20 +315,31 @@ class CollocationSolver:
                       deadline) -> BVPSolution:
         P = np.asarray(P, float)
         s = np.asarray(s, float)
-        total_it = total_jac = 0
+        count = dict(newton_iterations=0, jacobians=0, approximations=0)
         history = []
+
+        def done(success, message, refinements, **kw):
+            return BVPSolution(success, message, s, Y, refinements=refinements,
+                               history=history, **count, **kw)
+
         order = self.order
         lineage = None  # (parent interval's error, its number of parts) per interval
         factors = self._kept_factors(s, bc)
         for ref in range(max_refinements + 1):
+            if ref and factors is None and self.approximate_start \
+                    and self.jacobian_reuse and "approx" in self._base:
+                # Y is the last mesh's solution, interpolated: close enough for
+                # simplified steps with the interpolated blocks (an exact Jacobian
+                # follows if they do not contract)
+                factors = self.linear().factor(self.approximate_blocks(s, Y, P), bc)
+                count["approximations"] += factors is not None
             res = self._newton(s, Y, P, bc, max_iter, deadline, factors)
             Y, its = res.Y, res.iterations
-            total_it += its
-            total_jac += res.jacobians
+            count["newton_iterations"] += its
+            count["jacobians"] += res.jacobians
             factors = None
             if not res.ok:
-                return BVPSolution(False, res.message, s, Y, newton_iterations=total_it,
-                                   refinements=ref, history=history, jacobians=total_jac)
+                return done(False, res.message, ref)
             F, G = self.derivatives(Y, P)
             err = self.errors(s, Y, P, F, G)
             # an interval shorter than H_MIN is not split again: there the estimate
@@ -324,24 +349,18 @@ class CollocationSolver:
             history.append((len(s), its, emax))
             if emax <= tol:
                 self._keep_factors(s, bc, res.factors)
-                return BVPSolution(True, "converged", s, Y, F, emax,
-                                   total_it, ref, history, G=G, jacobians=total_jac)
+                return done(True, "converged", ref, F=F, G=G, max_error=emax)
             if time.perf_counter() > deadline:
-                return BVPSolution(False, "time limit reached during mesh refinement", s, Y,
-                                   max_error=emax, newton_iterations=total_it,
-                                   refinements=ref, history=history, jacobians=total_jac)
+                return done(False, "time limit reached during mesh refinement", ref,
+                            max_error=emax)
             if lineage is not None:
                 order = observed_order(err, *lineage, default=self.order)
             s_new, parent, split = refine(s, err, tol, order)
             lineage = (err[parent], split)
             if len(s_new) > max_nodes:
-                return BVPSolution(False, f"the mesh would need more than {max_nodes} nodes "
-                                   f"(error {emax:.2e} > tol {tol:.1e})", s, Y,
-                                   max_error=emax, newton_iterations=total_it,
-                                   refinements=ref, history=history, jacobians=total_jac)
+                return done(False, f"the mesh would need more than {max_nodes} nodes "
+                            f"(error {emax:.2e} > tol {tol:.1e})", ref, max_error=emax)
             Y = self.interpolant(s, Y, F, G)(s_new)
             s = s_new
-        return BVPSolution(False, f"error {emax:.2e} above tol {tol:.1e} after "
-                           f"{max_refinements} mesh refinements", s, Y, max_error=emax,
-                           newton_iterations=total_it, refinements=max_refinements,
-                           history=history, jacobians=total_jac)
+        return done(False, f"error {emax:.2e} above tol {tol:.1e} after "
+                    f"{max_refinements} mesh refinements", max_refinements, max_error=emax)
