@@ -170,6 +170,41 @@ def test_paper_cost_form_is_reported_as_a_failure_not_a_plan(planner):
     assert len(plan.continuation) > 1  # continuation in beta was tried
 
 
+def test_continuation_backs_off_from_its_last_solved_point(monkeypatch):
+    """The continuation's step control alone (``Planner._continuation``): the TPBVP
+    solve is replaced by a stand-in that solves every beta up to 60 % of the target and
+    fails above it (no real plan fails at a chosen point).  The continuation must stop
+    with the failure after a bounded number of solves, each retry between the last
+    solved point and the failed one.  Before the fix a failure at beta backed off by the
+    doubled step, below the last solved point, and the solves repeated until the time
+    limit."""
+    from robust_traj.planning.planner import Planner
+    from robust_traj.planning.solver import BVPSolution
+    pl = Planner(compile=False)
+    c = Crane()
+    prob = pl.problem(c, ("L1",))
+    ib = prob.ocp.n_plant_params + 1
+    tried = []
+
+    def stand_in(s, Y, P, bc, **kw):
+        frac = P[ib] / 20.0
+        tried.append(frac)
+        ok = frac <= 0.6 + 1e-12
+        return BVPSolution(ok, "converged" if ok else "stand-in failure", s, Y)
+
+    monkeypatch.setattr(prob.solver, "solve", stand_in)
+    plan = pl.plan(c, **CRANE, robust=("L1",), beta=20.0, time_limit=600.0)
+    assert not plan.success and "stand-in failure" in plan.message
+    assert tried[0] == 1.0 and tried[1] == 0.0  # the direct solve, then the easy end
+    assert len(tried) < 30, tried
+    solved = 0.0
+    for frac in tried[2:]:
+        assert frac > solved, tried  # never back to a point already solved
+        if frac <= 0.6 + 1e-12:
+            solved = frac
+    assert 0.58 < solved <= 0.6
+
+
 def test_result_api(plans):
     plant, plan = plans["crane_robust"]
     t, at = plan.sample(0.01)

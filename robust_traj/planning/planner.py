@@ -351,25 +351,26 @@ class Planner:
         # the path: (beta, nu) from (0, nu0) to (beta, nu), nu moving in log10
         nu0 = max(nu, 1e-2) if bounded else nu
         path = lambda lam: (beta * lam, 10 ** ((1 - lam) * math.log10(nu0) + lam * math.log10(nu)))
-        lam, step, last = 0.0, 1.0, None
+        # lam: the point tried; done: the last one solved (its solution is the guess);
+        # a failure halves the increment from done, a success doubles it (to 1 at most)
+        lam, done, step, last = 0.0, None, 1.0, None
         while True:
             Pk = P.copy()
             Pk[ib], Pk[inu] = path(lam)
             sol = prob.solver.solve(s, Y, Pk, bc, **kw)
             steps.append((f"beta={Pk[ib]:.4g}, nu={Pk[inu]:.2e}", sol.success, sol.message))
             if sol.success:
-                last = sol
+                last, done = sol, lam
                 s, Y = sol.s, sol.Y
                 if lam >= 1.0:
                     return sol
-                lam = min(1.0, lam + step)
-                step = min(1.0, step * 2)
+                lam = min(1.0, done + step)
+                step = min(1.0, 2 * step)
             else:
+                step = (lam - done) / 2 if done is not None else 0.0
                 if last is None or time.perf_counter() > kw["deadline"] or step < 1 / 64:
                     return sol
-                lam -= step
-                step /= 2
-                lam += step
+                lam = done + step
 
     def _fill(self, result, prob, plant, sol, P, tf):
         """The result from the solution: v, cost and effort from the pointwise functions
