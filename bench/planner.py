@@ -155,15 +155,19 @@ class ScipyTPBVP:
 
 # ---------------------------------------------------------------------- the benchmark
 # Newton configurations timed against each other in the same run: (linear solver of the
-# Newton steps, Jacobian reuse); the first is the default
-CONFIGS = [("block", True), ("banded", True), ("banded", False)]
-CONFIG_LABELS = {("block", True): "block LU (default)", ("banded", True): "banded LU",
-                 ("banded", False): "banded LU, no Jacobian reuse (the previous Newton)"}
+# Newton steps, Jacobian reuse, a refined mesh started on the interpolated Jacobian
+# blocks); the first is the default
+CONFIGS = [("block", True, True), ("banded", True, True), ("banded", False, False),
+           ("block", True, False)]
+CONFIG_LABELS = {("block", True, True): "block LU (default)",
+                 ("banded", True, True): "banded LU",
+                 ("banded", False, False): "banded LU, no Jacobian reuse (the previous Newton)",
+                 ("block", True, False): "block LU, exact Jacobian on refined meshes"}
 LINEAR_REPEATS = 15
 
 
 def configure(solver, config):
-    solver.linear_solver, solver.jacobian_reuse = config
+    solver.linear_solver, solver.jacobian_reuse, solver.approximate_start = config
 
 
 def time_linear_solvers(prob, plant, plan, tf, beta, u_max, start, goal):
@@ -438,8 +442,9 @@ def main():
     print()
     print("| problem | block cold ms | block warm ms | banded cold ms | banded warm ms "
           "| banded/block cold | banded/block warm | previous Newton cold ms | warm ms "
-          "| previous/block cold | warm | cost rel diff |")
-    print("|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|")
+          "| previous/block cold | warm | exact refined cold ms | exact refined/block cold "
+          "| cost rel diff |")
+    print("|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|")
     for r in rows:
         if not r["ours_ok"]:
             continue
@@ -451,6 +456,7 @@ def main():
                  fmt(c[2]["cold_ms"], ".2f"), fmt(c[2]["warm_ms"], ".2f"),
                  fmt(c[2]["cold_ms"] / c[0]["cold_ms"], ".2f"),
                  fmt(c[2]["warm_ms"] / c[0]["warm_ms"], ".2f"),
+                 fmt(c[3]["cold_ms"], ".2f"), fmt(c[3]["cold_ms"] / c[0]["cold_ms"], ".2f"),
                  fmt(max(x["cost_rel"] for x in c), ".1e")]
         print("| " + " | ".join(cells) + " |")
     print()
