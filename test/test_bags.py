@@ -374,6 +374,7 @@ def _write_long(path, moves):
     return path
 
 
+@pytest.mark.slow  # 200,000 messages written and analysed: 27 s on the shared 2 cores
 def test_long_bag_bounded_memory(tmp_path):
     """200,000 sway messages (40 moves): every move's figures as by hand, and the
     analysis' peak traced memory bounded: under 16 MB (the bag is ~30 MB) and within 1.3x

@@ -137,6 +137,15 @@ def test_an_impossible_tolerance_is_refused():
     assert "infeasible" in out.message
 
 
+def test_running_out_of_time_says_so_not_that_the_tolerance_cannot_be_met():
+    """IPOPT stopped by the time limit (its wall-time limit) is a time-limit failure:
+    it used to be reported as "the residual tolerance ... cannot be met"."""
+    out = plan_range(time_limit=0.5)
+    assert not out.success and out.plan is None
+    assert out.message.startswith("no plan within the time limit (0.5 s)"), out.message
+    assert "cannot be met" not in out.message
+
+
 @pytest.mark.slow
 def test_two_parameters_every_combination_within_the_tolerance():
     """L1 +-10 % and m2 +-20 %: the fine grid is 9 x 9; an independent 5 x 5 grid of

@@ -44,3 +44,21 @@ def test_range_plan_through_the_nodes_meets_the_tolerance_on_the_plant(ros_syste
     other = call(ros_system.node, ros_system.client,
                  ros_system.request(plant="crane", uncertain_parameters=["L1"]))
     assert other.success and math.isnan(other.range_worst_residual_sway)
+
+
+def test_range_time_limit_is_live_and_bounds_a_range_plan(ros_system):
+    """``ros2 param set /planner range_time_limit 1`` (a whole number): the next range
+    plan stops within it and says so, with no trajectory; ``time_limit`` (per solve)
+    does not govern range plans."""
+    from ros_support import set_params
+    req = dict(plant="crane", range_parameters=["L1"], range_half_widths=[0.2],
+               residual_tolerance=1e-3)
+    try:
+        assert set_params(ros_system, "planner", range_time_limit=1)[0].successful
+        res = call(ros_system.node, ros_system.client, ros_system.request(**req))
+        assert not res.success and "time limit (1 s)" in res.message, res.message
+        assert len(res.trajectory.points) == 0
+    finally:
+        assert set_params(ros_system, "planner", range_time_limit=300)[0].successful
+    (bad,) = set_params(ros_system, "planner", range_time_limit=0.0)
+    assert not bad.successful and "range_time_limit" in bad.reason

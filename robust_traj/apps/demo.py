@@ -66,7 +66,7 @@ def run(out: Path, rate_factor: float, timeout: float) -> dict:
     children = {  # by module name: the keys of the exit codes and of the logs
         "planner_node": NodeProcess("planner_node", ["--params-file",
                                                      str(cfg / "planner.yaml"),
-                                                     "-p", f"time_limit:={timeout}"], env,
+                                                     "-p", f"range_time_limit:={timeout}"], env,
                                     out / "planner_node.log", module="planner_node"),
         "plant_node": NodeProcess("plant_node", ["--params-file", str(cfg / "plant.yaml"),
                                                  "-p", f"rate_factor:={rate_factor}"], env,
@@ -264,8 +264,8 @@ def main(argv=None) -> int:
     ap.add_argument("--rate-factor", type=float, default=10.0,
                     help="plant speed in simulated seconds per wall second (0: fastest)")
     ap.add_argument("--timeout", type=float, default=240.0,
-                    help="s per step (and the planner's time_limit: the range plan takes "
-                         "20-50 s on a shared 2-core machine)")
+                    help="s per step (and the planner's range_time_limit: the range plan "
+                         "takes 20-50 s on a shared 2-core machine)")
     args = ap.parse_args(argv)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)

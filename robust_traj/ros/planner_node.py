@@ -33,7 +33,7 @@ from robust_traj_interfaces.srv import PlanMotion
 
 from ..planning.planner import Planner
 from ..service.gate import Gate
-from ..service.motion import plan_motion
+from ..service.motion import RANGE_TIME_LIMIT, plan_motion
 from ..service.request import MotionRequest
 from ..models.scenarios import builtin_names, load_scenario
 from .convert import default_joint, fill_request_msg, request_from_msg, trajectory_msg
@@ -84,6 +84,9 @@ PARAMETERS = (
           low_open=True, high=1e-2, live=True),
     Param("time_limit", 60.0, "wall-clock limit per solve", "s", low=0.0, low_open=True,
           live=True),
+    Param("range_time_limit", RANGE_TIME_LIMIT, "wall-clock limit of a range plan "
+          "(range_parameters: an ensemble of sampled plants, solved a few times)", "s",
+          low=0.0, low_open=True, live=True),
     Param("goal_tolerance", Gate.goal_tolerance, "a plan is refused when, re-simulated, "
           "it ends farther than this from the goal", "m or rad", low=0.0, low_open=True,
           live=True),
@@ -117,6 +120,7 @@ class PlannerNode(Node):
         self.joint_names = parse_joint_names(j for j in p["joint_names"] if j)
         self.tolerance = p["tolerance"]
         self.time_limit = p["time_limit"]
+        self.range_time_limit = p["range_time_limit"]
         self.gate = Gate(**{f: p[f] for f in _GATE_FIELDS})
         self.threads = p["threads"]
         self.planner = Planner()
@@ -150,7 +154,8 @@ class PlannerNode(Node):
             t0 = time.perf_counter()
             try:
                 out = plan_motion(self.planner, req, self.scenarios, tol=self.tolerance,
-                                  time_limit=self.time_limit, gate=self.gate)
+                                  time_limit=self.time_limit, gate=self.gate,
+                                  range_time_limit=self.range_time_limit)
                 what = "ok" if out.success else f"failed: {out.message}"
             except Exception as exc:  # noqa: BLE001 - a prebuild must never kill the node
                 what = f"failed: {exc!r}"
@@ -194,7 +199,8 @@ class PlannerNode(Node):
     def _answer(self, request, response):
         req = request_from_msg(request)
         result = plan_motion(self.planner, req, self.scenarios, tol=self.tolerance,
-                             time_limit=self.time_limit, gate=self.gate)
+                             time_limit=self.time_limit, gate=self.gate,
+                             range_time_limit=self.range_time_limit)
         response.success = result.success
         response.message = result.message
         response.solve_time = float(result.solve_time)

@@ -30,6 +30,10 @@ from .gate import Gate
 from .request import MotionRequest, ResolvedRequest, resolve_request
 
 PERTURBATION = 0.2  # the +-20 % of predicted_worst_residual_sway
+# wall-clock limit of a range plan (s), over its whole exchange loop: an ensemble of
+# sampled plants solved by IPOPT a few times, 20-50 s for the crane on 2 shared cores
+# (bench/README.md), so the planner's per-solve time_limit (60 s) left little margin
+RANGE_TIME_LIMIT = 300.0
 # the planner's argument names as the request calls them
 _REQUEST_FIELD = {"u_max": "max_input", "start": "start_position", "goal": "goal_position",
                   "robust": "uncertain_parameters"}
@@ -91,15 +95,16 @@ def predict(plant: Plant, parameters: dict, start: float, samples: TrajectorySam
 
 
 def plan_motion(planner: Planner, req: MotionRequest, scenarios: dict,
-                tol: float = 1e-6, time_limit: float = 60.0, gate: Gate = Gate()) -> MotionPlan:
+                tol: float = 1e-6, time_limit: float = 60.0, gate: Gate = Gate(),
+                range_time_limit: float = RANGE_TIME_LIMIT) -> MotionPlan:
     """Resolve, plan, sample and verify ``req``.  Bad input, failed solves and plans that
     fail the ``gate`` when re-simulated give ``success=False`` with a message naming the
     problem, never samples.  The perturbed predictions are those of the uncertain
     parameters, or of the scenario's for a nominal plan (what it would leave).  With
     ``req.shortest`` the duration is searched (``planning.shortest``) and ``time_limit``
     bounds each plan of the search (at most ``TRIAL_TIME_LIMIT``).  With ``req``'s
-    ``range_parameters`` it is a range plan (``simulation.over_range``; ``time_limit`` over
-    its whole exchange loop), whose perturbed predictions are those of the range's
+    ``range_parameters`` it is a range plan (``simulation.over_range``; ``range_time_limit``
+    over its whole exchange loop), whose perturbed predictions are those of the range's
     parameters and whose gate bounds the nominal residual by the request's
     ``residual_tolerance``."""
     t0 = time.perf_counter()
@@ -121,7 +126,7 @@ def plan_motion(planner: Planner, req: MotionRequest, scenarios: dict,
             ranged = plan_over_range(r.plant, r.parameters, r.ranges, r.residual_tolerance,
                                      start=r.start, goal=r.goal, duration=r.duration,
                                      window=r.scenario.residual_window, sway=r.sway,
-                                     u_max=r.u_max, time_limit=time_limit)
+                                     u_max=r.u_max, time_limit=range_time_limit)
             if not ranged.success:
                 return MotionPlan(False, ranged.message, r, ranged=ranged,
                                   solve_time=time.perf_counter() - t0)

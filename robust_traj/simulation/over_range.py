@@ -205,6 +205,11 @@ def plan_over_range(plant: Plant, parameters: dict, ranges: dict, tolerance: flo
                 and "Infeasible" not in sol.status:  # once more, from the rigid guess
             sol = solve_ensemble(plant, P, tols, time_limit=left, **solve)
         out.samples = factors.copy()
+        if not sol.plan.success and ("Time" in sol.status
+                                     or time.perf_counter() >= deadline):
+            out.message = (f"no plan within the time limit ({time_limit:g} s) for {what} "
+                           f"(IPOPT on {len(P)} sampled plants: {sol.status})")
+            break
         if not sol.plan.success:
             bound = f" with |v| <= {u_max:g} {plant.input_unit}" if u_max else ""
             why = "infeasible" if "Infeasible" in sol.status else sol.status
