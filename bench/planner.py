@@ -60,7 +60,7 @@ from scipy.integrate import solve_bvp  # noqa: E402
 from robust_traj.models import Beam, Crane, Joint  # noqa: E402
 from robust_traj.planning.codegen import cache_dir  # noqa: E402
 from robust_traj.planning.planner import Planner  # noqa: E402
-from robust_traj.planning import abd  # noqa: E402
+from robust_traj.planning import abd, compiled_map  # noqa: E402
 from robust_traj.planning.newton import linear_solver, single_threaded_blas  # noqa: E402
 
 TOL = 1e-7            # for both solvers
@@ -156,18 +156,21 @@ class ScipyTPBVP:
 # ---------------------------------------------------------------------- the benchmark
 # Newton configurations timed against each other in the same run: (linear solver of the
 # Newton steps, Jacobian reuse, a refined mesh started on the interpolated Jacobian
-# blocks); the first is the default
-CONFIGS = [("block", True, True), ("banded", True, True), ("banded", False, False),
-           ("block", True, False)]
-CONFIG_LABELS = {("block", True, True): "block LU (default)",
-                 ("banded", True, True): "banded LU",
-                 ("banded", False, False): "banded LU, no Jacobian reuse (the previous Newton)",
-                 ("block", True, False): "block LU, exact Jacobian on refined meshes"}
+# blocks, evaluation threads: None the default of compiled_map); the first is the default
+CONFIGS = [("block", True, True, None), ("banded", True, True, None),
+           ("banded", False, False, None), ("block", True, False, None),
+           ("block", True, True, 2)]
+CONFIG_LABELS = {CONFIGS[0]: "the block LU (default)",
+                 CONFIGS[1]: "the banded LU",
+                 CONFIGS[2]: "the banded LU, no Jacobian reuse (the previous Newton)",
+                 CONFIGS[3]: "the block LU, exact Jacobian on refined meshes",
+                 CONFIGS[4]: "the default on two evaluation threads"}
 LINEAR_REPEATS = 15
 
 
 def configure(solver, config):
-    solver.linear_solver, solver.jacobian_reuse, solver.approximate_start = config
+    (solver.linear_solver, solver.jacobian_reuse, solver.approximate_start,
+     solver.threads) = config
 
 
 def time_linear_solvers(prob, plant, plan, tf, beta, u_max, start, goal):
@@ -443,8 +446,8 @@ def main():
     print("| problem | block cold ms | block warm ms | banded cold ms | banded warm ms "
           "| banded/block cold | banded/block warm | previous Newton cold ms | warm ms "
           "| previous/block cold | warm | exact refined cold ms | exact refined/block cold "
-          "| cost rel diff |")
-    print("|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|")
+          "| two threads cold ms | two threads/default cold | cost rel diff |")
+    print("|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|")
     for r in rows:
         if not r["ours_ok"]:
             continue
@@ -457,6 +460,7 @@ def main():
                  fmt(c[2]["cold_ms"] / c[0]["cold_ms"], ".2f"),
                  fmt(c[2]["warm_ms"] / c[0]["warm_ms"], ".2f"),
                  fmt(c[3]["cold_ms"], ".2f"), fmt(c[3]["cold_ms"] / c[0]["cold_ms"], ".2f"),
+                 fmt(c[4]["cold_ms"], ".2f"), fmt(c[4]["cold_ms"] / c[0]["cold_ms"], ".2f"),
                  fmt(max(x["cost_rel"] for x in c), ".1e")]
         print("| " + " | ".join(cells) + " |")
     print()
@@ -477,12 +481,14 @@ def main():
     if failed:
         print("left out of the speedup (a method failed): " + "; ".join(failed))
     print(f"CPU: {cpu_model()} ({os.cpu_count()} logical CPUs); total benchmark time "
-          f"{time.perf_counter() - t_all:.0f} s")
+          f"{time.perf_counter() - t_all:.0f} s; evaluation threads (default): "
+          f"{compiled_map.THREADS}, C loop: "
+          + ("yes" if compiled_map.driver() is not None else "NO (CasADi maps)"))
     # the same speedup for the other Newton configurations, from their cold medians
     for config in CONFIGS[1:]:
         sp = [r["bvp_ms"] / r["configs"][config]["cold_ms"] for r in rows if "speedup" in r]
         if sp:
-            print(f"speedup over solve_bvp with the {CONFIG_LABELS[config]}: "
+            print(f"speedup over solve_bvp with {CONFIG_LABELS[config]}: "
                   f"{math.exp(sum(map(math.log, sp)) / len(sp)):.1f}")
     gm = math.exp(sum(map(math.log, speedups)) / len(speedups)) if speedups else math.nan
     print(f"speedup_vs_solve_bvp: {gm:.1f}")

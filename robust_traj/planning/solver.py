@@ -33,6 +33,7 @@ import casadi as ca
 import numpy as np
 
 from .codegen import compile_functions
+from .compiled_map import CompiledMap
 from .collocation import DEFAULT_SCHEME, SCHEMES, build_functions, hermite_ppoly
 from .mesh import observed_order, refine
 from .newton import (DEFAULT_LINEAR_SOLVER, LINEAR_SOLVERS, linear_solver, newton,
@@ -115,6 +116,10 @@ class CollocationSolver:
             funcs, self.codegen = compile_functions(
                 funcs, f"{name}_{scheme.replace('-', '')}", enabled=compile)
         self._base = dict(zip(kinds, funcs))
+        # evaluation threads of the compiled functions (``compiled_map``; None: its
+        # THREADS, 2 with two cores or more)
+        self.threads = None
+        self._compiled_maps: dict = {}
         # inputs that are the same at every point (not mapped): P and the error scale
         self._first_shared = {"colloc": 7, "resid": 5, "error": 7, "approx": 3}
         self._local = threading.local()
@@ -154,13 +159,34 @@ class CollocationSolver:
             out.append((first, rest, max(MIN_CHUNK, 1 << (rest - 1).bit_length())))
         return out
 
+    def _compiled_map(self, kind):
+        """The ``compiled_map.CompiledMap`` of a compiled function, or None (interpreted
+        functions, or no loop compiled: CasADi's mapped functions then)."""
+        if kind not in self._compiled_maps:
+            entry, base = None, self._base[kind]
+            library = (self.codegen or {}).get("library")
+            if library and base.class_name() == "External":
+                n_mapped = self._first_shared.get(kind, 1)
+                try:
+                    entry = CompiledMap(library, base.name(),
+                                        [k >= n_mapped for k in range(base.n_in())])
+                except (RuntimeError, OSError, AttributeError):
+                    entry = None
+            self._compiled_maps[kind] = entry
+        return self._compiled_maps[kind]
+
     def _call(self, kind, n, args, out_shapes):
         """Evaluate with numpy arrays in place: CasADi's column-major m x n matrices are
         C-ordered (n, m) arrays here, each point's values contiguous, so that a block of
         points is a slice of rows.  The first ``_first_shared`` inputs (and every output)
-        are per point; the rest are shared."""
+        are per point; the rest are shared.  Compiled functions run in the C loop of
+        ``compiled_map`` (on ``threads``); interpreted ones as CasADi maps."""
         args = [np.ascontiguousarray(a, dtype=float) for a in args]
         outs = [np.empty(shape) for shape in out_shapes]
+        fast = self._compiled_map(kind)
+        if fast is not None:
+            fast(args, outs, n, self.threads)
+            return outs
         n_mapped = self._first_shared.get(kind, 1)
         for first, size, width in self._chunks(n):
             _, buf, run = self._mapped(kind, width)
