@@ -27,11 +27,11 @@ FLAGS = ("-O1", "-fPIC", "-shared")
 # parent (a request thread then hangs in dlopen; seen here), so children are forked.
 if hasattr(subprocess, "_USE_VFORK"):
     subprocess._USE_VFORK = False
-_LOAD_LOCK = threading.Lock()  # one dlopen of ours at a time
+LOAD_LOCK = threading.Lock()  # one dlopen of ours at a time
 
 
 def _external(name: str, lib) -> ca.Function:
-    with _LOAD_LOCK:
+    with LOAD_LOCK:
         return ca.external(name, str(lib))
 LOCK_AGE = 300.0  # s: an older lock is a compile that died
 

@@ -35,7 +35,7 @@ import time
 
 import numpy as np
 
-from .codegen import _LOAD_LOCK, build_library
+from .codegen import LOAD_LOCK, build_library
 
 SOURCE = r"""
 #include <pthread.h>
@@ -46,12 +46,12 @@ typedef int (*casadi_fun)(const double **, double **, casadi_int *, double *, in
 
 typedef struct {
     casadi_fun f;
-    long first, last;
+    long long first, last;
     int n_in, n_out;
-    const long *in_stride, *out_stride;
+    const long long *in_stride, *out_stride;
     const double **in_base;
     double **out_base;
-    long sz_arg, sz_res, sz_iw, sz_w;
+    long long sz_arg, sz_res, sz_iw, sz_w;
     int flag;
 } job_t;
 
@@ -63,7 +63,7 @@ static void *run(void *p) {
     casadi_int *iw = malloc(sizeof(casadi_int) * (j->sz_iw > 0 ? j->sz_iw : 1));
     double *w = malloc(sizeof(double) * (j->sz_w > 0 ? j->sz_w : 1));
     j->flag = (arg && res && iw && w) ? 0 : -1;
-    for (long i = j->first; i < j->last && !j->flag; ++i) {
+    for (long long i = j->first; i < j->last && !j->flag; ++i) {
         for (int k = 0; k < j->n_in; ++k) arg[k] = j->in_base[k] + i * j->in_stride[k];
         for (int k = 0; k < j->n_out; ++k) res[k] = j->out_base[k] + i * j->out_stride[k];
         j->flag = j->f(arg, res, iw, w, 0);
@@ -73,9 +73,9 @@ static void *run(void *p) {
 }
 
 /* points [0, n) in `threads` contiguous parts, the first in the calling thread */
-int rt_map(void *fp, long n, int threads, int n_in, const long *in_stride,
-           const double **in_base, int n_out, const long *out_stride, double **out_base,
-           const long *sizes) {
+int rt_map(void *fp, long long n, int threads, int n_in, const long long *in_stride,
+           const double **in_base, int n_out, const long long *out_stride,
+           double **out_base, const long long *sizes) {
     job_t jobs[8];
     pthread_t tid[8];
     int started[8] = {0};
@@ -132,12 +132,12 @@ def driver():
             _driver_info.update(info)
             if path is not None:
                 try:
-                    with _LOAD_LOCK:
+                    with LOAD_LOCK:
                         lib = ctypes.CDLL(str(path))
                 except OSError as exc:
                     _driver_info.update(compiled=False, reason=f"loading failed: {exc}")
                 else:
-                    p, i, l = ctypes.c_void_p, ctypes.c_int, ctypes.c_long
+                    p, i, l = ctypes.c_void_p, ctypes.c_int, ctypes.c_longlong
                     lib.rt_map.argtypes = [p, l, i, i, p, p, i, p, p, p]
                     lib.rt_map.restype = i
                     _driver = lib
@@ -153,7 +153,7 @@ def _library(path: str):
     with _lock:
         lib = _libraries.get(path)
         if lib is None:
-            with _LOAD_LOCK:
+            with LOAD_LOCK:
                 lib = _libraries[path] = ctypes.CDLL(path)
         return lib
 
