@@ -44,7 +44,7 @@ import threading
 
 import numpy as np
 
-from .codegen import build_library
+from .codegen import c_library
 
 FLAGS = ("-O3", "-fPIC", "-shared")
 
@@ -247,20 +247,11 @@ def library():
     global _library
     with _lock:
         if _library is None and not _info:
-            path, info = build_library(SOURCE, "abd_colrow", FLAGS, key=("abd",))
+            ptr, c_int = ctypes.c_void_p, ctypes.c_int
+            _library, info = c_library(SOURCE, "abd_colrow", FLAGS, ("abd",), {
+                "abd_factor": ([c_int] * 3 + [ptr] * 8, c_int),
+                "abd_solve": ([c_int] * 3 + [ptr] * 8, None)})
             _info.update(info)
-            if path is not None:
-                try:
-                    lib = ctypes.CDLL(str(path))
-                except OSError as exc:
-                    _info.update(compiled=False, reason=f"loading {path} failed: {exc}")
-                else:
-                    ptr, c_int = ctypes.c_void_p, ctypes.c_int
-                    lib.abd_factor.argtypes = [c_int] * 3 + [ptr] * 8
-                    lib.abd_factor.restype = c_int
-                    lib.abd_solve.argtypes = [c_int] * 3 + [ptr] * 8
-                    lib.abd_solve.restype = None
-                    _library = lib
         return _library
 
 

@@ -9,6 +9,7 @@ returns the original (interpreted) functions with ``info["compiled"]`` False, an
 """
 from __future__ import annotations
 
+import ctypes
 import hashlib
 import json
 import os
@@ -81,6 +82,25 @@ def build_library(source: str, stem: str, flags=FLAGS, key=(), enabled: bool = T
             return None, info
         info["compile_time_s"] = time.perf_counter() - t0
     info.update(compiled=True, library=str(lib))
+    return lib, info
+
+
+def c_library(source: str, stem: str, flags, key, signatures: dict):
+    """(ctypes library or None, info): hand-written C ``source`` compiled and cached
+    (``build_library``), loaded under ``LOAD_LOCK``, each function of ``signatures``
+    (name: (argtypes, restype)) declared."""
+    path, info = build_library(source, stem, flags, key=key)
+    if path is None:
+        return None, info
+    try:
+        with LOAD_LOCK:
+            lib = ctypes.CDLL(str(path))
+    except OSError as exc:
+        info.update(compiled=False, reason=f"loading {path} failed: {exc}")
+        return None, info
+    for name, (argtypes, restype) in signatures.items():
+        fun = getattr(lib, name)
+        fun.argtypes, fun.restype = argtypes, restype
     return lib, info
 
 

@@ -35,7 +35,7 @@ import time
 
 import numpy as np
 
-from .codegen import LOAD_LOCK, build_library
+from .codegen import LOAD_LOCK, c_library
 
 SOURCE = r"""
 #include <pthread.h>
@@ -128,19 +128,10 @@ def driver():
     global _driver
     with _lock:
         if _driver is None and not _driver_info:
-            path, info = build_library(SOURCE, "rt_map", FLAGS, key=("rt_map",))
+            p, i, n = ctypes.c_void_p, ctypes.c_int, ctypes.c_longlong
+            _driver, info = c_library(SOURCE, "rt_map", FLAGS, ("rt_map",), {
+                "rt_map": ([p, n, i, i, p, p, i, p, p, p], i)})
             _driver_info.update(info)
-            if path is not None:
-                try:
-                    with LOAD_LOCK:
-                        lib = ctypes.CDLL(str(path))
-                except OSError as exc:
-                    _driver_info.update(compiled=False, reason=f"loading failed: {exc}")
-                else:
-                    p, i, l = ctypes.c_void_p, ctypes.c_int, ctypes.c_longlong
-                    lib.rt_map.argtypes = [p, l, i, i, p, p, i, p, p, p]
-                    lib.rt_map.restype = i
-                    _driver = lib
         return _driver
 
 
