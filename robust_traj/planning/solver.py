@@ -117,7 +117,7 @@ class CollocationSolver:
                 funcs, f"{name}_{scheme.replace('-', '')}", enabled=compile)
         self._base = dict(zip(kinds, funcs))
         # evaluation threads of the compiled functions (``compiled_map``; None: its
-        # THREADS, 2 with two cores or more)
+        # THREADS, 1 unless ROBUST_TRAJ_THREADS says more)
         self.threads = None
         self._compiled_maps: dict = {}
         # inputs that are the same at every point (not mapped): P and the error scale
@@ -268,7 +268,8 @@ class CollocationSolver:
         """Jacobian blocks like ``colloc``'s with the stage Jacobians interpolated
         linearly between the nodes' (``collocation``, "approx")."""
         N, m = len(s) - 1, self.m
-        _, J = self._call("node", N + 1, [Y, P], [(N + 1, m), (N + 1, self.jac_sparsity.nnz())])
+        nnz = self.jac_sparsity.nnz()
+        _, J = self._call("node", N + 1, [Y, P], [(N + 1, m), (N + 1, nnz)])
         return self._call("approx", N, [J[:-1], J[1:], np.diff(s)], [(N, 2 * m, m)])[0]
 
     # ------------------------------------------------------------------ Newton
