@@ -41,6 +41,8 @@ def test_the_c_loop_gives_what_casadi_maps_give(planner, monkeypatch, threads):
     monkeypatch.setattr(compiled_map, "PARALLEL_MIN_US", 0.0)  # split whenever allowed
     plant = Crane()
     prob = planner.problem(plant, ("L1",), True)
+    # with an empty cache the session's planner answers interpreted while gcc compiles
+    assert prob.wait_compiled(timeout=600), "the compile did not end"
     solver, ocp = prob.solver, prob.ocp
     assert solver.codegen.get("compiled"), solver.codegen
     P = ocp.runtime_vector(plant.parameter_vector(PARAMS), 2.8, 0.0, 500.0, 1e-9, 0.5, 1.0)
