@@ -130,7 +130,8 @@ class CollocationSolver:
         hold pointers to the caller's arrays, so threads must not share them).  Only the
         sizes of ``_chunks`` are mapped: creating a map takes time linear in its size
         (about 60 ms for 1000 collocation intervals), which a new size per mesh
-        refinement used to pay."""
+        refinement used to pay.  Used for interpreted functions, and for compiled ones
+        only without the loop of ``compiled_map``."""
         maps = getattr(self._local, "maps", None)
         if maps is None:
             maps = self._local.maps = {}
