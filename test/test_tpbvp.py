@@ -227,6 +227,28 @@ def test_block_solver_falls_back_to_the_banded_lu_without_the_kernel(monkeypatch
 
 
 @needs_kernel
+def test_a_compiler_that_refuses_the_cpu_flag_gets_the_portable_kernel(monkeypatch):
+    """The kernel is compiled for this CPU; where the compiler refuses the flag it is
+    compiled without it (a flag no compiler knows stands in for an unsupported one),
+    and solves as the dense LU does, to the last bit as the CPU's build does (no fused
+    multiply-adds: the same operations)."""
+    native = abd.library()
+    assert native is not None
+    # the crane's sizes (m = 22, 11 left conditions), where the row updates vectorise
+    J, bc, A, rhs = _random_abd(np.random.default_rng(5), 30, 22, 11)
+    x_native = abd.BlockLU(22).factor(J, bc).solve(rhs)
+    monkeypatch.setattr(abd, "_library", None)
+    monkeypatch.setattr(abd, "_info", {})
+    monkeypatch.setattr(abd, "NATIVE", ("-march=no-such-cpu-anywhere",))
+    portable = abd.library()
+    assert portable is not None and abd.info()["compiled"], abd.info()
+    assert abd.info()["library"] != getattr(native, "_name", None)
+    x = abd.BlockLU(22).factor(J, bc).solve(rhs)
+    assert np.allclose(x, np.linalg.solve(A, rhs), rtol=1e-9, atol=1e-11)
+    assert np.array_equal(x, x_native)
+
+
+@needs_kernel
 @pytest.mark.parametrize("scheme", ["mirk6", "hermite-simpson"])
 def test_newton_iterates_agree_between_block_and_banded_lu(scheme):
     """The same Newton system solved by both (to 1e-10 relative), then the same iterates

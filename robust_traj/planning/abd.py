@@ -34,8 +34,13 @@ updates span the whole lower bandwidth m - 1 + n_l) of the same matrix, and it r
 Jacobian blocks where ``colloc`` left them instead of assembling a band.
 
 The kernel is C (written for this module), compiled once with the system's C compiler
-and cached like the CasADi functions (``codegen.build_library``); ``library()`` is None
-without a compiler, and the solver then uses the banded LU.
+and cached like the CasADi functions (``codegen.c_library``); ``library()`` is None
+without a compiler, and the solver then uses the banded LU.  It is compiled for this
+CPU (``-march=native``, keyed by ``codegen.cpu_key``; one crane Newton system's factor
+and solve 1.4-1.6 ms against 1.8-2.7 ms, bench/README.md), or without that flag where
+the compiler refuses it.  ``-ffp-contract=off`` keeps every operation the one the
+portable build does (no fused multiply-adds): with them, two equal boundary conditions
+no longer left the exact zero pivot by which a singular matrix is reported.
 """
 from __future__ import annotations
 
@@ -44,9 +49,10 @@ import threading
 
 import numpy as np
 
-from .codegen import c_library
+from .codegen import c_library, cpu_key
 
 FLAGS = ("-O3", "-fPIC", "-shared")
+NATIVE = ("-march=native", "-ffp-contract=off")
 
 SOURCE = r"""
 #include <math.h>
@@ -248,9 +254,13 @@ def library():
     with _lock:
         if _library is None and not _info:
             ptr, c_int = ctypes.c_void_p, ctypes.c_int
-            _library, info = c_library(SOURCE, "abd_colrow", FLAGS, ("abd",), {
-                "abd_factor": ([c_int] * 3 + [ptr] * 8, c_int),
-                "abd_solve": ([c_int] * 3 + [ptr] * 8, None)})
+            signatures = {"abd_factor": ([c_int] * 3 + [ptr] * 8, c_int),
+                          "abd_solve": ([c_int] * 3 + [ptr] * 8, None)}
+            _library, info = c_library(SOURCE, "abd_colrow", FLAGS + NATIVE,
+                                       ("abd", cpu_key()), signatures)
+            if _library is None and "compiler failed" in info.get("reason", ""):
+                _library, info = c_library(SOURCE, "abd_colrow", FLAGS, ("abd",),
+                                           signatures)
             _info.update(info)
         return _library
 

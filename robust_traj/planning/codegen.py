@@ -13,6 +13,7 @@ import ctypes
 import hashlib
 import json
 import os
+import platform
 import shutil
 import subprocess
 import tempfile
@@ -83,6 +84,25 @@ def build_library(source: str, stem: str, flags=FLAGS, key=(), enabled: bool = T
         info["compile_time_s"] = time.perf_counter() - t0
     info.update(compiled=True, library=str(lib))
     return lib, info
+
+
+def cpu_key() -> str:
+    """A digest of this CPU's model and instruction-set flags (Linux ``/proc/cpuinfo``;
+    else the platform's processor name): the cache key of code compiled with
+    ``-march=native``, so that a cache shared between machines never hands one
+    another's instructions."""
+    text = ""
+    try:
+        with open("/proc/cpuinfo") as fh:
+            for line in fh:
+                if line.startswith(("model name", "flags", "Features", "CPU part")):
+                    text += line
+                if not line.strip() and text:  # the first processor's block is enough
+                    break
+    except OSError:
+        pass
+    text = text or platform.machine() + platform.processor()
+    return hashlib.sha256(text.encode()).hexdigest()[:16]
 
 
 def c_library(source: str, stem: str, flags, key, signatures: dict):
