@@ -153,9 +153,7 @@ class PlannerNode(Node):
         for label, req in self._prebuild:
             t0 = time.perf_counter()
             try:
-                out = plan_motion(self.planner, req, self.scenarios, tol=self.tolerance,
-                                  time_limit=self.time_limit, gate=self.gate,
-                                  range_time_limit=self.range_time_limit)
+                out = self._plan(req)
                 what = "ok" if out.success else f"failed: {out.message}"
             except Exception as exc:  # noqa: BLE001 - a prebuild must never kill the node
                 what = f"failed: {exc!r}"
@@ -196,11 +194,15 @@ class PlannerNode(Node):
             response.message = f"internal error: {exc!r}"
             return response
 
+    def _plan(self, req: MotionRequest):
+        """``plan_motion`` with the node's current (live) tolerance, limits and gate."""
+        return plan_motion(self.planner, req, self.scenarios, tol=self.tolerance,
+                           time_limit=self.time_limit, gate=self.gate,
+                           range_time_limit=self.range_time_limit)
+
     def _answer(self, request, response):
         req = request_from_msg(request)
-        result = plan_motion(self.planner, req, self.scenarios, tol=self.tolerance,
-                             time_limit=self.time_limit, gate=self.gate,
-                             range_time_limit=self.range_time_limit)
+        result = self._plan(req)
         response.success = result.success
         response.message = result.message
         response.solve_time = float(result.solve_time)
