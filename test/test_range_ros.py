@@ -4,7 +4,7 @@ import math
 
 import pytest
 
-from ros_support import call, execute_and_wait
+from ros_support import call, execute_and_wait, set_params
 
 from robust_traj.ros.convert import samples_from_msg
 
@@ -50,7 +50,6 @@ def test_range_time_limit_is_live_and_bounds_a_range_plan(ros_system):
     """``ros2 param set /planner range_time_limit 1`` (a whole number): the next range
     plan stops within it and says so, with no trajectory; ``time_limit`` (per solve)
     does not govern range plans."""
-    from ros_support import set_params
     req = dict(plant="crane", range_parameters=["L1"], range_half_widths=[0.2],
                residual_tolerance=1e-3)
     try:
