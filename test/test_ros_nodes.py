@@ -175,9 +175,13 @@ def test_valid_request_after_bad_ones(ros_system):
 
 def test_twenty_concurrent_requests_are_all_answered(ros_system):
     """Twenty requests sent at once (a mix of plants and settings) all come back, and a
-    quick request is answered while a long robust solve is still running."""
+    quick request is answered while a long robust solve is still running.  The long one
+    is a 60 s move with beta = 20 (0.9 s in process, 15 times a nominal joint request):
+    the plain robust crane request takes 0.09 s now, about as long as the quick ones,
+    and finished first in a CI run."""
     node, client = ros_system.node, ros_system.client
-    slow = client.call_async(ros_system.request(plant="crane", uncertain_parameters=["L1"]))
+    slow = client.call_async(ros_system.request(plant="crane", uncertain_parameters=["L1"],
+                                                beta=20.0, duration=60.0))
     fields = [dict(plant="joint"), dict(plant="joint", duration=2.5),
               dict(plant="crane"), dict(plant="beam"),
               dict(plant="joint", uncertain_parameters=["k"])]
