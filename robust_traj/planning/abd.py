@@ -49,7 +49,7 @@ import threading
 
 import numpy as np
 
-from .codegen import c_library, cpu_key
+from .codegen import address, c_library, cpu_key
 
 FLAGS = ("-O3", "-fPIC", "-shared")
 NATIVE = ("-march=native", "-ffp-contract=off")
@@ -272,7 +272,7 @@ def info() -> dict:
 
 
 def _ptr(a):
-    return a.ctypes.data
+    return address(a)
 
 
 class BlockFactors:
@@ -281,7 +281,8 @@ class BlockFactors:
 
     def __init__(self, lib, N, m, nl, T, cpiv, rpiv, Fm, fpiv):
         self._lib, self.N, self.m, self.nl = lib, N, m, nl
-        self._arrays = (T, cpiv, rpiv, Fm, fpiv)
+        self._arrays = (T, cpiv, rpiv, Fm, fpiv)  # kept alive: their addresses are used
+        self._addresses = [_ptr(a) for a in self._arrays]
         self.nbytes = sum(a.nbytes for a in self._arrays)
 
     def solve(self, rhs):
@@ -291,9 +292,7 @@ class BlockFactors:
             raise ValueError(f"right-hand side of shape {b.shape}, expected {((N + 1) * m,)}")
         x = np.empty((N + 1) * m)
         w = np.empty(2 * m)
-        T, cpiv, rpiv, Fm, fpiv = self._arrays
-        self._lib.abd_solve(N, m, self.nl, _ptr(T), _ptr(cpiv), _ptr(rpiv), _ptr(Fm),
-                            _ptr(fpiv), _ptr(b), _ptr(x), _ptr(w))
+        self._lib.abd_solve(N, m, self.nl, *self._addresses, _ptr(b), _ptr(x), _ptr(w))
         return x
 
 

@@ -105,6 +105,16 @@ def cpu_key() -> str:
     return hashlib.sha256(text.encode()).hexdigest()[:16]
 
 
+def address(a) -> int:
+    """The address of a C-contiguous numpy array's first element, for a C call; through
+    the buffer protocol, about three times faster than ``a.ctypes.data`` (which a call on
+    a small mesh felt), that for a read-only array."""
+    try:
+        return ctypes.addressof(ctypes.c_char.from_buffer(a))
+    except (TypeError, ValueError, BufferError):
+        return a.ctypes.data
+
+
 def c_library(source: str, stem: str, flags, key, signatures: dict):
     """(ctypes library or None, info): hand-written C ``source`` compiled and cached
     (``build_library``), loaded under ``LOAD_LOCK``, each function of ``signatures``

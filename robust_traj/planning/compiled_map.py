@@ -29,13 +29,14 @@ than it saved below a few milliseconds of work.
 from __future__ import annotations
 
 import ctypes
+import math
 import os
 import threading
 import time
 
 import numpy as np
 
-from .codegen import LOAD_LOCK, c_library
+from .codegen import LOAD_LOCK, address, c_library
 
 SOURCE = r"""
 #include <pthread.h>
@@ -166,7 +167,7 @@ class CompiledMap:
         sizes = [ctypes.c_longlong() for _ in range(4)]
         if work(*[ctypes.byref(s) for s in sizes]) != 0:
             raise RuntimeError(f"{name}_work failed")
-        self._sizes = np.array([s.value for s in sizes], dtype=np.int64)  # arg res iw w
+        self._sizes = (ctypes.c_longlong * 4)(*[s.value for s in sizes])  # arg res iw w
         self._shared = list(shared)
         self._us_per_point = None  # fastest single-thread time per point seen
 
@@ -183,16 +184,17 @@ class CompiledMap:
         ``outs`` C-ordered (n, ...) float arrays, written in place; on ``threads``
         (default ``THREADS``), each with at least ``PARALLEL_MIN`` points."""
         threads = self._threads(n, threads)
-        in_stride = np.array([0 if sh else int(np.prod(a.shape[1:], dtype=np.int64))
-                              for a, sh in zip(args, self._shared)], dtype=np.int64)
-        out_stride = np.array([int(np.prod(o.shape[1:], dtype=np.int64)) for o in outs],
-                              dtype=np.int64)
-        in_base = np.array([a.ctypes.data for a in args], dtype=np.uintp)
-        out_base = np.array([o.ctypes.data for o in outs], dtype=np.uintp)
+        n_in, n_out = len(args), len(outs)
+        # plain ctypes arrays: numpy's per-array helpers (np.prod, np.array) cost more
+        # than the evaluation of a small mesh (bench/README.md, the evaluation loop)
+        in_stride = (ctypes.c_longlong * n_in)(*[
+            0 if sh else math.prod(a.shape[1:]) for a, sh in zip(args, self._shared)])
+        out_stride = (ctypes.c_longlong * n_out)(*[math.prod(o.shape[1:]) for o in outs])
+        in_base = (ctypes.c_void_p * n_in)(*[address(a) for a in args])
+        out_base = (ctypes.c_void_p * n_out)(*[address(o) for o in outs])
         t0 = time.perf_counter()
-        flag = self._drv.rt_map(self._fp, n, threads, len(args), in_stride.ctypes.data,
-                                in_base.ctypes.data, len(outs), out_stride.ctypes.data,
-                                out_base.ctypes.data, self._sizes.ctypes.data)
+        flag = self._drv.rt_map(self._fp, n, threads, n_in, in_stride, in_base, n_out,
+                                out_stride, out_base, self._sizes)
         if threads == 1 and n >= PARALLEL_MIN:
             us = 1e6 * (time.perf_counter() - t0) / n
             if self._us_per_point is None or us < self._us_per_point:
