@@ -10,7 +10,7 @@ import pytest
 from robust_traj.errors import InputError
 from robust_traj.models import Beam, Crane, Joint
 from robust_traj.models.scenarios import load_scenario
-from robust_traj.planning.planner import Planner
+from robust_traj.planning.planner import BINDS_MARGIN, Planner
 from robust_traj.planning.end_conditions import robust_end_conditions
 from robust_traj.planning.linearised import linearise
 from robust_traj.planning.sensitivities import augment, conserved_combinations
@@ -210,6 +210,39 @@ def test_a_bound_that_does_not_bind_gives_the_unbounded_plan(planner):
     active = planner.plan(j, **MOVES["joint"], robust=("k",), u_max=0.9 * peak)
     assert active.success and active.options["bound_active"] is True
     assert Planner._peak(active) <= 0.9 * peak * (1 + 1e-6)
+
+
+@pytest.mark.parametrize("model,robust", [("joint", ("k",)), ("crane", ("L1",)),
+                                          ("crane", ())])
+def test_the_least_energy_estimate_against_the_unbounded_plan(planner, model, robust):
+    """The linearised move of least energy (a least-squares input on 400 pieces) peaks
+    within 10 % of the nonlinear unbounded plan the TPBVP solver finds (measured: joint
+    7 %, crane 2 %, nominal crane 0.4 %): BINDS_MARGIN = 1.25 leaves room for it."""
+    plant = MODELS[model]()
+    move = MOVES[model]
+    e = planner.end_conditions(plant, robust, plant.parameter_vector(), move["start"],
+                               move["goal"])
+    free = planner.plan(plant, **move, robust=robust)
+    assert free.success, free.message
+    estimate = e.min_energy_peak(move["duration"])
+    assert estimate == pytest.approx(Planner._peak(free), rel=0.1)
+    assert estimate * 1.1 < BINDS_MARGIN * Planner._peak(free)
+
+
+def test_a_bound_that_surely_binds_is_solved_bounded_at_once(planner):
+    """The joint robust to k with |u| <= 2.5 in 3.75 s (the unbounded plan peaks at 4.43):
+    no unbounded attempt; near the unbounded peak, or with beta > 0, it is tried first."""
+    j = Joint()
+    move = dict(MOVES["joint"], duration=3.75)
+    free = planner.plan(j, **move, robust=("k",))
+    tight = planner.plan(j, **move, robust=("k",), u_max=2.5)
+    assert tight.success, tight.message
+    assert tight.options["unbounded_first"] is False and tight.options["bound_active"]
+    assert Planner._peak(free) > 2.5 >= Planner._peak(tight) * (1 - 1e-6)
+    near = planner.plan(j, **move, robust=("k",), u_max=0.95 * Planner._peak(free))
+    assert near.success and near.options["unbounded_first"] is True
+    weighted = planner.plan(j, **move, robust=("k",), u_max=2.5, beta=1.0)
+    assert weighted.success and weighted.options["unbounded_first"] is True
 
 
 def test_a_robust_bound_too_tight_for_the_time_is_refused_with_the_bound_needed():

@@ -39,6 +39,13 @@ class RobustEnds:
             self._peaks[key] = self.linear.min_peak(self.distance_state, key)
         return self._peaks[key]
 
+    def min_energy_peak(self, tf: float) -> float:
+        """``Linearised.min_energy_peak`` of this move in ``tf`` (memoised)."""
+        key = ("energy", float(tf))
+        if key not in self._peaks:
+            self._peaks[key] = self.linear.min_energy_peak(self.distance_state, float(tf))
+        return self._peaks[key]
+
     def note(self) -> str:
         """The redundant parameters in words ("" when there are none)."""
         if not self.redundant:

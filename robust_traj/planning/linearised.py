@@ -149,6 +149,44 @@ class Linearised:
         scale = float(np.max(np.abs(w)))
         return w / scale, float(-(e[:n] @ t[:n]) / scale)
 
+    def _end_response(self, tf: float, pieces: int) -> np.ndarray:
+        """M (rank x pieces): the reachable end coordinates ``U^T z(tf)`` reached by a
+        unit constant input on each of ``pieces`` equal pieces of [0, tf] (exact
+        discretisation: z(tf) = sum_k e^(A (tf - t_(k+1))) Gamma v_k, Gamma = int_0^h e^(A s)
+        B ds), memoised per (tf, pieces)."""
+        from scipy.linalg import expm
+
+        key = (float(tf), int(pieces))
+        cache = self.__dict__.setdefault("_responses", {})
+        if key not in cache:
+            m = self.aug.n
+            h = tf / pieces
+            aug_mat = np.zeros((m + 1, m + 1))
+            aug_mat[:m, :m], aug_mat[:m, m] = self.A * h, self.B * h
+            E = expm(aug_mat)
+            step, gamma = E[:m, :m], E[:m, m]
+            cols = np.empty((m, pieces))
+            col = gamma
+            for k in range(pieces - 1, -1, -1):
+                cols[:, k] = col
+                col = step @ col
+            if len(cache) > 64:
+                cache.clear()
+            cache[key] = self.basis.T @ cols
+        return cache[key]
+
+    def min_energy_peak(self, distance_state: np.ndarray, tf: float, pieces: int = 400):
+        """max |v| of the input of least energy int v^2 dt that takes the linearised
+        plant from rest to rest (``distance_state`` apart) in ``tf`` with every reachable
+        end condition met: the minimum-norm solution of M w = b on ``pieces`` constant
+        pieces (``_end_response``).  The unbounded beta = 0 plan of the nonlinear model
+        has about this peak (within 2-7 % on the crane, beam and joint scenarios)."""
+        b = self.basis.T @ self.target(distance_state)
+        if not np.any(b):
+            return 0.0
+        w = np.linalg.lstsq(self._end_response(tf, pieces), b, rcond=None)[0]
+        return float(np.max(np.abs(w)))
+
     def min_peak(self, distance_state: np.ndarray, tf: float, pieces: int = 400):
         """(lower, upper) bounds on the smallest ``max |v|`` of an input that takes the
         linearised plant from rest to rest (``distance_state`` apart) in ``tf`` with every
@@ -162,21 +200,11 @@ class Linearised:
         from scipy.linalg import expm
         from scipy.optimize import linprog
 
-        m, U = self.aug.n, self.basis
-        b = U.T @ self.target(distance_state)
+        m = self.aug.n
+        b = self.basis.T @ self.target(distance_state)
         if not np.any(b):
             return 0.0, 0.0
-        h = tf / pieces
-        aug_mat = np.zeros((m + 1, m + 1))
-        aug_mat[:m, :m], aug_mat[:m, m] = self.A * h, self.B * h
-        E = expm(aug_mat)
-        step, gamma = E[:m, :m], E[:m, m]
-        cols = np.empty((m, pieces))
-        col = gamma
-        for k in range(pieces - 1, -1, -1):
-            cols[:, k] = col
-            col = step @ col
-        M = U.T @ cols
+        M = self._end_response(tf, pieces)
         scale = np.linalg.norm(M, axis=1).clip(1e-300)
         M, bs = M / scale[:, None], b / scale
         # max s subject to M w = s b, |w_k| <= 1 (v = w / s): the same optimum, 1 / s, with
@@ -189,7 +217,7 @@ class Linearised:
         if res.status != 0 or not res.x[-1] > 0:
             return math.nan, math.nan
         upper = 1.0 / float(res.x[-1])
-        y = (U @ (res.eqlin.marginals / scale))  # multipliers of z(tf), z coordinates
+        y = (self.basis @ (res.eqlin.marginals / scale))  # multipliers of z(tf), z coordinates
         fastest = float(np.max(np.abs(np.linalg.eigvals(self.A[:self.aug.plant.n_states,
                                                                :self.aug.plant.n_states]))))
         fine = int(min(200000, max(16 * pieces, np.ceil(40 * fastest * tf / (2 * np.pi)))))

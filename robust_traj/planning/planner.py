@@ -25,6 +25,15 @@ from .mesh import graded_mesh
 from .solver import CollocationSolver
 from .built import SolverFunctions
 
+# A bounded beta = 0 request is solved unbounded first (kept if its peak stays inside the
+# bound) unless the linearised move of least energy peaks above BINDS_MARGIN times the
+# bound (``RobustEnds.min_energy_peak``): the nonlinear unbounded plans of the scenarios
+# peak within 2-7 % of it (test_planner.py), so such a bound surely binds.  A wrong guess
+# would cost only the label: a bound that does not bind leaves the bounded optimum at the
+# unbounded one, blurred by the saturation's nu.
+BINDS_MARGIN = 1.25
+
+
 def poly5(s):
     """Rest-to-rest quintic on [0, 1]: value, first and second derivative."""
     return (10 * s**3 - 15 * s**4 + 6 * s**5, 30 * s**2 - 60 * s**3 + 30 * s**4,
@@ -132,7 +141,9 @@ class Planner:
         u_max : float, optional
             Bound on |v| in ``plant.input_unit`` (m/s^2 or N m), by the smooth saturation
             of the 2016 paper with ``nu``; None: unbounded.  A bound the unbounded plan
-            stays within gives that plan (``options["bound_active"]`` False).
+            stays within gives that plan (``options["bound_active"]`` False); the
+            unbounded plan is not tried when the bound surely binds (``BINDS_MARGIN``;
+            ``options["unbounded_first"]`` False).
         smooth : bool
             The reference becomes a state driven by its rate, so it starts and ends at
             zero; the rate is weighted by ``smooth_time^2`` (s; default 2 % of tf).
@@ -227,9 +238,13 @@ class Planner:
                              f"smallest peak of an input that meets the move's end "
                              f"conditions, on the linearised model)")
         # a bound that does not bind gives the unbounded plan: solved first, kept when
-        # its reference stays inside the bound (the saturation would only blur it)
-        free = self._solve(job, None)
-        if free.success:
+        # its reference stays inside the bound (the saturation would only blur it);
+        # not tried when it surely binds (``BINDS_MARGIN``)
+        surely = beta == 0 and not smooth and \
+            ends.min_energy_peak(tf) > BINDS_MARGIN * u_max
+        options.update(unbounded_first=not surely)
+        free = None if surely else self._solve(job, None)
+        if free is not None and free.success:
             peak = self._peak(free)
             if peak <= u_max:
                 note = (f"the bound {u_max:g} {plant.input_unit} does not bind (the "
