@@ -24,6 +24,12 @@ from pathlib import Path
 import casadi as ca
 
 FLAGS = ("-O1", "-fPIC", "-shared")
+# CasADi's code is compiled for this CPU when the compiler takes these flags
+# (``casadi_flags``): 1.13-1.18x faster functions at the same compile time (crane,
+# bench/README.md).  ``-ffp-contract=off`` forbids fused multiply-adds, so every
+# operation and its rounding stay those of the portable build.
+NATIVE = ("-march=native", "-ffp-contract=off")
+_native: dict = {}
 # Compiles run from threads (background compiles, parallel ones) while other threads load
 # libraries: CPython's vfork child can leave the dynamic loader's lock taken in the
 # parent (a request thread then hangs in dlopen; seen here), so children are forked.
@@ -49,6 +55,24 @@ def find_compiler() -> str | None:
         if name and shutil.which(name):
             return shutil.which(name)
     return None
+
+
+def casadi_flags() -> tuple:
+    """The flags CasADi's generated code is compiled with: ``FLAGS``, with ``NATIVE``
+    and the CPU (``cpu_key``, which then joins every key the flags are hashed into) when
+    the compiler accepts them (probed once per process, about 20 ms)."""
+    compiler = find_compiler()
+    if compiler not in _native:
+        ok = False
+        if compiler is not None:
+            try:
+                ok = subprocess.run([compiler, *NATIVE, "-fsyntax-only", "-x", "c",
+                                     os.devnull], capture_output=True,
+                                    timeout=30).returncode == 0
+            except (OSError, subprocess.SubprocessError):
+                ok = False
+        _native[compiler] = FLAGS + NATIVE + (f"-DRT_CPU={cpu_key()}",) if ok else FLAGS
+    return _native[compiler]
 
 
 def build_library(source: str, stem: str, flags=FLAGS, key=(), enabled: bool = True):
@@ -141,7 +165,7 @@ def compile_functions(functions: list[ca.Function], stem: str, enabled: bool = T
     gen = ca.CodeGenerator(f"{stem}.c", {"with_header": False})
     for f in functions:
         gen.add(f)
-    lib, info = build_library(gen.dump(), stem, FLAGS, key=(ca.__version__,),
+    lib, info = build_library(gen.dump(), stem, casadi_flags(), key=(ca.__version__,),
                               enabled=enabled)
     if lib is None:
         return list(functions), info
@@ -162,7 +186,8 @@ def compile_functions(functions: list[ca.Function], stem: str, enabled: bool = T
 def keyed_paths(stem: str, key: str):
     """(library, manifest) paths of ``key`` for the current compiler, flags and CasADi."""
     compiler = find_compiler() or "none"
-    digest = hashlib.sha256("\n".join([key, ca.__version__, compiler, *FLAGS]).encode())
+    digest = hashlib.sha256("\n".join([key, ca.__version__, compiler, *casadi_flags()])
+                            .encode())
     base = cache_dir() / f"{stem}_k{digest.hexdigest()[:20]}"
     return base.with_suffix(".so"), base.with_suffix(".json")
 
@@ -209,7 +234,8 @@ def compile_keyed(functions: list[ca.Function], stem: str, key: str, meta=None,
         os.replace(tmp, manifest)
         # the library an earlier version compiled from the same code (named by its
         # source): linked under the key instead of compiled again
-        legacy = hashlib.sha256("\n".join([source, ca.__version__, compiler, *FLAGS])
+        legacy = hashlib.sha256("\n".join([source, ca.__version__, compiler,
+                                            *casadi_flags()])
                                 .encode()).hexdigest()[:20]
         legacy = cache_dir() / f"{stem}_{legacy}.so"
         if legacy.exists():
@@ -242,7 +268,7 @@ def compile_keyed(functions: list[ca.Function], stem: str, key: str, meta=None,
         lock.touch()
     except OSError:
         pass
-    script = (f'"$0" {" ".join(FLAGS)} -o "$1" "$2" -lm && mv -f "$1" "$3"; '
+    script = (f'"$0" {" ".join(casadi_flags())} -o "$1" "$2" -lm && mv -f "$1" "$3"; '
               f'status=$?; rm -f "$2" "$1" "$4"; exit $status')
     t0 = time.perf_counter()
     proc = subprocess.Popen(["sh", "-c", script, compiler, str(out), str(src), str(lib),
