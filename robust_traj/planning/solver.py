@@ -265,13 +265,15 @@ class CollocationSolver:
         return self._call("colloc", N, [Y[:-1], Y[1:], F[:-1], F[1:], J[:-1], J[1:], h, P],
                           [(N, m), (N, 2 * m, m)])
 
-    def approximate_blocks(self, s, Y, P):
+    def approximate_blocks(self, s, Y, P, with_rhs=False):
         """Jacobian blocks like ``colloc``'s with the stage Jacobians interpolated
-        linearly between the nodes' (``collocation``, "approx")."""
+        linearly between the nodes' (``collocation``, "approx"); with ``with_rhs`` also
+        F at the nodes, evaluated with J: (blocks, F)."""
         N, m = len(s) - 1, self.m
         nnz = self.jac_sparsity.nnz()
-        _, J = self._call("node", N + 1, [Y, P], [(N + 1, m), (N + 1, nnz)])
-        return self._call("approx", N, [J[:-1], J[1:], np.diff(s)], [(N, 2 * m, m)])[0]
+        F, J = self._call("node", N + 1, [Y, P], [(N + 1, m), (N + 1, nnz)])
+        blocks = self._call("approx", N, [J[:-1], J[1:], np.diff(s)], [(N, 2 * m, m)])[0]
+        return (blocks, F) if with_rhs else blocks
 
     # ------------------------------------------------------------------ Newton
     def linear(self):
@@ -288,9 +290,9 @@ class CollocationSolver:
         (Al, bl), (Ar, br) = bc
         return Al @ Y[0] - bl, Ar @ Y[-1] - br
 
-    def _full_residual(self, s, Y, P, bc):
+    def _full_residual(self, s, Y, P, bc, F=None):
         left, right = self._bc_residual(Y, bc)
-        return np.concatenate([left, self.residuals(s, Y, P).ravel(), right])
+        return np.concatenate([left, self.residuals(s, Y, P, F).ravel(), right])
 
     def newton(self, s, Y, P, bc, max_iter=30, deadline=math.inf, factors=None):
         """Damped Newton on one mesh (``newton.newton``).  Returns (ok, Y, iterations,
@@ -298,15 +300,24 @@ class CollocationSolver:
         res = self._newton(s, Y, P, bc, max_iter, deadline, factors)
         return res.ok, res.Y, res.iterations, res.message
 
-    def _newton(self, s, Y, P, bc, max_iter=30, deadline=math.inf, factors=None):
+    def _newton(self, s, Y, P, bc, max_iter=30, deadline=math.inf, factors=None, F=None):
+        """``newton`` on the mesh s from Y; F: y' at Y's nodes when known (used by the
+        first residual, when that is at Y)."""
+        known = [F]
+
         def evaluate(Yk):
             r, Jb = self.colloc(s, Yk, P)
             left, right = self._bc_residual(Yk, bc)
             return np.concatenate([left, r.ravel(), right]), Jb
 
-        return newton(evaluate, lambda Yk: self._full_residual(s, Yk, P, bc), self.linear(),
-                      Y, bc, max_iter=max_iter, deadline=deadline, factors=factors,
-                      reuse=self.jacobian_reuse)
+        def residual(Yk):
+            Fk, known[0] = known[0], None
+            if Fk is not None and not np.array_equal(Yk, Y):
+                Fk = None
+            return self._full_residual(s, Yk, P, bc, Fk)
+
+        return newton(evaluate, residual, self.linear(), Y, bc, max_iter=max_iter,
+                      deadline=deadline, factors=factors, reuse=self.jacobian_reuse)
 
     def _kept_factors(self, s, bc):
         """The factors the last successful solve in this thread ended with, if it ended
@@ -354,14 +365,16 @@ class CollocationSolver:
         lineage = None  # (parent interval's error, its number of parts) per interval
         factors = self._kept_factors(s, bc)
         for ref in range(max_refinements + 1):
+            F_start = None  # y' at Y's nodes, when evaluated with the blocks below
             if ref and factors is None and self.approximate_start \
                     and self.jacobian_reuse and "approx" in self._base:
                 # Y is the last mesh's solution, interpolated: close enough for
                 # simplified steps with the interpolated blocks (an exact Jacobian
                 # follows if they do not contract)
-                factors = self.linear().factor(self.approximate_blocks(s, Y, P), bc)
+                blocks, F_start = self.approximate_blocks(s, Y, P, with_rhs=True)
+                factors = self.linear().factor(blocks, bc)
                 count["approximations"] += factors is not None
-            res = self._newton(s, Y, P, bc, max_iter, deadline, factors)
+            res = self._newton(s, Y, P, bc, max_iter, deadline, factors, F_start)
             Y, its = res.Y, res.iterations
             count["newton_iterations"] += its
             count["jacobians"] += res.jacobians
