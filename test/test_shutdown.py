@@ -130,10 +130,16 @@ class Nodes:
         assert res.success, res.message
         assert self.spin_until(lambda: self.trajectory_pub.get_subscription_count() > 0,
                                15), self.logs()
-        self.trajectory_pub.publish(res.trajectory)
+        # matched on this side need not mean matched on the plant's: a volatile sample
+        # sent before its reader knows this writer is dropped (seen twice in loaded runs),
+        # so give discovery a moment, and publish once more if it still went missing
+        self.spin_for(0.5)
         plant = self.procs["plant"]
-        assert self.spin_until(lambda: f"trajectory {res.plan_id}" in plant.output(), 15), \
-            self.logs()
+        logged = lambda: f"trajectory {res.plan_id}" in plant.output()  # noqa: E731
+        self.trajectory_pub.publish(res.trajectory)
+        if not self.spin_until(logged, 5):
+            self.trajectory_pub.publish(res.trajectory)
+        assert self.spin_until(logged, 15), self.logs()
         assert "refused" not in plant.output(), self.logs()
         robust = self.request(plant="crane", uncertain_parameters=["L1"], beta=20.0,
                               duration=60.0)

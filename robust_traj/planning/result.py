@@ -9,6 +9,7 @@ import numpy as np
 from scipy.interpolate import PPoly
 
 from ..errors import PlanningError
+from .collocation import hermite_ppoly
 
 # Reference v(t): a quartic per mesh interval through v at theta = 0, 1/4, 1/2, 3/4, 1.
 QUARTIC_NODES = np.linspace(0.0, 1.0, 5)
@@ -113,3 +114,51 @@ def build_v_poly(t_nodes, v_samples):
     powers = np.arange(5)
     c = a / h[:, None] ** powers[None, :]
     return PPoly(c[:, ::-1].T.copy(), t_nodes)
+
+
+def fill_from_solution(result, prob, plant, sol, P, tf):
+    """``result`` (a PlanResult of ``Planner.plan``) filled from the solver's solution
+    ``sol`` of problem ``prob`` (``planner.Problem``): v, cost and effort from the
+    pointwise functions at the nodes and at theta = 1/4, 1/2, 3/4 of every interval on
+    the solver's interpolant (quintic Hermite for MIRK6, cubic for Hermite-Simpson, whose value at
+    1/2 is the Hermite-Simpson midpoint stage).  Quadrature: Boole's rule on the five
+    points (MIRK6's weights, h/90 (7, 32, 12, 32, 7)) or Simpson's rule on the
+    nodes and the midpoint (Hermite-Simpson's).  The reference is the quartic per
+    interval through v at the five points; the states are the interpolant itself."""
+    ocp = prob.ocp
+    s, Y, F, G = sol.s, sol.Y, sol.F, sol.G
+    quintic = prob.solver.quintic
+    t = s * tf
+    N = len(s) - 1
+    spline = prob.solver.interpolant(s, Y, F, G)
+    inner = (s[:-1, None] + np.diff(s)[:, None] * QUARTIC_NODES[None, 1:4])
+    Yq = spline(inner.T.ravel())  # theta = 1/4 (N rows), 1/2, 3/4
+    allp = prob.pointwise(np.concatenate([Y, Yq]), P)
+    pts = allp[:N + 1]
+    q1, q2, q3 = allp[N + 1:2 * N + 1], allp[2 * N + 1:3 * N + 1], allp[3 * N + 1:]
+    v = pts[:, 0]
+    dt = np.diff(t)
+    if quintic:
+        w = np.array([7.0, 32.0, 12.0, 32.0, 7.0]) / 90
+    else:
+        w = np.array([1.0, 0.0, 4.0, 0.0, 1.0]) / 6
+    cost, effort = (float(np.sum(dt * (w[0] * pts[:-1, k] + w[1] * q1[:, k]
+                                       + w[2] * q2[:, k] + w[3] * q3[:, k]
+                                       + w[4] * pts[1:, k]))) for k in (1, 2))
+    samples = np.column_stack([v[:-1], q1[:, 0], q2[:, 0], q3[:, 0], v[1:]])
+    n = plant.n_states
+    result.success = True
+    result.message = "converged" if len(result.continuation) == 1 else \
+        f"converged after {len(result.continuation) - 1} continuation steps"
+    result.t, result.v = t, v
+    result.states = Y[:, :n].copy()
+    result.costates = Y[:, ocp.nX:].copy()
+    result.sensitivities = {name: ocp.aug.full_sensitivity(Y[:, :ocp.aug.n], name)
+                            for name in ocp.robust}
+    result.cost, result.effort = cost, effort
+    result.mesh_nodes = len(s)
+    result.state_spline = hermite_ppoly(t, Y[:, :n], F[:, :n] / tf,
+                                         G[:, :n] / tf**2 if quintic else None)
+    result.v_poly = build_v_poly(t, samples)
+    result.solution = (s, Y)
+    return result
