@@ -73,6 +73,19 @@ def test_shortest_robust_crane(planner):
     assert found.duration > nominal.duration
 
 
+def test_t_max_bounds_every_plan_tried(planner):
+    """``t_max`` ends the search with no plan, and no plan longer than it is solved: below
+    the estimate none at all; just above it (the nominal crane's estimate 1.973 s, its
+    shortest plan 1.974 s) only durations up to it, every one refused."""
+    plant = Crane()
+    est = shortest_plan(planner, plant, PARAMS, u_max=U_MAX, goal=GOAL).estimate
+    below = shortest_plan(planner, plant, PARAMS, u_max=U_MAX, goal=GOAL, t_max=0.9 * est)
+    assert not below.success and below.evaluations == 0 and below.plan is None
+    near = shortest_plan(planner, plant, PARAMS, u_max=U_MAX, goal=GOAL, t_max=est + 4e-4)
+    assert not near.success and near.plan is None and near.evaluations >= 1
+    assert all(t[0] <= est + 4e-4 and not t[1] for t in near.trials), near.trials
+
+
 def test_estimate_search_brackets_the_root_on_the_grid():
     """``_estimate``: consecutive grid points around the root of a falling function
     shaped like log(bound needed / u_max), in a handful of evaluations."""

@@ -158,8 +158,9 @@ def shortest_plan(planner, plant, params=None, *, u_max, start=0.0, goal=1.0, ro
     """The shortest duration (a multiple of ``resolution`` s) for which ``planner.plan``
     finds a plan ``start -> goal`` robust to ``robust`` with peak |v| <= ``u_max``, and
     that plan.  ``plan_kw`` go to every ``plan`` call (beta, gamma, smooth, tol, ...);
-    ``t_max`` (s; default 20 times the estimate) ends the search with no plan; each plan
-    has ``time_limit`` ``TRIAL_TIME_LIMIT`` unless ``plan_kw`` gives one.
+    ``t_max`` (s; default 20 times the estimate) is the longest duration tried: the search
+    ends with no plan when nothing up to it is feasible; each plan has ``time_limit``
+    ``TRIAL_TIME_LIMIT`` unless ``plan_kw`` gives one.
 
     Raises InputError for bad input (as ``plan``), ``duration`` among ``plan_kw``, or a
     move of zero distance (no shortest duration)."""
@@ -232,16 +233,29 @@ def shortest_plan(planner, plant, params=None, *, u_max, start=0.0, goal=1.0, ro
                 refused, frac = T, 0.5
         return refused, best
 
+    last = _grid(t_max, res, up=False)  # the longest duration the search may try
+
+    def longer(T, step, refused):
+        """The next duration of a cold growth, T (1 + step) on the grid and above
+        ``refused``, at most ``last``; None once ``last`` has been refused."""
+        if refused >= last:
+            return None
+        return min(max(_grid(T * (1 + step), res), round(refused + res, 9)), last)
+
+    def give_up(refused):
+        out.refused, out.time_s = refused, time.perf_counter() - t0
+        return out
+
     # near the estimate's duration the input is nearly bang-bang, hard from the default
     # guess: the first plan 5 % above it, the shorter ones warm-started from it
-    T, step = max(_grid(1.05 * est, res), est), 0.05
+    if est > last:
+        return give_up(refused)
+    T, step = min(max(_grid(1.05 * est, res), est), last), 0.05
     while not attempt(T, False, None):
         refused = T
-        if T >= t_max:
-            out.refused, out.time_s = refused, time.perf_counter() - t0
-            return out
-        T = min(_grid(T * (1 + step), res), _grid(t_max, res, up=False))
-        T = max(T, refused + res)
+        T = longer(T, step, refused)
+        if T is None:
+            return give_up(refused)
         step *= 2
     refused, best = approach(refused, T, False)
     # 3. the plan at the caller's tolerance, from the trial plan; should it fail there,
@@ -258,11 +272,10 @@ def shortest_plan(planner, plant, params=None, *, u_max, start=0.0, goal=1.0, ro
         else:  # every trial-feasible duration failed there: longer ones, cold
             T, step = failed, 0.05
             while True:
-                T = max(_grid(T * (1 + step), res), round(failed + res, 9))
+                T = longer(T, step, failed)
+                if T is None:
+                    return give_up(failed)
                 step *= 2
-                if T > t_max:
-                    out.refused, out.time_s = failed, time.perf_counter() - t0
-                    return out
                 if attempt(T, True, None):
                     refused, best = approach(failed, T, True)
                     break
