@@ -292,7 +292,8 @@ class BlockFactors:
             raise ValueError(f"right-hand side of shape {b.shape}, expected {((N + 1) * m,)}")
         x = np.empty((N + 1) * m)
         w = np.empty(2 * m)
-        self._lib.abd_solve(N, m, self.nl, *self._addresses, _ptr(b), _ptr(x), _ptr(w))
+        self._lib.abd_solve(N, m, self.nl, *self._addresses, _ptr(b), _ptr(x),
+                            _ptr(w))
         return x
 
 

@@ -130,9 +130,10 @@ def cpu_key() -> str:
 
 
 def address(a) -> int:
-    """The address of a C-contiguous numpy array's first element, for a C call; through
-    the buffer protocol, about three times faster than ``a.ctypes.data`` (which a call on
-    a small mesh felt), that for a read-only array."""
+    """The address of a C-contiguous numpy array's first element, for a C call: through
+    the buffer protocol, about three times faster than ``a.ctypes.data`` (a call on a
+    small mesh feels the difference), which remains for read-only arrays (the buffer
+    protocol exports only writable ones here)."""
     try:
         return ctypes.addressof(ctypes.c_char.from_buffer(a))
     except (TypeError, ValueError, BufferError):

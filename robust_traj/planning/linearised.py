@@ -152,8 +152,8 @@ class Linearised:
     def _end_response(self, tf: float, pieces: int) -> np.ndarray:
         """M (rank x pieces): the reachable end coordinates ``U^T z(tf)`` reached by a
         unit constant input on each of ``pieces`` equal pieces of [0, tf] (exact
-        discretisation: z(tf) = sum_k e^(A (tf - t_(k+1))) Gamma v_k, Gamma = int_0^h e^(A s)
-        B ds), memoised per (tf, pieces)."""
+        discretisation: z(tf) = sum_k e^(A (tf - t_(k+1))) Gamma v_k with
+        Gamma = int_0^h e^(A s) B ds), memoised per (tf, pieces)."""
         from scipy.linalg import expm
 
         key = (float(tf), int(pieces))
@@ -180,7 +180,7 @@ class Linearised:
         plant from rest to rest (``distance_state`` apart) in ``tf`` with every reachable
         end condition met: the minimum-norm solution of M w = b on ``pieces`` constant
         pieces (``_end_response``).  The unbounded beta = 0 plan of the nonlinear model
-        has about this peak (within 2-7 % on the crane, beam and joint scenarios)."""
+        has about this peak (within 0.4-7 % on the crane, beam and joint scenarios)."""
         b = self.basis.T @ self.target(distance_state)
         if not np.any(b):
             return 0.0
@@ -217,7 +217,7 @@ class Linearised:
         if res.status != 0 or not res.x[-1] > 0:
             return math.nan, math.nan
         upper = 1.0 / float(res.x[-1])
-        y = (self.basis @ (res.eqlin.marginals / scale))  # multipliers of z(tf), z coordinates
+        y = self.basis @ (res.eqlin.marginals / scale)  # multipliers of z(tf), in z
         fastest = float(np.max(np.abs(np.linalg.eigvals(self.A[:self.aug.plant.n_states,
                                                                :self.aug.plant.n_states]))))
         fine = int(min(200000, max(16 * pieces, np.ceil(40 * fastest * tf / (2 * np.pi)))))

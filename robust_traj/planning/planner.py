@@ -28,9 +28,9 @@ from .built import SolverFunctions
 # A bounded beta = 0 request is solved unbounded first (kept if its peak stays inside the
 # bound) unless the linearised move of least energy peaks above BINDS_MARGIN times the
 # bound (``RobustEnds.min_energy_peak``): the nonlinear unbounded plans of the scenarios
-# peak within 2-7 % of it (test_planner.py), so such a bound surely binds.  A wrong guess
-# would cost only the label: a bound that does not bind leaves the bounded optimum at the
-# unbounded one, blurred by the saturation's nu.
+# peak within 0.4-7 % of it (test_robust_sets.py), so such a bound surely binds.  A
+# wrong guess would cost only the label: a bound that does not bind leaves the bounded
+# optimum at the unbounded one, blurred by the saturation's nu.
 BINDS_MARGIN = 1.25
 
 
