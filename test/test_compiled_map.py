@@ -74,3 +74,53 @@ def test_interpreted_functions_keep_casadi_maps():
     pl = Planner(compile=False)
     prob = pl.problem(Crane(), ("L1",))
     assert all(prob.solver._compiled_map(k) is None for k in prob.solver._base)
+
+
+def test_cpu_specific_code_gives_the_portable_results_bit_for_bit(tmp_path, monkeypatch):
+    """CasADi's code is compiled with ``-march=native -ffp-contract=off``: the bounded
+    joint's solver functions give, on random inputs, exactly what the portable ``-O1``
+    build of the same source gives (the gain is the CPU's instruction encodings, not a
+    change of arithmetic: GCC 12 at -O1 forms no fused multiply-adds either way, and the
+    flag keeps it so where a compiler would); a compiler that refuses the flags gets the
+    portable ones (a flag no compiler knows stands in for it)."""
+    import casadi as ca
+
+    from robust_traj.models import Joint
+    from robust_traj.planning import codegen
+    from robust_traj.planning.planner import Planner
+
+    flags = codegen.casadi_flags()
+    if codegen.find_compiler() is None or flags == codegen.FLAGS:
+        pytest.skip("no compiler taking -march=native here")
+    assert set(codegen.NATIVE) <= set(flags)
+    monkeypatch.setenv("ROBUST_TRAJ_CACHE", str(tmp_path))
+    prob = Planner(compile=False).problem(Joint(), ("k",), True)
+    solver, ocp = prob.solver, prob.ocp
+    kinds = ("node", "colloc", "resid", "approx", "error", "rhs2")
+    gen = ca.CodeGenerator("joint_flags.c", {"with_header": False})
+    for kind in kinds:
+        gen.add(solver._base[kind])
+    source = gen.dump()
+    libs = [codegen.build_library(source, "joint_flags", f)[0]
+            for f in (flags, codegen.FLAGS)]
+    assert all(libs) and libs[0] != libs[1]
+    rng = np.random.default_rng(3)
+    P = ocp.runtime_vector(Joint().parameter_vector(), 3.75, 0.0, 500.0, 1e-9, 2.5, 1.0)
+    for kind in kinds:
+        ins, _ = _inputs(solver, ocp, kind, 4, rng, P)
+        for point in range(4):  # each input of one point (the shared ones whole)
+            base = solver._base[kind]
+            args = []
+            for k, a in enumerate(ins):
+                a = a[point] if k < solver._first_shared.get(kind, 1) else a
+                sp = base.sparsity_in(k)  # J: its non-zeros in the sparsity's order
+                args.append(ca.DM(sp, np.ravel(a)) if sp.nnz() == np.size(a) else a)
+            outs = [ca.external(base.name(), str(lib))(*args) for lib in libs]
+            outs = [o if isinstance(o, (list, tuple)) else [o] for o in outs]
+            for a, b in zip(*outs):
+                a, b = np.array(a), np.array(b)
+                assert np.isfinite(a).mean() > 0.9, kind
+                assert np.array_equal(a, b, equal_nan=True), kind
+    monkeypatch.setattr(codegen, "NATIVE", ("-march=no-such-cpu-anywhere",))
+    monkeypatch.setattr(codegen, "_native", {})
+    assert codegen.casadi_flags() == codegen.FLAGS

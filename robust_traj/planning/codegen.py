@@ -26,8 +26,9 @@ import casadi as ca
 FLAGS = ("-O1", "-fPIC", "-shared")
 # CasADi's code is compiled for this CPU when the compiler takes these flags
 # (``casadi_flags``): 1.13-1.18x faster functions at the same compile time (crane,
-# bench/README.md).  ``-ffp-contract=off`` forbids fused multiply-adds, so every
-# operation and its rounding stay those of the portable build.
+# bench/README.md; the CPU's instruction encodings: GCC 12 at -O1 forms no fused
+# multiply-adds, and ``-ffp-contract=off`` keeps every operation and its rounding those
+# of the portable build with any compiler; test_compiled_map.py checks it bit for bit).
 NATIVE = ("-march=native", "-ffp-contract=off")
 _native: dict = {}
 # Compiles run from threads (background compiles, parallel ones) while other threads load
