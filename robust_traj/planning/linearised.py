@@ -20,6 +20,7 @@ from .sensitivities import Augmented, augment
 # linearised at rest at the request's parameter values (module ``robust_end_conditions``).
 RANK_TOL = 1e-8     # relative singular value below which a direction is not reachable
 TARGET_TOL = 1e-6   # relative distance of the wanted end point from the reachable subspace
+RESPONSES_KEPT = 4  # end responses (``Linearised._end_response``) kept per linearisation
 _AUGMENTED: dict = {}
 _AUGMENTED_LOCK = threading.Lock()
 
@@ -153,12 +154,15 @@ class Linearised:
         """M (rank x pieces): the reachable end coordinates ``U^T z(tf)`` reached by a
         unit constant input on each of ``pieces`` equal pieces of [0, tf] (exact
         discretisation: z(tf) = sum_k e^(A (tf - t_(k+1))) Gamma v_k with
-        Gamma = int_0^h e^(A s) B ds), memoised per (tf, pieces)."""
+        Gamma = int_0^h e^(A s) B ds); up to ``RESPONSES_KEPT`` are kept (a request asks
+        for the bound estimate and the least-energy peak at the same duration; tens of kB
+        each, and the planner keeps the linearised systems of 512 requests)."""
         from scipy.linalg import expm
 
         key = (float(tf), int(pieces))
         cache = self.__dict__.setdefault("_responses", {})
-        if key not in cache:
+        out = cache.get(key)
+        if out is None:
             m = self.aug.n
             h = tf / pieces
             aug_mat = np.zeros((m + 1, m + 1))
@@ -170,10 +174,11 @@ class Linearised:
             for k in range(pieces - 1, -1, -1):
                 cols[:, k] = col
                 col = step @ col
-            if len(cache) > 64:
+            out = self.basis.T @ cols
+            if len(cache) >= RESPONSES_KEPT:
                 cache.clear()
-            cache[key] = self.basis.T @ cols
-        return cache[key]
+            cache[key] = out
+        return out
 
     def min_energy_peak(self, distance_state: np.ndarray, tf: float, pieces: int = 400):
         """max |v| of the input of least energy int v^2 dt that takes the linearised
