@@ -120,10 +120,10 @@ def fill_from_solution(result, prob, plant, sol, P, tf):
     """``result`` (a PlanResult of ``Planner.plan``) filled from the solver's solution
     ``sol`` of problem ``prob`` (``planner.Problem``): v, cost and effort from the
     pointwise functions at the nodes and at theta = 1/4, 1/2, 3/4 of every interval on
-    the solver's interpolant (quintic Hermite for MIRK6, cubic for Hermite-Simpson, whose value at
-    1/2 is the Hermite-Simpson midpoint stage).  Quadrature: Boole's rule on the five
-    points (MIRK6's weights, h/90 (7, 32, 12, 32, 7)) or Simpson's rule on the
-    nodes and the midpoint (Hermite-Simpson's).  The reference is the quartic per
+    the solver's interpolant (quintic Hermite for MIRK6, cubic for Hermite-Simpson,
+    whose value at 1/2 is the Hermite-Simpson midpoint stage).  Quadrature: Boole's rule
+    on the five points (MIRK6's weights, h/90 (7, 32, 12, 32, 7)) or Simpson's rule on
+    the nodes and the midpoint (Hermite-Simpson's).  The reference is the quartic per
     interval through v at the five points; the states are the interpolant itself."""
     ocp = prob.ocp
     s, Y, F, G = sol.s, sol.Y, sol.F, sol.G
