@@ -49,10 +49,9 @@ import threading
 
 import numpy as np
 
-from .codegen import address, c_library, cpu_key
+from .codegen import NATIVE, address, c_library, cpu_key
 
 FLAGS = ("-O3", "-fPIC", "-shared")
-NATIVE = ("-march=native", "-ffp-contract=off")
 
 SOURCE = r"""
 #include <math.h>
