@@ -11,6 +11,7 @@ reference (``tau = 0``).
 """
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import casadi as ca
@@ -118,6 +119,19 @@ class Plant:
         """Smallest |v| bound with which any rest-to-rest move of ``distance`` in ``tf``
         is possible (bang-bang double integrator, ignoring the sway): 4 |D| / tf^2."""
         return 4.0 * abs(distance) / tf**2
+
+    def min_duration(self, distance: float, speed_max: float, u_max, pvals) -> float:
+        """Duration below which no rest-to-rest move of ``distance`` keeps |x'| <= speed_max
+        (and |v| <= u_max, None: unbounded): the rigid bang-coast-bang time
+        |D| / V + V / A, or 2 sqrt(|D| / A) when the speed bound is not reached; |D| / V
+        without an input bound.  The actuated acceleration follows v through the lag,
+        so |x''| <= u_max too."""
+        D = abs(distance)
+        if u_max is None:
+            return D / speed_max
+        if D * u_max <= speed_max**2:
+            return 2.0 * math.sqrt(D / u_max)
+        return D / speed_max + speed_max / u_max
 
     def guess_states(self, pos, vel, acc, pvals):
         """States of a rigid move (arrays of positions, speeds and accelerations of the

@@ -11,6 +11,8 @@ with the correct potential of the spring k d + k d^3):
 """
 from __future__ import annotations
 
+import math
+
 import casadi as ca
 import numpy as np
 
@@ -68,6 +70,14 @@ class Joint(Plant):
         """The inertia-weighted mean angle obeys (J1 q1 + J2 q2)'' = u: a bang-bang move
         of it needs |u| >= 4 (J1 + J2) |D| / tf^2."""
         return 4.0 * (pvals[0] + pvals[1]) * abs(distance) / tf**2
+
+    def min_duration(self, distance, speed_max, u_max, pvals):
+        """|D| / V for the motor's speed, and the inertia-weighted mean angle's bang-bang
+        time 2 sqrt((J1 + J2) |D| / u_max) (``min_input_bound``): the torque does not
+        bound the motor's own acceleration, the spring adds to it."""
+        D = abs(distance)
+        rigid = 0.0 if u_max is None else 2.0 * math.sqrt((pvals[0] + pvals[1]) * D / u_max)
+        return max(D / speed_max, rigid)
 
     def rhs_numeric(self, x, v, pvals):
         J1, J2, k = pvals[0], pvals[1], pvals[2]

@@ -6,7 +6,8 @@ For the state X, the control u and the runtime parameters P of an
 time and the running cost L(X, u, P), the problem
 
     min  int_0^tf L(X, u, P) dt   s.t.  X' = f(X, u, P),  X(0) = X_0,  X(tf) = X_f,
-         (and -u_max <= u <= u_max when the problem is bounded and not smooth)
+         (and -u_max <= u <= u_max when the problem is bounded and not smooth,
+          -speed_max <= x' <= speed_max for the actuated velocity when a speed_max is given)
 
 is discretised by Hermite-Simpson collocation in separated form on a mesh
 0 = t_0 < ... < t_N = tf, h_k = t_{k+1} - t_k.  The unknowns are the states X_k and the
@@ -86,12 +87,15 @@ def _interleave(nodes, mids):
     return out
 
 
-def _guess(ocp, pvals, start, goal, tf, s, u_max):
-    """Rigid poly5 guess of X (K, nX) and u (K,) at normalised times ``s``."""
+def _guess(ocp, pvals, start, goal, tf, s, u_max, speed_max=None):
+    """Rigid poly5 guess of X (K, nX) and u (K,) at normalised times ``s`` (with
+    ``speed_max``, the speed clipped to it: IPOPT starts from a point inside its bounds)."""
     plant = ocp.plant
     p, dp, ddp = poly5(s)
     dddp = 60 - 360 * s + 360 * s**2
     D = goal - start
+    if speed_max is not None:
+        dp = np.clip(dp, -speed_max * tf / abs(D), speed_max * tf / abs(D))
     acc = D * ddp / tf**2
     X = np.zeros((len(s), ocp.nX))
     X[:, :plant.n_states] = plant.guess_states(start + D * p, D * dp / tf, acc, pvals)
@@ -107,7 +111,7 @@ def _guess(ocp, pvals, start, goal, tf, s, u_max):
 
 def solve_direct(ocp: OptimalControlProblem, pvals, start, goal, tf, beta=0.0, gamma=500.0,
                  u_max=None, eps=1.0, n_intervals=200, layer=None, max_iter=500,
-                 print_level=0) -> DirectResult:
+                 print_level=0, speed_max=None) -> DirectResult:
     """Solve the optimal control problem ``ocp`` by Hermite-Simpson direct collocation.
 
     Parameters
@@ -119,6 +123,8 @@ def solve_direct(ocp: OptimalControlProblem, pvals, start, goal, tf, beta=0.0, g
     u_max : input bound; required when ``ocp.bounded``, not allowed otherwise.
     n_intervals : intervals of the uniform part of the mesh (``graded_mesh``'s n_mid).
     layer : boundary-layer time scale (s) for grading the mesh at both ends, or None.
+    speed_max : hard bound on the actuated velocity |x'| at every node and midpoint (the
+        indirect planner's barrier is left out of the cost: ``ocp`` is not speed-bounded).
     max_iter, print_level : IPOPT options.
 
     Returns
@@ -173,9 +179,12 @@ def solve_direct(ocp: OptimalControlProblem, pvals, start, goal, tf, beta=0.0, g
     ubx = np.inf * np.ones(w.shape[0])
     if ocp.bounded and not ocp.smooth:
         lbx[nX * K:], ubx[nX * K:] = -u_max, u_max
+    if speed_max is not None:  # the velocity entry of every point's X (column-major nX x K)
+        iv = ocp.plant.velocity_index + nX * np.arange(K)
+        lbx[iv], ubx[iv] = -float(speed_max), float(speed_max)
 
     s_all = _interleave(s, (s[:-1] + s[1:]) / 2)
-    Xg, ug = _guess(ocp, pvals, start, goal, tf, s_all, u_max)
+    Xg, ug = _guess(ocp, pvals, start, goal, tf, s_all, u_max, speed_max)
     w0 = np.concatenate([Xg.ravel(), ug])  # column-major nX x K == row-major (K, nX)
 
     opts = {"print_time": False,

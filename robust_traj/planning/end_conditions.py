@@ -39,6 +39,14 @@ class RobustEnds:
             self._peaks[key] = self.linear.min_peak(self.distance_state, key)
         return self._peaks[key]
 
+    def min_peak_within_speed(self, tf: float, speed_max: float) -> float:
+        """``Linearised.min_peak_within_speed`` of this move in ``tf`` (memoised)."""
+        key = ("speed", float(tf), float(speed_max))
+        if key not in self._peaks:
+            self._peaks[key] = self.linear.min_peak_within_speed(self.distance_state,
+                                                                 float(tf), float(speed_max))
+        return self._peaks[key]
+
     def min_energy_peak(self, tf: float) -> float:
         """``Linearised.min_energy_peak`` of this move in ``tf`` (memoised)."""
         key = ("energy", float(tf))

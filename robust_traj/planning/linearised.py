@@ -247,6 +247,57 @@ class Linearised:
         return min(lower, upper), upper
 
 
+    def min_peak_within_speed(self, distance_state: np.ndarray, tf: float, speed_max: float,
+                              pieces: int = 200) -> float:
+        """The smallest ``max |v|`` of a piecewise-constant input (``pieces`` pieces) that
+        takes the linearised plant from rest to rest in ``tf`` with every reachable end
+        condition met and the actuated speed within ``speed_max`` at every piece's end; inf
+        when no such input exists.  A linear programme (``min_peak``'s, with the speed
+        rows x'(t_j) = sum_(k<j) r_(j-1-k) v_k, r_i the speed a unit piece leaves i
+        pieces later): an estimate, exact only as the pieces grow finer (the speed is
+        sampled, the input restricted), not a certified bound.  200 pieces: 30-40 ms
+        for the robust crane (400: 0.12-0.22 s), the crane's bound needed at 0.15 m/s
+        in 3 s 5 % above 400 pieces' (bench/README.md)."""
+        from scipy.linalg import toeplitz
+        from scipy.optimize import linprog
+
+        b = self.basis.T @ self.target(distance_state)
+        if not np.any(b):
+            return 0.0
+        M = self._end_response(tf, pieces)
+        scale = np.linalg.norm(M, axis=1).clip(1e-300)
+        M, bs = M / scale[:, None], b / scale
+        vi = self.aug.plant.velocity_index
+        r = self._speed_response(tf, pieces) / self.T[vi]
+        S = toeplitz(r, np.zeros(pieces))
+        rows = np.vstack([np.hstack([S, -speed_max * np.ones((pieces, 1))]),
+                          np.hstack([-S, -speed_max * np.ones((pieces, 1))])])
+        # max s subject to M w = s b, |S w| <= speed_max s, |w_k| <= 1 (v = w / s)
+        res = linprog(np.r_[np.zeros(pieces), -1.0], A_ub=rows, b_ub=np.zeros(2 * pieces),
+                      A_eq=np.hstack([M, -bs[:, None]]), b_eq=np.zeros(len(bs)),
+                      bounds=[(-1.0, 1.0)] * pieces + [(0, None)], method="highs")
+        if res.status != 0 or not res.x[-1] > 1e-12:
+            return math.inf
+        return 1.0 / float(res.x[-1])
+
+    def _speed_response(self, tf: float, pieces: int) -> np.ndarray:
+        """z_vi (scaled) at the ends of the pieces after a unit input on the first."""
+        from scipy.linalg import expm
+
+        m = self.aug.n
+        h = tf / pieces
+        aug_mat = np.zeros((m + 1, m + 1))
+        aug_mat[:m, :m], aug_mat[:m, m] = self.A * h, self.B * h
+        E = expm(aug_mat)
+        step, col = E[:m, :m], E[:m, m].copy()
+        vi = self.aug.plant.velocity_index
+        out = np.empty(pieces)
+        for i in range(pieces):
+            out[i] = col[vi]
+            col = step @ col
+        return out
+
+
 def linearise(aug_or_plant, pvals, position: float = 0.0, robust=()) -> Linearised:
     """The augmented system of ``aug_or_plant`` (an Augmented, or a Plant with ``robust``)
     linearised at rest at ``position`` with parameter values ``pvals``."""

@@ -8,10 +8,12 @@ one-off build and compilation of a new problem structure).
 """
 from __future__ import annotations
 
+import copy
 import hashlib
 import math
 import threading
 import time
+import types
 
 import numpy as np
 
@@ -34,6 +36,37 @@ from .built import SolverFunctions
 BINDS_MARGIN = 1.25
 
 
+# the speed barrier's weight relative to the square of the rigid bang-bang input
+# (pmp.velocity_barrier; calibrated in test_speed_bound.py against IPOPT's hard bound)
+VELOCITY_BARRIER_WEIGHT = 1e-3
+# the speed barrier's path: from the relative weight BARRIER_START down to the plan's, a
+# tenth per step (the square root of a failed step's ratio, while above
+# BARRIER_MIN_RATIO); from the default guess a weight of 0.1 or less fails where 10 and
+# then a tenth at a time reach 1e-3 (bench/README.md)
+BARRIER_START = 10.0
+BARRIER_MIN_RATIO = 0.7
+# peak |x'| allowed above speed_max, relative (the plan's tolerance when that is larger)
+VELOCITY_TOLERANCE = 1e-6
+# a speed-bounded guess cruises at this fraction of the bound
+GUESS_SPEED = 0.9
+
+
+def cruise(s, peak):
+    """Rest-to-rest unit move on [0, 1] whose speed peaks at ``peak`` (1 < peak <= 1.875):
+    speed peak (P(a) + P(b) - 1), P the poly5, a = s / r and b = (1 - s) / r clipped to
+    [0, 1], r = 1 - 1/peak (a ramp up, a coast, the ramp down).  Value, first and second
+    derivative."""
+    r = 1.0 - 1.0 / peak
+    a = np.clip(s / r, 0.0, 1.0)
+    b = np.clip((1.0 - s) / r, 0.0, 1.0)
+    ramp = lambda x: 2.5 * x**4 - 3 * x**5 + x**6  # the integral of P from 0
+    up, dup, _ = poly5(a)
+    dn, ddn, _ = poly5(b)
+    pos = r * ramp(a) + np.maximum(s - r, 0.0) + np.minimum(s, 1.0 - r) \
+        + np.where(s > 1.0 - r, r * (0.5 - ramp(b)), 0.0) - s
+    return peak * pos, peak * (up + dn - 1.0), peak * (dup - ddn) / r
+
+
 def poly5(s):
     """Rest-to-rest quintic on [0, 1]: value, first and second derivative."""
     return (10 * s**3 - 15 * s**4 + 6 * s**5, 30 * s**2 - 60 * s**3 + 30 * s**4,
@@ -46,9 +79,10 @@ class Problem:
     with ``background``, answered interpreted until the library is compiled)."""
 
     def __init__(self, plant: Plant, robust, bounded, smooth, cost_form, sway, compile,
-                 scheme=DEFAULT_SCHEME, background=False):
+                 scheme=DEFAULT_SCHEME, background=False, velocity_bounded=False):
         t0 = time.perf_counter()
-        self.ocp = OptimalControlProblem(plant, robust, bounded, smooth, cost_form, sway)
+        self.ocp = OptimalControlProblem(plant, robust, bounded, smooth, cost_form, sway,
+                                         velocity_bounded)
         digest = hashlib.sha256(repr(self.ocp.key).encode()).hexdigest()[:10]
         name = f"rt_{plant.name}_{digest}"
         self.functions = SolverFunctions(self.ocp, name, compile, scheme, background)
@@ -85,11 +119,11 @@ class Planner:
         self._building: dict = {}  # per-structure locks
 
     def problem(self, plant, robust=(), bounded=False, smooth=False, cost_form="squared",
-                sway=None) -> Problem:
+                sway=None, velocity_bounded=False) -> Problem:
         """The built problem of this structure, built on first use.  One lock per
         structure: building (or compiling) one never blocks requests for the others."""
         key = (plant.structure, tuple(robust), bool(bounded), bool(smooth), cost_form,
-               sway or plant.cost_sway)
+               sway or plant.cost_sway, bool(velocity_bounded))
         prob = self._problems.get(key)
         if prob is not None:
             return prob
@@ -99,7 +133,8 @@ class Planner:
             prob = self._problems.get(key)
             if prob is None:
                 prob = Problem(plant, robust, bounded, smooth, cost_form, sway,
-                               self.compile, self.scheme, self.background)
+                               self.compile, self.scheme, self.background,
+                               velocity_bounded)
                 with self._lock:
                     self._problems[key] = prob
         return prob
@@ -109,7 +144,8 @@ class Planner:
              robust=(), beta=0.0, gamma=500.0, u_max=None, smooth=False, smooth_time=None,
              cost_form="squared", sway=None, nu=1e-9, tol=1e-6, max_nodes=20000,
              max_iter=30, max_refinements=12, time_limit=60.0, warm_start=None,
-             n_mid=None, bound_check=True, continuation=True) -> PlanResult:
+             n_mid=None, bound_check=True, continuation=True, speed_max=None,
+             speed_barrier=None) -> PlanResult:
         """Plan the move ``start -> goal`` of the actuated coordinate in ``duration`` s.
 
         Minimises ``int_0^tf 1/2 v^2 + beta exp(gamma s^2) dt`` (``s`` the sway; the
@@ -144,6 +180,18 @@ class Planner:
             stays within gives that plan (``options["bound_active"]`` False); the
             unbounded plan is not tried when the bound surely binds (``BINDS_MARGIN``;
             ``options["unbounded_first"]`` False).
+        speed_max : float, optional
+            Bound on the actuated velocity |x'| (``plant.position_unit``/s) by the
+            relaxed log barrier of ``pmp``; None: unbounded.  A bound the plan without it
+            stays within gives that plan (``options["speed_bound_active"]`` False),
+            tried first unless the least-energy rigid move's peak 1.5 |D| / tf exceeds
+            it.  The plan fails when its peak |x'| (``options["peak_speed"]``) exceeds
+            ``speed_max`` by more than ``VELOCITY_TOLERANCE`` (or the tolerance).
+        speed_barrier : float, optional
+            The barrier's weight relative to the square of the rigid bang-bang input
+            (default ``VELOCITY_BARRIER_WEIGHT``; larger is better conditioned, further
+            from the least effort; ``options["speed_barrier"]``).  A warm start solved
+            with a larger weight is brought down to this one step by step.
         smooth : bool
             The reference becomes a state driven by its rate, so it starts and ends at
             zero; the rate is weighted by ``smooth_time^2`` (s; default 2 % of tf).
@@ -213,13 +261,26 @@ class Planner:
                        redundant=ends.redundant, robust_planned=ends.planned,
                        end_conditions=dict(ends.conditions),
                        notes=[ends.note()] if ends.redundant else [])
+        if speed_max is not None:
+            speed_max = _finite("speed_max", speed_max, positive=True)
+            options.update(speed_max=speed_max, speed_barrier=VELOCITY_BARRIER_WEIGHT
+                           if speed_barrier is None else
+                           _finite("speed_barrier", speed_barrier, positive=True))
+            t_min = plant.min_duration(goal - start, speed_max,
+                                       None if u_max is None else _finite("u_max", u_max, positive=True),
+                                       pvals)
+            if tf <= t_min:
+                raise InputError("speed_max", f"a speed bound of {speed_max:g} "
+                                 f"{plant.position_unit}/s cannot move {abs(goal - start):g} "
+                                 f"{plant.position_unit} in {tf:g} s from rest to rest: the "
+                                 f"rigid move takes more than {t_min:.4g} s")
         kw = dict(tol=tol, max_nodes=int(max_nodes), max_iter=int(max_iter),
                   max_refinements=int(max_refinements), deadline=deadline)
         job = dict(plant=plant, pvals=pvals, ends=ends, start=start, goal=goal, tf=tf,
                    beta=beta, gamma=gamma, nu=nu, eps=eps, smooth=smooth,
                    cost_form=cost_form, sway=sway, n_mid=n_mid, warm_start=warm_start,
                    kw=kw, options=options, t_start=t_start,
-                   continuation=bool(continuation))
+                   continuation=bool(continuation), speed_max=speed_max, check_speed=bound_check)
         if u_max is None:
             return self._solve(job, None)
         u_max = _finite("u_max", u_max, positive=True)
@@ -292,34 +353,84 @@ class Planner:
         return float(np.max(np.abs(plan.v_poly(t))))
 
     def _solve(self, job, u_max) -> PlanResult:
-        """One solve of the planned set, bounded by ``u_max`` (None: unbounded), with
-        continuation when the direct solve fails."""
+        """The plan bounded by ``u_max`` (None: unbounded) and by the job's ``speed_max``: a
+        speed bound that the plan without it stays within gives that plan."""
+        speed_max = job["speed_max"]
+        if speed_max is None:
+            return self._solve_once(job, u_max, None)
+        plant, tf, options = job["plant"], job["tf"], job["options"]
+        if job["check_speed"] and 1.5 * abs(job["goal"] - job["start"]) / tf <= speed_max:
+            free = self._solve_once(job, u_max, None)
+            if free.success and free.options["peak_speed"] <= speed_max:
+                note = (f"the speed bound {speed_max:g} {plant.position_unit}/s does not bind "
+                        f"(the plan without it peaks at "
+                        f"{free.options['peak_speed']:.4g})")
+                free.options.update(speed_bound_active=False,
+                                    notes=free.options["notes"] + [note])
+                free.message += f"; {note}"
+                return free
+        result = self._solve_once(job, u_max, speed_max)
+        result.options.update(speed_bound_active=True)
+        return result
+
+    @staticmethod
+    def peak_speed(plan, plant) -> float:
+        """max |x'(t)| of the actuated coordinate, on 16 points per mesh interval."""
+        t = np.linspace(0.0, plan.duration, 16 * len(plan.t))
+        return float(np.max(np.abs(plan.state_spline(t)[:, plant.velocity_index])))
+
+    def _solve_once(self, job, u_max, speed_max) -> PlanResult:
+        """One solve of the planned set, bounded by ``u_max`` and ``speed_max`` (None:
+        unbounded), with continuation when the direct solve fails."""
         plant, pvals, ends, tf = job["plant"], job["pvals"], job["ends"], job["tf"]
         start, goal, smooth, n_mid = job["start"], job["goal"], job["smooth"], job["n_mid"]
         beta, nu = job["beta"], job["nu"]
         bounded = u_max is not None
         t_build = time.perf_counter()
         prob = self.problem(plant, ends.planned, bounded, smooth, job["cost_form"],
-                            job["sway"])
+                            job["sway"], speed_max is not None)
         # building (and compiling) a new problem structure is a one-off, cached on disk:
         # it does not count against the time limit (a big robust set compiles for ~50 s)
         kw = dict(job["kw"], deadline=job["kw"]["deadline"] + time.perf_counter() - t_build)
         ocp = prob.ocp
-        P = ocp.runtime_vector(pvals, tf, beta, job["gamma"], nu, u_max or 1.0, job["eps"])
+        # the barrier's weight: VELOCITY_BARRIER_WEIGHT times the square of the rigid
+        # bang-bang move's input, the scale of the effort's integrand
+        weight = job["options"].get("speed_barrier") or VELOCITY_BARRIER_WEIGHT
+        eps_v = weight * plant.min_input_bound(goal - start, tf, pvals) ** 2
+        P = ocp.runtime_vector(pvals, tf, beta, job["gamma"], nu, u_max or 1.0, job["eps"],
+                               speed_max or 1.0, eps_v)
         bc = ocp.boundary_conditions(start, goal, pvals)
         warm_start = job["warm_start"]
-        if warm_start is not None and getattr(warm_start, "key", None) == ocp.key \
-                and warm_start.solution is not None:
+        warm = warm_start is not None and getattr(warm_start, "key", None) == ocp.key \
+            and warm_start.solution is not None
+        if warm:
             s, Y = warm_start.solution
             Y = Y.copy()
         else:
-            s, Y = self.initial_guess(prob, plant, pvals, start, goal, tf, smooth, n_mid)
+            s, Y = self.initial_guess(prob, plant, pvals, start, goal, tf, smooth, n_mid,
+                                      speed_max)
         steps = []
-        sol = prob.solver.solve(s, Y, P, bc, **kw)
-        steps.append(("direct", sol.success, sol.message))
-        if not sol.success and (beta > 0 or bounded) and job["continuation"]:
-            sol = self._continuation(prob, plant, pvals, start, goal, tf, smooth, n_mid,
-                                     P, bc, beta, nu, bounded, kw, steps)
+
+        def solve(P):  # from the guess, with continuation in beta and nu on failure
+            sol = prob.solver.solve(s, Y, P, bc, **kw)
+            steps.append(("direct" if P is P_final else f"eps_v={P[-1]:.3g}",
+                          sol.success, sol.message))
+            if not sol.success and (beta > 0 or bounded) and job["continuation"]:
+                sol = self._continuation(prob, plant, pvals, start, goal, tf, smooth,
+                                         n_mid, P, bc, beta, nu, bounded, kw, steps, speed_max)
+            return sol
+
+        P_final = P
+        above = (warm_start.options.get("speed_barrier") or weight) / weight if warm else 1
+        if speed_max is not None and warm and above > 1.0 + 1e-9:
+            start_sol = types.SimpleNamespace(success=True, s=s, Y=Y)
+            sol = self._barrier_path(prob, P, start_sol, bc, kw, steps, above)
+        elif speed_max is None or warm:
+            sol = solve(P)
+        else:
+            factor = max(1.0, BARRIER_START / weight)
+            sol = self._barrier_path(prob, P, solve(self._with_eps_v(P, factor)), bc, kw,
+                                     steps, factor)
         solve_time = time.perf_counter() - job["t_start"]
         result = PlanResult(False, sol.message, plant.name, plant.parameter_dict(pvals),
                             ends.requested, dict(job["options"]), start, goal, tf,
@@ -332,13 +443,49 @@ class Planner:
         if not sol.success:
             result.message = f"the TPBVP solve failed: {sol.message}"
             return result
-        result = fill_from_solution(result, prob, plant, sol, P, tf)
+        failed = result
+        result = fill_from_solution(copy.copy(result), prob, plant, sol, P, tf)
+        peak = self.peak_speed(result, plant)
+        result.options["peak_speed"] = failed.options["peak_speed"] = peak
+        if speed_max is not None and peak > speed_max * (1 + max(VELOCITY_TOLERANCE, job["kw"]["tol"])):
+            failed.message = (f"no plan within the speed bound: the solution's peak "
+                              f"|{plant.state_names[plant.velocity_index]}| is {peak:.6g} "
+                              f"{plant.position_unit}/s, above {speed_max:g} (the move is too "
+                              f"short for the bound)")
+            return failed
         result.message = "; ".join([result.message] + result.options["notes"])
         return result
 
+    @staticmethod
+    def _with_eps_v(P, factor):
+        """P with the speed barrier's weight eps_v (its last entry) times ``factor``."""
+        out = P.copy()
+        out[-1] *= factor
+        return out
+
+    def _barrier_path(self, prob, P, sol, bc, kw, steps, factor):
+        """From ``sol``, the plan at ``factor`` times the barrier's weight, down to the
+        weight of ``P``: a tenth at each step, warm-started; a failed step is retried
+        at the square root of its ratio (down to BARRIER_MIN_RATIO)."""
+        ratio = 0.1
+        while sol.success and factor > 1.0:
+            nxt = max(1.0, factor * ratio)
+            trial = prob.solver.solve(sol.s, sol.Y, self._with_eps_v(P, nxt), bc, **kw)
+            steps.append((f"eps_v={P[-1] * nxt:.3g}", trial.success, trial.message))
+            if trial.success:
+                sol, factor, ratio = trial, nxt, 0.1
+            elif ratio ** 0.5 > BARRIER_MIN_RATIO or time.perf_counter() > kw["deadline"]:
+                return trial
+            else:
+                ratio = ratio ** 0.5
+        return sol
+
     # ------------------------------------------------------------------ helpers
-    def initial_guess(self, prob, plant, pvals, start, goal, tf, smooth, n_mid=None):
-        """Default guess: a poly5 move of the actuated coordinate, the rest at zero."""
+    def initial_guess(self, prob, plant, pvals, start, goal, tf, smooth, n_mid=None,
+                      speed_max=None):
+        """Default guess: a poly5 move of the actuated coordinate, the rest at zero; under
+        a speed bound the poly5's peak 1.875 |D| / tf is above, a move that cruises at
+        most at GUESS_SPEED speed_max (``cruise``)."""
         ocp = prob.ocp
         layer = pvals[plant.parameter_names.index("tau")] if plant.lag else 0.0
         if smooth:
@@ -347,8 +494,11 @@ class Planner:
         if n_mid:
             mesh["n_mid"] = n_mid
         s = graded_mesh(tf, layer, **mesh)
-        p, dp, ddp = poly5(s)
         D = goal - start
+        if speed_max is not None and 1.875 * abs(D) / tf > GUESS_SPEED * speed_max:
+            p, dp, ddp = cruise(s, min(GUESS_SPEED * speed_max * tf / abs(D), 1.875))
+        else:
+            p, dp, ddp = poly5(s)
         Y = np.zeros((len(s), ocp.m))
         Y[:, :plant.n_states] = plant.guess_states(start + D * p, D * dp / tf,
                                                    D * ddp / tf**2, pvals)
@@ -357,10 +507,11 @@ class Planner:
         return s, Y
 
     def _continuation(self, prob, plant, pvals, start, goal, tf, smooth, n_mid, P, bc,
-                      beta, nu, bounded, kw, steps):
+                      beta, nu, bounded, kw, steps, speed_max=None):
         """Reach the target from an easy problem: beta = 0 and a soft saturation (nu =
         1e-2) first, then beta up and nu down, halving a step whenever a solve fails."""
-        s, Y = self.initial_guess(prob, plant, pvals, start, goal, tf, smooth, n_mid)
+        s, Y = self.initial_guess(prob, plant, pvals, start, goal, tf, smooth, n_mid,
+                                  speed_max)
         ib = prob.ocp.n_plant_params + 1
         inu = ib + 2
         # the path: (beta, nu) from (0, nu0) to (beta, nu), nu moving in log10

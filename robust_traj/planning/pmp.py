@@ -14,12 +14,25 @@ bound |v| <= u_max the control is the smooth saturation of the 2016 paper, Eq. 2
 
     SAT(s; g, nu) = g/2 (sqrt(nu + (s/g + 1)^2) - sqrt(nu + (s/g - 1)^2)).
 
+With a bound |x'| <= V on the actuated velocity (``velocity_bounded``) the running cost
+gains the relaxed log barrier of the ratio r = x'/V (``velocity_barrier``),
+
+    eps_v * B(1 - r^2),   B(z) = -log z (z >= delta),
+                          B(z) = -log delta + ((z - 2 delta)/delta)^2 / 2 - 1/2 (z < delta),
+
+twice continuously differentiable and finite everywhere (Hauser and Saccon's relaxed
+barrier), so that Newton's iterates may leave |r| < 1 on the way: the returned plan's peak
+|x'| is checked against V by the planner.  As eps_v -> 0 the plan tends to the least-effort
+plan under the bound; the shortest duration a plan exists for is the same for any eps_v.
+
 ``smooth=True`` makes the reference a state z with z' = w (w the jerk of the reference,
 the new control), z(0) = z(tf) = 0 and the extra cost eps/2 w^2; with a bound the
 reference is SAT(z).  All derivatives come from CasADi.  Time is normalised, t = tf s,
 so the TPBVP right-hand side is tf * [X'; lambda'] on s in [0, 1].
 """
 from __future__ import annotations
+
+import math
 
 import casadi as ca
 import numpy as np
@@ -30,6 +43,9 @@ from .linearised import linearise
 from .sensitivities import augment
 
 RUNTIME = ("tf", "beta", "gamma", "nu", "u_max", "eps")
+VELOCITY_RUNTIME = ("speed_max", "eps_v")  # appended to P when the velocity is bounded
+# where the relaxed barrier turns quadratic, in z = 1 - (x'/V)^2: at |x'| = 0.9995 V
+BARRIER_DELTA = 1e-6
 COST_FORMS = ("squared", "paper")
 
 
@@ -38,12 +54,20 @@ def smooth_saturation(s, bound, nu):
     return bound / 2 * (ca.sqrt(nu + (s / bound + 1) ** 2) - ca.sqrt(nu + (s / bound - 1) ** 2))
 
 
+def velocity_barrier(ratio, delta=BARRIER_DELTA):
+    """Relaxed log barrier B(1 - ratio^2) of |ratio| < 1 (module docstring)."""
+    z = 1 - ratio**2
+    quad = -math.log(delta) + 0.5 * ((z - 2 * delta) / delta) ** 2 - 0.5
+    return ca.if_else(z >= delta, -ca.log(ca.fmax(z, delta)), quad)
+
+
 class OptimalControlProblem:
     """The (robust) optimal control problem of a plant, with runtime parameters
-    ``P = [plant parameters, tf, beta, gamma, nu, u_max, eps]``."""
+    ``P = [plant parameters, tf, beta, gamma, nu, u_max, eps]`` (and ``speed_max, eps_v``
+    with ``velocity_bounded``)."""
 
     def __init__(self, plant: Plant, robust=(), bounded=False, smooth=False,
-                 cost_form="squared", sway=None):
+                 cost_form="squared", sway=None, velocity_bounded=False):
         if cost_form not in COST_FORMS:
             raise InputError("cost_form", f"must be one of {COST_FORMS}, got {cost_form!r}")
         sway = sway or plant.cost_sway
@@ -53,10 +77,14 @@ class OptimalControlProblem:
         self.plant, self.robust = plant, tuple(robust)
         self.bounded, self.smooth, self.cost_form, self.sway = bool(bounded), bool(smooth), \
             cost_form, sway
+        self.velocity_bounded = bool(velocity_bounded)
         self.key = (plant.structure, self.robust, self.bounded, self.smooth, cost_form, sway)
+        if self.velocity_bounded:
+            self.key += ("velocity_bounded",)
         self.aug = augment(plant, self.robust)
 
-        rt = {name: ca.SX.sym(name) for name in RUNTIME}
+        names = RUNTIME + (VELOCITY_RUNTIME if self.velocity_bounded else ())
+        rt = {name: ca.SX.sym(name) for name in names}
         self.P = ca.vertcat(plant.p, *rt.values())
         self.n_plant_params = plant.p.shape[0]
         if smooth:
@@ -73,6 +101,9 @@ class OptimalControlProblem:
         arg = rt["gamma"] * s**2 if cost_form == "squared" else (rt["gamma"] * s) ** 2
         effort = 0.5 * vref**2
         L = effort + rt["beta"] * ca.exp(arg) + extra
+        if self.velocity_bounded:
+            ratio = self.aug.x[plant.velocity_index] / rt["speed_max"]
+            L = L + rt["eps_v"] * velocity_barrier(ratio)
         self.X, self.u, self.F, self.L, self.vref = X, u, F, L, vref
         self.nX = X.shape[0]
         self.dynamics = ca.Function("dynamics", [X, u, self.P], [F])
@@ -97,8 +128,11 @@ class OptimalControlProblem:
         self.pointwise = ca.Function("pointwise", [y, self.P], [on_star])
 
     # ------------------------------------------------------------------ helpers
-    def runtime_vector(self, pvals, tf, beta=0.0, gamma=500.0, nu=1e-9, u_max=1.0, eps=1.0):
-        return np.concatenate([np.asarray(pvals, float), [tf, beta, gamma, nu, u_max, eps]])
+    def runtime_vector(self, pvals, tf, beta=0.0, gamma=500.0, nu=1e-9, u_max=1.0, eps=1.0,
+                       speed_max=1.0, eps_v=0.0):
+        extra = [speed_max, eps_v] if self.velocity_bounded else []
+        return np.concatenate([np.asarray(pvals, float),
+                               [tf, beta, gamma, nu, u_max, eps] + extra])
 
     def boundary_conditions(self, start, goal, pvals):
         """((A_l, b_l), (A_r, b_r)) for the TPBVP y = [X; lambda].

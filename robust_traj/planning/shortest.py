@@ -32,9 +32,14 @@ The search (``shortest_plan``):
    else cold at growing durations).
 
 The found duration is feasible; the one ``resolution`` shorter was refused (by the
-estimate, or by a plan warm-started from a feasible plan at most a few ms longer).  A
-bound on the actuated velocity (the cart's speed) is not offered: the planner has no
-state constraints, only the bound on |v|.
+estimate, or by a plan warm-started from a feasible plan at most a few ms longer).
+
+**A bound on the actuated speed** (``speed_max`` among ``plan_kw``: every plan keeps
+|x'| <= speed_max by the planner's barrier) enters the estimate through the linear programme
+with the speed rows (``Linearised.min_peak_within_speed``), which is not a certified
+bound: a duration it refuses is refused only after a plan, warm-started from the found
+one, failed there too; should that plan succeed, the search goes on below it down to the
+certified floor, the rigid move's ``Plant.min_duration``.
 """
 from __future__ import annotations
 
@@ -62,6 +67,12 @@ TRIAL_LIMITS = dict(max_iter=20, max_refinements=8, max_nodes=5000)
 # afterwards): the bound estimate is close, the crane's shortest duration 1 ms above it,
 # the joint's and the beam's on it (bench/README.md)
 APPROACH = 0.1
+# the speed barrier's relative weight in the plans of a search under a speed bound
+# (unless ``speed_barrier`` is among ``plan_kw``; the planner's default
+# VELOCITY_BARRIER_WEIGHT is 1e-3): the shortest duration is the same for every weight,
+# but at 1e-3 warm-started trials failed up to 0.12 s above durations 1.0 reaches, and
+# the final plan near the limit took 1.5-3 s at tol 1e-6 (bench/README.md)
+SEARCH_SPEED_BARRIER = 1.0
 
 
 @dataclass
@@ -83,6 +94,7 @@ class ShortestResult:
     time_s: float = 0.0
     trials: list = field(default_factory=list)
     estimate_time_s: float = 0.0
+    speed_max: float | None = None  # the bound on the actuated speed, if any
 
     @property
     def success(self) -> bool:
@@ -91,7 +103,7 @@ class ShortestResult:
     def summary(self) -> dict:
         """The search in JSON-friendly form."""
         return dict(duration_s=self.duration, refused_s=self.refused,
-                    estimate_s=self.estimate, u_max=self.u_max,
+                    estimate_s=self.estimate, u_max=self.u_max, speed_max=self.speed_max,
                     resolution_s=self.resolution, evaluations=self.evaluations,
                     estimates=self.estimates, search_time_s=self.time_s,
                     estimate_time_s=self.estimate_time_s,
@@ -157,7 +169,8 @@ def shortest_plan(planner, plant, params=None, *, u_max, start=0.0, goal=1.0, ro
                   resolution=1e-3, t_max=None, **plan_kw) -> ShortestResult:
     """The shortest duration (a multiple of ``resolution`` s) for which ``planner.plan``
     finds a plan ``start -> goal`` robust to ``robust`` with peak |v| <= ``u_max``, and
-    that plan.  ``plan_kw`` go to every ``plan`` call (beta, gamma, smooth, tol, ...);
+    that plan.  ``plan_kw`` go to every ``plan`` call (beta, gamma, smooth, tol, speed_max,
+    ...);
     ``t_max`` (s; default 20 times the estimate) is the longest duration tried: the search
     ends with no plan when nothing up to it is feasible; each plan has ``time_limit``
     ``TRIAL_TIME_LIMIT`` unless ``plan_kw`` gives one.
@@ -180,13 +193,28 @@ def shortest_plan(planner, plant, params=None, *, u_max, start=0.0, goal=1.0, ro
     ends = planner.end_conditions(plant, robust, pvals, start, goal)
     out = ShortestResult(None, math.nan, math.nan, math.nan, u_max, res)
 
+    speed_max = plan_kw.get("speed_max")
+    if speed_max is not None:
+        speed_max = plan_kw["speed_max"] = check_number("speed_max", speed_max, positive=True)
+        if plan_kw.get("speed_barrier") is None:
+            plan_kw["speed_barrier"] = SEARCH_SPEED_BARRIER
+
     def f(T):  # > 0: refused by the estimate
         out.estimates += 1
-        return math.log(planner.bound_needed(plant, ends, start, goal, T, pvals) / u_max)
+        need = planner.bound_needed(plant, ends, start, goal, T, pvals)
+        if speed_max is not None and need <= u_max:
+            need = max(need, ends.min_peak_within_speed(T, speed_max))
+        return math.log(need / u_max)
 
     # 1. the estimate; the rigid bound 4 |D| / T^2 is a lower bound of the bound
-    # needed, so T below 2 sqrt(|D| / u_max) is out
-    refused, est = _estimate(f, 2.0 * math.sqrt(abs(goal - start) / u_max), res)
+    # needed, so T below 2 sqrt(|D| / u_max) is out (below the rigid bang-coast-bang
+    # time with a speed bound)
+    floor = 2.0 * math.sqrt(abs(goal - start) / u_max)
+    if speed_max is not None:
+        floor = max(floor, plant.min_duration(goal - start, speed_max, u_max, pvals))
+    refused, est = _estimate(f, floor, res)
+    certified = refused
+    out.speed_max = speed_max
     out.estimate = est
     out.estimate_time_s = time.perf_counter() - t0
     t_max = 20.0 * est if t_max is None else check_number("t_max", t_max, positive=True)
@@ -197,7 +225,9 @@ def shortest_plan(planner, plant, params=None, *, u_max, start=0.0, goal=1.0, ro
     trial_kw = dict(plan_kw, tol=max(TRIAL_TOL, tol))
     for name, limit in TRIAL_LIMITS.items():
         trial_kw[name] = min(limit, plan_kw.get(name, limit))
+
     trial_ok, full_ok = {}, {}  # duration -> feasible plan, per tolerance
+    refused_warm = set()  # durations a plan warm-started from a longer one failed at
     peak_margin = max(PEAK_TOLERANCE, tol)
 
     def attempt(T, full, warm):
@@ -212,6 +242,8 @@ def shortest_plan(planner, plant, params=None, *, u_max, start=0.0, goal=1.0, ro
         # every collocation point, and on a trial's coarse mesh the quartic between
         # them overshoots it (by up to 9e-3 relative at 3e-2 near the shortest duration)
         ok = plan.success and (not full or peak <= u_max * (1 + peak_margin))
+        if not ok and warm is not None:
+            refused_warm.add(T)
         out.trials.append((T, ok, peak, plan.message, time.perf_counter() - t1,
                            kw["tol"]))
         if ok:
@@ -258,6 +290,27 @@ def shortest_plan(planner, plant, params=None, *, u_max, start=0.0, goal=1.0, ro
             return give_up(refused)
         step *= 2
     refused, best = approach(refused, T, False)
+    hard = certified if speed_max is None else _grid(floor, res, up=False)
+
+    def descend(refused, best, full):
+        """While ``refused`` is not proven (the estimate's, or a cold plan's failure): a
+        plan there warm-started from ``best``; should it succeed, steps down doubling
+        from 2 ``res`` (at least ``hard``) until one fails, then ``approach``."""
+        pool = full_ok if full else trial_ok
+        while refused > hard and refused not in refused_warm:
+            if not attempt(refused, full, pool[best]):
+                break
+            best, step = refused, 2 * res
+            while True:
+                T = round(max(best - step, hard), 9)
+                if T <= hard or not attempt(T, full, pool[best]):
+                    refused = T
+                    break
+                best, step = T, 2 * step
+            refused, best = approach(refused, best, full)
+        return refused, best
+
+    refused, best = descend(refused, best, False)
     # 3. the plan at the caller's tolerance, from the trial plan; should it fail there,
     # the search continues above it at that tolerance
     if best not in full_ok:
@@ -280,6 +333,10 @@ def shortest_plan(planner, plant, params=None, *, u_max, start=0.0, goal=1.0, ro
                     refused, best = approach(failed, T, True)
                     break
                 failed = T
+    # the duration below the found one is refused by the estimate when that is certified
+    # (no speed bound), else by a plan warm-started from the found one: a cold plan's
+    # failure (or the speed-bounded estimate) is not proof, and is retried from it
+    refused, best = descend(refused, best, True)
     out.plan, out.duration, out.refused = full_ok[best], best, refused
     out.time_s = time.perf_counter() - t0
     return out
