@@ -1,0 +1,179 @@
+"""The bound on the actuated speed |x'| <= V (pmp.velocity_barrier, Planner.plan's
+``speed_max``, shortest_plan under both bounds): the barrier against its closed form,
+the least-effort plan against IPOPT with a hard bound, the refusals, and the shortest
+move under |v| and |x'| bounds (feasible at its duration, refused 1 ms shorter by a plan
+warm-started from it, slower than without the speed bound)."""
+import math
+
+import casadi as ca
+import numpy as np
+import pytest
+
+from robust_traj.errors import InputError
+from robust_traj.models import Crane, Joint
+from robust_traj.planning.direct import solve_direct
+from robust_traj.planning.planner import VELOCITY_TOLERANCE, Planner, cruise
+from robust_traj.planning.pmp import BARRIER_DELTA, velocity_barrier
+from robust_traj.planning.shortest import PEAK_TOLERANCE, shortest_plan
+
+PARAMS = {"L1": 0.47, "L2": 0.391, "m1": 0.192, "m2": 0.203, "g": 9.81, "tau": 0.002}
+GOAL, TF = 0.3, 3.0
+
+
+def test_barrier_is_the_log_barrier_inside_and_twice_differentiable_everywhere():
+    r = ca.SX.sym("r")
+    expr = velocity_barrier(r)
+    B = ca.Function("B", [r], [expr])
+    dB = ca.Function("dB", [r], [ca.gradient(expr, r)])
+    d2B = ca.Function("d2B", [r], [ca.hessian(expr, r)[0]])
+    # inside the relaxed band: the log barrier -log(1 - r^2) itself, and its derivative
+    for x in (0.0, 0.3, 0.9, 0.999):
+        assert float(B(x)) == pytest.approx(-math.log(1 - x * x), rel=1e-12, abs=1e-15)
+        assert float(dB(x)) == pytest.approx(2 * x / (1 - x * x), rel=1e-9, abs=1e-15)
+    # no jump in value, slope or curvature where it turns quadratic (z = delta): across
+    # 2h the value and the slope change by no more than their derivatives allow, and the
+    # curvature is the same on both sides
+    edge = math.sqrt(1 - BARRIER_DELTA)
+    h = 1e-10
+    assert abs(float(B(edge + h)) - float(B(edge - h))) <= 2.02 * h * float(dB(edge))
+    assert abs(float(dB(edge + h)) - float(dB(edge - h))) <= 2.02 * h * float(d2B(edge))
+    assert float(d2B(edge - h)) == pytest.approx(float(d2B(edge + h)), rel=1e-3)
+    # finite and growing outside |r| < 1, where the log barrier is undefined
+    assert math.isfinite(float(B(1.2))) and float(B(1.2)) > float(B(1.0)) > float(B(edge))
+    assert float(B(-1.2)) == pytest.approx(float(B(1.2)))
+
+
+def test_cruise_guess_is_a_rest_to_rest_unit_move_peaking_as_asked():
+    s = np.linspace(0.0, 1.0, 20001)
+    p, dp, ddp = cruise(s, 1.3)
+    assert p[0] == 0.0 and p[-1] == pytest.approx(1.0, abs=1e-12)
+    assert dp.max() == pytest.approx(1.3) and dp[0] == dp[-1] == 0.0
+    # derivatives against finite differences of the value
+    assert np.max(np.abs(np.gradient(p, s) - dp)) < 1e-6
+    assert np.max(np.abs(np.gradient(dp, s) - ddp)) < 1e-4
+
+
+@pytest.mark.parametrize("plant,D,V,A,expect", [
+    (Crane(), 0.3, 0.2, None, 1.5),                 # |D| / V
+    (Crane(), 0.3, 0.2, 0.5, 0.3 / 0.2 + 0.2 / 0.5),  # bang-coast-bang
+    (Crane(), 0.3, 1.0, 0.5, 2 * math.sqrt(0.3 / 0.5)),  # the speed bound not reached
+])
+def test_min_duration_is_the_rigid_bang_coast_bang_time(plant, D, V, A, expect):
+    assert plant.min_duration(D, V, A, plant.parameter_vector()) == pytest.approx(expect)
+
+
+def test_joint_min_duration_uses_the_mean_angle():
+    j = Joint()
+    pv = j.parameter_vector()
+    assert j.min_duration(1.0, 0.1, 3.0, pv) == pytest.approx(10.0)
+    assert j.min_duration(1.0, 10.0, 3.0, pv) == pytest.approx(2 * math.sqrt(2 / 3.0))
+
+
+def test_bad_and_impossible_speed_bounds_are_refused(planner):
+    crane = Crane()
+    for bad in (0.0, -1.0, math.nan):
+        with pytest.raises(InputError) as exc:
+            planner.plan(crane, PARAMS, goal=GOAL, duration=TF, speed_max=bad)
+        assert exc.value.field == "speed_max"
+    # 0.3 m in 3 s needs more than 0.1 m/s (0.3 / 0.099 = 3.03 s for the rigid move)
+    with pytest.raises(InputError) as exc:
+        planner.plan(crane, PARAMS, goal=GOAL, duration=TF, speed_max=0.099)
+    assert exc.value.field == "speed_max" and "3.03 s" in str(exc.value)
+
+
+def test_a_speed_bound_that_does_not_bind_gives_the_plan_without_it(planner):
+    crane = Crane()
+    free = planner.plan(crane, PARAMS, goal=GOAL, duration=TF, robust=["L1"])
+    loose = planner.plan(crane, PARAMS, goal=GOAL, duration=TF, robust=["L1"],
+                         speed_max=1.0)
+    assert loose.success and loose.options["speed_bound_active"] is False
+    assert "does not bind" in loose.message
+    assert loose.effort == free.effort
+    assert loose.options["peak_speed"] == free.options["peak_speed"] < 1.0
+
+
+@pytest.mark.slow
+def test_speed_bounded_plan_matches_ipopt_with_a_hard_bound():
+    """The robust crane under 0.15 m/s (binding: the plan without it peaks at 0.189):
+    the planner's barrier plan against IPOPT's direct transcription with |x'| <= V
+    imposed at every node and midpoint.  The barrier's weight (1e-3) is calibration: the
+    effort it adds over the hard bound's is measured here (1e-4 relative, bench/README)."""
+    crane = Crane()
+    planner = Planner()
+    V = 0.15
+    plan = planner.plan(crane, PARAMS, goal=GOAL, duration=TF, robust=["L1"], speed_max=V)
+    assert plan.success, plan.message
+    assert plan.options["speed_bound_active"] is True
+    assert plan.options["peak_speed"] <= V * (1 + VELOCITY_TOLERANCE)
+    # the reference re-simulated on the plant: the speed stays within the bound
+    t = np.linspace(0.0, TF, 6001)
+    x = plan.state_spline(t)
+    assert np.max(np.abs(x[:, crane.velocity_index])) <= V * (1 + 1e-6)
+    ocp = planner.problem(crane, ("L1",)).ocp
+    ref = solve_direct(ocp, crane.parameter_vector(PARAMS), 0.0, GOAL, TF, speed_max=V,
+                       n_intervals=300, layer=0.002)
+    assert ref.success, ref.message
+    assert np.max(np.abs(ref.X[:, crane.velocity_index])) <= V * (1 + 1e-6)
+    # the barrier keeps the plan inside: slightly more effort than the hard bound's
+    assert plan.effort >= ref.effort * (1 - 1e-5)
+    assert plan.effort == pytest.approx(ref.effort, rel=1e-3)
+    # and far more than the unbounded plan's: the bound is active
+    free = planner.plan(crane, PARAMS, goal=GOAL, duration=TF, robust=["L1"])
+    assert free.options["peak_speed"] > 1.2 * V and ref.effort > 2 * free.effort
+
+
+def test_infeasible_speed_bound_fails_without_a_trajectory(planner):
+    """0.3 m in 3 s robust to L1 under 0.14 m/s: the rigid move would allow it (2.14 s)
+    but no robust one does (IPOPT with the hard bound reports the problem infeasible;
+    bench/README.md): the plan fails, with no arrays that look valid."""
+    plan = planner.plan(Crane(), PARAMS, goal=GOAL, duration=TF, robust=["L1"],
+                        speed_max=0.14, time_limit=20.0)
+    assert not plan.success
+    assert plan.t is None and plan.v is None and plan.states is None
+    with pytest.raises(Exception):
+        plan.at_time(1.0)
+
+
+def test_speed_estimate_refuses_what_the_rigid_move_cannot_do_and_grows_as_v_falls(planner):
+    crane = Crane()
+    pv = crane.parameter_vector(PARAMS)
+    ends = planner.end_conditions(crane, ("L1",), pv, 0.0, GOAL)
+    loose, mid, tight = (ends.min_peak_within_speed(TF, V) for V in (1.0, 0.15, 0.099))
+    assert tight == math.inf  # 0.3 m in 3 s at most 0.099 m/s: not even rigidly
+    # a loose speed bound leaves the |v| programme's upper value (400 pieces; 200 here)
+    assert loose == pytest.approx(ends.min_peak(TF)[1], rel=0.05)
+    assert ends.min_peak(TF)[0] <= loose < mid < math.inf
+
+
+@pytest.mark.slow
+def test_shortest_under_both_bounds(planner):
+    crane = Crane()
+    U, V = 0.5, 0.2
+    found = shortest_plan(planner, crane, PARAMS, u_max=U, goal=GOAL, robust=["L1"],
+                          speed_max=V)
+    assert found.success, found.summary()
+    T, plan = found.duration, found.plan
+    assert found.summary()["speed_max"] == V
+    assert abs(T * 1000 - round(T * 1000)) < 1e-6
+    assert plan.success and plan.duration == pytest.approx(T)
+    assert planner._peak(plan) <= U * (1 + PEAK_TOLERANCE)
+    assert plan.options["peak_speed"] <= V * (1 + VELOCITY_TOLERANCE)
+    # above the certified floor, the rigid bang-coast-bang time
+    assert T > crane.min_duration(GOAL, V, U, crane.parameter_vector(PARAMS))
+    # 1 ms shorter was refused by a plan warm-started from a feasible one (the speed
+    # estimate is not a certified bound): the last plan there failed
+    assert found.refused == pytest.approx(T - 1e-3)
+    last = {}
+    for t in found.trials:
+        last[t[0]] = t
+    assert found.refused in last and not last[found.refused][1]
+    assert not any(t[1] for d, t in last.items() if d < T)
+    # the speed bound costs time: longer than the shortest move under |v| alone
+    free = shortest_plan(planner, crane, PARAMS, u_max=U, goal=GOAL, robust=["L1"])
+    assert free.plan.options["peak_speed"] > V
+    assert T > free.duration
+    # 1 % shorter: no plan within both bounds
+    short = planner.plan(crane, PARAMS, goal=GOAL, duration=round(0.99 * T, 3),
+                         robust=["L1"], u_max=U, speed_max=V, time_limit=10.0,
+                         speed_barrier=1.0)
+    assert not short.success or planner._peak(short) > U * (1 + PEAK_TOLERANCE)
