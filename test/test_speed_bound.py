@@ -15,6 +15,7 @@ from robust_traj.planning.direct import solve_direct
 from robust_traj.planning.planner import VELOCITY_TOLERANCE, Planner, cruise
 from robust_traj.planning.pmp import BARRIER_DELTA, velocity_barrier
 from robust_traj.planning.shortest import PEAK_TOLERANCE, shortest_plan
+from test_shortest import _cli
 
 PARAMS = {"L1": 0.47, "L2": 0.391, "m1": 0.192, "m2": 0.203, "g": 9.81, "tau": 0.002}
 GOAL, TF = 0.3, 3.0
@@ -177,3 +178,20 @@ def test_shortest_under_both_bounds(planner):
                          robust=["L1"], u_max=U, speed_max=V, time_limit=10.0,
                          speed_barrier=1.0)
     assert not short.success or planner._peak(short) > U * (1 + PEAK_TOLERANCE)
+
+
+
+def test_cli_speed_bound_json_and_refusals():
+    import json
+    proc = _cli("plan", "crane", "--speed-max", "0.15", "--json")
+    assert proc.returncode == 0, proc.stderr
+    out = json.loads(proc.stdout)
+    assert out["success"] and out["speed_max"] == 0.15 and out["speed_bound_active"]
+    assert out["peak_speed"] <= 0.15 * (1 + VELOCITY_TOLERANCE)
+    assert out["residual_sway"] < 1e-6  # re-simulated: still rest-to-rest
+    # too slow for the move, and no speed bound on a range plan: exit code 2, named
+    proc = _cli("plan", "crane", "--speed-max", "0.09")
+    assert proc.returncode == 2 and "speed_max" in proc.stderr and "3.333 s" in proc.stderr
+    proc = _cli("plan", "crane", "--speed-max", "0.2", "--robust-range", "L1=0.2",
+                "--residual-tol", "0.001")
+    assert proc.returncode == 2 and "--speed-max" in proc.stderr, proc.stderr

@@ -1,7 +1,7 @@
 """The ``robust-traj`` command.
 
     robust-traj plan SCENARIO [--robust NAME ...] [--nominal] [--beta B] [--gamma G]
-                     [--u-max U] [--tf T | --shortest] [--start X0] [--goal X1] [--set NAME=VALUE ...]
+                     [--u-max U] [--speed-max V] [--tf T | --shortest] [--start X0] [--goal X1] [--set NAME=VALUE ...]
                      [--smooth] [--cost-form squared|paper] [--json] [--out FILE.csv]
     robust-traj plan SCENARIO --robust-range NAME=REL [...] --residual-tol TOL [--tf T]
                      [--u-max U] [--start X0] [--goal X1] [--set NAME=VALUE ...] [--json]
@@ -86,7 +86,12 @@ def cmd_plan(args) -> int:
               beta=sc.beta if args.beta is None else args.beta,
               gamma=sc.gamma if args.gamma is None else args.gamma, u_max=u_max,
               smooth=args.smooth or sc.smooth, cost_form=args.cost_form or sc.cost_form)
+    if args.speed_max is not None:
+        kw["speed_max"] = args.speed_max
     search = rng = None
+    if (args.robust_range or args.residual_tol is not None) and args.speed_max is not None:
+        raise InputError("--speed-max", "a range plan has no speed bound: leave out "
+                         "--speed-max or --robust-range")
     if args.robust_range or args.residual_tol is not None:
         from .range_command import range_plan
         rng = range_plan(sc, plant, params, args, kw)
@@ -110,7 +115,10 @@ def cmd_plan(args) -> int:
            "end_conditions": dict(plan.options.get("end_conditions", {})),
            "u_max": plan.options.get("u_max"),
            "bound_active": plan.options.get("bound_active"),
-           "u_max_needed": plan.options.get("u_max_needed")}
+           "u_max_needed": plan.options.get("u_max_needed"),
+           "speed_max": plan.options.get("speed_max"),
+           "speed_bound_active": plan.options.get("speed_bound_active"),
+           "peak_speed": plan.options.get("peak_speed", math.nan)}
     if search is not None:
         out["shortest"] = {k: v for k, v in search.summary().items() if k != "trials"}
     if rng is not None:
@@ -167,7 +175,8 @@ def _print_summary(out):
         return
     if "shortest" in out:
         sh = out["shortest"]
-        print(f"shortest move under |v| <= {sh['u_max']:g}: {sh['duration_s']:g} s "
+        speed = f" and |x'| <= {sh['speed_max']:g}" if sh.get("speed_max") else ""
+        print(f"shortest move under |v| <= {sh['u_max']:g}{speed}: {sh['duration_s']:g} s "
               f"({sh['refused_s']:g} s refused, the bound estimate allows "
               f"{sh['estimate_s']:g} s; {sh['evaluations']} plans and {sh['estimates']} "
               f"estimates in {sh['search_time_s']:.2f} s)")
@@ -177,7 +186,9 @@ def _print_summary(out):
             out["range"]["parameters"], out["range"]["half_widths"])) + ")"
     print(f"{out['scenario']}: {kind} plan, {out['duration_s']:g} s  ({out['message']})")
     print(f"  cost {out['cost']:.6g}, effort {out['effort']:.6g}, "
-          f"peak reference {out['v_max']:.4g} {out['v_unit']}")
+          f"peak reference {out['v_max']:.4g} {out['v_unit']}, peak speed "
+          f"{out['peak_speed']:.4g}" + (f" (bound {out['speed_max']:g})"
+                                         if out.get("speed_max") else ""))
     steps = "IPOPT iterations, last round" if "range" in out else "Newton iterations"
     print(f"  solve {out['solve_time_s'] * 1e3:.1f} ms on {out['mesh_nodes']} mesh nodes "
           f"({out['newton_iterations']} {steps})")
@@ -286,6 +297,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--beta", type=float, help="weight of the sway term")
     p.add_argument("--gamma", type=float, help="scale inside the exponential")
     p.add_argument("--u-max", type=float, help="bound on |v| (> 0; leave out for none)")
+    p.add_argument("--speed-max", type=float, metavar="V", help="bound on the actuated "
+                   "speed |x'| (m/s or rad/s, > 0; leave out for none); with --shortest "
+                   "the search keeps both bounds")
     p.add_argument("--tf", type=float, help="duration of the move, s")
     p.add_argument("--shortest", action="store_true", help="the shortest duration (to 1 "
                    "ms) with a plan within --u-max; duration_s is the one found")
