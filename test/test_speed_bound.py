@@ -12,7 +12,9 @@ import pytest
 from robust_traj.errors import InputError
 from robust_traj.models import Crane, Joint
 from robust_traj.planning.direct import solve_direct
-from robust_traj.planning.planner import VELOCITY_TOLERANCE, Planner, cruise
+from robust_traj.planning.guesses import cruise
+from robust_traj.planning.planner import Planner
+from robust_traj.planning.speed_bound import VELOCITY_TOLERANCE
 from robust_traj.planning.pmp import BARRIER_DELTA, velocity_barrier
 from robust_traj.planning.shortest import PEAK_TOLERANCE, shortest_plan
 from test_shortest import _cli

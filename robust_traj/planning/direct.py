@@ -46,7 +46,7 @@ from dataclasses import dataclass
 import casadi as ca
 import numpy as np
 
-from .planner import poly5
+from .guesses import poly5
 from .pmp import OptimalControlProblem
 from .mesh import graded_mesh
 

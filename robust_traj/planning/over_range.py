@@ -40,7 +40,7 @@ from ..errors import InputError
 from ..models.base import Plant
 from .collocation import hermite_ppoly
 from .mesh import graded_mesh
-from .planner import poly5
+from .guesses import poly5
 from .result import PlanResult
 
 OMEGA_STEP = 0.2   # omega_max * (W / M): the residual rows' time step

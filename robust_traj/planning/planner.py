@@ -13,7 +13,6 @@ import hashlib
 import math
 import threading
 import time
-import types
 
 import numpy as np
 
@@ -23,9 +22,10 @@ from .pmp import COST_FORMS, OptimalControlProblem
 from .result import PlanResult, fill_from_solution
 from .end_conditions import RobustEnds, robust_end_conditions
 from .collocation import DEFAULT_SCHEME
-from .mesh import graded_mesh
 from .solver import CollocationSolver
 from .built import SolverFunctions
+from . import speed_bound
+from .guesses import default_guess, poly5  # noqa: F401 (poly5: planner.poly5)
 
 # A bounded beta = 0 request is solved unbounded first (kept if its peak stays inside the
 # bound) unless the linearised move of least energy peaks above BINDS_MARGIN times the
@@ -34,43 +34,6 @@ from .built import SolverFunctions
 # wrong guess would cost only the label: a bound that does not bind leaves the bounded
 # optimum at the unbounded one, blurred by the saturation's nu.
 BINDS_MARGIN = 1.25
-
-
-# the speed barrier's weight relative to the square of the rigid bang-bang input
-# (pmp.velocity_barrier; calibrated in test_speed_bound.py against IPOPT's hard bound)
-VELOCITY_BARRIER_WEIGHT = 1e-3
-# the speed barrier's path: from the relative weight BARRIER_START down to the plan's, a
-# tenth per step (the square root of a failed step's ratio, while above
-# BARRIER_MIN_RATIO); from the default guess a weight of 0.1 or less fails where 10 and
-# then a tenth at a time reach 1e-3 (bench/README.md)
-BARRIER_START = 10.0
-BARRIER_MIN_RATIO = 0.7
-# peak |x'| allowed above speed_max, relative (the plan's tolerance when that is larger)
-VELOCITY_TOLERANCE = 1e-6
-# a speed-bounded guess cruises at this fraction of the bound
-GUESS_SPEED = 0.9
-
-
-def cruise(s, peak):
-    """Rest-to-rest unit move on [0, 1] whose speed peaks at ``peak`` (1 < peak <= 1.875):
-    speed peak (P(a) + P(b) - 1), P the poly5, a = s / r and b = (1 - s) / r clipped to
-    [0, 1], r = 1 - 1/peak (a ramp up, a coast, the ramp down).  Value, first and second
-    derivative."""
-    r = 1.0 - 1.0 / peak
-    a = np.clip(s / r, 0.0, 1.0)
-    b = np.clip((1.0 - s) / r, 0.0, 1.0)
-    ramp = lambda x: 2.5 * x**4 - 3 * x**5 + x**6  # the integral of P from 0
-    up, dup, _ = poly5(a)
-    dn, ddn, _ = poly5(b)
-    pos = r * ramp(a) + np.maximum(s - r, 0.0) + np.minimum(s, 1.0 - r) \
-        + np.where(s > 1.0 - r, r * (0.5 - ramp(b)), 0.0) - s
-    return peak * pos, peak * (up + dn - 1.0), peak * (dup - ddn) / r
-
-
-def poly5(s):
-    """Rest-to-rest quintic on [0, 1]: value, first and second derivative."""
-    return (10 * s**3 - 15 * s**4 + 6 * s**5, 30 * s**2 - 60 * s**3 + 30 * s**4,
-            60 * s - 180 * s**2 + 120 * s**3)
 
 
 class Problem:
@@ -180,18 +143,10 @@ class Planner:
             stays within gives that plan (``options["bound_active"]`` False); the
             unbounded plan is not tried when the bound surely binds (``BINDS_MARGIN``;
             ``options["unbounded_first"]`` False).
-        speed_max : float, optional
-            Bound on the actuated velocity |x'| (``plant.position_unit``/s) by the
-            relaxed log barrier of ``pmp``; None: unbounded.  A bound the plan without it
-            stays within gives that plan (``options["speed_bound_active"]`` False),
-            tried first unless the least-energy rigid move's peak 1.5 |D| / tf exceeds
-            it.  The plan fails when its peak |x'| (``options["peak_speed"]``) exceeds
-            ``speed_max`` by more than ``VELOCITY_TOLERANCE`` (or the tolerance).
-        speed_barrier : float, optional
-            The barrier's weight relative to the square of the rigid bang-bang input
-            (default ``VELOCITY_BARRIER_WEIGHT``; larger is better conditioned, further
-            from the least effort; ``options["speed_barrier"]``).  A warm start solved
-            with a larger weight is brought down to this one step by step.
+        speed_max, speed_barrier : float, optional
+            Bound on the actuated speed |x'| (``plant.position_unit``/s; None: none) and
+            its barrier's relative weight (``speed_bound``, the method and its checks);
+            ``options["peak_speed"]`` and ``options["speed_bound_active"]``.
         smooth : bool
             The reference becomes a state driven by its rate, so it starts and ends at
             zero; the rate is weighted by ``smooth_time^2`` (s; default 2 % of tf).
@@ -262,25 +217,17 @@ class Planner:
                        end_conditions=dict(ends.conditions),
                        notes=[ends.note()] if ends.redundant else [])
         if speed_max is not None:
-            speed_max = _finite("speed_max", speed_max, positive=True)
-            options.update(speed_max=speed_max, speed_barrier=VELOCITY_BARRIER_WEIGHT
-                           if speed_barrier is None else
-                           _finite("speed_barrier", speed_barrier, positive=True))
-            t_min = plant.min_duration(goal - start, speed_max,
-                                       None if u_max is None else _finite("u_max", u_max, positive=True),
-                                       pvals)
-            if tf <= t_min:
-                raise InputError("speed_max", f"a speed bound of {speed_max:g} "
-                                 f"{plant.position_unit}/s cannot move {abs(goal - start):g} "
-                                 f"{plant.position_unit} in {tf:g} s from rest to rest: the "
-                                 f"rigid move takes more than {t_min:.4g} s")
+            speed_max, weight = speed_bound.check_request(plant, pvals, start, goal, tf,
+                                                          speed_max, speed_barrier, u_max)
+            options.update(speed_max=speed_max, speed_barrier=weight)
         kw = dict(tol=tol, max_nodes=int(max_nodes), max_iter=int(max_iter),
                   max_refinements=int(max_refinements), deadline=deadline)
         job = dict(plant=plant, pvals=pvals, ends=ends, start=start, goal=goal, tf=tf,
                    beta=beta, gamma=gamma, nu=nu, eps=eps, smooth=smooth,
                    cost_form=cost_form, sway=sway, n_mid=n_mid, warm_start=warm_start,
                    kw=kw, options=options, t_start=t_start,
-                   continuation=bool(continuation), speed_max=speed_max, check_speed=bound_check)
+                   continuation=bool(continuation), speed_max=speed_max,
+                   check_speed=bound_check)
         if u_max is None:
             return self._solve(job, None)
         u_max = _finite("u_max", u_max, positive=True)
@@ -353,31 +300,8 @@ class Planner:
         return float(np.max(np.abs(plan.v_poly(t))))
 
     def _solve(self, job, u_max) -> PlanResult:
-        """The plan bounded by ``u_max`` (None: unbounded) and by the job's ``speed_max``: a
-        speed bound that the plan without it stays within gives that plan."""
-        speed_max = job["speed_max"]
-        if speed_max is None:
-            return self._solve_once(job, u_max, None)
-        plant, tf, options = job["plant"], job["tf"], job["options"]
-        if job["check_speed"] and 1.5 * abs(job["goal"] - job["start"]) / tf <= speed_max:
-            free = self._solve_once(job, u_max, None)
-            if free.success and free.options["peak_speed"] <= speed_max:
-                note = (f"the speed bound {speed_max:g} {plant.position_unit}/s does not bind "
-                        f"(the plan without it peaks at "
-                        f"{free.options['peak_speed']:.4g})")
-                free.options.update(speed_bound_active=False,
-                                    notes=free.options["notes"] + [note])
-                free.message += f"; {note}"
-                return free
-        result = self._solve_once(job, u_max, speed_max)
-        result.options.update(speed_bound_active=True)
-        return result
-
-    @staticmethod
-    def peak_speed(plan, plant) -> float:
-        """max |x'(t)| of the actuated coordinate, on 16 points per mesh interval."""
-        t = np.linspace(0.0, plan.duration, 16 * len(plan.t))
-        return float(np.max(np.abs(plan.state_spline(t)[:, plant.velocity_index])))
+        """The plan bounded by ``u_max`` (None: unbounded) and the job's ``speed_max``."""
+        return speed_bound.plan_within(self._solve_once, job, u_max)
 
     def _solve_once(self, job, u_max, speed_max) -> PlanResult:
         """One solve of the planned set, bounded by ``u_max`` and ``speed_max`` (None:
@@ -393,9 +317,9 @@ class Planner:
         # it does not count against the time limit (a big robust set compiles for ~50 s)
         kw = dict(job["kw"], deadline=job["kw"]["deadline"] + time.perf_counter() - t_build)
         ocp = prob.ocp
-        # the barrier's weight: VELOCITY_BARRIER_WEIGHT times the square of the rigid
-        # bang-bang move's input, the scale of the effort's integrand
-        weight = job["options"].get("speed_barrier") or VELOCITY_BARRIER_WEIGHT
+        # the barrier's weight: the relative one times the square of the rigid bang-bang
+        # move's input, the scale of the effort's integrand
+        weight = job["options"].get("speed_barrier") or speed_bound.VELOCITY_BARRIER_WEIGHT
         eps_v = weight * plant.min_input_bound(goal - start, tf, pvals) ** 2
         P = ocp.runtime_vector(pvals, tf, beta, job["gamma"], nu, u_max or 1.0, job["eps"],
                                speed_max or 1.0, eps_v)
@@ -421,16 +345,11 @@ class Planner:
             return sol
 
         P_final = P
-        above = (warm_start.options.get("speed_barrier") or weight) / weight if warm else 1
-        if speed_max is not None and warm and above > 1.0 + 1e-9:
-            start_sol = types.SimpleNamespace(success=True, s=s, Y=Y)
-            sol = self._barrier_path(prob, P, start_sol, bc, kw, steps, above)
-        elif speed_max is None or warm:
-            sol = solve(P)
+        if speed_max is not None:
+            sol = speed_bound.solve_bounded(prob.solver, P, weight, warm and warm_start,
+                                            (s, Y), solve, bc, kw, steps)
         else:
-            factor = max(1.0, BARRIER_START / weight)
-            sol = self._barrier_path(prob, P, solve(self._with_eps_v(P, factor)), bc, kw,
-                                     steps, factor)
+            sol = solve(P)
         solve_time = time.perf_counter() - job["t_start"]
         result = PlanResult(False, sol.message, plant.name, plant.parameter_dict(pvals),
                             ends.requested, dict(job["options"]), start, goal, tf,
@@ -445,66 +364,17 @@ class Planner:
             return result
         failed = result
         result = fill_from_solution(copy.copy(result), prob, plant, sol, P, tf)
-        peak = self.peak_speed(result, plant)
-        result.options["peak_speed"] = failed.options["peak_speed"] = peak
-        if speed_max is not None and peak > speed_max * (1 + max(VELOCITY_TOLERANCE, job["kw"]["tol"])):
-            failed.message = (f"no plan within the speed bound: the solution's peak "
-                              f"|{plant.state_names[plant.velocity_index]}| is {peak:.6g} "
-                              f"{plant.position_unit}/s, above {speed_max:g} (the move is too "
-                              f"short for the bound)")
+        if not speed_bound.within(result, failed, plant, speed_max, job["kw"]["tol"]):
             return failed
         result.message = "; ".join([result.message] + result.options["notes"])
         return result
 
-    @staticmethod
-    def _with_eps_v(P, factor):
-        """P with the speed barrier's weight eps_v (its last entry) times ``factor``."""
-        out = P.copy()
-        out[-1] *= factor
-        return out
-
-    def _barrier_path(self, prob, P, sol, bc, kw, steps, factor):
-        """From ``sol``, the plan at ``factor`` times the barrier's weight, down to the
-        weight of ``P``: a tenth at each step, warm-started; a failed step is retried
-        at the square root of its ratio (down to BARRIER_MIN_RATIO)."""
-        ratio = 0.1
-        while sol.success and factor > 1.0:
-            nxt = max(1.0, factor * ratio)
-            trial = prob.solver.solve(sol.s, sol.Y, self._with_eps_v(P, nxt), bc, **kw)
-            steps.append((f"eps_v={P[-1] * nxt:.3g}", trial.success, trial.message))
-            if trial.success:
-                sol, factor, ratio = trial, nxt, 0.1
-            elif ratio ** 0.5 > BARRIER_MIN_RATIO or time.perf_counter() > kw["deadline"]:
-                return trial
-            else:
-                ratio = ratio ** 0.5
-        return sol
-
     # ------------------------------------------------------------------ helpers
     def initial_guess(self, prob, plant, pvals, start, goal, tf, smooth, n_mid=None,
                       speed_max=None):
-        """Default guess: a poly5 move of the actuated coordinate, the rest at zero; under
-        a speed bound the poly5's peak 1.875 |D| / tf is above, a move that cruises at
-        most at GUESS_SPEED speed_max (``cruise``)."""
-        ocp = prob.ocp
-        layer = pvals[plant.parameter_names.index("tau")] if plant.lag else 0.0
-        if smooth:
-            layer = min(layer, 0.02 * tf) if layer > 0 else 0.02 * tf
-        mesh = dict(prob.solver.initial_mesh)
-        if n_mid:
-            mesh["n_mid"] = n_mid
-        s = graded_mesh(tf, layer, **mesh)
-        D = goal - start
-        if speed_max is not None and 1.875 * abs(D) / tf > GUESS_SPEED * speed_max:
-            p, dp, ddp = cruise(s, min(GUESS_SPEED * speed_max * tf / abs(D), 1.875))
-        else:
-            p, dp, ddp = poly5(s)
-        Y = np.zeros((len(s), ocp.m))
-        Y[:, :plant.n_states] = plant.guess_states(start + D * p, D * dp / tf,
-                                                   D * ddp / tf**2, pvals)
-        if smooth:
-            Y[:, ocp.nX - 1] = plant.guess_input(D * ddp / tf**2, pvals)
-        return s, Y
+        """``guesses.default_guess`` on the problem's initial mesh."""
+        return default_guess(prob.ocp, dict(prob.solver.initial_mesh), plant, pvals, start,
+                             goal, tf, smooth, n_mid, speed_max)
 
     def _continuation(self, prob, plant, pvals, start, goal, tf, smooth, n_mid, P, bc,
                       beta, nu, bounded, kw, steps, speed_max=None):
