@@ -94,7 +94,7 @@ def plan_raw(plan_id="synthetic-1"):
         uncertain_parameters=[], start_position=0.0, goal_position=STROKE, duration=T_MOVE,
         beta=0.0, gamma=0.0, max_input=0.0, sample_period=0.01, smooth=False,
         sway_measure="physical", method="", shortest=False, range_parameters=[],
-        range_half_widths=np.array([], float), residual_tolerance=0.0)
+        range_half_widths=np.array([], float), residual_tolerance=0.0, max_speed=0.0)
     pts = [T["trajectory_msgs/msg/JointTrajectoryPoint"](
         positions=np.array([position(1.0 + k * 0.01)]), velocities=np.array([0.0]),
         accelerations=np.array([0.0]), effort=np.array([], float),

@@ -14,3 +14,17 @@ def test_shortest_through_the_node(ros_system):
     refused = call(ros_system.node, ros_system.client,
                    ros_system.request(plant="joint", shortest=True))
     assert not refused.success and "max_input" in refused.message
+
+
+def test_speed_bound_through_the_node(ros_system):
+    res = call(ros_system.node, ros_system.client,
+               ros_system.request(plant="crane", uncertain_parameters=["L1"],
+                                  max_speed=0.15))
+    assert res.success, res.message
+    assert "|x'| <= 0.15" in res.message
+    # the points' velocities lead the cart's speed by the lag (0.002 s) times |a|
+    lead = 0.002 * max(abs(p.accelerations[0]) for p in res.trajectory.points)
+    assert max(abs(p.velocities[0]) for p in res.trajectory.points) <= 0.15 + lead
+    refused = call(ros_system.node, ros_system.client,
+                   ros_system.request(plant="crane", max_speed=0.09))
+    assert not refused.success and refused.message.startswith("bad request: max_speed")

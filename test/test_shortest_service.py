@@ -48,3 +48,39 @@ def test_shortest_field_round_trips_through_the_messages():
     for msg in (MotionRequestMsg(), PlanMotion.Request()):
         back = request_from_msg(fill_request_msg(msg, req))
         assert back.shortest is True and back == req
+
+
+def test_speed_bound_request_keeps_the_speed_within_it(planner):
+    """``max_speed`` through the service body: the robust crane under 0.15 m/s in its
+    3 s, re-simulated to rest, the peak speed named in the message; a bound the rigid
+    move cannot meet and a shaper with a speed bound are bad requests."""
+    out = plan_motion(planner, MotionRequest("crane", uncertain_parameters=["L1"],
+                                             max_speed=0.15), SCENARIOS)
+    assert out.success, out.message
+    assert out.plan.options["peak_speed"] <= 0.15 * (1 + 1e-6)
+    assert out.plan.options["speed_bound_active"] is True
+    assert "|x'| <= 0.15 m/s" in out.message
+    # the trajectory's velocities are the reference's integral, x' + tau a (the cart's
+    # speed leads by the lag): within the bound but for tau max |a|
+    tau = out.plan.parameters["tau"]
+    lead = tau * max(abs(a) for a in out.samples.accelerations)
+    assert max(abs(v) for v in out.samples.velocities) <= 0.15 + lead
+    assert out.resolved.as_request().max_speed == 0.15
+    for fields, named in ((dict(max_speed=0.09), "max_speed"),
+                          (dict(max_speed=0.2, method="zvd"), "max_speed"),
+                          (dict(max_speed=-1.0), "max_speed")):
+        bad = plan_motion(planner, MotionRequest("crane", **fields), SCENARIOS)
+        assert not bad.success and bad.samples is None
+        assert bad.message.startswith(f"bad request: {named}"), bad.message
+
+
+def test_max_speed_field_round_trips_through_the_messages():
+    pytest.importorskip("robust_traj_interfaces")
+    from robust_traj_interfaces.msg import MotionRequest as MotionRequestMsg
+    from robust_traj_interfaces.srv import PlanMotion
+    from robust_traj.ros.convert import fill_request_msg, request_from_msg
+
+    req = MotionRequest("crane", max_input=0.5, shortest=True, max_speed=0.2)
+    for msg in (MotionRequestMsg(), PlanMotion.Request()):
+        back = request_from_msg(fill_request_msg(msg, req))
+        assert back.max_speed == 0.2 and back == req

@@ -13,7 +13,7 @@ from ..service.request import MotionRequest
 REQUEST_FIELDS = ("plant", "parameter_names", "parameter_values", "uncertain_parameters",
                   "start_position", "goal_position", "duration", "beta", "gamma",
                   "max_input", "sample_period", "smooth", "sway_measure", "method", "shortest",
-                  "range_parameters", "range_half_widths", "residual_tolerance")
+                  "range_parameters", "range_half_widths", "residual_tolerance", "max_speed")
 _LISTS = ("parameter_names", "parameter_values", "uncertain_parameters", "range_parameters",
           "range_half_widths")
 _FLOAT_LISTS = ("parameter_values", "range_half_widths")

@@ -36,7 +36,7 @@ PERTURBATION = 0.2  # the +-20 % of predicted_worst_residual_sway
 RANGE_TIME_LIMIT = 300.0
 # the planner's argument names as the request calls them
 _REQUEST_FIELD = {"u_max": "max_input", "start": "start_position", "goal": "goal_position",
-                  "robust": "uncertain_parameters"}
+                  "robust": "uncertain_parameters", "speed_max": "max_speed"}
 
 
 @dataclass
@@ -116,9 +116,11 @@ def plan_motion(planner: Planner, req: MotionRequest, scenarios: dict,
                                    start=r.start, goal=r.goal, robust=r.robust,
                                    beta=r.beta, gamma=r.gamma, smooth=r.smooth,
                                    cost_form=r.scenario.cost_form, sway=r.sway, tol=tol,
-                                   time_limit=min(time_limit, TRIAL_TIME_LIMIT))
+                                   time_limit=min(time_limit, TRIAL_TIME_LIMIT),
+                                   speed_max=r.speed_max)
             if search.plan is None:
-                return MotionPlan(False, f"no plan within max_input {r.u_max:g} up to "
+                speed = "" if r.speed_max is None else f" and max_speed {r.speed_max:g}"
+                return MotionPlan(False, f"no plan within max_input {r.u_max:g}{speed} up to "
                                   f"{search.refused:g} s (shortest)", r,
                                   solve_time=time.perf_counter() - t0)
             plan, r = search.plan, replace(r, duration=search.duration)
@@ -136,7 +138,7 @@ def plan_motion(planner: Planner, req: MotionRequest, scenarios: dict,
                                 duration=r.duration, robust=r.robust, beta=r.beta,
                                 gamma=r.gamma, u_max=r.u_max, smooth=r.smooth,
                                 cost_form=r.scenario.cost_form, sway=r.sway, tol=tol,
-                                time_limit=time_limit)
+                                time_limit=time_limit, speed_max=r.speed_max)
         else:
             plan = shaped_plan(r.plant, r.parameters, r.start, r.goal, r.duration, r.method,
                                r.robust, r.scenario.sample_period, r.u_max)
@@ -170,6 +172,9 @@ def plan_motion(planner: Planner, req: MotionRequest, scenarios: dict,
     if r.shortest:
         kind = f"shortest (within {r.u_max:g} {r.plant.input_unit}) {kind}"
     notes = plan.options.get("notes", []) if r.method is None else []
+    if r.speed_max is not None:
+        kind = (f"{kind}, within |x'| <= {r.speed_max:g} {r.plant.position_unit}/s (peak "
+                f"{plan.options['peak_speed']:.4g})")
     if ranged is not None:
         kind = "range (" + ", ".join(f"{n} +-{100 * w:g} %" for n, w in r.ranges.items()) + ")"
         notes = [f"worst re-simulated residual over the range {ranged.worst:.4g} {unit} "

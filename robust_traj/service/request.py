@@ -3,7 +3,8 @@ the same request resolved against its scenario and checked.
 
 Conventions: ``duration``, ``sample_period`` and ``gamma`` equal to 0 take the scenario's
 values; ``max_input = 0`` is unbounded; ``start_position = goal_position = 0`` takes the
-scenario's move; ``beta`` is used as given; ``shortest`` searches the shortest duration
+scenario's move; ``beta`` is used as given; ``max_speed`` > 0 bounds the actuated speed
+(``planning.speed_bound``; the planner's plans only); ``shortest`` searches the shortest duration
 (``planning.shortest``; ``duration`` 0 and ``max_input`` > 0 then); ``range_parameters``
 with ``range_half_widths`` and ``residual_tolerance`` ask for a range plan
 (``simulation.over_range``: the residual at most the tolerance for every value in
@@ -46,6 +47,7 @@ class MotionRequest:
     range_parameters: list = field(default_factory=list)
     range_half_widths: list = field(default_factory=list)
     residual_tolerance: float = 0.0
+    max_speed: float = 0.0
 
 
 @dataclass
@@ -69,6 +71,7 @@ class ResolvedRequest:
     shortest: bool = False  # search the shortest duration (``duration`` the one found)
     ranges: dict = field(default_factory=dict)  # range plan: {name: relative half-width}
     residual_tolerance: float = 0.0  # of the range plan, in the sway's unit
+    speed_max: float | None = None  # bound on the actuated speed (None: none)
 
     def as_request(self) -> MotionRequest:
         """The resolved values in the request's own form (for the Plan message)."""
@@ -81,7 +84,7 @@ class ResolvedRequest:
             smooth=self.smooth, sway_measure=self.sway, method=method_name(self.method),
             shortest=self.shortest, range_parameters=list(self.ranges),
             range_half_widths=[float(v) for v in self.ranges.values()],
-            residual_tolerance=self.residual_tolerance)
+            residual_tolerance=self.residual_tolerance, max_speed=self.speed_max or 0.0)
 
 
 def resolve_request(req: MotionRequest, scenarios: dict) -> ResolvedRequest:
@@ -147,14 +150,19 @@ def resolve_request(req: MotionRequest, scenarios: dict) -> ResolvedRequest:
                                    f"acceleration profile; use the planner ('')")
     if shortest and method is not None:
         raise InputError("method", "shortest is the planner's: leave method empty")
+    speed_max = _finite("max_speed", req.max_speed, nonnegative=True) or None
+    if speed_max is not None and method is not None:
+        raise InputError("max_speed", "the speed bound is the planner's: leave method empty")
     if ranges:
         for name, given in (("method", method is not None), ("shortest", shortest),
+                            ("max_speed", speed_max is not None),
                             ("smooth", bool(req.smooth)), ("beta", beta > 0)):
             if given:
                 raise InputError(name, "does not apply to a range plan (range_parameters: "
                                        "the least effort with the residual bounded)")
     return ResolvedRequest(sc, plant, params, robust, start, goal, duration, beta, gamma,
-                           u_max, dt, bool(req.smooth), sway, method, shortest, ranges, tol)
+                           u_max, dt, bool(req.smooth), sway, method, shortest, ranges, tol,
+                           speed_max)
 
 
 def _ranges(req: MotionRequest, plant: Plant, robust: tuple):

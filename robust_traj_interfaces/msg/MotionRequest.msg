@@ -17,3 +17,4 @@ bool shortest
 string[] range_parameters
 float64[] range_half_widths
 float64 residual_tolerance
+float64 max_speed
