@@ -197,3 +197,55 @@ def test_cli_speed_bound_json_and_refusals():
     proc = _cli("plan", "crane", "--speed-max", "0.2", "--robust-range", "L1=0.2",
                 "--residual-tol", "0.001")
     assert proc.returncode == 2 and "--speed-max" in proc.stderr, proc.stderr
+    proc = _cli("compare", "crane", "--speed-max", "0.2")
+    assert proc.returncode == 2 and "--shortest" in proc.stderr, proc.stderr
+
+
+def _shaped_peak_speed(plant, shaper, T, D=GOAL):
+    """The peak speed of the ``shaper``-shaped poly5 move in T s, computed here: the
+    impulses (the shaper's design on the linearised modes, 1 ms grid) weighting copies of
+    the quintic's speed 30 D/Tc (s^2 - 2 s^3 + s^4), Tc = T - the last impulse time."""
+    from robust_traj.models.modes import linearised_modes
+    from robust_traj.shaping.shapers import design
+    A, Ti = design(shaper, linearised_modes(plant, plant.parameter_vector(PARAMS)), 1e-3)
+    Tc = T - (Ti[-1] - Ti[0])
+    t = np.linspace(0.0, T, 40001)
+    speed = np.zeros_like(t)
+    for a, ti in zip(A, Ti - Ti[0]):
+        s = np.clip((t - ti) / Tc, 0.0, 1.0)
+        speed += a * 30 * D / Tc * (s**2 - 2 * s**3 + s**4)
+    return float(np.max(np.abs(speed)))
+
+
+@pytest.mark.parametrize("shaper", ["ZV", "ZVD"])
+def test_shortest_shaped_move_under_a_speed_bound(shaper):
+    """Under 0.12 m/s with a loose |v| bound the speed decides: at the duration found the
+    shaped move's speed (computed independently) is within the bound, 1 ms shorter above
+    it, and shaped_plan refuses that duration naming max_speed."""
+    from robust_traj.shaping.shaped_plan import shaped_plan
+    from robust_traj.studies.shortest import shortest_shaped
+    crane, V = Crane(), 0.12
+    T, plan, n = shortest_shaped(crane, PARAMS, 0.0, GOAL, shaper, "poly5", 5.0,
+                                 speed_max=V)
+    assert _shaped_peak_speed(crane, shaper, T) <= V * (1 + 1e-6)
+    assert _shaped_peak_speed(crane, shaper, round(T - 1e-3, 3)) > V * (1 - 1e-6)
+    with pytest.raises(InputError) as exc:
+        shaped_plan(crane, PARAMS, 0.0, GOAL, round(T - 1e-3, 3), (shaper, "poly5"), (),
+                    1e-3, 5.0, V)
+    assert exc.value.field == "max_speed"
+    # the unshaped quintic would need 1.875 D / V; the shaper's delay comes on top
+    assert T > 1.875 * GOAL / V
+
+
+@pytest.mark.slow
+def test_shortest_comparison_under_both_bounds(planner):
+    from robust_traj.studies.shortest import shortest_comparison, shortest_markdown
+    result = shortest_comparison("crane", 0.5, planner, speed_max=0.2)
+    robust, *shaped = result["rows"]
+    assert result["speed_max"] == 0.2 and "|x'| <= 0.2 m/s" in shortest_markdown(result)
+    for r in shaped:
+        assert r["saved_s"] == pytest.approx(r["duration_s"] - robust["duration_s"])
+    assert robust["residual"] < 1e-6
+    # the speed bound costs the robust move time against |v| alone (2.631 s)
+    free = shortest_comparison("crane", 0.5, planner)["rows"][0]["duration_s"]
+    assert robust["duration_s"] > free

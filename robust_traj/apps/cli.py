@@ -6,7 +6,8 @@
     robust-traj plan SCENARIO --robust-range NAME=REL [...] --residual-tol TOL [--tf T]
                      [--u-max U] [--start X0] [--goal X1] [--set NAME=VALUE ...] [--json]
                      [--out FILE.csv]
-    robust-traj compare crane|beam|joint [--out DIR] [--json] [--points N] [--shortest U]
+    robust-traj compare crane|beam|joint [--out DIR] [--json] [--points N] [--shortest U
+                     [--speed-max V]]
     robust-traj compare crane|beam --range NAME=REL [...] --residual-tol TOL [--points N]
                      [--out DIR] [--json]
     robust-traj sweep crane|beam|joint [--profile LABEL | --range NAME=REL ... --residual-tol TOL]
@@ -254,12 +255,14 @@ def cmd_compare(args) -> int:
 def _shortest_comparison(args):
     """({"shortest": ...}, its markdown) of ``compare --shortest U``, or ({}, "")."""
     if args.shortest is None:
+        if args.speed_max is not None:
+            raise InputError("--speed-max", "compare takes a speed bound with --shortest U")
         return {}, ""
     if args.case not in ("crane", "beam"):
         raise InputError("--shortest", "the shortest moves are compared for crane and "
                          "beam (the shapers shape an acceleration)")
     from ..studies.shortest import shortest_comparison, shortest_markdown
-    result = shortest_comparison(args.case, args.shortest)
+    result = shortest_comparison(args.case, args.shortest, speed_max=args.speed_max)
     return {"shortest": result}, "\n" + shortest_markdown(result)
 
 
@@ -332,6 +335,8 @@ def build_parser() -> argparse.ArgumentParser:
     c.add_argument("--points", type=int, help="points of the sensitivity curves")
     c.add_argument("--shortest", type=float, metavar="U", help="also the shortest robust "
                    "move and the shortest ZV, ZVD and EI shaped poly5 moves under |v| <= U")
+    c.add_argument("--speed-max", type=float, metavar="V", help="with --shortest: under "
+                   "the speed bound |x'| <= V too")
     c.add_argument("--range", action="append", metavar="NAME=REL", help="instead: the "
                    "range plan beside the first-order robust plan, EI and ZVD over NAME x "
                    "(1 +- REL) (crane, beam; with --residual-tol)")

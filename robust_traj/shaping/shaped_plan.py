@@ -16,6 +16,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+import numpy as np
 
 from ..errors import InputError
 from ..measures.metrics import reference_metrics
@@ -66,9 +67,11 @@ class ShapedPlan:
 
 def shaped_plan(plant: Plant, parameters: dict, start: float, goal: float, duration: float,
                 method, robust=(), impulse_period: float = 0.001,
-                u_max: float | None = None) -> ShapedPlan:
+                u_max: float | None = None, speed_max: float | None = None) -> ShapedPlan:
     """The shaped move of ``method`` (``parse_method``'s result); InputError when it
-    cannot be built (a duration shorter than the shaper's delay, a bound it exceeds)."""
+    cannot be built (a duration shorter than the shaper's delay, a bound on |v| or on the
+    speed ``speed_max`` it exceeds: the speed of the reference's integral, which bounds
+    the lagged plant's, on 4000 points and the profile's breakpoints)."""
     shaper, profile = method
     pvals = plant.parameter_vector(parameters)
     modes = linearised_modes(plant, pvals, position=start)
@@ -83,6 +86,13 @@ def shaped_plan(plant: Plant, parameters: dict, start: float, goal: float, durat
         raise InputError("max_input", f"the {shaper}-shaped {profile} move peaks at "
                                       f"{v_max:.4g} {plant.input_unit} > {u_max:g}; a "
                                       f"shaper cannot respect a bound, the planner can")
+    if speed_max is not None:
+        t = np.union1d(np.linspace(0.0, duration, 4001), ref.breakpoints)
+        peak = float(np.max(np.abs(ref.velocity(t))))
+        if peak > speed_max:
+            raise InputError("max_speed", f"the {shaper}-shaped {profile} move's speed "
+                                          f"peaks at {peak:.4g} {plant.position_unit}/s > "
+                                          f"{speed_max:g}")
     effort = 0.5 * duration * figures["v_rms"] ** 2
     if not math.isfinite(effort):
         raise InputError("method", "the shaped profile is not finite")

@@ -26,9 +26,11 @@ SHAPERS = ("ZV", "ZVD", "EI")
 
 
 def shortest_shaped(plant, params, start, goal, shaper, profile, u_max,
-                    impulse_period=1e-3):
+                    impulse_period=1e-3, speed_max=None):
     """(duration, ShapedPlan, evaluations): the shortest ``shaper``-shaped ``profile``
-    move within ``u_max``, to ``impulse_period``."""
+    move within ``u_max`` (and within ``speed_max``: the shapers' positive impulses
+    average the speed, so its peak falls as the duration grows too), to
+    ``impulse_period``."""
     evaluations = 0
 
     def feasible(T):
@@ -36,7 +38,7 @@ def shortest_shaped(plant, params, start, goal, shaper, profile, u_max,
         evaluations += 1
         try:
             return shaped_plan(plant, params, start, goal, T, (shaper, profile), (),
-                               impulse_period, u_max)
+                               impulse_period, u_max, speed_max)
         except InputError:  # shorter than the delay, or over the bound
             return None
 
@@ -56,17 +58,18 @@ def shortest_shaped(plant, params, start, goal, shaper, profile, u_max,
     return hi, best, evaluations
 
 
-def shortest_comparison(case: str, u_max: float, planner: Planner | None = None) -> dict:
+def shortest_comparison(case: str, u_max: float, planner: Planner | None = None,
+                        speed_max: float | None = None) -> dict:
     """The shortest robust move of scenario ``case`` (its move, robust to its robust
-    set) and the shortest ZV, ZVD and EI shaped poly5 moves under ``u_max``: rows with
-    the duration, the time the robust move saves against each, and the search's
-    figures."""
+    set) and the shortest ZV, ZVD and EI shaped poly5 moves under ``u_max`` (and the
+    speed bound ``speed_max``): rows with the duration, the time the robust move saves
+    against each, and the search's figures."""
     sc = load_scenario(case)
     plant, params = sc.plant(), dict(sc.parameters)
     planner = planner or Planner()
     found = shortest_plan(planner, plant, params, u_max=u_max, start=sc.start,
                           goal=sc.goal, robust=sc.robust, beta=sc.beta, gamma=sc.gamma,
-                          cost_form=sc.cost_form)
+                          cost_form=sc.cost_form, speed_max=speed_max)
     label = f"TPBVP robust to {', '.join(sc.robust)}" if sc.robust else "TPBVP nominal"
     sway = plant.cost_sway
     unit = plant.sways[sway].unit
@@ -84,20 +87,23 @@ def shortest_comparison(case: str, u_max: float, planner: Planner | None = None)
     for shaper in SHAPERS:
         t0 = time.perf_counter()
         T, plan, n = shortest_shaped(plant, params, sc.start, sc.goal, shaper, "poly5",
-                                     u_max, sc.sample_period)
+                                     u_max, sc.sample_period, speed_max)
         saved = T - rows[0]["duration_s"]
         rows.append(dict(method=f"{shaper}, poly5", duration_s=T, evaluations=n,
                          search_time_s=time.perf_counter() - t0, saved_s=saved,
                          saved_percent=100 * saved / T, **residuals(plan)))
-    return dict(case=sc.name, u_max=u_max, unit=plant.input_unit,
+    return dict(case=sc.name, u_max=u_max, speed_max=speed_max,
+                speed_unit=f"{plant.position_unit}/s", unit=plant.input_unit,
                 distance=sc.goal - sc.start, sway=sway, sway_unit=unit,
                 perturbed=list(sc.robust), rows=rows)
 
 
 def shortest_markdown(result: dict) -> str:
     """The comparison as a markdown table."""
+    speed = (f" and |x'| <= {result['speed_max']:g} {result['speed_unit']}"
+             if result.get("speed_max") else "")
     lines = [f"### Shortest moves of {result['distance']:g} under |v| <= "
-             f"{result['u_max']:g} {result['unit']} ({result['case']})", "",
+             f"{result['u_max']:g} {result['unit']}{speed} ({result['case']})", "",
              f"| method | shortest duration [s] | robust move saves [s] | [%] | "
              f"evaluations | residual [{result['sway_unit']}] | worst residual, "
              f"{'/'.join(result['perturbed'])} -+20 % [{result['sway_unit']}] |",
