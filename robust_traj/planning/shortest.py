@@ -31,15 +31,19 @@ The search (``shortest_plan``):
    continues above it with plans at the caller's tolerance (from the longer trial plans,
    else cold at growing durations).
 
-The found duration is feasible; the one ``resolution`` shorter was refused (by the
-estimate, or by a plan warm-started from a feasible plan at most a few ms longer).
+The found duration is feasible; the one ``resolution`` shorter was refused, by the
+certified estimate or by a plan warm-started from a feasible plan at most a few ms
+longer.  A cold plan's failure is no proof (``descend``): after the trials, and again
+after the plan at the caller's tolerance, such a duration is retried warm from the
+shortest feasible plan, and when that succeeds the search steps down from it (steps
+doubling from 2 ms) until a warm plan fails, then approaches as in step 2.
 
 **A bound on the actuated speed** (``speed_max`` among ``plan_kw``: every plan keeps
-|x'| <= speed_max by the planner's barrier) enters the estimate through the linear programme
-with the speed rows (``Linearised.min_peak_within_speed``), which is not a certified
-bound: a duration it refuses is refused only after a plan, warm-started from the found
-one, failed there too; should that plan succeed, the search goes on below it down to the
-certified floor, the rigid move's ``Plant.min_duration``.
+|x'| <= speed_max by the planner's barrier, ``speed_bound``) enters the estimate through
+the linear programme with the speed rows (``Linearised.min_peak_within_speed``), which
+is not a certified bound: a duration it refuses is retried as a cold failure is, and
+the certified floor is the rigid move's ``Plant.min_duration``.  The search's plans use
+the barrier weight SEARCH_SPEED_BARRIER.
 """
 from __future__ import annotations
 
@@ -169,11 +173,10 @@ def shortest_plan(planner, plant, params=None, *, u_max, start=0.0, goal=1.0, ro
                   resolution=1e-3, t_max=None, **plan_kw) -> ShortestResult:
     """The shortest duration (a multiple of ``resolution`` s) for which ``planner.plan``
     finds a plan ``start -> goal`` robust to ``robust`` with peak |v| <= ``u_max``, and
-    that plan.  ``plan_kw`` go to every ``plan`` call (beta, gamma, smooth, tol, speed_max,
-    ...);
-    ``t_max`` (s; default 20 times the estimate) is the longest duration tried: the search
-    ends with no plan when nothing up to it is feasible; each plan has ``time_limit``
-    ``TRIAL_TIME_LIMIT`` unless ``plan_kw`` gives one.
+    that plan.  ``plan_kw`` go to every ``plan`` call (beta, gamma, smooth, tol,
+    speed_max, ...); ``t_max`` (s; default 20 times the estimate) is the longest duration
+    tried: the search ends with no plan when nothing up to it is feasible; each plan has
+    ``time_limit`` ``TRIAL_TIME_LIMIT`` unless ``plan_kw`` gives one.
 
     Raises InputError for bad input (as ``plan``), ``duration`` among ``plan_kw``, or a
     move of zero distance (no shortest duration)."""
@@ -195,7 +198,8 @@ def shortest_plan(planner, plant, params=None, *, u_max, start=0.0, goal=1.0, ro
 
     speed_max = plan_kw.get("speed_max")
     if speed_max is not None:
-        speed_max = plan_kw["speed_max"] = check_number("speed_max", speed_max, positive=True)
+        speed_max = check_number("speed_max", speed_max, positive=True)
+        plan_kw["speed_max"] = speed_max
         if plan_kw.get("speed_barrier") is None:
             plan_kw["speed_barrier"] = SEARCH_SPEED_BARRIER
 
