@@ -132,6 +132,7 @@ def test_infeasible_speed_bound_fails_without_a_trajectory(planner):
     plan = planner.plan(Crane(), PARAMS, goal=GOAL, duration=TF, robust=["L1"],
                         speed_max=0.14, time_limit=20.0)
     assert not plan.success
+    assert "speed bound 0.14 m/s" in plan.message and "more time" in plan.message
     assert plan.t is None and plan.v is None and plan.states is None
     with pytest.raises(Exception):
         plan.at_time(1.0)

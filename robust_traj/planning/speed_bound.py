@@ -83,6 +83,14 @@ def plan_within(solve_once, job, u_max):
             return free
     result = solve_once(job, u_max, speed_max)
     result.options.update(speed_bound_active=True)
+    if not result.success:
+        t_min = plant.min_duration(job["goal"] - job["start"], speed_max, u_max,
+                                   job["pvals"])
+        result.message += (f" (under the speed bound {speed_max:g} "
+                           f"{plant.position_unit}/s the rigid move needs {t_min:.4g} of "
+                           f"the {tf:g} s; a robust or vibration-free move needs more, and "
+                           f"near the shortest duration the solve fails: allow a larger "
+                           f"bound or more time, or search it with shortest)")
     return result
 
 
