@@ -16,8 +16,11 @@ In one process, so that the figures are ratios on the same (shared) machine:
    and the searches interleaved;
 4. the ratio search / single.
 
+5. with ``--speed-max V``: the same search under the speed bound |x'| <= V too
+   (median of REPEATS, fresh planners), beside the search under |v| alone.
+
 Run from the repository root:  .venv/bin/python bench/shortest.py [--u-max U] [--json]
-                               [--repeats N] [--others]
+                               [--repeats N] [--others] [--speed-max V]
 """
 from __future__ import annotations
 
@@ -44,6 +47,7 @@ def main(argv=None) -> int:
     ap.add_argument("--json", action="store_true")
     ap.add_argument("--others", action="store_true",
                     help="also the nominal crane, the joint and the beam (OTHERS)")
+    ap.add_argument("--speed-max", type=float, help="also the search under |x'| <= V")
     args = ap.parse_args(argv)
     sc = load_scenario("crane")
     plant, params, robust = sc.plant(), dict(sc.parameters), ("L1",)
@@ -55,6 +59,8 @@ def main(argv=None) -> int:
                                sc.goal)
     for bounded in (False, True):
         base.problem(plant, ends.planned, bounded, False, sc.cost_form, None)
+    if args.speed_max is not None:
+        base.problem(plant, ends.planned, True, False, sc.cost_form, None, True)
     build = time.perf_counter() - t0
 
     def fresh():
@@ -62,10 +68,10 @@ def main(argv=None) -> int:
         planner._problems = base._problems  # compiled problems, no warm plans
         return planner
 
-    def search_once():
+    def search_once(**kw):
         planner = fresh()
         t0 = time.perf_counter()
-        found = shortest_plan(planner, plant, params, u_max=args.u_max, **move)
+        found = shortest_plan(planner, plant, params, u_max=args.u_max, **move, **kw)
         return time.perf_counter() - t0, found
 
     def single_once():
@@ -102,6 +108,13 @@ def main(argv=None) -> int:
                trials=[[(t[0], t[1], round(t[4], 3), t[5]) for t in f.trials]
                        for _, f in searches],
                ratio_search_to_single=search / single)
+    if args.speed_max is not None:
+        speed = [search_once(speed_max=args.speed_max) for _ in range(args.repeats)]
+        out.update(speed_max=args.speed_max,
+                   speed_search_s=statistics.median(t for t, _ in speed),
+                   speed_durations_found_s=[f.duration for _, f in speed],
+                   speed_evaluations=[f.evaluations for _, f in speed],
+                   speed_estimate_s=speed[0][1].estimate)
     if args.json:
         print(json.dumps(out, indent=2))
         return 0
@@ -120,6 +133,10 @@ def main(argv=None) -> int:
         print(f"  search {k + 1}: " + ", ".join(
             f"{T:g}{'' if ok else ' refused'}{' (1e-6)' if tol <= 1e-6 else ''} {w:.2f}s"
             for T, ok, w, tol in trials))
+    if args.speed_max is not None:
+        print(f"  search under |x'| <= {args.speed_max:g} m/s too: "
+              f"{out['speed_search_s']:.2f} s (median of {args.repeats}); found {out['speed_durations_found_s']} s, "
+              f"estimate {out['speed_estimate_s']:g} s; plans {out['speed_evaluations']}")
     if args.others:
         for line in others(args.repeats):
             print(line)
