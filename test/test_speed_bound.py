@@ -14,7 +14,7 @@ from robust_traj.models import Crane, Joint
 from robust_traj.planning.direct import solve_direct
 from robust_traj.planning.guesses import cruise
 from robust_traj.planning.planner import Planner
-from robust_traj.planning.speed_bound import VELOCITY_TOLERANCE
+from robust_traj.planning.speed_bound import VELOCITY_TOLERANCE, peak_speed
 from robust_traj.planning.pmp import BARRIER_DELTA, velocity_barrier
 from robust_traj.planning.shortest import PEAK_TOLERANCE, shortest_plan
 from test_shortest import _cli
@@ -92,7 +92,8 @@ def test_a_speed_bound_that_does_not_bind_gives_the_plan_without_it(planner):
     assert loose.success and loose.options["speed_bound_active"] is False
     assert "does not bind" in loose.message
     assert loose.effort == free.effort
-    assert loose.options["peak_speed"] == free.options["peak_speed"] < 1.0
+    assert loose.options["peak_speed"] == peak_speed(free, crane) < 1.0
+    assert "peak_speed" not in free.options  # measured only under a speed bound
 
 
 @pytest.mark.slow
@@ -122,7 +123,7 @@ def test_speed_bounded_plan_matches_ipopt_with_a_hard_bound():
     assert plan.effort == pytest.approx(ref.effort, rel=1e-3)
     # and far more than the unbounded plan's: the bound is active
     free = planner.plan(crane, PARAMS, goal=GOAL, duration=TF, robust=["L1"])
-    assert free.options["peak_speed"] > 1.2 * V and ref.effort > 2 * free.effort
+    assert peak_speed(free, crane) > 1.2 * V and ref.effort > 2 * free.effort
 
 
 def test_infeasible_speed_bound_fails_without_a_trajectory(planner):
@@ -174,7 +175,7 @@ def test_shortest_under_both_bounds(planner):
     assert not any(t[1] for d, t in last.items() if d < T)
     # the speed bound costs time: longer than the shortest move under |v| alone
     free = shortest_plan(planner, crane, PARAMS, u_max=U, goal=GOAL, robust=["L1"])
-    assert free.plan.options["peak_speed"] > V
+    assert peak_speed(free.plan, crane) > V
     assert T > free.duration
     # 1 % shorter: no plan within both bounds
     short = planner.plan(crane, PARAMS, goal=GOAL, duration=round(0.99 * T, 3),

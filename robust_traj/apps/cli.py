@@ -120,6 +120,9 @@ def cmd_plan(args) -> int:
            "speed_max": plan.options.get("speed_max"),
            "speed_bound_active": plan.options.get("speed_bound_active"),
            "peak_speed": plan.options.get("peak_speed", math.nan)}
+    if plan.success and "peak_speed" not in plan.options:
+        from ..planning.speed_bound import peak_speed
+        out["peak_speed"] = peak_speed(plan, plant)
     if search is not None:
         out["shortest"] = {k: v for k, v in search.summary().items() if k != "trials"}
     if rng is not None:

@@ -341,7 +341,8 @@ class Planner:
                           sol.success, sol.message))
             if not sol.success and (beta > 0 or bounded) and job["continuation"]:
                 sol = self._continuation(prob, plant, pvals, start, goal, tf, smooth,
-                                         n_mid, P, bc, beta, nu, bounded, kw, steps, speed_max)
+                                         n_mid, P, bc, beta, nu, bounded, kw, steps,
+                                         speed_max)
             return sol
 
         P_final = P

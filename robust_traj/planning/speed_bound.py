@@ -14,6 +14,7 @@ import time
 import types
 
 import numpy as np
+from scipy.interpolate import PPoly
 
 from ..errors import InputError, check_number
 
@@ -48,12 +49,14 @@ def check_request(plant, pvals, start, goal, tf, speed_max, speed_barrier, u_max
 
 
 def within(result, failed, plant, speed_max, tol) -> bool:
-    """Record the plan's peak speed in both results' options; False (``failed`` then
-    says why) when it exceeds ``speed_max`` by more than VELOCITY_TOLERANCE or ``tol``
-    relative."""
+    """With a ``speed_max`` (None: True), record the plan's peak speed in both results'
+    options; False (``failed`` then says why) when it exceeds ``speed_max`` by more than
+    VELOCITY_TOLERANCE or ``tol`` relative."""
+    if speed_max is None:
+        return True
     peak = peak_speed(result, plant)
     result.options["peak_speed"] = failed.options["peak_speed"] = peak
-    if speed_max is None or peak <= speed_max * (1 + max(VELOCITY_TOLERANCE, tol)):
+    if peak <= speed_max * (1 + max(VELOCITY_TOLERANCE, tol)):
         return True
     failed.message = (f"no plan within the speed bound: the solution's peak "
                       f"|{plant.state_names[plant.velocity_index]}| is {peak:.6g} "
@@ -73,6 +76,8 @@ def plan_within(solve_once, job, u_max):
     plant, tf = job["plant"], job["tf"]
     if job["check_speed"] and 1.5 * abs(job["goal"] - job["start"]) / tf <= speed_max:
         free = solve_once(job, u_max, None)
+        if free.success:
+            free.options["peak_speed"] = peak_speed(free, plant)
         if free.success and free.options["peak_speed"] <= speed_max:
             note = (f"the speed bound {speed_max:g} {plant.position_unit}/s does not bind "
                     f"(the plan without it peaks at "
@@ -95,9 +100,11 @@ def plan_within(solve_once, job, u_max):
 
 
 def peak_speed(plan, plant) -> float:
-    """max |x'(t)| of the actuated coordinate, on 16 points per mesh interval."""
-    t = np.linspace(0.0, plan.duration, 16 * len(plan.t))
-    return float(np.max(np.abs(plan.state_spline(t)[:, plant.velocity_index])))
+    """max |x'(t)| of the actuated coordinate, on 16 points per mesh interval (of its
+    column of the plan's state spline alone)."""
+    spline = plan.state_spline
+    speed = PPoly(spline.c[:, :, plant.velocity_index], spline.x)
+    return float(np.max(np.abs(speed(np.linspace(0.0, plan.duration, 16 * len(plan.t))))))
 
 
 def solve_bounded(solver, P, weight, warm_start, guess, solve, bc, kw, steps):
