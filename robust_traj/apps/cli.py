@@ -101,7 +101,8 @@ def cmd_plan(args) -> int:
             False, rng.message, plant.name, dict(params), robust, {}, kw["start"],
             kw["goal"], duration)
     elif args.shortest:
-        search = _shortest(Planner(), plant, params, args, kw)
+        from .shortest_command import shortest_search
+        search = shortest_search(Planner(), plant, params, args, kw)
         plan, duration = search.plan, search.duration
     else:
         plan = Planner().plan(plant, params, duration=duration, **kw)
@@ -152,25 +153,6 @@ def cmd_plan(args) -> int:
     else:
         _print_summary(out)
     return 0 if plan.success else 1
-
-
-def _shortest(planner, plant, params, args, kw):
-    """The shortest move of ``plan --shortest`` (planning.shortest): a failed search is
-    reported as a failed plan (its longest refused duration in the message)."""
-    from ..planning.result import PlanResult
-    from ..planning.shortest import shortest_plan
-
-    if args.tf is not None:
-        raise InputError("--tf", "--shortest searches the duration: leave out --tf")
-    if kw["u_max"] is None:
-        raise InputError("--u-max", "--shortest needs a bound on |v| (--u-max U)")
-    search = shortest_plan(planner, plant, params, **kw)
-    if search.plan is None:
-        search.plan = PlanResult(False, f"no plan within the bound up to "
-                                 f"{search.refused:g} s", plant.name, dict(params),
-                                 kw["robust"], {}, kw["start"], kw["goal"], search.refused)
-        search.duration = search.refused
-    return search
 
 
 def _print_summary(out):
@@ -235,7 +217,8 @@ def cmd_compare(args) -> int:
     from ..studies.compare import Comparison
     cmp = Comparison(args.case, points=args.points).run()
     rows = cmp.rows()
-    shortest = _shortest_comparison(args)
+    from .shortest_command import shortest_comparison_of
+    shortest = shortest_comparison_of(args)
     if args.out:
         from pathlib import Path
         from ..studies.plots import comparison_figures
@@ -253,20 +236,6 @@ def cmd_compare(args) -> int:
             print(f"wrote {args.out}/{args.case}_tables.md, {args.case}_rows.json and "
                   f"{len(figures)} figures")
     return 0
-
-
-def _shortest_comparison(args):
-    """({"shortest": ...}, its markdown) of ``compare --shortest U``, or ({}, "")."""
-    if args.shortest is None:
-        if args.speed_max is not None:
-            raise InputError("--speed-max", "compare takes a speed bound with --shortest U")
-        return {}, ""
-    if args.case not in ("crane", "beam"):
-        raise InputError("--shortest", "the shortest moves are compared for crane and "
-                         "beam (the shapers shape an acceleration)")
-    from ..studies.shortest import shortest_comparison, shortest_markdown
-    result = shortest_comparison(args.case, args.shortest, speed_max=args.speed_max)
-    return {"shortest": result}, "\n" + shortest_markdown(result)
 
 
 def cmd_sweep(args) -> int:

@@ -1,0 +1,38 @@
+"""``robust-traj plan --shortest`` and ``compare --shortest U [--speed-max V]``: the
+commands' part of the shortest move (``planning.shortest``, ``studies.shortest``)."""
+from __future__ import annotations
+
+from ..errors import InputError
+
+
+def shortest_search(planner, plant, params, args, kw):
+    """The shortest move of ``plan --shortest`` (planning.shortest): a failed search is
+    reported as a failed plan (its longest refused duration in the message)."""
+    from ..planning.result import PlanResult
+    from ..planning.shortest import shortest_plan
+
+    if args.tf is not None:
+        raise InputError("--tf", "--shortest searches the duration: leave out --tf")
+    if kw["u_max"] is None:
+        raise InputError("--u-max", "--shortest needs a bound on |v| (--u-max U)")
+    search = shortest_plan(planner, plant, params, **kw)
+    if search.plan is None:
+        search.plan = PlanResult(False, f"no plan within the bound up to "
+                                 f"{search.refused:g} s", plant.name, dict(params),
+                                 kw["robust"], {}, kw["start"], kw["goal"], search.refused)
+        search.duration = search.refused
+    return search
+
+
+def shortest_comparison_of(args):
+    """({"shortest": ...}, its markdown) of ``compare --shortest U``, or ({}, "")."""
+    if args.shortest is None:
+        if args.speed_max is not None:
+            raise InputError("--speed-max", "compare takes a speed bound with --shortest U")
+        return {}, ""
+    if args.case not in ("crane", "beam"):
+        raise InputError("--shortest", "the shortest moves are compared for crane and "
+                         "beam (the shapers shape an acceleration)")
+    from ..studies.shortest import shortest_comparison, shortest_markdown
+    result = shortest_comparison(args.case, args.shortest, speed_max=args.speed_max)
+    return {"shortest": result}, "\n" + shortest_markdown(result)
