@@ -6,7 +6,7 @@ move's input (``Plant.min_input_bound``): w = VELOCITY_BARRIER_WEIGHT unless the
 gives ``speed_barrier``.  From the default guess (``guesses.cruise`` when the poly5 would
 exceed the bound) the plan is solved at w = BARRIER_START and brought down a tenth at a
 time (``barrier_path``); the plan fails when its peak |x'| (``peak_speed``) exceeds V by
-more than VELOCITY_TOLERANCE relative (or the plan's tolerance).
+more than VELOCITY_TOLERANCE relative (or the plan's tolerance, ``within``).
 """
 from __future__ import annotations
 
@@ -51,12 +51,14 @@ def check_request(plant, pvals, start, goal, tf, speed_max, speed_barrier, u_max
 def within(result, failed, plant, speed_max, tol) -> bool:
     """With a ``speed_max`` (None: True), record the plan's peak speed in both results'
     options; False (``failed`` then says why) when it exceeds ``speed_max`` by more than
-    VELOCITY_TOLERANCE or ``tol`` relative."""
+    VELOCITY_TOLERANCE relative or ``tol (1 + speed_max)``, the mesh's error measure (the
+    interpolant between the nodes, where the barrier holds the speed, overshoots by
+    about that)."""
     if speed_max is None:
         return True
     peak = peak_speed(result, plant)
     result.options["peak_speed"] = failed.options["peak_speed"] = peak
-    if peak <= speed_max * (1 + max(VELOCITY_TOLERANCE, tol)):
+    if peak <= speed_max + max(VELOCITY_TOLERANCE * speed_max, tol * (1 + speed_max)):
         return True
     failed.message = (f"no plan within the speed bound: the solution's peak "
                       f"|{plant.state_names[plant.velocity_index]}| is {peak:.6g} "
