@@ -157,18 +157,12 @@ class Linearised:
         Gamma = int_0^h e^(A s) B ds); up to ``RESPONSES_KEPT`` are kept (a request asks
         for the bound estimate and the least-energy peak at the same duration; tens of kB
         each, and the planner keeps the linearised systems of 512 requests)."""
-        from scipy.linalg import expm
-
         key = (float(tf), int(pieces))
         cache = self.__dict__.setdefault("_responses", {})
         out = cache.get(key)
         if out is None:
             m = self.aug.n
-            h = tf / pieces
-            aug_mat = np.zeros((m + 1, m + 1))
-            aug_mat[:m, :m], aug_mat[:m, m] = self.A * h, self.B * h
-            E = expm(aug_mat)
-            step, gamma = E[:m, :m], E[:m, m]
+            step, gamma = self._piece_step(tf / pieces)
             cols = np.empty((m, pieces))
             col = gamma
             for k in range(pieces - 1, -1, -1):
@@ -280,16 +274,19 @@ class Linearised:
             return math.inf
         return 1.0 / float(res.x[-1])
 
-    def _speed_response(self, tf: float, pieces: int) -> np.ndarray:
-        """z_vi (scaled) at the ends of the pieces after a unit input on the first."""
+    def _piece_step(self, h: float):
+        """(e^(A h), int_0^h e^(A s) B ds): the exact step of a constant input over h."""
         from scipy.linalg import expm
 
         m = self.aug.n
-        h = tf / pieces
         aug_mat = np.zeros((m + 1, m + 1))
         aug_mat[:m, :m], aug_mat[:m, m] = self.A * h, self.B * h
         E = expm(aug_mat)
-        step, col = E[:m, :m], E[:m, m].copy()
+        return E[:m, :m], E[:m, m]
+
+    def _speed_response(self, tf: float, pieces: int) -> np.ndarray:
+        """z_vi (scaled) at the ends of the pieces after a unit input on the first."""
+        step, col = self._piece_step(tf / pieces)
         vi = self.aug.plant.velocity_index
         out = np.empty(pieces)
         for i in range(pieces):

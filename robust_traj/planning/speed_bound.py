@@ -27,7 +27,7 @@ VELOCITY_BARRIER_WEIGHT = 1e-3
 # then a tenth at a time reach 1e-3 (bench/README.md)
 BARRIER_START = 10.0
 BARRIER_MIN_RATIO = 0.7
-# peak |x'| allowed above speed_max, relative (the plan's tolerance when that is larger)
+# peak |x'| allowed above speed_max, relative (``within``: or the mesh's error measure)
 VELOCITY_TOLERANCE = 1e-6
 
 
