@@ -70,6 +70,12 @@ def peak_rms_of(fun, pieces):
             math.sqrt(_pieces_quadrature(lambda t: fun(t) ** 2, pieces) / span))
 
 
+def speed_peak(ref) -> float:
+    """max |w(t)| of a shaped profile's speed w (its ``velocity``, the reference's
+    integral) over its pieces, as ``reference_metrics`` takes the reference's peak."""
+    return _pieces_peak(ref.velocity, np.union1d(ref.pieces, ref.breakpoints))
+
+
 def reference_metrics(ref) -> dict:
     """Peak and RMS of the reference and of its jerk (None when v jumps inside the move).
     For a shaped profile also ``v_rms_conv`` / ``jerk_rms_conv``: the same integral

@@ -44,7 +44,7 @@ from .sensitivities import augment
 
 RUNTIME = ("tf", "beta", "gamma", "nu", "u_max", "eps")
 VELOCITY_RUNTIME = ("speed_max", "eps_v")  # appended to P when the velocity is bounded
-# where the relaxed barrier turns quadratic, in z = 1 - (x'/V)^2: at |x'| = 0.9995 V
+# where the relaxed barrier turns quadratic, in z = 1 - (x'/V)^2: at |x'| = 0.9999995 V
 BARRIER_DELTA = 1e-6
 COST_FORMS = ("squared", "paper")
 

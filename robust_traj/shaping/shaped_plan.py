@@ -16,10 +16,8 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-import numpy as np
-
 from ..errors import InputError
-from ..measures.metrics import reference_metrics
+from ..measures.metrics import reference_metrics, speed_peak
 from ..models.base import Plant
 from ..models.modes import linearised_modes
 from .profiles import PROFILES, ShapedProfile, shaped_profile
@@ -71,7 +69,7 @@ def shaped_plan(plant: Plant, parameters: dict, start: float, goal: float, durat
     """The shaped move of ``method`` (``parse_method``'s result); InputError when it
     cannot be built (a duration shorter than the shaper's delay, a bound on |v| or on the
     speed ``speed_max`` it exceeds: the speed of the reference's integral, which bounds
-    the lagged plant's, on 4000 points and the profile's breakpoints)."""
+    the lagged plant's, ``metrics.speed_peak``)."""
     shaper, profile = method
     pvals = plant.parameter_vector(parameters)
     modes = linearised_modes(plant, pvals, position=start)
@@ -87,8 +85,7 @@ def shaped_plan(plant: Plant, parameters: dict, start: float, goal: float, durat
                                       f"{v_max:.4g} {plant.input_unit} > {u_max:g}; a "
                                       f"shaper cannot respect a bound, the planner can")
     if speed_max is not None:
-        t = np.union1d(np.linspace(0.0, duration, 4001), ref.breakpoints)
-        peak = float(np.max(np.abs(ref.velocity(t))))
+        peak = speed_peak(ref)
         if peak > speed_max:
             raise InputError("max_speed", f"the {shaper}-shaped {profile} move's speed "
                                           f"peaks at {peak:.4g} {plant.position_unit}/s > "
