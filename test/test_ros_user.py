@@ -408,6 +408,40 @@ def test_execute_plan_sends_the_newest_plan_under_load(own):
     assert "refused" in joint.stderr and "actuated joint is 'cart'" in joint.stderr
 
 
+def test_execute_plan_waits_for_a_history_that_is_late(own):
+    """A planner whose latched history is still empty when ``execute_plan`` matches it
+    (it is computing its first plan, or a loaded machine delivers the history late): the
+    plan that arrives 2 s later is sent, not "no plan" after the 0.5 s settle window."""
+    from robust_traj.ros.qos import LAST_ONE_QOS, LATCHED_QOS
+    from robust_traj_interfaces.msg import Plan
+    res = _call(own, own.request(plant="crane"))
+    assert res.success, res.message
+    seen = []
+    own.node.create_subscription(Plan, "plans", seen.append, LATCHED_QOS)
+    own.spin(lambda: any(p.plan_id == res.plan_id for p in seen), 20)
+    plan_msg = next(p for p in seen if p.plan_id == res.plan_id)
+    later = own.node.create_publisher(Plan, "plans_later", LAST_ONE_QOS)
+    fut = own.reset.call_async(own.reset.srv_type.Request())
+    own.spin(fut.done, 20)
+    proc = subprocess.Popen([str(BIN / "execute_plan"), "--ros-args", "-r",
+                             "plans:=plans_later"], env=own.env, text=True,
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    try:
+        own.spin(lambda: later.get_subscription_count() > 0, 20)
+        assert later.get_subscription_count() == 1
+        own.spin(lambda: proc.poll() is not None, 2.0)
+        assert proc.poll() is None, proc.communicate()
+        later.publish(plan_msg)
+        out, err = proc.communicate(timeout=60)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
+        own.node.destroy_publisher(later)
+    assert proc.returncode == 0, out + err
+    assert f"sent plan {res.plan_id} (crane" in out, out
+
+
 def test_execute_plan_wait_reports_this_execution_not_an_earlier_one(own):
     """``execute_plan ID --wait`` twice on the same plan: each waits for the summary of
     its own execution (a different execution id each time, both seen on the summary

@@ -1,8 +1,10 @@
 """``execute_plan [PLAN_ID] [--plant NAME] [--wait]``: send a plan the planner published to
 the plant.
 
-Subscribes to the latched ``plans`` topic, waits until its publishers are discovered and
-their kept history has arrived (no new plan for ``--settle`` s), and takes the plan with
+Subscribes to the latched ``plans`` topic, waits until its publishers are matched and
+their kept history has arrived (no new plan for ``--settle`` s after the last match or
+plan; while nothing has arrived, for ``EMPTY_SETTLE`` s at least, since a loaded machine
+delivers the history late), and takes the plan with
 ``PLAN_ID``, or else the newest plan by stamp (of plant ``--plant`` when given).  It
 stamps the trajectory with the time it sends it, so the plant's ``move_summary`` of this
 very execution (which echoes the stamp) is told apart from earlier executions of the same
@@ -19,6 +21,7 @@ import sys
 import time
 
 REFUSAL_WAIT = 1.0  # s: without --wait, how long a refusal is waited for
+EMPTY_SETTLE = 5.0  # s after the match: how long an empty history is waited for
 
 
 def _stamp_key(stamp) -> tuple:
@@ -44,6 +47,7 @@ def choose_plan(plans, plan_id: str = "", plant: str = ""):
 
 def main(argv=None) -> int:
     import rclpy
+    from rclpy.event_handler import SubscriptionEventCallbacks
     from rclpy.node import Node
     from rclpy.utilities import remove_ros_args
     from trajectory_msgs.msg import JointTrajectory
@@ -70,24 +74,34 @@ def main(argv=None) -> int:
     node = Node("execute_plan")
     plans, summaries = [], []
     last_plan = [time.monotonic()]
+    matched = [0]
 
     def on_plan(msg):
         plans.append(msg)
         last_plan[0] = time.monotonic()
-    sub = node.create_subscription(Plan, "plans", on_plan, LATCHED_QOS)
+
+    def on_match(info):
+        matched[0] = info.current_count
+        last_plan[0] = time.monotonic()  # a new publisher: its history is on its way
+    sub = node.create_subscription(
+        Plan, "plans", on_plan, LATCHED_QOS,
+        event_callbacks=SubscriptionEventCallbacks(matched=on_match))
     node.create_subscription(MoveSummary, "move_summary", summaries.append, LATCHED_QOS)
     pub = node.create_publisher(JointTrajectory, "trajectory", 10)
     topic = node.resolve_topic_name("plans")
     code = 1
     try:
         end = time.monotonic() + args.timeout
-        # the history: from every discovered publisher, until none arrived for --settle s
-        while time.monotonic() < end and sub.get_publisher_count() == 0:
+        # the history: from every matched publisher, until none arrived for --settle s
+        while time.monotonic() < end and (matched[0] == 0 or
+                                          matched[0] < sub.get_publisher_count()):
             rclpy.spin_once(node, timeout_sec=0.05)
-        last_plan[0] = time.monotonic()
-        while time.monotonic() < end and (
-                time.monotonic() - last_plan[0] < args.settle
-                or (args.plan_id and not any(p.plan_id == args.plan_id for p in plans))):
+
+        def settling():
+            quiet = time.monotonic() - last_plan[0]
+            return (quiet < (args.settle if plans else max(args.settle, EMPTY_SETTLE))
+                    or (args.plan_id and not any(p.plan_id == args.plan_id for p in plans)))
+        while time.monotonic() < end and settling():
             rclpy.spin_once(node, timeout_sec=0.05)
         if sub.get_publisher_count() == 0:
             print(f"no planner publishes on {topic}", file=sys.stderr)
