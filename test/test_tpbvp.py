@@ -1,7 +1,8 @@
 """Mesh refinement of the collocation solver (no solves)."""
 import numpy as np
 
-from robust_traj.planning.mesh import observed_order, refine
+from robust_traj.planning.hermite import hermite_on_grid
+from robust_traj.planning.mesh import interpolate, observed_order, refine
 
 
 def test_refine_keeps_the_old_nodes_and_splits_by_the_error():
@@ -23,6 +24,37 @@ def test_slow_decay_splits_more():
     k3 = len(refine(s, err, 1e-6)[0]) - 1
     k1 = len(refine(s, err, 1e-6, order=1.0)[0]) - 1
     assert k3 == 15 and k1 == 32  # capped at max_split
+
+
+def _poly_and_derivatives(coef, x):
+    P = np.polynomial.polynomial
+    return [P.polyval(x, P.polyder(coef, k, axis=0) if k else coef).T for k in range(3)]
+
+
+def test_the_refined_mesh_gets_the_hermite_interpolant_exactly_on_polynomials():
+    """A polynomial of the interpolant's degree (cubic through y, y'; quintic through
+    y, y', y'') is reproduced at the nodes of a refined mesh and on a grid of every
+    interval to round-off, and the old nodes keep their values bit for bit; one degree
+    higher is not reproduced."""
+    rng = np.random.default_rng(3)
+    s = np.sort(np.concatenate([[0.0, 1.0], rng.random(20)]))
+    s_new, parent, _ = refine(s, rng.random(len(s) - 1) * 1e-5, 1e-6)
+    old = np.isin(s_new, s)
+    for degree, quintic in ((3, False), (5, True)):
+        for deg in (degree, degree + 1):
+            coef = rng.standard_normal((deg + 1, 3))
+            Y, F, G = _poly_and_derivatives(coef, s)
+            out = interpolate(s, Y, F, G if quintic else None, s_new, parent)
+            truth = _poly_and_derivatives(coef, s_new)[0]
+            assert np.array_equal(out[old], Y[np.searchsorted(s, s_new[old])])
+            gap = np.max(np.abs(out - truth))
+            assert (gap < 1e-13) if deg == degree else (gap > 1e-8), (degree, deg, gap)
+            # the plan's quadrature points: every interval at theta = 1/4, 1/2, 3/4
+            thetas = np.array([0.25, 0.5, 0.75])
+            grid = hermite_on_grid(s, Y, F, G if quintic else None, thetas)
+            at = (s[:-1] + np.outer(thetas, np.diff(s))).ravel()
+            gap = np.max(np.abs(grid - _poly_and_derivatives(coef, at)[0]))
+            assert (gap < 1e-13) if deg == degree else (gap > 1e-8), (degree, deg, gap)
 
 
 def test_observed_order():

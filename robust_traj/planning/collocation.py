@@ -50,7 +50,6 @@ import math
 
 import casadi as ca
 import numpy as np
-from scipy.interpolate import CubicHermiteSpline, PPoly
 
 LOBATTO = (0.5 - 0.5 * math.sqrt(3.0 / 7.0), 0.5 + 0.5 * math.sqrt(3.0 / 7.0))
 SCHEMES = ("mirk6", "hermite-simpson")
@@ -91,19 +90,6 @@ def quintic_basis(theta):
     val = theta ** k @ QUINTIC
     der = np.where(k > 0, k * theta ** np.maximum(k - 1, 0), 0.0) @ QUINTIC
     return val, der
-
-
-def hermite_ppoly(x, Y, D1, D2=None):
-    """Piecewise-polynomial interpolant (scipy PPoly, axis 0 along x) through Y with
-    derivative D1 (cubic Hermite) and, when given, second derivative D2 (quintic)."""
-    if D2 is None:
-        return CubicHermiteSpline(x, Y, D1, axis=0)
-    h = np.diff(x)[:, None]
-    data = np.stack([Y[:-1], h * D1[:-1], h**2 * D2[:-1],
-                     Y[1:], h * D1[1:], h**2 * D2[1:]])      # (6, N, m)
-    a = np.einsum("kj,jnm->knm", QUINTIC, data)             # theta powers 0..5
-    c = a / h[None] ** np.arange(6)[:, None, None]
-    return PPoly(c[::-1].copy(), x)
 
 
 def _mirk6_blocks(Ja, Jb, J3, J4, J5, h, m):

@@ -8,8 +8,8 @@ error estimate, and the transfer of a solution to a new mesh.
   tol/3 leaves a margin so that one refinement usually suffices).
 * ``observed_order``: p per interval from the last refinement, e = e_parent / k^p, within
   [1, default] (near a kink, e.g. a saturated control, the error decays more slowly).
-* ``interpolate``: the Hermite interpolant of the solution (``collocation.hermite_ppoly``)
-  at the new nodes.
+* ``interpolate``: the Hermite interpolant of the solution (``hermite.hermite_at``) at
+  the nodes of a refined mesh.
 """
 from __future__ import annotations
 
@@ -17,7 +17,7 @@ import math
 
 import numpy as np
 
-from .collocation import hermite_ppoly
+from .hermite import hermite_at
 
 
 def refine(s, err, tol, order=3.0, target=1 / 3, max_split=32):
@@ -51,10 +51,17 @@ def observed_order(err, parent_err, split, default=3.0):
                     default)
 
 
-def interpolate(s, Y, F, s_new, G=None):
-    """Hermite interpolation of the collocation solution: C^1 cubic through (y, F), or
-    C^2 quintic through (y, F, G) when G = y'' is given."""
-    return hermite_ppoly(s, Y, F, G)(s_new)
+def interpolate(s, Y, F, G, s_new, parent):
+    """The solution on the refined mesh ``s_new`` (from ``refine``: new interval i lies in
+    old interval parent[i]): Y at the old nodes, the Hermite interpolant (C^1 cubic through
+    (y, F), or C^2 quintic through (y, F, G) when G = y'' is given) at the new ones."""
+    theta = (s_new[1:] - s[parent]) / (s[parent + 1] - s[parent])
+    out = np.empty((len(s_new), Y.shape[1]))
+    out[0] = Y[0]
+    out[1:] = hermite_at(s, Y, F, G, parent, theta)
+    old = theta == 1.0  # an old node: its value exactly
+    out[1:][old] = Y[parent[old] + 1]
+    return out
 
 
 def graded_mesh(tf: float, layer: float, n_mid: int = 150, h_first: float = 0.25,

@@ -38,7 +38,7 @@ from scipy.linalg import expm
 
 from ..errors import InputError
 from ..models.base import Plant
-from .collocation import hermite_ppoly
+from .hermite import hermite_ppoly
 from .mesh import graded_mesh
 from .guesses import poly5
 from .result import PlanResult

@@ -9,7 +9,7 @@ import numpy as np
 from scipy.interpolate import PPoly
 
 from ..errors import PlanningError
-from .collocation import hermite_ppoly
+from .hermite import hermite_on_grid, hermite_ppoly
 
 # Reference v(t): a quartic per mesh interval through v at theta = 0, 1/4, 1/2, 3/4, 1.
 QUARTIC_NODES = np.linspace(0.0, 1.0, 5)
@@ -130,9 +130,8 @@ def fill_from_solution(result, prob, plant, sol, P, tf):
     quintic = prob.solver.quintic
     t = s * tf
     N = len(s) - 1
-    spline = prob.solver.interpolant(s, Y, F, G)
-    inner = (s[:-1, None] + np.diff(s)[:, None] * QUARTIC_NODES[None, 1:4])
-    Yq = spline(inner.T.ravel())  # theta = 1/4 (N rows), 1/2, 3/4
+    Yq = hermite_on_grid(s, Y, F, G if quintic else None,
+                         QUARTIC_NODES[1:4])  # theta = 1/4 (N rows), 1/2, 3/4
     allp = prob.pointwise(np.concatenate([Y, Yq]), P)
     pts = allp[:N + 1]
     q1, q2, q3 = allp[N + 1:2 * N + 1], allp[2 * N + 1:3 * N + 1], allp[3 * N + 1:]

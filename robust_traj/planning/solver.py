@@ -34,8 +34,9 @@ import numpy as np
 
 from .codegen import compile_functions
 from .compiled_map import CompiledMap
-from .collocation import DEFAULT_SCHEME, SCHEMES, build_functions, hermite_ppoly
-from .mesh import observed_order, refine
+from .collocation import DEFAULT_SCHEME, SCHEMES, build_functions
+from .hermite import hermite_ppoly
+from .mesh import interpolate, observed_order, refine
 from .newton import (DEFAULT_LINEAR_SOLVER, LINEAR_SOLVERS, linear_solver, newton,
                      single_threaded_blas)
 
@@ -401,7 +402,7 @@ class CollocationSolver:
             if len(s_new) > max_nodes:
                 return done(False, f"the mesh would need more than {max_nodes} nodes "
                             f"(error {emax:.2e} > tol {tol:.1e})", ref, max_error=emax)
-            Y = self.interpolant(s, Y, F, G)(s_new)
+            Y = interpolate(s, Y, F, G if self.quintic else None, s_new, parent)
             s = s_new
         return done(False, f"error {emax:.2e} above tol {tol:.1e} after "
                     f"{max_refinements} mesh refinements", max_refinements, max_error=emax)
