@@ -442,6 +442,25 @@ def test_execute_plan_waits_for_a_history_that_is_late(own):
     assert f"sent plan {res.plan_id} (crane" in out, out
 
 
+def test_execute_plan_names_a_plans_publisher_whose_qos_does_not_match(own):
+    """A publisher on the plans topic that is in the graph but volatile (a latched reader
+    cannot match it): ``execute_plan`` says so after its timeout, exit 1, instead of
+    "no plan"."""
+    from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+
+    from robust_traj_interfaces.msg import Plan
+    volatile = own.node.create_publisher(
+        Plan, "plans_volatile", QoSProfile(depth=1, durability=DurabilityPolicy.VOLATILE,
+                                           reliability=ReliabilityPolicy.RELIABLE))
+    try:
+        out = execute_plan(own, "--timeout", "3", "--ros-args", "-r",
+                           "plans:=plans_volatile")
+    finally:
+        own.node.destroy_publisher(volatile)
+    assert out.returncode == 1, out.stdout + out.stderr
+    assert "do not match this subscription" in out.stderr, out.stderr
+
+
 def test_execute_plan_wait_reports_this_execution_not_an_earlier_one(own):
     """``execute_plan ID --wait`` twice on the same plan: each waits for the summary of
     its own execution (a different execution id each time, both seen on the summary

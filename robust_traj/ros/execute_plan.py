@@ -1,18 +1,18 @@
 """``execute_plan [PLAN_ID] [--plant NAME] [--wait]``: send a plan the planner published to
 the plant.
 
-Subscribes to the latched ``plans`` topic, waits until its publishers are matched and
-their kept history has arrived (no new plan for ``--settle`` s after the last match or
-plan; while nothing has arrived, for ``EMPTY_SETTLE`` s at least, since a loaded machine
-delivers the history late), and takes the plan with
-``PLAN_ID``, or else the newest plan by stamp (of plant ``--plant`` when given).  It
-stamps the trajectory with the time it sends it, so the plant's ``move_summary`` of this
-very execution (which echoes the stamp) is told apart from earlier executions of the same
-plan, and publishes it on ``trajectory``.  With ``--wait`` it waits for that summary and
+Subscribes to the latched ``plans`` topic, waits until a publisher is matched and its
+kept history has arrived (no new plan for ``--settle`` s; while nothing has arrived, for
+``EMPTY_SETTLE`` s at least, since a loaded machine delivers the history late), and takes
+the plan with ``PLAN_ID``, or else the newest plan by stamp (of plant ``--plant`` when
+given).  It stamps the trajectory with the time it sends it, so the plant's
+``move_summary`` of this very execution (which echoes the stamp) is told apart from
+earlier executions of the same plan, and publishes it on ``trajectory``.  With ``--wait`` it waits for that summary and
 prints it; without, it waits briefly for a refusal.  This is the command-line path from
 ``ros2 service call`` to a move, since a service response cannot be piped into a topic.
-Exit code 0 on success; 1 when no such plan, the plant refused the trajectory (the
-reason is printed) or no summary arrived in time; 2 for bad arguments.
+Exit code 0 on success; 1 when no such plan, no matching planner (a publisher whose QoS
+does not match is named as such), the plant refused the trajectory (the reason is
+printed) or no summary arrived in time; 2 for bad arguments.
 """
 from __future__ import annotations
 
@@ -47,7 +47,6 @@ def choose_plan(plans, plan_id: str = "", plant: str = ""):
 
 def main(argv=None) -> int:
     import rclpy
-    from rclpy.event_handler import SubscriptionEventCallbacks
     from rclpy.node import Node
     from rclpy.utilities import remove_ros_args
     from trajectory_msgs.msg import JointTrajectory
@@ -74,28 +73,23 @@ def main(argv=None) -> int:
     node = Node("execute_plan")
     plans, summaries = [], []
     last_plan = [time.monotonic()]
-    matched = [0]
 
     def on_plan(msg):
         plans.append(msg)
         last_plan[0] = time.monotonic()
-
-    def on_match(info):
-        matched[0] = info.current_count
-        last_plan[0] = time.monotonic()  # a new publisher: its history is on its way
-    sub = node.create_subscription(
-        Plan, "plans", on_plan, LATCHED_QOS,
-        event_callbacks=SubscriptionEventCallbacks(matched=on_match))
+    sub = node.create_subscription(Plan, "plans", on_plan, LATCHED_QOS)
     node.create_subscription(MoveSummary, "move_summary", summaries.append, LATCHED_QOS)
     pub = node.create_publisher(JointTrajectory, "trajectory", 10)
     topic = node.resolve_topic_name("plans")
     code = 1
     try:
         end = time.monotonic() + args.timeout
-        # the history: from every matched publisher, until none arrived for --settle s
-        while time.monotonic() < end and (matched[0] == 0 or
-                                          matched[0] < sub.get_publisher_count()):
+        # the history: from every matched publisher (the counts of rclpy's publisher and
+        # subscription are of matched endpoints), until none arrived for --settle s;
+        # the history follows the match, late on a loaded machine
+        while time.monotonic() < end and sub.get_publisher_count() == 0:
             rclpy.spin_once(node, timeout_sec=0.05)
+        last_plan[0] = time.monotonic()
 
         def settling():
             quiet = time.monotonic() - last_plan[0]
@@ -104,7 +98,11 @@ def main(argv=None) -> int:
         while time.monotonic() < end and settling():
             rclpy.spin_once(node, timeout_sec=0.05)
         if sub.get_publisher_count() == 0:
-            print(f"no planner publishes on {topic}", file=sys.stderr)
+            if node.count_publishers(topic):  # in the graph, but not matched
+                print(f"the publishers on {topic} do not match this subscription (their "
+                      f"QoS must be reliable and transient local)", file=sys.stderr)
+            else:
+                print(f"no planner publishes on {topic}", file=sys.stderr)
             return 1
         chosen, why = choose_plan(plans, args.plan_id, args.plant)
         if chosen is None:
