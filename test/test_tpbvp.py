@@ -109,7 +109,8 @@ def test_empirical_order_on_a_problem_with_known_solution(scheme, order):
     ns = (16, 32, 64)
     for n in ns:
         s = np.linspace(0, 1, n + 1)
-        ok, Y, _, msg = solver.newton(s, _exact(s) * 0.9, P, bc)
+        res = solver.newton(s, _exact(s) * 0.9, P, bc)
+        ok, Y, msg = res.ok, res.Y, res.message
         assert ok, msg
         errs.append(np.max(np.abs(Y - _exact(s))))
         F, G = solver.derivatives(Y, P)
@@ -190,6 +191,50 @@ def test_a_refined_mesh_starts_from_the_interpolated_blocks(scheme):
     assert np.max(np.abs(on.Y - off.Y)) < 1e-10
     assert on.approximations == on.refinements and off.approximations == 0
     assert on.jacobians < off.jacobians
+
+
+@pytest.mark.parametrize("scheme", ["mirk6", "hermite-simpson"])
+def test_a_coarse_start_stops_the_first_newton_early_and_ends_the_same(scheme):
+    """``coarse_start``: the first mesh's Newton stops once its algebraic error is below
+    tol (``loose``); the meshes and the solution (to 1e-12; the solutions are 4e-12 and
+    1e-11 from the exact one) are those of the ordinary solve, in fewer Newton
+    iterations.  Where
+    the first mesh meets tol after all, the iteration resumes and ends where the
+    ordinary one does (to 1e-12)."""
+    solver, bc = _known_solution_problem(scheme)
+    P = np.zeros(1)
+    s = np.linspace(0, 1, 9)
+    guess = _exact(s) * 0.5 + 0.1
+    runs = {flag: solver.solve(s, guess, P, bc, tol=1e-8, coarse_start=flag)
+            for flag in (False, True)}
+    plain, coarse = runs[False], runs[True]
+    assert plain.success and coarse.success, (plain.message, coarse.message)
+    assert coarse.refinements == plain.refinements >= 1
+    assert coarse.s.shape == plain.s.shape and np.max(np.abs(coarse.s - plain.s)) < 1e-12
+    assert np.max(np.abs(coarse.Y - plain.Y)) < 1e-12
+    assert coarse.newton_iterations < plain.newton_iterations
+    # a tolerance the first mesh (64 intervals) meets: resumed to the ordinary end
+    s = np.linspace(0, 1, 65)
+    runs = {flag: solver.solve(s, _exact(s) * 0.5 + 0.1, P, bc, tol=1e-2,
+                               coarse_start=flag) for flag in (False, True)}
+    assert runs[True].refinements == runs[False].refinements == 0
+    assert np.max(np.abs(runs[True].Y - runs[False].Y)) < 1e-12
+
+
+def test_newton_loose_stops_within_its_bound():
+    """``newton.newton`` with ``loose``: it ends early (``loose`` set) at an iterate
+    within about ``loose`` of the fully converged one."""
+    solver, bc = _known_solution_problem("mirk6")
+    P = np.zeros(1)
+    s = np.linspace(0, 1, 33)
+    guess = _exact(s) * 0.5 + 0.1
+    tight = solver.newton(s, guess, P, bc)
+    early = solver.newton(s, guess, P, bc, loose=1e-6)
+    assert tight.ok and not tight.loose
+    assert early.ok and early.loose and early.iterations < tight.iterations
+    scale = 1 + np.max(np.abs(tight.Y), axis=0)
+    gap = np.max(np.abs(early.Y - tight.Y) / scale)
+    assert 1e-15 < gap < 1e-6, gap
 
 
 # ---------------------------------------------------------------------- linear solvers
@@ -298,7 +343,7 @@ def test_newton_iterates_agree_between_block_and_banded_lu(scheme):
     runs = {}
     for kind in ("block", "banded"):
         solver.linear_solver = kind
-        runs[kind] = solver._newton(s, Y0, P, bc)
+        runs[kind] = solver.newton(s, Y0, P, bc)
         assert runs[kind].ok, runs[kind].message
     assert runs["block"].iterations == runs["banded"].iterations
     assert runs["block"].jacobians == runs["banded"].jacobians

@@ -22,6 +22,10 @@ scaled per component by 1 + max_k |Y_kj| at the start of each full step.
   (quadratic convergence leaves an error of ~1e-16 after them); a simplified step d of a
   run contracting at rate rho when rho / (1 - rho) |d| < 1e-12 (the error left after a
   linearly converging step), and the first step with factors passed in when below 1e-10.
+  With ``loose`` > 1e-12 a simplified step ends the iteration once that error is below
+  ``loose`` (``NewtonResult.loose``): on a mesh that will be refined, an algebraic error
+  far below its discretization error is not worth more steps (the caller resumes the
+  iteration, with the factors, if the mesh turns out fine enough).
   A system whose round-off floor is above these (an ill-conditioned one) ends by the
   full step: its simplified steps stop contracting.
 
@@ -152,6 +156,7 @@ class NewtonResult:
     message: str
     factors: object = None   # the last factorisation (for later simplified steps)
     jacobians: int = 0       # full steps (Jacobian evaluations and factorisations)
+    loose: bool = False      # ended by the ``loose`` test, not converged to round-off
 
 
 def _scaled_max(d, scale):
@@ -165,11 +170,12 @@ def _norm(d, scale):
 
 
 def newton(evaluate, residual, linear, Y, bc, max_iter=30, deadline=math.inf,
-           factors=None, reuse=True) -> NewtonResult:
+           factors=None, reuse=True, loose=0.0) -> NewtonResult:
     """Solve R(Y) = 0 from Y.  ``evaluate(Y)`` returns (R, J blocks), ``residual(Y)``
     R alone (R flat, in row order), ``linear`` a solver from ``linear_solver``.
     ``factors``: a factorisation to try simplified steps with first; ``reuse``: keep the
-    factors of strongly contracting full steps (see the module docstring)."""
+    factors of strongly contracting full steps; ``loose``: the error at which a
+    simplified step may end the iteration early (see the module docstring)."""
     clock = time.perf_counter
     shape = Y.shape
     Y = Y.copy()
@@ -205,8 +211,10 @@ def newton(evaluate, residual, linear, Y, bc, max_iter=30, deadline=math.inf,
             # the error after a step of a linearly converging iteration, rate rho:
             # about rho / (1 - rho) times the step
             rho = nc / nd
-            if _scaled_max(dc, scale) * rho / (1 - rho) < 1e-12:
-                return NewtonResult(True, Y + dc, its, "converged", fac, full)
+            left = _scaled_max(dc, scale) * rho / (1 - rho)
+            if left < max(1e-12, loose):
+                return NewtonResult(True, Y + dc, its, "converged", fac, full,
+                                    loose=left >= 1e-12)
             pending = (dc, nc)
         if its >= max_iter:
             return NewtonResult(False, Y, its, f"no convergence in {max_iter} Newton "

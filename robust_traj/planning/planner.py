@@ -336,7 +336,7 @@ class Planner:
         steps = []
 
         def solve(P):  # from the guess, with continuation in beta and nu on failure
-            sol = prob.solver.solve(s, Y, P, bc, **kw)
+            sol = prob.solver.solve(s, Y, P, bc, coarse_start=not warm, **kw)
             steps.append(("direct" if P is P_final else f"eps_v={P[-1]:.3g}",
                           sol.success, sol.message))
             if not sol.success and (beta > 0 or bounded) and job["continuation"]:

@@ -8,7 +8,10 @@ to C (``codegen``) and maps them over any mesh; then, from a mesh and a guess:
             by the almost-block-diagonal LU of ``abd`` or the banded LU); on a refined
             mesh it starts with simplified steps with the factors of the interpolated
             Jacobian blocks (``collocation``, "approx"), and evaluates the exact
-            Jacobian only if they stop contracting;
+            Jacobian only if they stop contracting; from a rough guess on a coarse
+            mesh (``coarse_start``) the first mesh's Newton stops at an algebraic
+            error below tol (``newton``'s ``loose``), and goes on only if that mesh
+            meets tol after all;
             e_i = error estimate of interval i (``collocation``), times ERROR_FACTOR;
             stop if max e_i <= tol; else split the intervals above tol (``mesh.refine``)
             and interpolate the solution onto the new mesh,
@@ -295,15 +298,10 @@ class CollocationSolver:
         left, right = self._bc_residual(Y, bc)
         return np.concatenate([left, self.residuals(s, Y, P, F).ravel(), right])
 
-    def newton(self, s, Y, P, bc, max_iter=30, deadline=math.inf, factors=None):
-        """Damped Newton on one mesh (``newton.newton``).  Returns (ok, Y, iterations,
-        message)."""
-        res = self._newton(s, Y, P, bc, max_iter, deadline, factors)
-        return res.ok, res.Y, res.iterations, res.message
-
-    def _newton(self, s, Y, P, bc, max_iter=30, deadline=math.inf, factors=None, F=None):
-        """``newton`` on the mesh s from Y; F: y' at Y's nodes when known (used by the
-        first residual, when that is at Y)."""
+    def newton(self, s, Y, P, bc, max_iter=30, deadline=math.inf, factors=None, F=None,
+               loose=0.0):
+        """Damped Newton on the mesh s from Y (``newton.newton``: a ``NewtonResult``);
+        F: y' at Y's nodes when known (used by the first residual, when that is at Y)."""
         known = [F]
 
         def evaluate(Yk):
@@ -318,7 +316,8 @@ class CollocationSolver:
             return self._full_residual(s, Yk, P, bc, Fk)
 
         return newton(evaluate, residual, self.linear(), Y, bc, max_iter=max_iter,
-                      deadline=deadline, factors=factors, reuse=self.jacobian_reuse)
+                      deadline=deadline, factors=factors, reuse=self.jacobian_reuse,
+                      loose=loose)
 
     def _kept_factors(self, s, bc):
         """The factors the last successful solve in this thread ended with, if it ended
@@ -346,13 +345,15 @@ class CollocationSolver:
 
     # ------------------------------------------------------------------ driver
     def solve(self, s, Y, P, bc, tol=1e-6, max_nodes=20000, max_iter=30,
-              max_refinements=12, deadline=math.inf) -> BVPSolution:
+              max_refinements=12, deadline=math.inf, coarse_start=False) -> BVPSolution:
+        """``coarse_start``: (s, Y) is a rough guess on a coarse mesh, almost surely
+        refined: see the module docstring."""
         with single_threaded_blas():
             return self._solve_meshes(s, Y, P, bc, tol, max_nodes, max_iter,
-                                      max_refinements, deadline)
+                                      max_refinements, deadline, coarse_start)
 
     def _solve_meshes(self, s, Y, P, bc, tol, max_nodes, max_iter, max_refinements,
-                      deadline) -> BVPSolution:
+                      deadline, coarse_start=False) -> BVPSolution:
         P = np.asarray(P, float)
         s = np.asarray(s, float)
         count = dict(newton_iterations=0, jacobians=0, approximations=0)
@@ -375,19 +376,26 @@ class CollocationSolver:
                 blocks, F_start = self.approximate_blocks(s, Y, P, with_rhs=True)
                 factors = self.linear().factor(blocks, bc)
                 count["approximations"] += factors is not None
-            res = self._newton(s, Y, P, bc, max_iter, deadline, factors, F_start)
-            Y, its = res.Y, res.iterations
-            count["newton_iterations"] += its
-            count["jacobians"] += res.jacobians
-            factors = None
-            if not res.ok:
-                return done(False, res.message, ref)
-            F, G = self.derivatives(Y, P)
-            err = self.errors(s, Y, P, F, G)
-            # an interval shorter than H_MIN is not split again: there the estimate
-            # measures a corner no mesh resolves (see H_MIN), not the solution's error
-            err = np.where(np.diff(s) < H_MIN, 0.0, err)
-            emax = float(np.max(err))
+            loose = tol if coarse_start and ref == 0 else 0.0
+            while True:
+                res = self.newton(s, Y, P, bc, max_iter, deadline, factors, F_start,
+                                   loose)
+                Y, its = res.Y, res.iterations
+                count["newton_iterations"] += its
+                count["jacobians"] += res.jacobians
+                factors = F_start = None
+                if not res.ok:
+                    return done(False, res.message, ref)
+                F, G = self.derivatives(Y, P)
+                err = self.errors(s, Y, P, F, G)
+                # an interval shorter than H_MIN is not split again: there the estimate
+                # measures a corner no mesh resolves (see H_MIN), not the error
+                err = np.where(np.diff(s) < H_MIN, 0.0, err)
+                emax = float(np.max(err))
+                if not (res.loose and emax <= tol):
+                    break
+                # the coarse mesh is fine enough after all: converge on it
+                factors, loose = res.factors, 0.0
             history.append((len(s), its, emax))
             if emax <= tol:
                 self._keep_factors(s, bc, res.factors)
