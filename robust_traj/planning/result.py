@@ -61,10 +61,24 @@ class PlanResult:
     continuation: list = field(default_factory=list)
     state_names: tuple = ()
     input_unit: str = ""
-    state_spline: PPoly | None = field(default=None, repr=False)  # the states x(t)
+    # the states x(t): built on first use from (t, x, x', x'') at the nodes
+    state_nodes: tuple | None = field(default=None, repr=False)
+    _state_spline: PPoly | None = field(default=None, repr=False)
     v_poly: PPoly | None = field(default=None, repr=False)  # the reference v(t)
     solution: object = field(default=None, repr=False)  # (s, Y) for warm starts
     key: tuple = field(default=(), repr=False)  # the problem structure
+
+    @property
+    def state_spline(self) -> PPoly | None:
+        """The plant's states x(t), the quintic Hermite interpolant of ``state_nodes``
+        (built when first asked for: the service's path does not use it)."""
+        if self._state_spline is None and self.state_nodes is not None:
+            self._state_spline = hermite_ppoly(*self.state_nodes)
+        return self._state_spline
+
+    @state_spline.setter
+    def state_spline(self, spline):
+        self._state_spline, self.state_nodes = spline, None
 
     def require(self):
         if not self.success:
@@ -156,8 +170,7 @@ def fill_from_solution(result, prob, plant, sol, P, tf):
                             for name in ocp.robust}
     result.cost, result.effort = cost, effort
     result.mesh_nodes = len(s)
-    result.state_spline = hermite_ppoly(t, Y[:, :n], F[:, :n] / tf,
-                                         G[:, :n] / tf**2 if quintic else None)
+    result.state_nodes = (t, Y[:, :n], F[:, :n] / tf, G[:, :n] / tf**2 if quintic else None)
     result.v_poly = build_v_poly(t, samples)
     result.solution = (s, Y)
     return result
