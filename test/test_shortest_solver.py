@@ -70,10 +70,24 @@ def test_a_bound_near_the_shortest_duration_converges_directly(planner, monkeypa
     assert plan.success, plan.message
     assert plan.max_error <= 1e-6 and len(plan.continuation) == 1
     assert planner._peak(plan) <= 0.5 * (1 + 1e-6)
-    assert np.min(np.diff(plan.t)) < solver_module.H_MIN * 2.635 * 2
+    # corners resolved down to H_MIN, never below (no split makes parts shorter)
+    assert solver_module.H_MIN * 2.635 * (1 - 1e-9) <= np.min(np.diff(plan.t)) \
+        < solver_module.H_MIN * 2.635 * 2
     monkeypatch.setattr(solver_module, "H_MIN", 0.0)
     again = planner.plan(plant, PARAMS, **kw)
     assert not again.success and "nodes" in again.message
+
+
+def test_a_corner_shorter_than_two_h_min_ends_the_refinement(planner):
+    """Robust crane under 0.5 m/s^2 in 2.7 s at tol 1e-7: its saturation's corner in the
+    end layer is left with intervals of 1.4e-8 a little above tol.  They count as
+    resolved (a split would make parts shorter than H_MIN): three refinements; splitting
+    them took eight, five of them for one to three such intervals each."""
+    plan = planner.plan(Crane(), PARAMS, goal=0.3, duration=2.7, robust=("L1",),
+                        u_max=0.5, tol=1e-7)
+    assert plan.success, plan.message
+    assert plan.refinements <= 4 and plan.max_error <= 1e-7, plan.refinements
+    assert planner._peak(plan) <= 0.5 * (1 + 1e-6)
 
 
 @pytest.mark.parametrize("flag", ["bound_check", "continuation"])

@@ -18,6 +18,18 @@ def test_refine_keeps_the_old_nodes_and_splits_by_the_error():
     assert np.allclose(np.diff(s_new[:16]), 0.5 / 15)
 
 
+def test_refine_makes_no_part_shorter_than_h_min():
+    """With ``h_min`` an interval is split into at most h / h_min parts (two for one
+    2.5 h_min long, where 15 were asked for); without it, into the parts asked for."""
+    s = np.array([0.0, 2.5e-8, 6e-8, 1.0])
+    err = np.full(3, 1e-3)
+    _, parent, _ = refine(s, err, 1e-6)
+    assert list(np.bincount(parent)) == [15, 15, 15]
+    s_new, parent, _ = refine(s, err, 1e-6, h_min=1e-8)
+    assert list(np.bincount(parent)) == [2, 3, 15]
+    assert np.min(np.diff(s_new)) >= 1e-8 * (1 - 1e-12)
+
+
 def test_slow_decay_splits_more():
     s = np.array([0.0, 1.0])
     err = np.array([1e-3])

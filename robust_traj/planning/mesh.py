@@ -20,17 +20,21 @@ import numpy as np
 from .hermite import hermite_at
 
 
-def refine(s, err, tol, order=3.0, target=1 / 3, max_split=32):
+def refine(s, err, tol, order=3.0, target=1 / 3, max_split=32, h_min=0.0):
     """Split every interval whose error exceeds tol into k equal parts, k from the
     residual's decay err ~ h^p aimed at ``target * tol`` (a margin, so that one
     refinement usually suffices): k = ceil((err / (target tol))^(1/p)), between 2 and
     ``max_split``.  ``order`` is p, per interval or for all (3 for the cubic
-    interpolant's residual where the solution is smooth).
+    interpolant's residual where the solution is smooth).  No part is made shorter than
+    ``h_min`` (k at most h / h_min).
 
     Returns (s_new, parent, k): for every new interval the index of the old interval it
     came from and that interval's number of parts."""
     k = np.where(err > tol, np.clip(np.ceil((err / (target * tol)) ** (1.0 / order)), 2,
-                                    max_split), 1).astype(int)
+                                    max_split), 1)
+    if h_min > 0:
+        k = np.minimum(k, np.maximum(np.floor(np.diff(s) / h_min), 1))
+    k = k.astype(int)
     parent = np.repeat(np.arange(len(k)), k)
     first = np.cumsum(k) - k                       # index of each parent's first child
     j = np.arange(len(parent)) - first[parent] + 1  # child number 1..k within its parent

@@ -17,7 +17,7 @@ to C (``codegen``) and maps them over any mesh; then, from a mesh and a guess:
             and interpolate the solution onto the new mesh,
 
 within ``max_refinements`` refinements, ``max_nodes`` nodes and a deadline; intervals
-shorter than ``H_MIN`` count as resolved.  The rate scale of the error estimate is
+too short to be split into two of at least ``H_MIN`` count as resolved.  The rate scale of the error estimate is
 1 + max_t |F_j| per component (so that a stiff lag state in quasi-equilibrium does not
 dominate).  For MIRK6 the estimate is multiplied by
 ``MIRK6_ERROR_FACTOR`` = 10, calibrated so that a given tol yields about the accuracy
@@ -53,7 +53,11 @@ CHUNK, MIN_CHUNK = 256, 16
 # costates, and its smooth saturation (nu = 1e-9) turns corners within 1e-10 of the move
 # (near the end's lag layer): refining towards them drove the estimate up, not down, and
 # the mesh past 20000 nodes (bench/README.md, the shortest move).  An unresolved corner
-# that short moves the states by about H_MIN times the rate: far below any tol.
+# that short moves the states by about H_MIN times the rate: far below any tol.  No
+# split makes parts shorter than H_MIN, and an interval shorter than 2 H_MIN counts as
+# resolved at once: splitting it only left its parts out of the next test, at the cost
+# of a mesh (a bounded crane took eight refinements, the last five of one to three
+# intervals of 1.4e-8 each).
 H_MIN = 1e-8
 
 
@@ -388,9 +392,9 @@ class CollocationSolver:
                     return done(False, res.message, ref)
                 F, G = self.derivatives(Y, P)
                 err = self.errors(s, Y, P, F, G)
-                # an interval shorter than H_MIN is not split again: there the estimate
-                # measures a corner no mesh resolves (see H_MIN), not the error
-                err = np.where(np.diff(s) < H_MIN, 0.0, err)
+                # an interval shorter than 2 H_MIN is not split again: there the
+                # estimate measures a corner no mesh resolves (see H_MIN), not the error
+                err = np.where(np.diff(s) < 2 * H_MIN, 0.0, err)
                 emax = float(np.max(err))
                 if not (res.loose and emax <= tol):
                     break
@@ -405,7 +409,7 @@ class CollocationSolver:
                             max_error=emax)
             if lineage is not None:
                 order = observed_order(err, *lineage, default=self.order)
-            s_new, parent, split = refine(s, err, tol, order)
+            s_new, parent, split = refine(s, err, tol, order, h_min=H_MIN)
             lineage = (err[parent], split)
             if len(s_new) > max_nodes:
                 return done(False, f"the mesh would need more than {max_nodes} nodes "
