@@ -30,15 +30,15 @@ def refine(s, err, tol, order=3.0, target=1 / 3, max_split=32, h_min=0.0):
 
     Returns (s_new, parent, k): for every new interval the index of the old interval it
     came from and that interval's number of parts."""
+    h = np.diff(s)
     k = np.where(err > tol, np.clip(np.ceil((err / (target * tol)) ** (1.0 / order)), 2,
                                     max_split), 1)
     if h_min > 0:
-        k = np.minimum(k, np.maximum(np.floor(np.diff(s) / h_min), 1))
+        k = np.minimum(k, np.maximum(np.floor(h / h_min), 1))
     k = k.astype(int)
     parent = np.repeat(np.arange(len(k)), k)
     first = np.cumsum(k) - k                       # index of each parent's first child
     j = np.arange(len(parent)) - first[parent] + 1  # child number 1..k within its parent
-    h = np.diff(s)
     ends = s[parent] + h[parent] * j / k[parent]
     ends[np.cumsum(k) - 1] = s[1:]                  # the old nodes exactly
     return np.concatenate([s[:1], ends]), parent, k[parent]

@@ -17,9 +17,9 @@ to C (``codegen``) and maps them over any mesh; then, from a mesh and a guess:
             and interpolate the solution onto the new mesh,
 
 within ``max_refinements`` refinements, ``max_nodes`` nodes and a deadline; intervals
-too short to be split into two of at least ``H_MIN`` count as resolved.  The rate scale of the error estimate is
-1 + max_t |F_j| per component (so that a stiff lag state in quasi-equilibrium does not
-dominate).  For MIRK6 the estimate is multiplied by
+too short to be split into two of at least ``H_MIN`` count as resolved.  The rate scale
+of the error estimate is 1 + max_t |F_j| per component (so that a stiff lag state in
+quasi-equilibrium does not dominate).  For MIRK6 the estimate is multiplied by
 ``MIRK6_ERROR_FACTOR`` = 10, calibrated so that a given tol yields about the accuracy
 Hermite-Simpson reaches at that tol.  A solve that succeeds keeps its last factorisation
 (per thread and linear solver, up to KEEP_BYTES): a later solve starting on the same mesh,

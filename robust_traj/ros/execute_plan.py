@@ -7,9 +7,10 @@ kept history has arrived (no new plan for ``--settle`` s; while nothing has arri
 the plan with ``PLAN_ID``, or else the newest plan by stamp (of plant ``--plant`` when
 given).  It stamps the trajectory with the time it sends it, so the plant's
 ``move_summary`` of this very execution (which echoes the stamp) is told apart from
-earlier executions of the same plan, and publishes it on ``trajectory``.  With ``--wait`` it waits for that summary and
-prints it; without, it waits briefly for a refusal.  This is the command-line path from
-``ros2 service call`` to a move, since a service response cannot be piped into a topic.
+earlier executions of the same plan, and publishes it on ``trajectory``.  With
+``--wait`` it waits for that summary and prints it; without, it waits briefly for a
+refusal.  This is the command-line path from ``ros2 service call`` to a move, since a
+service response cannot be piped into a topic.
 Exit code 0 on success; 1 when no such plan, no matching planner (a publisher whose QoS
 does not match is named as such), the plant refused the trajectory (the reason is
 printed) or no summary arrived in time; 2 for bad arguments.
