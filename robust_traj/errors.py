@@ -3,6 +3,18 @@
 import math
 
 
+ECHO_LIMIT = 200  # characters of user input a message or log line repeats
+
+
+def clip(text, limit: int = ECHO_LIMIT) -> str:
+    """``str(text)`` cut to ``limit`` characters, saying how much was left out: what a
+    message or log line echoes of user input (a 1 MB name must not become a 1 MB line)."""
+    s = str(text)
+    if len(s) <= limit:
+        return s
+    return f"{s[:limit]}... ({len(s) - limit} more characters)"
+
+
 class RobustTrajError(Exception):
     """Base class of the library's own errors."""
 
@@ -11,9 +23,9 @@ class InputError(RobustTrajError, ValueError):
     """Bad input: ``field`` names the offending argument or parameter."""
 
     def __init__(self, field: str, message: str):
-        self.field = field
-        self.message = message
-        super().__init__(f"{field}: {message}")
+        self.field = clip(field, 80)
+        self.message = clip(message, 4 * ECHO_LIMIT)
+        super().__init__(f"{self.field}: {self.message}")
 
 
 class PlanningError(RobustTrajError):
