@@ -15,3 +15,8 @@ evaluation:
   perturbation: {m_p: 1.2}
   sample_period: 0.001
   model_options: {modes: 0}     # the full five-element model
+limits:                          # what the plant node refuses beyond (plant_node position_min ...)
+  position_min: -0.5              # m, the travel: the move 0..0.4 m widened by 0.5 m each side
+  position_max: 0.9
+  velocity_max: 3.0               # m/s (the planner's moves: at most 1.27, a ZVD move)
+  acceleration_max: 30.0          # m/s^2 (at most 12.9, a ZVD move; 1 ms points)

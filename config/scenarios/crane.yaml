@@ -12,3 +12,8 @@ evaluation:
   residual_window: 3.0          # s after the move (the paper's 3-6 s)
   perturbation: {L1: 1.2}       # the paper's L1 + 20 %
   sample_period: 0.001
+limits:                          # what the plant node refuses beyond (plant_node position_min ...)
+  position_min: -0.5              # m, the travel: the move 0..0.3 m widened by 0.5 m each side
+  position_max: 0.8
+  velocity_max: 0.6               # m/s (the planner's moves: at most 0.25)
+  acceleration_max: 2.0           # m/s^2 (at most 0.71, a ZVD move; 1 ms points)

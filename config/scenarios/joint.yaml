@@ -14,3 +14,9 @@ evaluation:
   residual_window: 10.0
   perturbation: {k: 1.3}        # the paper's k + 30 %
   sample_period: 0.001
+limits:                          # what the plant node refuses beyond (plant_node position_min ...)
+  position_min: -0.5              # rad, the motor side q1: the move 0.1..0 rad overshoots to -0.14..0.24
+  position_max: 0.6
+  velocity_max: 2.0               # rad/s of q1 (the planner's moves: at most 0.62)
+  acceleration_max: 15.0          # rad/s^2 of q1 (at most 4.7)
+  effort_max: 15.0                # Nm, the torque (at most 4.7)

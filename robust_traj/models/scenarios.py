@@ -27,10 +27,12 @@ from .base import Plant
 
 SCENARIO_DIR = Path(__file__).resolve().parents[2] / "config" / "scenarios"
 _KEYS = {"name", "description", "model", "model_options", "parameters", "move", "planner",
-         "evaluation"}
+         "evaluation", "limits"}
 _MOVE = {"start", "goal", "duration", "duration_robust", "sample_period"}
 _PLANNER = {"robust", "beta", "gamma", "u_max", "cost_form", "smooth"}
 _EVAL = {"residual_window", "perturbation", "sample_period", "model_options"}
+# the machine's limits a plant node checks trajectories against (trajectory.checks.Limits)
+_LIMITS = {"position_min", "position_max", "velocity_max", "acceleration_max", "effort_max"}
 
 
 def scenario_dirs() -> list[Path]:
@@ -72,6 +74,7 @@ class Scenario:
     sample_period: float = 0.001  # offline evaluation (shaper impulse times)
     trajectory_sample_period: float = 0.01  # the returned trajectory's points
     evaluation_options: dict | None = None
+    limits: dict = field(default_factory=dict)  # _LIMITS -> value (none: unlimited)
 
     def plant(self) -> Plant:
         return make_plant(self.model, **self.model_options)
@@ -129,6 +132,7 @@ def load_scenario(name_or_path: str) -> Scenario:
     move = _section(data, "move", _MOVE, where)
     plan = _section(data, "planner", _PLANNER, where)
     ev = _section(data, "evaluation", _EVAL, where)
+    limits = _section(data, "limits", _LIMITS, where)
     options = data.get("model_options") or {}
     params = data.get("parameters") or {}
     if not isinstance(options, dict) or not isinstance(params, dict):
@@ -157,6 +161,7 @@ def load_scenario(name_or_path: str) -> Scenario:
         sample_period=_number(ev.get("sample_period", 0.001), "evaluation.sample_period",
                               positive=True),
         evaluation_options=ev.get("model_options"),
+        limits={k: _number(v, f"limits.{k}") for k, v in limits.items()},
     )
     if sc.evaluation_options is not None and not isinstance(sc.evaluation_options, dict):
         raise InputError(f"{where}.evaluation.model_options", "must be a mapping")

@@ -5,14 +5,24 @@ Topics (relative to the node's namespace; names are parameters):
   is driven by the points' accelerations (the quintic through positions, velocities and
   accelerations; for a torque-driven plant, the effort).  A trajectory that arrives
   during a move or its residual window is queued and starts when that window ends
-  (``queue_size`` at most).  Refused, and never executed: a trajectory for another joint
-  than ``joint_name``, a plan (known by its id) made for another plant, a first point
-  farther than ``start_tolerance`` from where the plant will be or not at rest, times not
-  increasing strictly from 0, non-finite values, a full queue, and everything after the
-  simulation stopped on an error.
-- ``plans`` (in, robust_traj_interfaces/msg/Plan, transient local): the planner's plans;
-  a trajectory whose ``header.frame_id`` is a plan's ``plan_id`` gets that plan's sway
-  measure and predictions in its summary.
+  (``queue_size`` at most).  Refused, never executed, with a "refused" summary naming
+  the point and the reason (``trajectory.checks``): more than ``max_points`` points
+  (counted before the message is converted); a trajectory for another joint than
+  ``joint_name``; a plan (known by its id) made for another plant; times not increasing
+  strictly from 0; non-finite values; a first point farther than ``start_tolerance``
+  from where the plant will be or not at rest; a last point not at rest (|velocity|
+  above ``start_tolerance``, |acceleration| above ``end_acceleration_tolerance``; for
+  the torque-driven joint the points are the motor side q1's); points that contradict
+  each other (positions, velocities and accelerations that do not integrate to each
+  other); a point, or the reference rebuilt between points, beyond the limits
+  (``position_min``/``position_max``, ``velocity_max``, ``acceleration_max``, the
+  joint's ``effort_max``; defaults: the scenario's ``limits`` section); a full queue;
+  and everything after the simulation stopped on an error.
+- ``plans`` (in, robust_traj_interfaces/msg/Plan, transient local, a history of 5): the
+  planner's plans; a trajectory whose ``header.frame_id`` is a plan's ``plan_id`` gets
+  that plan's sway measure and predictions in its summary.  Only a digest of each plan
+  is kept (plant, sway measure, predictions; never its trajectory), of the last
+  ``MAX_PLANS``.
 - ``sway`` (out, robust_traj_interfaces/msg/Sway) and ``joint_states`` (out,
   sensor_msgs/JointState, every coordinate), sensor-data QoS, ``publish_rate`` Hz of
   simulation time.
@@ -25,14 +35,18 @@ Topics (relative to the node's namespace; names are parameters):
   ``initial_position``, the running move and the queue dropped without summaries.
 
 Time: the simulation runs ``rate_factor`` times faster than the wall clock (0: as fast as
-it can while a move runs, paused at rest).  Stamps are simulation time: the node's ROS
-time at start plus the simulated seconds.  Parameters: ``PARAMETERS`` below (and
-``config/plant.yaml``); ``rate_factor``, ``publish_rate`` and ``start_tolerance`` may be
-set while it runs, the others are read-only.
+it can while a move runs, paused at rest); a move that falls behind by more than
+``MAX_LAG`` s is warned about once (at rest nothing is late).  Stamps are simulation
+time: the node's ROS time at start plus the simulated seconds.  Parameters:
+``plant_parameters.PARAMETERS`` (and ``config/plant.yaml``); ``rate_factor``,
+``publish_rate`` and ``start_tolerance`` may be set while it runs, the others are
+read-only.  ``elements`` applies to beam models only (else: ``cannot start``, exit 2).
 """
 from __future__ import annotations
 
 import itertools
+from collections import OrderedDict
+from dataclasses import dataclass
 import os
 import socket
 import threading
@@ -42,59 +56,48 @@ import rclpy
 from rclpy.duration import Duration
 from rclpy.callback_groups import MutuallyExclusiveCallbackGroup
 from rclpy.node import Node
-from rclpy.qos import qos_profile_sensor_data
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
 from sensor_msgs.msg import JointState
 from std_srvs.srv import Trigger
 from trajectory_msgs.msg import JointTrajectory
 
 from robust_traj_interfaces.msg import MoveSummary, Plan, Sway
 
-from ..errors import InputError
-from ..simulation.plant_simulator import START_TOLERANCE, FinishedMove, PlantSimulator
+from ..errors import InputError, clip
+from ..simulation.plant_simulator import FinishedMove, PlantSimulator
 from ..models import make_plant
 from ..models.scenarios import load_scenario
+from ..trajectory.checks import check_count, scenario_limits
 from .convert import default_joint, samples_from_msg
-from .parameters import Param, declare_all
-from .qos import LAST_ONE_QOS, LATCHED_QOS
+from .parameters import declare_all
+from .plant_parameters import PARAMETERS
+from .qos import LAST_ONE_QOS
 from .spin import run_node
 
 MAX_LAG = 0.5  # s of simulation behind the wall clock before real-time pacing restarts
+MAX_PLANS = 200  # plans remembered (their digests), the oldest forgotten first
+# the plans topic's subscription: transient local like LATCHED_QOS, but a short history,
+# since each waiting Plan holds its whole trajectory until the callback takes it
+PLAN_QOS = QoSProfile(depth=5, durability=DurabilityPolicy.TRANSIENT_LOCAL,
+                      reliability=ReliabilityPolicy.RELIABLE)
 
-PARAMETERS = (
-    Param("plant", "crane", "scenario name (crane, beam, joint) or file: the simulated "
-          "model and its nominal parameters"),
-    Param("parameter_names", [""], "the simulated plant's parameters where they differ "
-          "from the scenario's (with parameter_values)"),
-    Param("parameter_values", [0.0], "values of parameter_names, same order"),
-    Param("model", "planning", "which of the scenario's models is simulated: 'planning' "
-          "(the one its plans are made on) or 'evaluation' (its evaluation.model_options: "
-          "the beam's two elements, beam5's full five-element model)",
-          choices=("planning", "evaluation")),
-    Param("elements", 0, "beam elements of the simulated model (0: the scenario's)", low=0),
-    Param("residual_window", 0.0, "time watched after each move (0: the scenario's)", "s",
-          low=0.0),
-    Param("initial_position", float("nan"), "actuated position at rest at start-up and "
-          "after reset (NaN: the scenario's start)", "m or rad", nan_ok=True),
-    Param("start_tolerance", START_TOLERANCE, "a trajectory is refused when its first "
-          "point is farther than this from where the plant will be (position; also its "
-          "first velocity, per s)", "m or rad", low=0.0, low_open=True, live=True),
-    Param("step", 0.001, "integration step (at rest; longer trajectory intervals are "
-          "split)", "s", low=0.0, low_open=True),
-    Param("publish_rate", 100.0, "rate of sway and joint_states, in simulation time", "Hz",
-          low=0.0, low_open=True, live=True),
-    Param("rate_factor", 1.0, "simulated seconds per wall second (0: as fast as it can "
-          "while a move runs)", low=0.0, live=True),
-    Param("queue_size", 10, "trajectories waiting while a move runs", low=1),
-    Param("joint_name", "", "the actuated joint's name, which a trajectory must name "
-          "('': crane cart, beam beam_cart, joint motor)"),
-    Param("trajectory_topic", "trajectory", "trajectory_msgs/JointTrajectory in"),
-    Param("plan_topic", "plans", "robust_traj_interfaces/Plan in (transient local)"),
-    Param("sway_topic", "sway", "robust_traj_interfaces/Sway out"),
-    Param("joint_state_topic", "joint_states", "sensor_msgs/JointState out"),
-    Param("summary_topic", "move_summary", "robust_traj_interfaces/MoveSummary out "
-          "(transient local, the last one)"),
-    Param("reset_service", "reset", "std_srvs/Trigger: back at rest, queue dropped"),
-)
+
+
+@dataclass(frozen=True)
+class PlanDigest:
+    """What the plant keeps of a Plan message: never its trajectory."""
+
+    plant: str  # the resolved request's plant (scenario name)
+    sway_name: str
+    predicted_peak_sway: float
+    predicted_residual_sway: float
+    predicted_worst_residual_sway: float
+
+    @classmethod
+    def of(cls, msg: Plan) -> "PlanDigest":
+        return cls(str(msg.resolved.plant), str(msg.sway_name),
+                   float(msg.predicted_peak_sway), float(msg.predicted_residual_sway),
+                   float(msg.predicted_worst_residual_sway))
 
 
 class PlantNode(Node):
@@ -106,6 +109,9 @@ class PlantNode(Node):
         if p["model"] == "evaluation":
             options.update(sc.evaluation_options or {})
         if p["elements"] > 0:
+            if sc.model != "beam":
+                raise InputError("elements", f"applies only to beam models (the scenario "
+                                             f"{clip(sc.name, 80)!r} is a {sc.model})")
             options["elements"] = p["elements"]
         self.plant = make_plant(sc.model, **options)
         names = [n for n in p["parameter_names"] if n]
@@ -120,13 +126,18 @@ class PlantNode(Node):
         window = p["residual_window"] or sc.residual_window
         x0 = p["initial_position"]
         x0 = sc.start if x0 != x0 else x0
+        self.limits = scenario_limits(sc, max_points=p["max_points"], **{
+            k: p[k] for k in ("position_min", "position_max", "velocity_max",
+                              "acceleration_max", "effort_max")},
+            end_acceleration=p["end_acceleration_tolerance"])
         self.sim = PlantSimulator(self.plant, self.pvals, window, p["step"], x0,
-                                  p["queue_size"], p["start_tolerance"])
+                                  p["queue_size"], p["start_tolerance"], self.limits)
         self.rate_factor = p["rate_factor"]
         self.publish_period = 1.0 / p["publish_rate"]
         self.joint_name = p["joint_name"] or default_joint(sc)
         self.coordinates = self.plant.coordinates()
-        self.plans = {}
+        self.plans: OrderedDict[str, PlanDigest] = OrderedDict()  # plan_id -> digest
+        self.max_points = p["max_points"]
         self.lock = threading.Lock()
         self.epoch = self.get_clock().now()
         self.fault = ""  # why the simulation stopped; then everything is refused
@@ -137,7 +148,7 @@ class PlantNode(Node):
         group = MutuallyExclusiveCallbackGroup()
         self.create_subscription(JointTrajectory, p["trajectory_topic"], self.on_trajectory,
                                  10, callback_group=group)
-        self.create_subscription(Plan, p["plan_topic"], self.on_plan, LATCHED_QOS,
+        self.create_subscription(Plan, p["plan_topic"], self.on_plan, PLAN_QOS,
                                  callback_group=group)
         self.sway_pub = self.create_publisher(Sway, p["sway_topic"], qos_profile_sensor_data)
         self.state_pub = self.create_publisher(JointState, p["joint_state_topic"],
@@ -146,15 +157,22 @@ class PlantNode(Node):
                                                  LAST_ONE_QOS)
         self.initial_position = x0
         self.create_service(Trigger, p["reset_service"], self.on_reset, callback_group=group)
+        self.sim.warm_up()  # compile or load the integrator before pacing starts
         self._running = True
         self._thread = threading.Thread(target=self._run, name="plant-sim", daemon=True)
         self._thread.start()
         self.get_logger().info(
             f"simulating {self.plant.name} ({p['model']} model, "
             f"{len(self.coordinates)} coordinates; "
-            f"{', '.join(f'{k}={v:g}' for k, v in self.params.items())})"
-            f" at {self.rate_factor:g}x real time; trajectories for joint "
-            f"{self.joint_name!r} on {self.resolve_topic_name(p['trajectory_topic'])}")
+            f"{', '.join(f'{k}={v:g}' for k, v in self.params.items())}) "
+            f"{self.pace_text(self.rate_factor)}; trajectories for joint "
+            f"{self.joint_name!r} on {self.resolve_topic_name(p['trajectory_topic'])}; "
+            f"refused beyond: {self.limits.describe(self.plant, self.sim.use_effort)}")
+
+    @staticmethod
+    def pace_text(rate: float) -> str:
+        return "as fast as it can while a move runs" if rate <= 0 else \
+            f"at {rate:g}x real time"
 
     def on_parameter(self, name, value):
         """A live parameter changed (already checked)."""
@@ -170,10 +188,13 @@ class PlantNode(Node):
 
     # ------------------------------------------------------------- callbacks
     def on_plan(self, msg: Plan):
+        """Remember the plan's digest (at most MAX_PLANS, the oldest forgotten first)."""
+        digest = PlanDigest.of(msg)
         with self.lock:
-            self.plans[msg.plan_id] = msg
-            while len(self.plans) > 200:
-                self.plans.pop(next(iter(self.plans)))
+            self.plans[msg.plan_id] = digest
+            self.plans.move_to_end(msg.plan_id)
+            while len(self.plans) > MAX_PLANS:
+                self.plans.popitem(last=False)
 
     def on_trajectory(self, msg: JointTrajectory):
         plan_id = msg.header.frame_id
@@ -182,17 +203,20 @@ class PlantNode(Node):
             if self.fault:
                 raise InputError("plant", f"the simulation stopped ({self.fault}); "
                                           f"nothing is executed until the node restarts")
+            # the count before anything is converted (a long message costs seconds)
+            check_count(len(msg.points), self.max_points)
             if list(msg.joint_names) != [self.joint_name]:
-                raise InputError("trajectory", f"is for joint(s) {list(msg.joint_names)}, "
+                raise InputError("trajectory", f"is for joint(s) "
+                                               f"{clip(list(msg.joint_names))}, "
                                                f"this plant's actuated joint is "
                                                f"{self.joint_name!r}")
             with self.lock:
                 plan = self.plans.get(plan_id)
-            if plan is not None and plan.resolved.plant != self.scenario.name:
+            if plan is not None and plan.plant != self.scenario.name:
                 raise InputError("trajectory", f"plan {plan_id} was made for "
-                                               f"{plan.resolved.plant!r}, this plant is "
+                                               f"{plan.plant!r}, this plant is "
                                                f"{self.scenario.name!r}")
-            samples = samples_from_msg(msg)
+            samples = samples_from_msg(msg, self.max_points)
             with self.lock:
                 status = self.sim.submit(samples, plan_id, (execution, msg.header.stamp))
         except (ValueError, InputError) as exc:
@@ -246,9 +270,12 @@ class PlantNode(Node):
                     if time.monotonic() > budget:
                         break
                 if target is not None and target - self.sim.t > MAX_LAG * rate:
-                    if not warned:
-                        self.get_logger().warn("the simulation cannot keep up with "
-                                               f"{rate:g}x real time")
+                    # behind the wall clock: a real lag only while a move runs (at rest,
+                    # e.g. at start-up, nothing is late); pace from here on
+                    if self.sim.active is not None and not warned:
+                        self.get_logger().warn(
+                            f"the simulation cannot keep up with {rate:g}x real time: "
+                            f"{target - self.sim.t:.3g} s behind during a move")
                         warned = True
                     wall0, sim0 = time.monotonic(), self.sim.t
                 time.sleep(0.0 if target is None and self.sim.busy else 0.002)

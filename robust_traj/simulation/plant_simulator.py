@@ -26,6 +26,8 @@ from ..errors import InputError
 from ..models.base import Plant
 from ..measures.sway import SwayAccumulator
 from .stepper import FixedStepPlant
+from ..trajectory.checks import (Limits, check_consistency, check_count, check_end_at_rest,
+                                 check_limits)
 from ..trajectory.rebuild import SampledReference
 from ..trajectory.sampling import TrajectorySamples, acceleration_driven
 
@@ -78,7 +80,8 @@ def segments(ref: SampledReference, start: float, step: float):
 class PlantSimulator:
     def __init__(self, plant: Plant, pvals, window: float, step: float = 1e-3,
                  initial_position: float = 0.0, queue_size: int = 10,
-                 start_tolerance: float = START_TOLERANCE):
+                 start_tolerance: float = START_TOLERANCE, limits: Limits | None = None,
+                 strict: bool = True):
         self.plant = plant
         self.pvals = np.asarray(pvals, float)
         self.stepper = FixedStepPlant(plant, self.pvals)
@@ -92,11 +95,18 @@ class PlantSimulator:
         self.start_tolerance = float(start_tolerance)
         if not self.start_tolerance > 0.0:
             raise InputError("start_tolerance", f"must be positive, got {start_tolerance}")
+        self.limits = limits  # None: none
+        self.strict = strict  # False: neither the end at rest nor the agreement checked
         self.t = 0.0
         self.x = plant.rest_state(initial_position, self.pvals)
         self.active: Move | None = None
         self.queue: deque[Move] = deque()
         self.use_effort = not acceleration_driven(plant)
+
+    def warm_up(self):
+        """Build the integrator's step at rest (compiled or loaded once per plant
+        structure) without advancing the plant."""
+        self.stepper.advance(self.x, _REST, self.step_length)
 
     def sways(self) -> dict:
         """Every sway output of the plant at the current state."""
@@ -118,11 +128,18 @@ class PlantSimulator:
         last = self.queue[-1] if self.queue else self.active
         return self.position if last is None else last.end_position
 
-    def check(self, samples: TrajectorySamples):
-        """InputError unless ``samples`` can be executed from where the plant will be:
-        finite values, times from 0, and the first point within ``start_tolerance`` of
-        the plant's position at rest (|p0 - next_start| and |w0|): a drive asked to
-        start elsewhere would jump."""
+    def check(self, samples: TrajectorySamples) -> SampledReference:
+        """The reference rebuilt from ``samples``; InputError unless they can be executed
+        from where the plant will be: at most ``limits.max_points``, finite values,
+        times from 0, the first point within ``start_tolerance`` of the plant's position
+        at rest (|p0 - next_start| and |w0|: a drive asked to start elsewhere would
+        jump), the last at rest (|w_N| within ``start_tolerance``, |a_N| within
+        ``limits.end_tolerance``) and points that agree with each other
+        (``checks.check_consistency``) unless not ``strict``, and, with ``limits``, the
+        points and the reference between them within them."""
+        limits = self.limits
+        if limits is not None:
+            check_count(len(samples.t), limits.max_points)
         if self.use_effort and samples.effort is None:
             raise InputError("trajectory", f"{self.plant.name} is torque-driven: every "
                                            f"point needs an effort")
@@ -154,15 +171,28 @@ class PlantSimulator:
         if samples.velocities is not None and abs(samples.velocities[0]) > tol:
             raise InputError("trajectory", f"starts with velocity {samples.velocities[0]:g},"
                                            f" the plant is at rest (tolerance {tol:g})")
+        if self.strict:
+            check_end_at_rest(samples, tol,
+                              np.inf if limits is None else limits.end_tolerance)
+        if self.strict and all(getattr(samples, n) is not None
+                               for n in ("positions", "velocities", "accelerations")):
+            check_consistency(samples)
+        reference = SampledReference(samples, self.use_effort)
+        if limits is not None:
+            p = self.plant
+            check_limits(samples, limits, reference, (
+                p.position_unit, f"{p.position_unit}/s", f"{p.position_unit}/s^2",
+                p.input_unit))
+        return reference
 
     def submit(self, samples: TrajectorySamples, plan_id: str = "", tag=None) -> str:
         """Queue a trajectory; returns "started" or "queued (n ahead)".  InputError when the
         points cannot be executed (``check``) or the queue is full.  ``tag`` (anything)
         comes back in the move's FinishedMove."""
-        self.check(samples)
+        reference = self.check(samples)
         if len(self.queue) >= self.queue_size:
             raise InputError("trajectory", f"queue full ({self.queue_size} waiting)")
-        move = Move(SampledReference(samples, self.use_effort), plan_id,
+        move = Move(reference, plan_id,
                     float(samples.positions[-1]) if samples.positions is not None
                     else self.next_start, tag)
         ahead = len(self.queue) + (self.active is not None)
@@ -268,9 +298,11 @@ def execute(plant: Plant, pvals, samples: TrajectorySamples, window: float,
     """The figures of every sway measure (``figures``: name -> MoveFigures) and the end
     state when a plant with parameters ``pvals``, at rest at ``start`` (default: the
     first point's position), executes ``samples`` and is watched for ``window`` s after
-    the move: exactly what the plant node measures."""
+    the move: exactly what the plant node measures.  The points are not checked for an
+    end at rest or agreement (``strict``): the verification gate judges where the
+    re-simulated move ends, with its figures."""
     x0 = samples.positions[0] if start is None and samples.positions is not None else \
         (start or 0.0)
-    sim = PlantSimulator(plant, pvals, window, initial_position=x0)
+    sim = PlantSimulator(plant, pvals, window, initial_position=x0, strict=False)
     sim.submit(samples)
     return sim.finish_move()

@@ -27,6 +27,7 @@ class SampledReference:
         if not np.all(h > 0):
             raise InputError("trajectory", "time_from_start must increase strictly")
         self.t = t
+        self.use_effort = bool(use_effort)
         c = np.zeros((len(h), 4))
         if use_effort:
             e = np.asarray(samples.effort, float)
