@@ -192,9 +192,9 @@ def _limit(values, low, high, what, unit, samples, between=None):
     bound = f"{what}_max {high:g}" if v > high else f"{what}_min {low:g}"
     if what in ("velocity", "acceleration", "effort"):
         bound = f"{what}_max {high:g} (|{what}|)"
-    where = _at(samples, k) if between is None else \
+    where = f"at {_at(samples, k)}" if between is None else \
         f"between point {k} and {k + 1} (rebuilt reference)"
-    raise InputError("trajectory", f"{what} {v:.6g} {unit} at {where} beyond {bound}")
+    raise InputError("trajectory", f"{what} {v:.6g} {unit} {where} beyond {bound}")
 
 
 def check_limits(samples: TrajectorySamples, limits: Limits, reference=None, units=("",) * 4):
