@@ -80,12 +80,13 @@ MAX_PLANS = 200  # plans remembered (their digests), the oldest forgotten first
 # since each waiting Plan holds its whole trajectory until the callback takes it
 PLAN_QOS = QoSProfile(depth=5, durability=DurabilityPolicy.TRANSIENT_LOCAL,
                       reliability=ReliabilityPolicy.RELIABLE)
-
+MAX_ID = 256  # characters: a plan with a longer plan_id is not remembered
 
 
 @dataclass(frozen=True)
 class PlanDigest:
-    """What the plant keeps of a Plan message: never its trajectory."""
+    """What the plant keeps of a Plan message: never its trajectory; its names cut to
+    MAX_ID characters."""
 
     plant: str  # the resolved request's plant (scenario name)
     sway_name: str
@@ -95,7 +96,7 @@ class PlanDigest:
 
     @classmethod
     def of(cls, msg: Plan) -> "PlanDigest":
-        return cls(str(msg.resolved.plant), str(msg.sway_name),
+        return cls(str(msg.resolved.plant)[:MAX_ID], str(msg.sway_name)[:MAX_ID],
                    float(msg.predicted_peak_sway), float(msg.predicted_residual_sway),
                    float(msg.predicted_worst_residual_sway))
 
@@ -189,6 +190,8 @@ class PlantNode(Node):
     # ------------------------------------------------------------- callbacks
     def on_plan(self, msg: Plan):
         """Remember the plan's digest (at most MAX_PLANS, the oldest forgotten first)."""
+        if len(msg.plan_id) > MAX_ID:
+            return
         digest = PlanDigest.of(msg)
         with self.lock:
             self.plans[msg.plan_id] = digest
