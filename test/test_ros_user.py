@@ -324,8 +324,11 @@ class OwnSystem:
         self.planner = NodeProcess("planner_node", ["--params-file", str(CFG / "planner.yaml"),
                                                     "-p", "plan_history:=10"],
                                    self.env, tmp / "planner.log")
+        # limits out of the way: the fault test's trajectory must reach the simulation
+        wide = [a for k in ("position_max", "velocity_max", "acceleration_max")
+                for a in ("-p", f"{k}:=1e300")] + ["-p", "position_min:=-1e300"]
         self.plant = NodeProcess("plant_node", ["--params-file", str(CFG / "plant.yaml"),
-                                                "-p", "rate_factor:=0"],
+                                                "-p", "rate_factor:=0", *wide],
                                  self.env, tmp / "plant.log")
         self.probe = ClientNode(self.domain_id, "own_client")
         self.node = self.probe.node
@@ -483,8 +486,8 @@ def test_execute_plan_wait_reports_this_execution_not_an_earlier_one(own):
 
 
 def test_a_fault_in_the_simulation_refuses_everything_after(own):
-    """A trajectory whose accelerations (1e250, finite) make the simulated state overflow
-    stops the simulation: the move is reported ``failed`` with the reason, and from then
+    """A trajectory whose accelerations (1e250, finite; this plant's limits set out of the
+    way, else it is refused) make the simulated state overflow stops the simulation: the move is reported ``failed`` with the reason, and from then
     on every trajectory is refused and ``reset`` answers false; the node does not keep
     serving as if nothing happened (run last: it leaves this plant unusable)."""
     from std_srvs.srv import Trigger
