@@ -137,7 +137,7 @@ def test_a_good_move_still_runs_and_the_log_names_the_limits(plant):
     assert abs(plant.position() - 0.3) < 1e-6
     log = plant.proc.output()
     assert "at 10x real time" in log and "cannot keep up" not in log, log
-    assert ("refused beyond: travel [-0.5, 0.8] m, |velocity| 0.5 m/s, |acceleration| 2 "
+    assert ("limits: travel [-0.5, 0.8] m, |velocity| 0.5 m/s, |acceleration| 2 "
             "m/s^2") in log, log
 
 

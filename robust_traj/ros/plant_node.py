@@ -168,7 +168,7 @@ class PlantNode(Node):
             f"{', '.join(f'{k}={v:g}' for k, v in self.params.items())}) "
             f"{self.pace_text(self.rate_factor)}; trajectories for joint "
             f"{self.joint_name!r} on {self.resolve_topic_name(p['trajectory_topic'])}; "
-            f"refused beyond: {self.limits.describe(self.plant, self.sim.use_effort)}")
+            f"limits: {self.limits.describe(self.plant, self.sim.use_effort)}")
 
     @staticmethod
     def pace_text(rate: float) -> str:
