@@ -141,6 +141,28 @@ def test_a_good_move_still_runs_and_the_log_names_the_limits(plant):
             "m/s^2") in log, log
 
 
+def test_a_real_lag_is_still_warned_about(plant):
+    """rate_factor set live to 1e5, more than the simulation can do: the move back to 0 is
+    done and the log warns that it cannot keep up, once."""
+    from rcl_interfaces.srv import SetParameters
+    from rclpy.parameter import Parameter
+
+    def rate(value):
+        req = SetParameters.Request(parameters=[
+            Parameter("rate_factor", value=value).to_parameter_msg()])
+        assert plant.client.call(SetParameters, "/plant/set_parameters", req).results[0]\
+            .successful
+    start = plant.position()
+    rate(1e5)
+    try:
+        back = poly5(span=-start, start=start) if abs(start) > 1e-6 else poly5()
+        summary = plant.send(back, "lagging")
+        assert summary is not None and summary.status == "done", summary
+    finally:
+        rate(10.0)
+    assert plant.proc.output().count("cannot keep up with 100000x real time") == 1
+
+
 def test_startup_log_with_rate_factor_zero(tmp_path):
     """rate_factor 0: the start-up log says "as fast as it can while a move runs", not
     "0x real time"."""

@@ -249,12 +249,16 @@ class PlantNode(Node):
     def _run(self):
         wall0, sim0 = time.monotonic(), 0.0
         next_pub = 0.0
-        warned = False
+        warned = was_moving = False
         try:
             while self._running:
                 with self.lock:
-                    if self._pacing_changed:  # a new rate_factor: pace from here
+                    moving = self.sim.active is not None
+                    # a new rate_factor, or a move starting (whatever lag the plant had at
+                    # rest): pace from here
+                    if self._pacing_changed or (moving and not was_moving):
                         wall0, sim0, self._pacing_changed = time.monotonic(), self.sim.t, False
+                    was_moving = moving
                     rate = self.rate_factor
                 target = None if rate <= 0 else sim0 + (time.monotonic() - wall0) * rate
                 budget = time.monotonic() + 0.05
@@ -273,9 +277,9 @@ class PlantNode(Node):
                     if time.monotonic() > budget:
                         break
                 if target is not None and target - self.sim.t > MAX_LAG * rate:
-                    # behind the wall clock: a real lag only while a move runs (at rest,
-                    # e.g. at start-up, nothing is late); pace from here on
-                    if self.sim.active is not None and not warned:
+                    # behind the wall clock: a real lag only when a move ran all along
+                    # (at rest, e.g. at start-up, nothing is late); pace from here on
+                    if moving and self.sim.active is not None and not warned:
                         self.get_logger().warn(
                             f"the simulation cannot keep up with {rate:g}x real time: "
                             f"{target - self.sim.t:.3g} s behind during a move")

@@ -25,7 +25,7 @@ import numpy as np
 from ..errors import InputError
 from ..models.base import Plant
 from ..measures.sway import SwayAccumulator
-from .stepper import FixedStepPlant
+from .stepper import FixedStepPlant, blocks
 from ..trajectory.checks import (Limits, check_consistency, check_count, check_end_at_rest,
                                  check_limits)
 from ..trajectory.rebuild import SampledReference
@@ -104,9 +104,13 @@ class PlantSimulator:
         self.use_effort = not acceleration_driven(plant)
 
     def warm_up(self):
-        """Build the integrator's step at rest (compiled or loaded once per plant
-        structure) without advancing the plant."""
-        self.stepper.advance(self.x, _REST, self.step_length)
+        """Build the integrator's blocks (compiled once per plant structure and block
+        size) for segments of ``step`` and of a hair longer (time stamps rounded to 1 ns
+        make a 10 ms interval's 1 ms pieces need one substep more), without advancing the
+        plant: else the first move compiles them while it runs, and lags."""
+        m = self.stepper.substeps(self.step_length)
+        for n in (m, m + 1):
+            self.stepper._function(blocks(n)[1])
 
     def sways(self) -> dict:
         """Every sway output of the plant at the current state."""
