@@ -13,9 +13,9 @@ and velocity points.  Any motion whose acceleration stays within the points' lar
 |a| (A) between the points has |e_w| <= 2 h A and |e_p| <= 7/6 h^2 A.  The planner's
 trajectories (crane, beam, joint; robust, nominal, bounded, smooth, ZVD-shaped; 1 ms,
 10 ms, 0.1 s points; the shortest crane) measured at most |e_w| = 1.04 h A and |e_p| =
-0.157 h^2 A (both for the bounded crane at 0.1 s; at 10 ms 0.72 and 0.044): ``VELOCITY_CONSISTENCY`` = 4 and
-``POSITION_CONSISTENCY`` = 2 are twice those bounds and 3.9 and 12.7 times the
-measured worst.  A floor of 1e-9 (times the trajectory's scale) absorbs the
+0.157 h^2 A (both for the bounded crane at 0.1 s; at 10 ms 0.72 and 0.044):
+``VELOCITY_CONSISTENCY`` = 4 and ``POSITION_CONSISTENCY`` = 2 are twice those bounds and
+3.9 and 12.7 times the measured worst.  A floor of 1e-9 (times the trajectory's scale) absorbs the
 nanosecond rounding of time_from_start.
 """
 from __future__ import annotations
