@@ -13,6 +13,7 @@ rosidl_generate_interfaces(${PROJECT_NAME}
   "msg/Sway.msg"
   "msg/MoveSummary.msg"
   "srv/PlanMotion.srv"
+  "srv/GetPlan.srv"
   DEPENDENCIES std_msgs builtin_interfaces trajectory_msgs
 )
 

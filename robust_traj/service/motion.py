@@ -27,6 +27,7 @@ from ..simulation.over_range import RangePlan, plan_over_range
 from ..simulation.plant_simulator import execute
 from ..trajectory.sampling import TrajectorySamples, sample_plan
 from .gate import Gate
+from .limits import MAX_POINTS, check_points
 from .request import MotionRequest, ResolvedRequest, resolve_request
 
 PERTURBATION = 0.2  # the +-20 % of predicted_worst_residual_sway
@@ -96,7 +97,8 @@ def predict(plant: Plant, parameters: dict, start: float, samples: TrajectorySam
 
 def plan_motion(planner: Planner, req: MotionRequest, scenarios: dict,
                 tol: float = 1e-6, time_limit: float = 60.0, gate: Gate = Gate(),
-                range_time_limit: float = RANGE_TIME_LIMIT) -> MotionPlan:
+                range_time_limit: float = RANGE_TIME_LIMIT,
+                max_points: int = MAX_POINTS) -> MotionPlan:
     """Resolve, plan, sample and verify ``req``.  Bad input, failed solves and plans that
     fail the ``gate`` when re-simulated give ``success=False`` with a message naming the
     problem, never samples.  The perturbed predictions are those of the uncertain
@@ -106,11 +108,12 @@ def plan_motion(planner: Planner, req: MotionRequest, scenarios: dict,
     ``range_parameters`` it is a range plan (``simulation.over_range``; ``range_time_limit``
     over its whole exchange loop), whose perturbed predictions are those of the range's
     parameters and whose gate bounds the nominal residual by the request's
-    ``residual_tolerance``."""
+    ``residual_tolerance``.  A plan of more than ``max_points`` points is refused: before
+    solving, or for ``shortest`` once the duration is found."""
     t0 = time.perf_counter()
     ranged = None
     try:
-        r = resolve_request(req, scenarios)
+        r = resolve_request(req, scenarios, max_points=max_points)
         if r.shortest:
             search = shortest_plan(planner, r.plant, r.parameters, u_max=r.u_max,
                                    start=r.start, goal=r.goal, robust=r.robust,
@@ -124,6 +127,8 @@ def plan_motion(planner: Planner, req: MotionRequest, scenarios: dict,
                                   f"{search.refused:g} s (shortest)", r,
                                   solve_time=time.perf_counter() - t0)
             plan, r = search.plan, replace(r, duration=search.duration)
+            check_points(r.duration, r.sample_period, max_points,
+                         f"the shortest move found, {r.duration:g} s")
         elif r.ranges:
             ranged = plan_over_range(r.plant, r.parameters, r.ranges, r.residual_tolerance,
                                      start=r.start, goal=r.goal, duration=r.duration,

@@ -23,6 +23,7 @@ from ..models.base import Plant
 from ..models.scenarios import Scenario
 from ..shaping.shaped_plan import method_name, parse_method
 from ..trajectory.sampling import acceleration_driven
+from .limits import MAX_POINTS, check_points, check_range_validity
 
 
 @dataclass
@@ -87,9 +88,12 @@ class ResolvedRequest:
             residual_tolerance=self.residual_tolerance, max_speed=self.speed_max or 0.0)
 
 
-def resolve_request(req: MotionRequest, scenarios: dict) -> ResolvedRequest:
+def resolve_request(req: MotionRequest, scenarios: dict,
+                    max_points: int = MAX_POINTS) -> ResolvedRequest:
     """Check ``req`` and fill its defaults from ``scenarios[req.plant]``; InputError names
-    the offending field."""
+    the offending field.  A plan of more than ``max_points`` trajectory points is refused
+    (with ``shortest`` the duration is not known yet: ``service.motion`` checks the one
+    found); so is a range plan that ``limits.check_range_validity`` refuses."""
     if req.plant not in scenarios:
         raise InputError("plant", f"unknown plant {req.plant!r}; available: "
                                   f"{', '.join(sorted(scenarios))}")
@@ -138,8 +142,8 @@ def resolve_request(req: MotionRequest, scenarios: dict) -> ResolvedRequest:
     if dt > duration / 2:
         raise InputError("sample_period", f"{dt} s leaves fewer than 2 intervals in the "
                                           f"{duration} s move")
-    if duration / dt > 1e6:
-        raise InputError("sample_period", f"{dt} s gives more than 1e6 points")
+    if not shortest:
+        check_points(duration, dt, max_points, f"the {duration:g} s move")
     sway = req.sway_measure or plant.cost_sway
     if sway not in plant.sways:
         raise InputError("sway_measure", f"unknown sway measure {sway!r} of {plant.name}; "
@@ -160,6 +164,8 @@ def resolve_request(req: MotionRequest, scenarios: dict) -> ResolvedRequest:
             if given:
                 raise InputError(name, "does not apply to a range plan (range_parameters: "
                                        "the least effort with the residual bounded)")
+        check_range_validity(plant, params, ranges, tol, start, goal,
+                             plant.sways[sway].unit)
     return ResolvedRequest(sc, plant, params, robust, start, goal, duration, beta, gamma,
                            u_max, dt, bool(req.smooth), sway, method, shortest, ranges, tol,
                            speed_max)
