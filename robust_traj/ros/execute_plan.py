@@ -1,19 +1,24 @@
 """``execute_plan [PLAN_ID] [--plant NAME] [--wait]``: send a plan the planner published to
 the plant.
 
-Subscribes to the latched ``plans`` topic, waits until a publisher is matched and its
-kept history has arrived (no new plan for ``--settle`` s; while nothing has arrived, for
+With ``PLAN_ID`` or ``--plant`` it asks the planner's ``get_plan`` service
+(robust_traj_interfaces/srv/GetPlan) for that plan, or the newest of that plant, from
+the planner's plan store (many more plans than the latched topic's history): once the
+service is found the answer comes at once, and an unknown id is refused with what the
+store keeps (the planner answers within ``GET_PLAN_WAIT`` s).  Otherwise it subscribes
+to the latched ``plans`` topic, waits until a publisher is matched and its kept history
+has arrived (no new plan for ``--settle`` s; while nothing has arrived, for
 ``EMPTY_SETTLE`` s at least, since a loaded machine delivers the history late), and takes
-the plan with ``PLAN_ID``, or else the newest plan by stamp (of plant ``--plant`` when
-given).  It stamps the trajectory with the time it sends it, so the plant's
+the newest plan by stamp.  It stamps the trajectory with the time it sends it, so the plant's
 ``move_summary`` of this very execution (which echoes the stamp) is told apart from
 earlier executions of the same plan, and publishes it on ``trajectory``.  With
 ``--wait`` it waits for that summary and prints it; without, it waits briefly for a
 refusal.  This is the command-line path from ``ros2 service call`` to a move, since a
 service response cannot be piped into a topic.
-Exit code 0 on success; 1 when no such plan, no matching planner (a publisher whose QoS
-does not match is named as such), the plant refused the trajectory (the reason is
-printed) or no summary arrived in time; 2 for bad arguments.
+Exit code 0 on success; 1 when no such plan, no planner (no ``get_plan`` service; on the
+topic no matching publisher, one whose QoS does not match named as such), the plant
+refused the trajectory (the reason is printed) or no summary arrived in time; 2 for bad
+arguments.
 """
 from __future__ import annotations
 
@@ -23,6 +28,7 @@ import time
 
 REFUSAL_WAIT = 1.0  # s: without --wait, how long a refusal is waited for
 EMPTY_SETTLE = 5.0  # s after the match: how long an empty history is waited for
+GET_PLAN_WAIT = 10.0  # s for the planner's get_plan answer, once the service is found
 
 
 def _stamp_key(stamp) -> tuple:
@@ -52,7 +58,7 @@ def main(argv=None) -> int:
     from rclpy.utilities import remove_ros_args
     from trajectory_msgs.msg import JointTrajectory
 
-    from robust_traj_interfaces.msg import MoveSummary, Plan
+    from robust_traj_interfaces.msg import MoveSummary
 
     from .qos import LATCHED_QOS
 
@@ -72,42 +78,18 @@ def main(argv=None) -> int:
         return 2
     rclpy.init(args=["execute_plan", *argv])
     node = Node("execute_plan")
-    plans, summaries = [], []
-    last_plan = [time.monotonic()]
-
-    def on_plan(msg):
-        plans.append(msg)
-        last_plan[0] = time.monotonic()
-    sub = node.create_subscription(Plan, "plans", on_plan, LATCHED_QOS)
+    summaries = []
     node.create_subscription(MoveSummary, "move_summary", summaries.append, LATCHED_QOS)
     pub = node.create_publisher(JointTrajectory, "trajectory", 10)
-    topic = node.resolve_topic_name("plans")
     code = 1
     try:
         end = time.monotonic() + args.timeout
-        # the history: from every matched publisher (the counts of rclpy's publisher and
-        # subscription are of matched endpoints), until none arrived for --settle s;
-        # the history follows the match, late on a loaded machine
-        while time.monotonic() < end and sub.get_publisher_count() == 0:
-            rclpy.spin_once(node, timeout_sec=0.05)
-        last_plan[0] = time.monotonic()
-
-        def settling():
-            quiet = time.monotonic() - last_plan[0]
-            return (quiet < (args.settle if plans else max(args.settle, EMPTY_SETTLE))
-                    or (args.plan_id and not any(p.plan_id == args.plan_id for p in plans)))
-        while time.monotonic() < end and settling():
-            rclpy.spin_once(node, timeout_sec=0.05)
-        if sub.get_publisher_count() == 0:
-            if node.count_publishers(topic):  # in the graph, but not matched
-                print(f"the publishers on {topic} do not match this subscription (their "
-                      f"QoS must be reliable and transient local)", file=sys.stderr)
-            else:
-                print(f"no planner publishes on {topic}", file=sys.stderr)
-            return 1
-        chosen, why = choose_plan(plans, args.plan_id, args.plant)
+        if args.plan_id or args.plant:
+            chosen, why = _from_service(node, args, end)
+        else:
+            chosen, why = _from_topic(node, args, end)
         if chosen is None:
-            print(f"{why} on {topic} ({len(plans)} received)", file=sys.stderr)
+            print(why, file=sys.stderr)
             return 1
         while pub.get_subscription_count() == 0 and time.monotonic() < end:
             rclpy.spin_once(node, timeout_sec=0.05)
@@ -151,6 +133,67 @@ def main(argv=None) -> int:
         if rclpy.ok():
             rclpy.shutdown()
     return code
+
+
+def _from_service(node, args, end):
+    """(the plan ``args.plan_id``, or the newest of ``args.plant``, from the planner's
+    ``get_plan`` service, or None, why not)."""
+    import rclpy
+
+    from robust_traj_interfaces.srv import GetPlan
+
+    from ..errors import clip
+    from .qos import SERVICE_QOS
+    client = node.create_client(GetPlan, "get_plan", qos_profile=SERVICE_QOS)
+    name = client.srv_name
+    if not client.wait_for_service(timeout_sec=max(0.0, end - time.monotonic())):
+        return None, f"no planner serves {name} (waited {args.timeout:g} s)"
+    fut = client.call_async(GetPlan.Request(plan_id=args.plan_id, plant=args.plant))
+    rclpy.spin_until_future_complete(node, fut, timeout_sec=GET_PLAN_WAIT)
+    if not fut.done():
+        return None, f"the planner did not answer {name} within {GET_PLAN_WAIT:g} s"
+    res = fut.result()
+    if not res.success:
+        return None, clip(res.message, 400)
+    return res.plan, ""
+
+
+def _from_topic(node, args, end):
+    """(the newest plan of the latched ``plans`` topic's history, or None, why not)."""
+    import rclpy
+
+    from robust_traj_interfaces.msg import Plan
+
+    from .qos import LATCHED_QOS
+    plans = []
+    last_plan = [time.monotonic()]
+
+    def on_plan(msg):
+        plans.append(msg)
+        last_plan[0] = time.monotonic()
+    sub = node.create_subscription(Plan, "plans", on_plan, LATCHED_QOS)
+    topic = node.resolve_topic_name("plans")
+    # the history: from every matched publisher (the counts of rclpy's publisher and
+    # subscription are of matched endpoints), until none arrived for --settle s;
+    # the history follows the match, late on a loaded machine
+    while time.monotonic() < end and sub.get_publisher_count() == 0:
+        rclpy.spin_once(node, timeout_sec=0.05)
+    last_plan[0] = time.monotonic()
+
+    def settling():
+        quiet = time.monotonic() - last_plan[0]
+        return quiet < (args.settle if plans else max(args.settle, EMPTY_SETTLE))
+    while time.monotonic() < end and settling():
+        rclpy.spin_once(node, timeout_sec=0.05)
+    if sub.get_publisher_count() == 0:
+        if node.count_publishers(topic):  # in the graph, but not matched
+            return None, (f"the publishers on {topic} do not match this subscription "
+                          f"(their QoS must be reliable and transient local)")
+        return None, f"no planner publishes on {topic}"
+    chosen, why = choose_plan(plans)
+    if chosen is None:
+        return None, f"{why} on {topic} ({len(plans)} received)"
+    return chosen, ""
 
 
 if __name__ == "__main__":

@@ -3,16 +3,26 @@
 Service ``plan_motion`` (robust_traj_interfaces/srv/PlanMotion; the name is the
 ``service_name`` parameter, relative to the node's namespace).  Every answered plan is also
 published as a ``robust_traj_interfaces/msg/Plan`` on ``plans`` (transient local, so a
-late subscriber gets the last ``plan_history`` plans, by default the newest one).  Requests are served on a
+late subscriber gets the last ``plan_history`` plans, by default the newest one) and kept
+in the plan store (``service.plan_store``: the last ``plan_store_size`` plans, at most
+``plan_store_points`` trajectory points in all, the oldest dropped first; stored
+serialised), which service ``get_plan`` (robust_traj_interfaces/srv/GetPlan) answers
+from: a plan by id, or the newest of a plant.  Requests are served on a
 MultiThreadedExecutor from a reentrant callback group, so a long solve does not block the
-next request; built problem structures are kept across calls.
+next request; built problem structures are kept across calls.  Range plans (the long
+solves: tens of seconds) are planned in a worker process at lower priority
+(``service.long_solves``), at most ``long_solve_queue`` of them at once (the rest are
+refused, saying so), so that ordinary requests are answered meanwhile; a range request
+that is refused before solving is answered by the node itself.
 
 The body of the service is ``robust_traj.service.motion.plan_motion``; this node only
 converts messages.  Parameters: ``PARAMETERS`` below and ``config/planner.yaml``; the
 solver's ``tolerance`` and ``time_limit`` and the verification gate's tolerances may be
-set while it runs (the next request uses them), the others are read-only.  Every plan is
-re-simulated before it is returned and refused (``success: false`` with the figures) when
-it misses the goal or rest or leaves a residual beyond the gate's tolerances.
+set while it runs (the next request uses them), the others are read-only.  A plan of
+more than ``max_points`` trajectory points is refused before solving
+(``service.limits``).  Every plan is re-simulated before it is returned and refused
+(``success: false`` with the figures) when it misses the goal or rest or leaves a
+residual beyond the gate's tolerances.
 """
 from __future__ import annotations
 
@@ -28,13 +38,20 @@ from rclpy.callback_groups import ReentrantCallbackGroup
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 
-from robust_traj_interfaces.msg import Plan
-from robust_traj_interfaces.srv import PlanMotion
+from rclpy.serialization import deserialize_message, serialize_message
 
+from robust_traj_interfaces.msg import Plan
+from robust_traj_interfaces.srv import GetPlan, PlanMotion
+
+from ..errors import InputError, clip
 from ..planning.planner import Planner
+from ..service.answer import Answer, answer_of
 from ..service.gate import Gate
+from ..service.limits import MAX_POINTS
+from ..service.long_solves import LongSolves
 from ..service.motion import RANGE_TIME_LIMIT, plan_motion
-from ..service.request import MotionRequest
+from ..service.plan_store import STORE_POINTS, STORE_SIZE, PlanStore
+from ..service.request import MotionRequest, resolve_request
 from ..models.scenarios import builtin_names, load_scenario
 from .convert import default_joint, fill_request_msg, request_from_msg, trajectory_msg
 from .parameters import Param, declare_all
@@ -77,6 +94,16 @@ PARAMETERS = (
     Param("plan_topic", "plans", "robust_traj_interfaces/Plan out, every answered plan "
           "(transient local)"),
     Param("plan_history", 1, "plans a late subscriber receives (the newest ones)", low=1),
+    Param("get_plan_service", "get_plan", "robust_traj_interfaces/GetPlan service: a "
+          "stored plan by id, or the newest of a plant"),
+    Param("plan_store_size", STORE_SIZE, "plans the plan store keeps (get_plan), the "
+          "oldest dropped first", low=1),
+    Param("plan_store_points", STORE_POINTS, "trajectory points the plan store keeps in "
+          "all (get_plan), the oldest plans dropped first", low=1),
+    Param("max_points", MAX_POINTS, "a plan of more trajectory points (duration / "
+          "sample_period + 1) is refused before solving", low=2),
+    Param("long_solve_queue", 2, "range plans in the long-solve worker process at once "
+          "(solving or waiting); more are refused", low=1),
     Param("scenario_files", [""], "extra scenario YAML files, served under their name"),
     Param("joint_names", [""], "'plant:joint' pairs naming the trajectory's joint per "
           "scenario (default the model's: crane cart, beam beam_cart, joint motor)"),
@@ -123,7 +150,11 @@ class PlannerNode(Node):
         self.range_time_limit = p["range_time_limit"]
         self.gate = Gate(**{f: p[f] for f in _GATE_FIELDS})
         self.threads = p["threads"]
+        self.max_points = p["max_points"]
         self.planner = Planner()
+        self.store = PlanStore(p["plan_store_points"], p["plan_store_size"])
+        self.long_solves = LongSolves(p["long_solve_queue"],
+                                      [f for f in p["scenario_files"] if f])
         # first, so that it is done (or well on its way) when the service appears
         self._prebuild = parse_prebuild(p["prebuild"], self.scenarios)
         if self._prebuild:
@@ -141,10 +172,14 @@ class PlannerNode(Node):
         self.service = self.create_service(PlanMotion, p["service_name"], self.on_request,
                                            qos_profile=SERVICE_QOS,
                                            callback_group=ReentrantCallbackGroup())
+        self.get_plan = self.create_service(GetPlan, p["get_plan_service"],
+                                            self.on_get_plan, qos_profile=SERVICE_QOS,
+                                            callback_group=ReentrantCallbackGroup())
         self._publisher.start()
         self.get_logger().info(
             f"serving {self.service.srv_name} for plants {', '.join(sorted(self.scenarios))};"
-            f" plans on {self.plan_pub.topic_name}")
+            f" plans on {self.plan_pub.topic_name}, kept for {self.get_plan.srv_name}; "
+            f"range plans in a worker process (at most {self.long_solves.limit})")
 
     def _prebuild_all(self):
         """Plan each ``prebuild`` request once (builds or loads the problem, the mapped
@@ -181,8 +216,23 @@ class PlannerNode(Node):
                 self.get_logger().warn(f"plan {msg.plan_id} not published: {exc!r}")
 
     def stop(self):
+        self.long_solves.stop()
         self._plans.put(None)
         self._publisher.join(timeout=5.0)
+
+    def on_get_plan(self, request, response):
+        """A stored plan by id, or the newest (of ``plant`` when given)."""
+        data = self.store.get(request.plan_id, request.plant)
+        if data is None:
+            what = (f"no plan {clip(request.plan_id)}" if request.plan_id else
+                    f"no plan{' of ' + clip(request.plant) if request.plant else ''}")
+            response.success = False
+            response.message = f"{what}; {self.store.describe()}"
+            return response
+        response.plan = deserialize_message(data, Plan)
+        response.success = True
+        response.message = f"plan {response.plan.plan_id} ({response.plan.resolved.plant})"
+        return response
 
     def on_request(self, request, response):
         try:
@@ -196,13 +246,31 @@ class PlannerNode(Node):
 
     def _plan(self, req: MotionRequest):
         """``plan_motion`` with the node's current (live) tolerance, limits and gate."""
-        return plan_motion(self.planner, req, self.scenarios, tol=self.tolerance,
-                           time_limit=self.time_limit, gate=self.gate,
-                           range_time_limit=self.range_time_limit)
+        return plan_motion(self.planner, req, self.scenarios, **self._limits())
+
+    def _limits(self) -> dict:
+        return dict(tol=self.tolerance, time_limit=self.time_limit, gate=self.gate,
+                    range_time_limit=self.range_time_limit, max_points=self.max_points)
+
+    def _solve(self, req: MotionRequest) -> Answer:
+        """A range plan in the long-solve worker, unless refused before solving; the
+        others here."""
+        if req.range_parameters:
+            try:
+                resolve_request(req, self.scenarios, max_points=self.max_points)
+            except InputError:
+                pass  # plan_motion refuses it here at once, with the same message
+            else:
+                return self.long_solves.run(req, on_queued=self._queued, **self._limits())
+        return answer_of(self._plan(req))
+
+    def _queued(self, n):
+        self.get_logger().info(f"range plan in the long-solve worker: {n} in it (at most "
+                               f"{self.long_solves.limit})")
 
     def _answer(self, request, response):
         req = request_from_msg(request)
-        result = self._plan(req)
+        result = self._solve(req)
         response.success = result.success
         response.message = result.message
         response.solve_time = float(result.solve_time)
@@ -210,20 +278,19 @@ class PlannerNode(Node):
         if not result.success:
             self.get_logger().warn(f"plan refused: {result.message}")
             return response
-        r, plan = result.resolved, result.plan
         plan_id = f"{self._id_prefix}-{next(self._ids)}"
         stamp = self.get_clock().now().to_msg()
-        traj = trajectory_msg(result.samples, self.joint_names.get(r.scenario.name)
-                              or default_joint(r.scenario),
+        traj = trajectory_msg(result.samples, self.joint_names.get(result.plant)
+                              or default_joint(self.scenarios[result.plant]),
                               stamp=stamp, frame_id=plan_id)
         response.trajectory = traj
-        response.effort = float(plan.effort)
-        response.cost = float(plan.cost)
+        response.effort = result.effort
+        response.cost = result.cost
         response.predicted_peak_sway = result.predicted_peak
         response.predicted_residual_sway = result.predicted_residual
         response.predicted_worst_residual_sway = result.predicted_worst_residual
-        response.sway_name = r.sway
-        response.sway_unit = r.plant.sways[r.sway].unit
+        response.sway_name = result.sway
+        response.sway_unit = result.sway_unit
         response.perturbation_labels = list(result.perturbed)
         response.perturbed_residual_sway = [float(v) for v in result.perturbed.values()]
         response.residual_window = float(result.residual_window)
@@ -233,7 +300,7 @@ class PlannerNode(Node):
         msg.header.stamp = stamp
         msg.plan_id = plan_id
         fill_request_msg(msg.request, req)
-        fill_request_msg(msg.resolved, r.as_request())
+        fill_request_msg(msg.resolved, result.resolved)
         msg.trajectory = traj
         for f in ("effort", "cost", "solve_time", "sway_name", "sway_unit",
                   "residual_window", "predicted_peak_sway", "predicted_residual_sway",
@@ -241,6 +308,7 @@ class PlannerNode(Node):
                   "perturbed_residual_sway"):
             setattr(msg, f, getattr(response, f))
         msg.predicted_rms_sway = float(result.predicted_rms)
+        self.store.add(plan_id, result.plant, len(traj.points), serialize_message(msg))
         # published after the response is sent (off the caller's critical path)
         self._plans.put(msg)
         self.get_logger().info(f"plan {plan_id}: {result.message} "

@@ -1,0 +1,145 @@
+"""The planner node as a process: its plan store and ``get_plan`` service, ``execute_plan``
+by id or plant through it, and the long-solve worker that keeps ordinary requests
+answered while range plans solve, refusing those beyond its queue limit."""
+from __future__ import annotations
+
+import subprocess
+import sys
+import threading
+import time
+from pathlib import Path
+
+import pytest
+
+from ros_support import ClientNode, NodeProcess, pick_domain_id, plan_request, ros_env
+
+pytestmark = pytest.mark.ros
+
+ROOT = Path(__file__).resolve().parent.parent
+CFG = ROOT / "config"
+BIN = Path(sys.executable).parent
+LONG = dict(plant="crane", range_parameters=["L1"], range_half_widths=[0.1],
+            residual_tolerance=2e-3)  # about 8 s alone on the shared cores
+
+
+class Planner:
+    """planner_node (prebuild none, ``params``) and plant_node on a domain of their own."""
+
+    def __init__(self, tmp: Path, *params):
+        self.env = ros_env(pick_domain_id())
+        args = ["--params-file", str(CFG / "planner.yaml"), "-p", "prebuild:=['']"]
+        for p in params:
+            args += ["-p", p]
+        self.planner = NodeProcess("planner_node", args, self.env, tmp / "planner.log")
+        self.plant = NodeProcess("plant_node", ["--params-file", str(CFG / "plant.yaml"),
+                                                "-p", "rate_factor:=0"],
+                                 self.env, tmp / "plant.log")
+        self.client = ClientNode(int(self.env["ROS_DOMAIN_ID"]), "service_probe")
+
+    def call(self, srv, name, req, timeout=120.0):
+        return self.client.call(srv, name, req, timeout=timeout)
+
+    def plan(self, **fields):
+        from robust_traj_interfaces.srv import PlanMotion
+        res = self.call(PlanMotion, "plan_motion", plan_request(**fields))
+        assert res.success, res.message
+        return res
+
+    def reset(self):
+        from std_srvs.srv import Trigger
+        assert self.call(Trigger, "reset", Trigger.Request(), timeout=30).success
+
+    def execute_plan(self, *args):
+        t0 = time.monotonic()
+        out = subprocess.run([str(BIN / "execute_plan"), *args], env=self.env,
+                             capture_output=True, text=True, timeout=120)
+        return out, time.monotonic() - t0
+
+    def close(self):
+        self.client.close()
+        return {"planner": self.planner.stop(), "plant": self.plant.stop()}
+
+
+@pytest.fixture(scope="module")
+def system(tmp_path_factory):
+    s = Planner(tmp_path_factory.mktemp("store"), "plan_store_size:=3")
+    yield s
+    codes = s.close()
+    assert codes == {"planner": 0, "plant": 0}, (codes, s.planner.output()[-3000:])
+
+
+def test_get_plan_by_id_newest_of_a_plant_and_unknown(system):
+    """``get_plan``: an older plan by id, the newest of a plant, and an unknown id refused
+    with what the store keeps (3 plans here: the oldest is gone after a fourth)."""
+    from robust_traj_interfaces.srv import GetPlan
+    ids = [system.plan(plant=p).plan_id for p in ("crane", "beam", "crane", "joint")]
+    old = system.call(GetPlan, "get_plan", GetPlan.Request(plan_id=ids[1]))
+    assert old.success and old.plan.plan_id == ids[1] and old.plan.resolved.plant == "beam"
+    assert old.plan.trajectory.header.frame_id == ids[1]
+    crane = system.call(GetPlan, "get_plan", GetPlan.Request(plant="crane"))
+    assert crane.success and crane.plan.plan_id == ids[2]
+    newest = system.call(GetPlan, "get_plan", GetPlan.Request())
+    assert newest.plan.plan_id == ids[3]
+    gone = system.call(GetPlan, "get_plan", GetPlan.Request(plan_id=ids[0]))
+    assert not gone.success
+    assert gone.message.startswith(f"no plan {ids[0]}; the planner keeps the last 3 plans "
+                                   f"/ 200000 points: 3 held"), gone.message
+
+
+def test_execute_plan_by_old_id_by_plant_and_a_mistyped_id(system):
+    """``execute_plan ID`` sends an older plan (the latched topic keeps only the newest);
+    ``--plant crane`` after a beam plan sends the newest crane plan; a mistyped id fails
+    within seconds, exit 1, saying what the planner keeps."""
+    crane = system.plan(plant="crane").plan_id
+    newer = system.plan(plant="crane").plan_id
+    system.plan(plant="beam")
+    system.reset()
+    out, _ = system.execute_plan(crane)
+    assert out.returncode == 0, out.stdout + out.stderr
+    assert f"sent plan {crane} (crane, 301 points" in out.stdout, out.stdout
+    system.reset()
+    out, _ = system.execute_plan("--plant", "crane")
+    assert out.returncode == 0, out.stdout + out.stderr
+    assert f"sent plan {newer} (crane" in out.stdout, out.stdout
+    out, took = system.execute_plan(crane + "x")
+    assert out.returncode == 1, out.stdout + out.stderr
+    assert f"no plan {crane}x; the planner keeps the last 3 plans" in out.stderr, out.stderr
+    assert took < 20, took  # process start and discovery; the old path waited 62 s
+
+
+def test_long_solves_leave_ordinary_requests_answered_and_are_limited(tmp_path):
+    """Two range plans in the worker (long_solve_queue 2) and an ordinary plan asked after
+    them: the ordinary one is answered first; a third range plan, asked while both are in
+    the worker, is refused at once naming the limit; both range plans are answered."""
+    from robust_traj_interfaces.srv import PlanMotion
+    s = Planner(tmp_path, "long_solve_queue:=2")
+    try:
+        s.plan(plant="crane")  # the service is up; the worker has started meanwhile
+        answers, lock = [], threading.Lock()
+
+        def ask(label, fields):
+            with ClientNode(int(s.env["ROS_DOMAIN_ID"]), f"c_{label}") as c:
+                res = c.call(PlanMotion, "plan_motion", plan_request(**fields), timeout=300)
+            with lock:
+                answers.append((label, res))
+        threads = [threading.Thread(target=ask, args=(f"long{k}", LONG)) for k in (1, 2)]
+        for t in threads:
+            t.start()
+        assert s.client.spin(lambda: "long-solve worker: 2 in it" in s.planner.output(),
+                             60), s.planner.output()
+        third = s.call(PlanMotion, "plan_motion", plan_request(**LONG))
+        ordinary = threading.Thread(target=ask, args=("ordinary", dict(plant="beam")))
+        ordinary.start()
+        for t in threads + [ordinary]:
+            t.join(320)
+    finally:
+        codes = s.close()
+    assert not third.success
+    assert "too many long solves: 2 range plans are solving or waiting " \
+           "(long_solve_queue 2)" in third.message, third.message
+    order = [label for label, _ in answers]
+    assert order[0] == "ordinary" and sorted(order[1:]) == ["long1", "long2"], order
+    for label, res in answers:
+        assert res.success, (label, res.message)
+    assert "range (L1 +-10 %)" in dict(answers)["long1"].message
+    assert codes == {"planner": 0, "plant": 0}, codes
