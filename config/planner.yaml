@@ -6,6 +6,18 @@ planner:
     service_name: plan_motion       # robust_traj_interfaces/srv/PlanMotion
     plan_topic: plans               # robust_traj_interfaces/msg/Plan, transient local
     plan_history: 1                 # plans a late subscriber receives (the newest ones), >= 1
+    get_plan_service: get_plan      # robust_traj_interfaces/srv/GetPlan: a stored plan by id,
+                                    #   or the newest of a plant (execute_plan uses it)
+    plan_store_size: 100            # plans the store behind get_plan keeps, the oldest
+                                    #   dropped first, >= 1
+    plan_store_points: 200000       # trajectory points it keeps in all (10 plans of
+                                    #   max_points), the oldest plans dropped first, >= 1
+    max_points: 20000               # a plan of more trajectory points (duration /
+                                    #   sample_period + 1) is refused before solving; with
+                                    #   shortest, the duration found is checked, >= 2
+    long_solve_queue: 2             # range plans (range_parameters) in the long-solve worker
+                                    #   process at once, solving or waiting; more are
+                                    #   refused (ask again later), >= 1
     scenario_files: [""]            # extra scenario YAML files, served under their name
     joint_names: ["crane:cart", "beam:beam_cart", "joint:motor"]   # trajectory joint per plant
     tolerance: 1.0e-6               # live: TPBVP collocation tolerance, > 0

@@ -143,3 +143,41 @@ def test_long_solves_leave_ordinary_requests_answered_and_are_limited(tmp_path):
         assert res.success, (label, res.message)
     assert "range (L1 +-10 %)" in dict(answers)["long1"].message
     assert codes == {"planner": 0, "plant": 0}, codes
+
+
+def _rss_mb(pid: int) -> float:
+    for line in Path(f"/proc/{pid}/status").read_text().splitlines():
+        if line.startswith("VmRSS:"):
+            return int(line.split()[1]) / 1024
+    raise AssertionError("no VmRSS")
+
+
+RSS_GROWTH_MB = 120  # allowed growth from the 6th to the 30th large plan
+
+
+@pytest.mark.slow
+def test_memory_stays_bounded_after_many_large_plans(tmp_path):
+    """30 crane plans of 20000 points each (max_points) through a planner node process:
+    its resident memory after the 30th is within RSS_GROWTH_MB of that after the 6th
+    (the plan store keeps 200000 points, the topic's history one plan), and the store
+    answers for the newest plans and not the oldest."""
+    from robust_traj_interfaces.srv import GetPlan
+    s = Planner(tmp_path)
+    try:
+        dt = 3.0 / 19999
+        ids, rss = [], {}
+        for k in range(30):
+            res = s.plan(plant="crane", duration=3.0, sample_period=dt)
+            assert len(res.trajectory.points) == 20000
+            ids.append(res.plan_id)
+            rss[k + 1] = _rss_mb(s.planner.proc.pid)
+        print(f"planner VmRSS (MB) after plans 1, 6, 10, 20, 30: "
+              f"{[round(rss[k]) for k in (1, 6, 10, 20, 30)]}")
+        assert rss[30] - rss[6] < RSS_GROWTH_MB, rss
+        kept = s.call(GetPlan, "get_plan", GetPlan.Request(plan_id=ids[-10]))
+        assert kept.success and len(kept.plan.trajectory.points) == 20000
+        gone = s.call(GetPlan, "get_plan", GetPlan.Request(plan_id=ids[-11]))
+        assert not gone.success and "10 held (200000 points)" in gone.message, gone.message
+    finally:
+        codes = s.close()
+    assert codes == {"planner": 0, "plant": 0}, codes
