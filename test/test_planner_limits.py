@@ -87,3 +87,30 @@ def test_a_range_that_moves_a_mode_too_far_is_refused(plant, name, width, words)
                  residual_tolerance=1e-3)
     assert err.value.field == "range_half_widths"
     assert words in str(err.value) and f"1 +- {MODE_SHIFT_MAX:g}" in str(err.value)
+
+
+def test_a_range_plan_whose_bound_forbids_the_move_is_refused():
+    """With max_input below 4 D / T^2 (0.3 m in 3 s: 0.1333 m/s^2) no move exists at all:
+    refused before the ensemble solve, naming the least bound; at 0.5 m/s^2 accepted."""
+    fields = dict(plant="crane", range_parameters=["L1"], range_half_widths=[0.2],
+                  residual_tolerance=1e-3)
+    with pytest.raises(InputError) as err:
+        _resolve(max_input=0.1, **fields)
+    assert err.value.field == "max_input"
+    assert "cannot move 0.3 m in 3 s at all" in str(err.value)
+    assert "4 D / T^2 = 0.1333 m/s^2" in str(err.value)
+    assert _resolve(max_input=0.5, **fields).u_max == 0.5
+
+
+def test_a_shortest_move_is_counted_at_the_duration_found(planner):
+    """``shortest``: the searched duration every sample_period is checked against
+    max_points once found: refused with that duration named, no samples."""
+    from robust_traj.service.motion import plan_motion
+    req = MotionRequest(plant="crane", shortest=True, max_input=2.0, sample_period=1e-2)
+    out = plan_motion(planner, req, SCENARIOS, max_points=50)
+    assert not out.success and out.samples is None
+    assert out.message.startswith("bad request: sample_period: 0.01 s gives "), out.message
+    assert "points, above max_points 50 (the shortest move found, " in out.message
+    ok = plan_motion(planner, req, SCENARIOS, max_points=1000)
+    assert ok.success, ok.message
+    assert len(ok.samples.t) <= 1000 and "shortest" in ok.message

@@ -152,7 +152,8 @@ def _rss_mb(pid: int) -> float:
     raise AssertionError("no VmRSS")
 
 
-RSS_GROWTH_MB = 120  # allowed growth from the 6th to the 30th large plan
+RSS_GROWTH_MB = 60  # allowed growth from the 6th to the 30th plan: the store holds 200000
+# points serialised (about 10 MB) plus the allocator's slack; measured 19 MB (187 -> 206)
 
 
 @pytest.mark.slow

@@ -21,6 +21,11 @@ whose tolerance or width the verification or the model cannot stand behind.
   L1 +-99 % by a factor 7.3, where the sampled plants no longer describe one crane (and
   the solve ran for minutes).  Every corner's parameter values must also be in the
   model's own range (``Plant.parameter_vector``: e.g. lengths > 0).
+- With ``max_input`` (the hard bound of a range plan's acceleration reference) the move
+  must be possible at all: a rest-to-rest move of D in T s needs a peak acceleration of
+  at least 4 D / T^2 (bang-bang), and the drive's first-order lag keeps the cart's
+  acceleration within the reference's bound, so a smaller ``max_input`` is refused
+  before the ensemble solve (which would end in IPOPT's "infeasible" after minutes).
 """
 from __future__ import annotations
 
@@ -54,10 +59,19 @@ def check_points(duration: float, dt: float, max_points: int, what: str = "") ->
 
 
 def check_range_validity(plant: Plant, parameters: dict, ranges: dict, tolerance: float,
-                         start: float, goal: float, sway_unit: str = "") -> None:
+                         start: float, goal: float, sway_unit: str = "",
+                         duration: float | None = None,
+                         u_max: float | None = None) -> None:
     """InputError when a range plan ``ranges`` ({name: relative half-width}) with
-    ``tolerance`` cannot be verified or leaves the model's validity (module docstring)."""
+    ``tolerance`` cannot be verified or leaves the model's validity, or when the move
+    of ``duration`` s cannot be made within ``u_max`` (module docstring)."""
     move = abs(goal - start)
+    if u_max is not None and duration and u_max < 4.0 * move / duration ** 2:
+        need = 4.0 * move / duration ** 2
+        raise InputError("max_input", f"{u_max:g} {plant.input_unit} cannot move "
+                                      f"{move:g} {plant.position_unit} in {duration:g} s at "
+                                      f"all: a rest-to-rest move needs at least 4 D / T^2 = "
+                                      f"{need:.4g} {plant.input_unit}")
     floor = RANGE_TOLERANCE_FLOOR * move
     if tolerance < floor:
         raise InputError("residual_tolerance", (

@@ -165,7 +165,7 @@ def resolve_request(req: MotionRequest, scenarios: dict,
                 raise InputError(name, "does not apply to a range plan (range_parameters: "
                                        "the least effort with the residual bounded)")
         check_range_validity(plant, params, ranges, tol, start, goal,
-                             plant.sways[sway].unit)
+                             plant.sways[sway].unit, duration, u_max)
     return ResolvedRequest(sc, plant, params, robust, start, goal, duration, beta, gamma,
                            u_max, dt, bool(req.smooth), sway, method, shortest, ranges, tol,
                            speed_max)
