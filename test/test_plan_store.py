@@ -44,3 +44,15 @@ def test_bad_bounds_are_refused():
     """A store that could hold nothing is refused."""
     with pytest.raises(ValueError, match="at least 1 plan"):
         PlanStore(max_points=0)
+
+
+def test_replace_keeps_the_place():
+    """``replace`` swaps what a plan id holds without making it the newest; an id no
+    longer held is not brought back."""
+    s = PlanStore(max_points=1000, max_size=2)
+    s.add("a", "crane", 10, "A")
+    s.add("b", "crane", 10, "B")
+    assert s.replace("a", b"A")
+    assert s.ids() == ["a", "b"] and s.get("a") == b"A" and s.get(plant="crane") == "B"
+    s.add("c", "crane", 10, "C")
+    assert not s.replace("a", "again") and s.ids() == ["b", "c"]

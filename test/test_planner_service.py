@@ -3,6 +3,7 @@ by id or plant through it, and the long-solve worker that keeps ordinary request
 answered while range plans solve, refusing those beyond its queue limit."""
 from __future__ import annotations
 
+import os
 import subprocess
 import sys
 import threading
@@ -107,12 +108,14 @@ def test_execute_plan_by_old_id_by_plant_and_a_mistyped_id(system):
     assert took < 20, took  # process start and discovery; the old path waited 62 s
 
 
-def test_long_solves_leave_ordinary_requests_answered_and_are_limited(tmp_path):
-    """Two range plans in the worker (long_solve_queue 2) and an ordinary plan asked after
-    them: the ordinary one is answered first; a third range plan, asked while both are in
-    the worker, is refused at once naming the limit; both range plans are answered."""
+@pytest.mark.parametrize("limit", [1, pytest.param(2, marks=pytest.mark.slow)])
+def test_long_solves_leave_ordinary_requests_answered_and_are_limited(tmp_path, limit):
+    """``limit`` range plans in the worker (long_solve_queue ``limit``) and an ordinary plan
+    asked after them: the ordinary one is answered first; one more range plan, asked
+    while they are in the worker, is refused at once naming the limit; the range plans
+    in the worker are all answered with plans."""
     from robust_traj_interfaces.srv import PlanMotion
-    s = Planner(tmp_path, "long_solve_queue:=2")
+    s = Planner(tmp_path, f"long_solve_queue:={limit}")
     try:
         s.plan(plant="crane")  # the service is up; the worker has started meanwhile
         answers, lock = [], threading.Lock()
@@ -122,23 +125,25 @@ def test_long_solves_leave_ordinary_requests_answered_and_are_limited(tmp_path):
                 res = c.call(PlanMotion, "plan_motion", plan_request(**fields), timeout=300)
             with lock:
                 answers.append((label, res))
-        threads = [threading.Thread(target=ask, args=(f"long{k}", LONG)) for k in (1, 2)]
+        longs = [f"long{k}" for k in range(1, limit + 1)]
+        threads = [threading.Thread(target=ask, args=(label, LONG)) for label in longs]
         for t in threads:
             t.start()
-        assert s.client.spin(lambda: "long-solve worker: 2 in it" in s.planner.output(),
-                             60), s.planner.output()
-        third = s.call(PlanMotion, "plan_motion", plan_request(**LONG))
+        assert s.client.spin(
+            lambda: f"long-solve worker: {limit} in it" in s.planner.output(), 60), \
+            s.planner.output()
+        beyond = s.call(PlanMotion, "plan_motion", plan_request(**LONG))
         ordinary = threading.Thread(target=ask, args=("ordinary", dict(plant="beam")))
         ordinary.start()
         for t in threads + [ordinary]:
             t.join(320)
     finally:
         codes = s.close()
-    assert not third.success
-    assert "too many long solves: 2 range plans are solving or waiting " \
-           "(long_solve_queue 2)" in third.message, third.message
+    assert not beyond.success and len(beyond.trajectory.points) == 0
+    assert f"too many long solves: {limit} range plans are solving or waiting " \
+           f"(long_solve_queue {limit})" in beyond.message, beyond.message
     order = [label for label, _ in answers]
-    assert order[0] == "ordinary" and sorted(order[1:]) == ["long1", "long2"], order
+    assert order[0] == "ordinary" and sorted(order[1:]) == longs, order
     for label, res in answers:
         assert res.success, (label, res.message)
     assert "range (L1 +-10 %)" in dict(answers)["long1"].message
@@ -179,6 +184,79 @@ def test_memory_stays_bounded_after_many_large_plans(tmp_path):
         assert kept.success and len(kept.plan.trajectory.points) == 20000
         gone = s.call(GetPlan, "get_plan", GetPlan.Request(plan_id=ids[-11]))
         assert not gone.success and "10 held (200000 points)" in gone.message, gone.message
+    finally:
+        codes = s.close()
+    assert codes == {"planner": 0, "plant": 0}, codes
+
+
+def _alive(pid: int) -> bool:
+    try:
+        state = Path(f"/proc/{pid}/stat").read_text().split(")")[-1].split()[0]
+    except FileNotFoundError:
+        return False
+    return state != "Z"
+
+
+@pytest.mark.parametrize("sig", ["SIGINT", pytest.param("SIGTERM", marks=pytest.mark.slow)])
+def test_a_stop_signal_during_a_long_solve_ends_the_worker_and_exits_0(tmp_path, sig):
+    """SIGINT (a terminal's Ctrl-C, to the whole process group) or SIGTERM while a range
+    plan solves in the worker: the planner exits 0 within seconds and its worker process
+    is gone."""
+    import re
+    import signal
+
+    from robust_traj_interfaces.srv import PlanMotion
+    s = Planner(tmp_path)
+    try:
+        s.plan(plant="crane")
+        req = plan_request(**LONG)
+        client = s.client.node.create_client(PlanMotion, "plan_motion")
+        client.call_async(req)
+        assert s.client.spin(lambda: "long-solve worker: 1 in it" in s.planner.output(),
+                             60), s.planner.output()
+        pid = int(re.search(r"long-solve worker: 1 in it \(at most \d+; pid (\d+)\)",
+                            s.planner.output()).group(1))
+        assert _alive(pid)
+        t0 = time.monotonic()
+        s.planner.send_signal(getattr(signal, sig))
+        s.planner.proc.wait(20)
+        took = time.monotonic() - t0
+        assert s.planner.proc.returncode == 0, s.planner.output()[-3000:]
+        assert took < 10, took
+        assert s.client.spin(lambda: not _alive(pid), 5) and not _alive(pid)
+    finally:
+        codes = s.close()
+    assert codes["plant"] == 0 and codes["planner"] == 0, codes
+
+
+@pytest.mark.slow
+def test_a_killed_worker_refuses_its_request_and_a_new_one_serves_the_next(tmp_path):
+    """The worker killed (SIGKILL) during a range plan: that request is refused saying the
+    worker stopped, never a plan; the next range request starts a new worker and is
+    answered with a plan."""
+    import re
+    import signal
+
+    from robust_traj_interfaces.srv import PlanMotion
+    s = Planner(tmp_path)
+    try:
+        client = s.client.node.create_client(PlanMotion, "plan_motion")
+        assert client.wait_for_service(timeout_sec=30)
+        fut = client.call_async(plan_request(**LONG))
+        assert s.client.spin(lambda: "long-solve worker: 1 in it" in s.planner.output(),
+                             60), s.planner.output()
+        pid = int(re.search(r"long-solve worker: 1 in it \(at most \d+; pid (\d+)\)",
+                            s.planner.output()).group(1))
+        os.kill(pid, signal.SIGKILL)
+        assert s.client.spin(fut.done, 30)
+        res = fut.result()
+        assert not res.success and len(res.trajectory.points) == 0
+        assert "the long-solve worker stopped (exit code -9) before answering" in res.message
+        again = s.plan(**LONG)
+        assert "range (L1 +-10 %)" in again.message
+        pids = re.findall(r"long-solve worker: 1 in it \(at most \d+; pid (\d+)\)",
+                          s.planner.output())
+        assert len(pids) == 2 and pids[1] != pids[0], pids
     finally:
         codes = s.close()
     assert codes == {"planner": 0, "plant": 0}, codes

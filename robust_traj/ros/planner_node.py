@@ -5,8 +5,8 @@ Service ``plan_motion`` (robust_traj_interfaces/srv/PlanMotion; the name is the
 published as a ``robust_traj_interfaces/msg/Plan`` on ``plans`` (transient local, so a
 late subscriber gets the last ``plan_history`` plans, by default the newest one) and kept
 in the plan store (``service.plan_store``: the last ``plan_store_size`` plans, at most
-``plan_store_points`` trajectory points in all, the oldest dropped first; stored
-serialised), which service ``get_plan`` (robust_traj_interfaces/srv/GetPlan) answers
+``plan_store_points`` trajectory points in all, the oldest dropped first; held
+serialised once published), which service ``get_plan`` (robust_traj_interfaces/srv/GetPlan) answers
 from: a plan by id, or the newest of a plant.  Requests are served on a
 MultiThreadedExecutor from a reentrant callback group, so a long solve does not block the
 next request; built problem structures are kept across calls.  Range plans (the long
@@ -209,9 +209,13 @@ class PlannerNode(Node):
             if msg is None:
                 return
             # let the response go out first: serialising the Plan holds the interpreter
+            # (0.7 s for 20000 points): once, for the topic and the store (which held
+            # the message itself meanwhile)
             time.sleep(PLAN_DELAY)
             try:
-                self.plan_pub.publish(msg)
+                data = serialize_message(msg)
+                self.store.replace(msg.plan_id, data)
+                self.plan_pub.publish(data)
             except Exception as exc:  # noqa: BLE001 - e.g. during shutdown
                 self.get_logger().warn(f"plan {msg.plan_id} not published: {exc!r}")
 
@@ -229,7 +233,7 @@ class PlannerNode(Node):
             response.success = False
             response.message = f"{what}; {self.store.describe()}"
             return response
-        response.plan = deserialize_message(data, Plan)
+        response.plan = data if isinstance(data, Plan) else deserialize_message(data, Plan)
         response.success = True
         response.message = f"plan {response.plan.plan_id} ({response.plan.resolved.plant})"
         return response
@@ -249,6 +253,7 @@ class PlannerNode(Node):
         return plan_motion(self.planner, req, self.scenarios, **self._limits())
 
     def _limits(self) -> dict:
+        """``plan_motion``'s keyword arguments from the node's current parameters."""
         return dict(tol=self.tolerance, time_limit=self.time_limit, gate=self.gate,
                     range_time_limit=self.range_time_limit, max_points=self.max_points)
 
@@ -265,8 +270,9 @@ class PlannerNode(Node):
         return answer_of(self._plan(req))
 
     def _queued(self, n):
+        """Log that a range plan went to the worker (``n`` requests in it now)."""
         self.get_logger().info(f"range plan in the long-solve worker: {n} in it (at most "
-                               f"{self.long_solves.limit})")
+                               f"{self.long_solves.limit}; pid {self.long_solves.pid})")
 
     def _answer(self, request, response):
         req = request_from_msg(request)
@@ -308,7 +314,7 @@ class PlannerNode(Node):
                   "perturbed_residual_sway"):
             setattr(msg, f, getattr(response, f))
         msg.predicted_rms_sway = float(result.predicted_rms)
-        self.store.add(plan_id, result.plant, len(traj.points), serialize_message(msg))
+        self.store.add(plan_id, result.plant, len(traj.points), msg)
         # published after the response is sent (off the caller's critical path)
         self._plans.put(msg)
         self.get_logger().info(f"plan {plan_id}: {result.message} "

@@ -56,7 +56,6 @@ def _worker(jobs, results, scenario_files, nice):
         sc = load_scenario(path)
         scenarios[sc.name] = sc
     planner = Planner()
-    results.put(("ready", os.getpid()))
     while True:
         job = jobs.get()
         if job is None:
@@ -83,7 +82,6 @@ class LongSolves:
         self._ids = itertools.count(1)
         self._stopping = False
         self._proc = None
-        self.pid = None
         self._start()
 
     def _start(self):
@@ -115,9 +113,6 @@ class LongSolves:
             except (EOFError, OSError):
                 self._fail_all(proc, "the long-solve worker's pipe closed")
                 return
-            if job_id == "ready":
-                self.pid = out
-                continue
             self._answer(job_id, out)
 
     def _answer(self, job_id, out):
@@ -136,6 +131,12 @@ class LongSolves:
         for slot in slots:
             slot[1] = Answer(False, why)
             slot[0].set()
+
+    @property
+    def pid(self):
+        """The worker's process id (None when none runs)."""
+        proc = self._proc
+        return None if proc is None else proc.pid
 
     @property
     def in_flight(self) -> int:

@@ -37,6 +37,16 @@ class PlanStore:
                 _, (_, n, _) = self._plans.popitem(last=False)
                 self._points -= n
 
+    def replace(self, plan_id: str, plan) -> bool:
+        """Hold ``plan`` for ``plan_id`` in its place (e.g. its serialised form once
+        made); False when the store no longer has ``plan_id``."""
+        with self._lock:
+            entry = self._plans.get(plan_id)
+            if entry is None:
+                return False
+            self._plans[plan_id] = (entry[0], entry[1], plan)
+            return True
+
     def get(self, plan_id: str = "", plant: str = ""):
         """The plan ``plan_id``; with ``plan_id`` empty the newest of ``plant`` (of any
         plant when empty too).  None when the store has no such plan."""
