@@ -23,7 +23,7 @@ whose tolerance or width the verification or the model cannot stand behind.
   model's own range (``Plant.parameter_vector``: e.g. lengths > 0).
 - With ``max_input`` (the hard bound of a range plan's acceleration reference) the move
   must be possible at all: a rest-to-rest move of D in T s needs a peak acceleration of
-  at least 4 D / T^2 (bang-bang), and the drive's first-order lag keeps the cart's
+  at least 4 D / T^2 (bang-bang: ``Plant.min_input_bound``), and the drive's first-order lag keeps the cart's
   acceleration within the reference's bound, so a smaller ``max_input`` is refused
   before the ensemble solve (which would end in IPOPT's "infeasible" after minutes).
 """
@@ -66,12 +66,14 @@ def check_range_validity(plant: Plant, parameters: dict, ranges: dict, tolerance
     ``tolerance`` cannot be verified or leaves the model's validity, or when the move
     of ``duration`` s cannot be made within ``u_max`` (module docstring)."""
     move = abs(goal - start)
-    if u_max is not None and duration and u_max < 4.0 * move / duration ** 2:
-        need = 4.0 * move / duration ** 2
-        raise InputError("max_input", f"{u_max:g} {plant.input_unit} cannot move "
-                                      f"{move:g} {plant.position_unit} in {duration:g} s at "
-                                      f"all: a rest-to-rest move needs at least 4 D / T^2 = "
-                                      f"{need:.4g} {plant.input_unit}")
+    base = plant.parameter_vector(parameters)
+    if u_max is not None and duration:
+        need = plant.min_input_bound(goal - start, duration, base)
+        if u_max < need:
+            raise InputError("max_input", f"{u_max:g} {plant.input_unit} cannot move "
+                                          f"{move:g} {plant.position_unit} in {duration:g} "
+                                          f"s at all: a rest-to-rest move needs at least "
+                                          f"4 D / T^2 = {need:.4g} {plant.input_unit}")
     floor = RANGE_TOLERANCE_FLOOR * move
     if tolerance < floor:
         raise InputError("residual_tolerance", (
@@ -80,7 +82,6 @@ def check_range_validity(plant: Plant, parameters: dict, ranges: dict, tolerance
             f"agrees with an independent integrator to 1e-6 of its transient peak, so "
             f"such a residual could not be verified").replace("  ", " "))
     names = list(ranges)
-    base = plant.parameter_vector(parameters)
     nominal = [w for w, _ in linearised_modes(plant, base, start)]
     for signs in itertools.product((-1.0, 1.0), repeat=len(names)):
         values = dict(parameters)
