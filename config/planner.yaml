@@ -17,7 +17,8 @@ planner:
                                     #   shortest, the duration found is checked, >= 2
     long_solve_queue: 2             # range plans (range_parameters) in the long-solve worker
                                     #   process at once, solving or waiting; more are
-                                    #   refused (ask again later), >= 1
+                                    #   refused (ask again later), >= 1 and below threads
+                                    #   (each holds an executor thread while it waits)
     scenario_files: [""]            # extra scenario YAML files, served under their name
     joint_names: ["crane:cart", "beam:beam_cart", "joint:motor"]   # trajectory joint per plant
     tolerance: 1.0e-6               # live: TPBVP collocation tolerance, > 0

@@ -260,3 +260,16 @@ def test_a_killed_worker_refuses_its_request_and_a_new_one_serves_the_next(tmp_p
     finally:
         codes = s.close()
     assert codes == {"planner": 0, "plant": 0}, codes
+
+
+def test_a_queue_limit_that_could_hold_every_thread_is_refused_at_start(tmp_path):
+    """long_solve_queue 4 with 4 executor threads: requests waiting for the worker could
+    hold every thread, so the node does not start (exit 2, the reason)."""
+    s = Planner(tmp_path, "long_solve_queue:=4", "threads:=4")
+    try:
+        s.planner.proc.wait(60)
+        out = s.planner.output()
+    finally:
+        s.close()
+    assert s.planner.proc.returncode == 2, out
+    assert "cannot start: long_solve_queue: must be below the executor's threads (4)" in out

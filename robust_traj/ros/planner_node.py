@@ -103,7 +103,7 @@ PARAMETERS = (
     Param("max_points", MAX_POINTS, "a plan of more trajectory points (duration / "
           "sample_period + 1) is refused before solving", low=2),
     Param("long_solve_queue", 2, "range plans in the long-solve worker process at once "
-          "(solving or waiting); more are refused", low=1),
+          "(solving or waiting); more are refused; below threads", low=1),
     Param("scenario_files", [""], "extra scenario YAML files, served under their name"),
     Param("joint_names", [""], "'plant:joint' pairs naming the trajectory's joint per "
           "scenario (default the model's: crane cart, beam beam_cart, joint motor)"),
@@ -150,6 +150,11 @@ class PlannerNode(Node):
         self.range_time_limit = p["range_time_limit"]
         self.gate = Gate(**{f: p[f] for f in _GATE_FIELDS})
         self.threads = p["threads"]
+        if p["long_solve_queue"] >= max(2, self.threads):
+            raise InputError("long_solve_queue", f"must be below the executor's threads "
+                             f"({max(2, self.threads)}): a request in the long-solve "
+                             f"worker holds a thread while it waits, and one must stay "
+                             f"free for the others, got {p['long_solve_queue']}")
         self.max_points = p["max_points"]
         self.planner = Planner()
         self.store = PlanStore(p["plan_store_points"], p["plan_store_size"])
