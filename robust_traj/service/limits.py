@@ -23,9 +23,10 @@ whose tolerance or width the verification or the model cannot stand behind.
   model's own range (``Plant.parameter_vector``: e.g. lengths > 0).
 - With ``max_input`` (the hard bound of a range plan's acceleration reference) the move
   must be possible at all: a rest-to-rest move of D in T s needs a peak acceleration of
-  at least 4 D / T^2 (bang-bang: ``Plant.min_input_bound``), and the drive's first-order lag keeps the cart's
-  acceleration within the reference's bound, so a smaller ``max_input`` is refused
-  before the ensemble solve (which would end in IPOPT's "infeasible" after minutes).
+  at least 4 D / T^2 (bang-bang: ``Plant.min_input_bound``), and the drive's
+  first-order lag keeps the cart's acceleration within the reference's bound, so a
+  smaller ``max_input`` is refused before the ensemble solve (which would end in IPOPT's
+  "infeasible" after minutes).
 """
 from __future__ import annotations
 
