@@ -38,9 +38,11 @@ from rclpy.exceptions import ParameterException
 from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
 from rclpy.signals import SignalHandlerOptions
 
+from . import entry
+
 BAD_PARAMETERS = 2  # exit status of a node whose parameters are unusable
 FAILED = 1  # exit status after an unexpected error
-STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM)
+STOP_SIGNALS = entry.STOP_SIGNALS
 SPIN_STEP = 0.1  # s: how long a stop signal may wait for the spin loop to notice it
 CALLBACK_GRACE = 1.0  # s a running callback gets to finish after a stop signal
 
@@ -74,14 +76,20 @@ def run_node(make_node, args=None, threads=None, name=None, executor=None, drain
 
     ``threads(node)``: the MultiThreadedExecutor's thread count (at least 2, default 2);
     ``executor(node)``: another executor instead; ``name`` labels the log lines when the
-    node could not be built; ``drain(node, executor)``: runs once the stop signal came,
+    node could not be built (``node_label``: the name the node would have); a stop
+    signal the entry point noted before (``entry.STOP``) stops at once, before
+    ``rclpy.init``; ``drain(node, executor)``: runs once the stop signal came,
     with the executor and context still usable; ``stop(node)``: the node's own cleanup,
     before ``destroy_node`` (default: ``node.stop()`` when the node has one)."""
     stop_event = threading.Event()
     handler = lambda signum, frame: stop_event.set()  # noqa: E731
     for sig in STOP_SIGNALS:
         signal.signal(sig, handler)
-    label = name or getattr(make_node, "__name__", "node")
+    if entry.STOP.is_set():  # a stop came after the import, before these handlers
+        entry.ignore_stop_signals()
+        return 0
+    label = node_label(args, name or entry.NODE_NAME or getattr(make_node, "__name__",
+                                                                 "node"))
     node = ex = None
     status = 0
     logger = None
@@ -119,8 +127,7 @@ def run_node(make_node, args=None, threads=None, name=None, executor=None, drain
     except KeyboardInterrupt:  # only if a handler other than ours was installed meanwhile
         pass
     finally:
-        for sig in STOP_SIGNALS:
-            signal.signal(sig, signal.SIG_IGN)
+        entry.ignore_stop_signals()
     if abandoned and ex is not None and not _work_done(ex, 0.0):
         sys.stdout.flush()
         sys.stderr.flush()
@@ -128,6 +135,23 @@ def run_node(make_node, args=None, threads=None, name=None, executor=None, drain
     if status:
         sys.exit(status)
     return 0
+
+
+def node_label(args, default: str) -> str:
+    """The logger name the node will have: ``default`` (its built-in name), or the name
+    and namespace the ROS arguments remap it to (``__node:=`` / ``__name:=``,
+    ``__ns:=``), as in the node's own log lines (``ns.name``)."""
+    argv = sys.argv[1:] if args is None else list(args)
+    name, ns = default, ""
+    for arg in argv:
+        key, sep, value = str(arg).partition(":=")
+        if not sep or not value:
+            continue
+        if key in ("__node", "__name"):
+            name = value
+        elif key == "__ns":
+            ns = value.strip("/").replace("/", ".")
+    return f"{ns}.{name}" if ns else name
 
 
 def _report(logger, label, text):

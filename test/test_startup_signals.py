@@ -1,0 +1,81 @@
+"""Ctrl-C and SIGTERM at any moment of a node's start-up: planner_node, plant_node and
+bag_recorder (the console scripts), each in a session of its own, get SIGINT to their
+process group once, twice 50 ms apart, or SIGTERM, at a spread of delays covering the
+import, ``rclpy.init``, the node's construction and its first spins: exit status 0 and
+nothing FORBIDDEN in the output.
+
+The delays count from the moment the package's entry point has taken SIGTERM
+(/proc/PID/status ``SigCgt``: Python itself never catches SIGTERM), i.e. after the
+interpreter's own start-up (site-packages' ``.pth`` files, the ROS wheels' re-exec), where
+no package code runs yet and Python's defaults apply."""
+from __future__ import annotations
+
+import signal
+import time
+from pathlib import Path
+
+import pytest
+
+from ros_support import NodeProcess, pick_domain_id, ros_env
+from test_shutdown import forbidden_lines
+
+pytestmark = pytest.mark.ros
+
+EXECUTABLES = ("planner_node", "plant_node", "bag_recorder")
+DELAYS = (0.0, 0.05, 0.3, 0.7, 1.0, 1.5, 2.0, 3.0, 3.5)  # s after the entry point's handler
+PATTERNS = {"once": [signal.SIGINT], "twice-50ms": [signal.SIGINT, signal.SIGINT],
+            "sigterm": [signal.SIGTERM]}
+FAST = {(0.05, "twice-50ms"), (1.0, "twice-50ms"), (2.0, "once")}
+EXIT_BOUND = 10.0  # s from the first signal to the exit
+_DOMAIN = []
+
+
+def domain() -> int:
+    """One guarded domain for the whole module (the nodes only start and stop)."""
+    if not _DOMAIN:
+        _DOMAIN.append(pick_domain_id())
+    return _DOMAIN[0]
+
+
+def entry_caught_sigterm(pid: int, timeout: float = 30.0) -> bool:
+    """True once process ``pid`` catches SIGTERM (the entry point's handler is in place)."""
+    bit = 1 << (signal.SIGTERM - 1)
+    end = time.monotonic() + timeout
+    while time.monotonic() < end:
+        try:
+            status = Path(f"/proc/{pid}/status").read_text()
+        except OSError:
+            return False
+        caught = next(int(line.split()[1], 16) for line in status.splitlines()
+                      if line.startswith("SigCgt:"))
+        if caught & bit:
+            return True
+        time.sleep(0.002)
+    return False
+
+
+CASES = [pytest.param(exe, delay, pattern, id=f"{exe}-{delay}s-{pattern}",
+                      marks=() if (delay, pattern) in FAST else pytest.mark.slow)
+         for exe in EXECUTABLES for delay in DELAYS for pattern in PATTERNS]
+
+
+@pytest.mark.parametrize("executable, delay, pattern", CASES)
+def test_a_stop_signal_during_start_up_exits_0_cleanly(tmp_path, executable, delay,
+                                                       pattern):
+    """``pattern`` sent ``delay`` s into the node's start-up: status 0 within EXIT_BOUND,
+    no traceback, no "Exception ignored", no KeyboardInterrupt."""
+    extra = ["-p", f"output:={tmp_path / 'bag'}"] if executable == "bag_recorder" else []
+    proc = NodeProcess(executable, extra, ros_env(domain()), tmp_path / "node.log")
+    try:
+        assert entry_caught_sigterm(proc.proc.pid), proc.output()
+        time.sleep(delay)
+        for i, sig in enumerate(PATTERNS[pattern]):
+            if i:
+                time.sleep(0.05)
+            proc.send_signal(sig)
+        code = proc.proc.wait(timeout=EXIT_BOUND)
+    finally:
+        proc.stop()
+    text = proc.log_path.read_text()
+    assert code == 0, text
+    assert not forbidden_lines(text), text
