@@ -1,7 +1,15 @@
 """Real ROS processes for the tests: nodes started as separate processes on this machine
-(LOCALHOST discovery, a domain id of their own), stopped with SIGINT to their group."""
+(LOCALHOST discovery, a domain id of their own), stopped with SIGINT to their group.
+
+The domain guard (``pick_domain_id``): a test never uses a domain on which another
+participant is seen, so that on a shared host it cannot send requests or trajectories to
+someone else's planner or plant.  A candidate domain is probed with a node of its own
+context for ``PROBE_SECONDS`` (discovery on the loopback); any node but the probe seen
+there rejects it.  An accepted domain keeps its probe node for the rest of the process
+(``HELD``): another test session's guard sees it and chooses another domain."""
 from __future__ import annotations
 
+import atexit
 import os
 import random
 import time
@@ -21,8 +29,70 @@ def ros_env(domain_id: int) -> dict:
     return env
 
 
-def pick_domain_id() -> int:
-    return random.Random(os.getpid() ^ time.time_ns()).randint(1, 100)
+PROBE_SECONDS = 1.5  # s of discovery before a domain counts as free
+DOMAIN_RANGE = (1, 100)  # candidates (0 is the default a running system most likely uses)
+PICK_TRIES = 30
+HELD = {}  # domain id -> (context, probe node): the domains this process uses
+
+
+def foreign_nodes(domain_id: int, seconds: float = PROBE_SECONDS, keep: bool = False):
+    """The nodes (``/ns/name``) seen on ``domain_id`` within ``seconds`` by a probe node
+    of a context of its own, the probe excepted; with ``keep`` and none seen the probe
+    stays (``HELD``) as the domain's reservation."""
+    import rclpy
+    from rclpy.context import Context
+    from rclpy.node import Node
+    ctx = Context()
+    rclpy.init(context=ctx, domain_id=domain_id)
+    name = f"domain_guard_{os.getpid()}_{domain_id}"
+    node = Node(name, context=ctx, start_parameter_services=False)
+    seen = set()
+    end = time.monotonic() + seconds
+    while time.monotonic() < end and not seen:
+        seen = {f"{ns.rstrip('/')}/{n}" for n, ns in node.get_node_names_and_namespaces()
+                if n != name}
+        time.sleep(0.05)
+    if keep and not seen:
+        HELD[domain_id] = (ctx, node)
+    else:
+        node.destroy_node()
+        rclpy.try_shutdown(context=ctx)
+    return sorted(seen)
+
+
+def pick_domain_id(candidates=None, seconds: float = PROBE_SECONDS) -> int:
+    """A ROS domain id on which no other participant is seen (``foreign_nodes``), held
+    for the rest of the process: from ``candidates`` in order, else random ids in
+    DOMAIN_RANGE; RuntimeError when every candidate is in use."""
+    rng = random.Random(os.getpid() ^ time.time_ns())
+    order = list(candidates) if candidates is not None else \
+        [rng.randint(*DOMAIN_RANGE) for _ in range(PICK_TRIES)]
+    busy = {}
+    for domain in order:
+        if domain in HELD or domain in busy:
+            continue
+        seen = foreign_nodes(domain, seconds, keep=True)
+        if not seen:
+            return domain
+        busy[domain] = seen
+    raise RuntimeError(f"no free ROS domain: other nodes on {busy}")
+
+
+def release_domain(domain_id: int) -> None:
+    """Give up the reservation of ``domain_id`` (its probe node leaves the graph)."""
+    import rclpy
+    ctx, node = HELD.pop(domain_id)
+    node.destroy_node()
+    rclpy.try_shutdown(context=ctx)
+
+
+@atexit.register
+def _release_domains():
+    for domain in list(HELD):
+        try:
+            release_domain(domain)
+        except Exception:  # noqa: BLE001 - the interpreter is exiting
+            pass
 
 
 class NodeProcess(_NodeProcess):
