@@ -19,19 +19,55 @@ import numpy as np
 
 from ..errors import InputError, check_number
 
+# physical ranges shared by the models (Parameter.minimum / maximum)
+LENGTH = (1e-3, 1e3)  # m: a cable or beam from 1 mm to 1 km
+SECTION = (1e-4, 10.0)  # m: a cross-section's width or thickness from 0.1 mm
+MASS = (1e-3, 1e6)  # kg: from 1 g to 1000 t
+GRAVITY = (0.1, 100.0)  # m/s^2: well below the Moon's 1.62 to well above Jupiter's 24.8
+TAU = (1e-4, 10.0)  # s: a drive time constant from 0.1 ms
+
 
 @dataclass(frozen=True)
 class Parameter:
-    """A named physical parameter with its unit and nominal value."""
+    """A named physical parameter with its unit, nominal value and physical range.
+
+    ``minimum`` and ``maximum`` bound the values a user may give (a request, a scenario
+    file, the plant node's parameters, the CLI): physical values, with margin, far from
+    the degenerate limits where the equations stop making sense (a 1e-9 m cable, a
+    zero time constant) and the solver would only meet infs and NaNs.  ``kind`` is the
+    model's own domain ("positive": > 0, "nonnegative": >= 0), what derived values (a
+    prediction's value times 0.8) must keep."""
 
     name: str
     nominal: float
     unit: str
     description: str
-    kind: str = "positive"  # "positive" (> 0) or "nonnegative" (>= 0)
+    minimum: float
+    maximum: float
+    kind: str = "positive"  # the model's domain: "positive" (> 0) or "nonnegative" (>= 0)
 
-    def check(self, value) -> float:
-        return check_number(self.name, value, positive=self.kind == "positive",
+    @property
+    def range_text(self) -> str:
+        return f"from {self.minimum:g} to {self.maximum:g} {self.unit}"
+
+    def check(self, value, field: str | None = None) -> float:
+        """``value`` as a float within [minimum, maximum], else InputError naming
+        ``field`` (default: the parameter's name) and the valid range."""
+        field = field or self.name
+        value = check_number(field, value, what=self.description)
+        note = f"{self.description}; {self.range_text}"
+        if value < self.minimum:
+            raise InputError(field, f"must be >= {self.minimum:g} {self.unit} ({note}), "
+                                    f"got {value:g}")
+        if value > self.maximum:
+            raise InputError(field, f"must be <= {self.maximum:g} {self.unit} ({note}), "
+                                    f"got {value:g}")
+        return value
+
+    def check_domain(self, value, field: str | None = None) -> float:
+        """``value`` as a finite float in the model's domain (``kind``), not necessarily
+        in the physical range: for values derived from checked ones."""
+        return check_number(field or self.name, value, positive=self.kind == "positive",
                             nonnegative=self.kind == "nonnegative", what=self.description)
 
 
@@ -94,12 +130,17 @@ class Plant:
         raise InputError(name, f"unknown parameter of the {self.name} model; "
                                f"known: {', '.join(self.parameter_names)}")
 
-    def parameter_vector(self, values: dict | None = None) -> np.ndarray:
-        """Nominal values with ``values`` overriding them, checked, in the order of ``p``."""
+    def parameter_vector(self, values: dict | None = None, bounded: bool = True,
+                         field: str = "{}") -> np.ndarray:
+        """Nominal values with ``values`` overriding them, in the order of ``p``, each
+        checked against its physical range (``Parameter.check``; InputError naming
+        ``field.format(name)``), or only against the model's domain with ``bounded``
+        False (values derived from checked ones, e.g. a prediction's value * 0.8)."""
         values = dict(values or {})
         for key in values:
             self.parameter(key)  # raises on unknown names
-        return np.array([q.check(values.get(q.name, q.nominal)) for q in self.parameters])
+        return np.array([(q.check if bounded else q.check_domain)(
+            values.get(q.name, q.nominal), field.format(q.name)) for q in self.parameters])
 
     def parameter_dict(self, vector) -> dict[str, float]:
         return dict(zip(self.parameter_names, map(float, vector)))

@@ -41,18 +41,21 @@ from __future__ import annotations
 import casadi as ca
 import numpy as np
 
-from .base import Parameter, Plant, SwayOutput, lag_chain
+from .base import LENGTH, MASS, SECTION, TAU, Parameter, Plant, SwayOutput, lag_chain
 from .modal import project, reduction_basis
 
+MODULUS = (1e6, 1e12)  # Pa: from soft rubber to diamond
+DENSITY = (10.0, 25000.0)  # kg/m^3: from foam to osmium
+
 PARAMETERS = (
-    Parameter("E", 70e9, "Pa", "Young's modulus"),
+    Parameter("E", 70e9, "Pa", "Young's modulus", *MODULUS),
     Parameter("rho", 3500.0, "kg/m^3", "density (3500 reproduces the paper's 1.53/14.34 Hz; "
-                                        "textbook aluminium is 2700)"),
-    Parameter("L", 0.915, "m", "beam length"),
-    Parameter("b", 0.023, "m", "cross-section width"),
-    Parameter("h", 0.002, "m", "cross-section thickness in the bending plane"),
-    Parameter("m_p", 0.010, "kg", "tip mass", kind="nonnegative"),
-    Parameter("tau", 0.020, "s", "drive time constant (first-order lag)"),
+                                        "textbook aluminium is 2700)", *DENSITY),
+    Parameter("L", 0.915, "m", "beam length", *LENGTH),
+    Parameter("b", 0.023, "m", "cross-section width", *SECTION),
+    Parameter("h", 0.002, "m", "cross-section thickness in the bending plane", *SECTION),
+    Parameter("m_p", 0.010, "kg", "tip mass (0: none)", 0.0, MASS[1], kind="nonnegative"),
+    Parameter("tau", 0.020, "s", "drive time constant (first-order lag)", *TAU),
 )
 
 

@@ -19,15 +19,15 @@ import math
 import casadi as ca
 import numpy as np
 
-from .base import Parameter, Plant, SwayOutput, lag_chain
+from .base import GRAVITY, LENGTH, MASS, TAU, Parameter, Plant, SwayOutput, lag_chain
 
 PARAMETERS = (
-    Parameter("L1", 0.47, "m", "upper cable length"),
-    Parameter("L2", 0.391, "m", "lower cable length"),
-    Parameter("m1", 0.192, "kg", "upper mass"),
-    Parameter("m2", 0.203, "kg", "lower mass"),
-    Parameter("g", 9.81, "m/s^2", "gravity"),
-    Parameter("tau", 0.002, "s", "drive time constant (first-order lag)"),
+    Parameter("L1", 0.47, "m", "upper cable length", *LENGTH),
+    Parameter("L2", 0.391, "m", "lower cable length", *LENGTH),
+    Parameter("m1", 0.192, "kg", "upper mass", *MASS),
+    Parameter("m2", 0.203, "kg", "lower mass", *MASS),
+    Parameter("g", 9.81, "m/s^2", "gravity", *GRAVITY),
+    Parameter("tau", 0.002, "s", "drive time constant (first-order lag)", *TAU),
 )
 
 

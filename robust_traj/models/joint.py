@@ -16,13 +16,17 @@ import math
 import casadi as ca
 import numpy as np
 
-from .base import Parameter, Plant, SwayOutput, lag_chain
+from .base import TAU, Parameter, Plant, SwayOutput, lag_chain
+
+INERTIA = (1e-6, 1e6)  # kg m^2
+STIFFNESS = (1e-3, 1e6)  # Nm/rad
 
 PARAMETERS = (
-    Parameter("J1", 1.0, "kg m^2", "motor-side inertia"),
-    Parameter("J2", 1.0, "kg m^2", "load-side inertia"),
-    Parameter("k", 1.0, "Nm/rad", "spring stiffness (linear and cubic coefficient)"),
-    Parameter("tau", 0.01, "s", "drive time constant (first-order lag)"),
+    Parameter("J1", 1.0, "kg m^2", "motor-side inertia", *INERTIA),
+    Parameter("J2", 1.0, "kg m^2", "load-side inertia", *INERTIA),
+    Parameter("k", 1.0, "Nm/rad", "spring stiffness (linear and cubic coefficient)",
+              *STIFFNESS),
+    Parameter("tau", 0.01, "s", "drive time constant (first-order lag)", *TAU),
 )
 
 

@@ -162,7 +162,7 @@ def load_scenario(name_or_path: str) -> Scenario:
         raise InputError(f"{where}.evaluation.model_options", "must be a mapping")
     plant = sc.plant()  # checks the model name and options
     sc.evaluation_plant()
-    plant.parameter_vector(sc.parameters)  # checks names and values
+    plant.parameter_vector(sc.parameters, field="parameters.{}")  # names, physical ranges
     for name in list(sc.robust) + list(sc.perturbation):
         plant.parameter(name)
     return sc

@@ -86,8 +86,8 @@ def predict(plant: Plant, parameters: dict, start: float, samples: TrajectorySam
         for factor in (1.0 - perturbation, 1.0 + perturbation):
             changed = dict(parameters)
             changed[name] *= factor
-            figures = execute(plant, plant.parameter_vector(changed), samples, window,
-                              start).figures
+            figures = execute(plant, plant.parameter_vector(changed, bounded=False),
+                              samples, window, start).figures
             perturbed[f"{name}*{factor:g}"] = figures[sway].residual_peak
     return {"peak": nominal.transient_peak, "rms": nominal.transient_rms,
             "residual": nominal.residual_peak, "perturbed": perturbed,

@@ -24,6 +24,8 @@ from ..models.scenarios import Scenario
 from ..shaping.shaped_plan import method_name, parse_method
 from ..trajectory.sampling import acceleration_driven
 
+MAX_DURATION = 600.0  # s: the longest move (its re-simulations' cost grows with it)
+
 
 @dataclass
 class MotionRequest:
@@ -108,7 +110,7 @@ def resolve_request(req: MotionRequest, scenarios: dict) -> ResolvedRequest:
             raise InputError("parameter_names", f"unknown parameter {n!r} of {plant.name}; "
                                                 f"known: {', '.join(known)}")
         params[n] = _finite(f"parameter_values[{n}]", v)
-    plant.parameter_vector(params)  # checks each value's range (e.g. lengths > 0)
+    plant.parameter_vector(params, field="parameter_values[{}]")  # physical ranges
     robust = tuple(req.uncertain_parameters)
     for n in robust:
         if n not in known:
@@ -125,6 +127,8 @@ def resolve_request(req: MotionRequest, scenarios: dict) -> ResolvedRequest:
     ranges, tol = _ranges(req, plant, robust)
     duration = (_finite("duration", req.duration, nonnegative=True)
                 or sc.duration_for(tuple(ranges) or robust))
+    if duration > MAX_DURATION:
+        raise InputError("duration", f"must be <= {MAX_DURATION:g} s, got {duration:g}")
     shortest = bool(req.shortest)
     if shortest and req.duration:
         raise InputError("duration", "must be 0 with shortest: the duration is searched")
