@@ -3,6 +3,7 @@ the topics the analysis uses (by type), and streaming deserialised messages, the
 counted and skipped.  Any failure is a ``BagError`` with one line saying why."""
 from __future__ import annotations
 
+import os
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -21,6 +22,7 @@ REQUIRED_FIELDS = {SWAY: ("header", "names", "values", "actuated_position"),
                              "transient_peak_sway", "transient_rms_sway",
                              "residual_peak_sway")}
 MAX_REPORTED_BAD = 10
+RECORDING_MARKER = ".recording"  # bag_recorder's process id, in a bag it has open
 
 class BagError(InputError):
     """A bag that cannot be analysed; the message says why (exit code 2)."""
@@ -34,6 +36,39 @@ def why(exc: BaseException) -> str:
     return text.splitlines()[0][:300]
 
 
+def _alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:  # another user's process
+        return True
+    return True
+
+
+def unfinished(p: Path) -> str:
+    """Why the directory ``p`` without metadata.yaml is not (yet) a bag: open in a
+    recorder that still runs (``RECORDING_MARKER``), left open by one that ended, storage
+    files without metadata, or nothing of a bag."""
+    marker = p / RECORDING_MARKER
+    try:
+        pid = int(marker.read_text().split()[0])
+    except (OSError, ValueError, IndexError):
+        pid = None
+    if pid is not None and _alive(pid):
+        return (f"the bag is still being recorded or closed (its recorder, process {pid}, "
+                f"still runs; it writes metadata.yaml when it closes the bag): wait for the "
+                f"recorder to exit, then try again")
+    if pid is not None:
+        return (f"not a closed ROS 2 bag: its recorder (process {pid}) ended without "
+                f"closing it (no metadata.yaml)")
+    if any(p.glob("*.mcap")) or any(p.glob("*.db3")):
+        return ("not a closed ROS 2 bag: storage files but no metadata.yaml (a bag still "
+                "being written, or one whose recorder was killed: wait for the recorder to "
+                "exit)")
+    return "not a ROS 2 bag: a directory without metadata.yaml"
+
+
 def open_bag(path):
     """An open ``rosbags.rosbag2.Reader``; BagError when ``path`` is not a readable bag."""
     from rosbags.rosbag2 import Reader
@@ -41,7 +76,7 @@ def open_bag(path):
     if not p.exists():
         raise BagError(p, "no such file or directory")
     if p.is_dir() and not (p / "metadata.yaml").is_file():
-        raise BagError(p, "not a ROS 2 bag: a directory without metadata.yaml")
+        raise BagError(p, unfinished(p))
     if p.is_file() and p.suffix not in (".mcap", ".db3"):
         raise BagError(p, "not a ROS 2 bag: expected a bag directory (with metadata.yaml) "
                           "or a .mcap / .db3 file")

@@ -104,6 +104,9 @@ def format_report(result: dict) -> str:
         lines.append(f"skipped {result['skipped_messages']} bad message(s): "
                      + "; ".join(f"{e['topic']} at log time {e['log_time_ns']}: {e['error']}"
                                  for e in result["skipped_examples"][:3]))
+    if not result["moves"]:
+        lines.append("no moves in this bag")
+        return "\n".join(lines)
     fmt = lambda v, spec: ("-" if v is None else format(v, spec))  # noqa: E731
     head = (f"{'move':>4} {'plan':<24} {'start_s':>9} {'end_s':>9} {'peak':>9} {'rms':>9} "
             f"{'residual':>9} {'settle_s':>8} {'predicted':>9} {'diff':>9}")
@@ -118,6 +121,6 @@ def format_report(result: dict) -> str:
             f"{fmt(m.get(f'residual_minus_predicted_{u}'), '9.4f')}")
     lines.append(f"(peak, rms: during the move; residual: peak over the residual window; "
                  f"settle_s: after the move's end until |sway| <= "
-                 f"{result['moves'][0]['settle_threshold'] if result['moves'] else '-'} "
+                 f"{result['moves'][0]['settle_threshold']} "
                  f"{result['sway_unit']}; predicted: the plan's residual)")
     return "\n".join(lines)

@@ -14,8 +14,13 @@ process writes.  The bag's metadata holds each topic's message definition and ty
 its receive time (as ``ros2 bag record``).
 
 Stop with SIGINT (or SIGTERM): the recorder stops discovering, takes what is still queued
-(until nothing arrives for ``drain_time`` s, at most 5 s), closes the bag (the mcap
-summary/footer or the sqlite3 metadata) and exits 0.
+(until nothing arrives for ``drain_time`` s, at most ``DRAIN_LIMIT`` = 2 s: a publisher
+that goes on publishing never lets the queue go quiet, and what arrives after the signal
+is not wanted anyway), closes the bag (the mcap summary/footer or the sqlite3 metadata)
+and exits 0, within ``STOP_LIMIT`` = 4 s of the signal (the close takes tens of
+milliseconds).  While the bag is open its directory holds ``.recording`` with the
+recorder's process id (``bags.reader.RECORDING_MARKER``), removed once the bag is
+closed: ``robust-traj analyze-bag`` on a bag still being written or closed says so.
 
 Parameters: ``output`` (bag directory, must not exist; default ``rosbag2_<date>``),
 ``storage`` (``mcap`` or ``sqlite3``), ``topics`` (default plans, sway, joint_states,
@@ -24,6 +29,7 @@ move_summary, relative to the node's namespace), ``depth``, ``drain_time``.
 from __future__ import annotations
 
 import importlib
+import os
 import threading
 import time
 from pathlib import Path
@@ -32,6 +38,7 @@ from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.qos import (DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy)
 
+from ..bags.reader import RECORDING_MARKER
 from ..errors import InputError
 from .parameters import Param, declare_all
 from .spin import run_node
@@ -43,8 +50,10 @@ PARAMETERS = (
     Param("topics", DEFAULT_TOPICS, "topics to record, relative to the node's namespace"),
     Param("depth", 20000, "history of best-effort subscriptions (samples)", low=1),
     Param("drain_time", 0.3, "at stop, take what is still queued until nothing arrived "
-          "for this long (at most 5 s)", "s", low=0.0, low_open=True),
+          "for this long (at most 2 s)", "s", low=0.0, low_open=True),
 )
+DRAIN_LIMIT = 2.0  # s: the longest drain after the stop signal
+STOP_LIMIT = 4.0  # s from the stop signal to the exit (the drain, the close, the cleanup)
 INFINITE = (2147483647, 4294967295)  # rosbag2's "infinite" duration
 
 
@@ -94,6 +103,8 @@ class RecorderNode(Node):
         self.typestore = make_typestore()
         self.writer = Writer(self.path, version=9, storage_plugin=plugins[p["storage"]])
         self.writer.open()
+        self.marker = self.path / RECORDING_MARKER
+        self.marker.write_text(f"{os.getpid()}\n")
         self.lock = threading.Lock()
         self.pending = {self.resolve_topic_name(t): None for t in p["topics"] if t}
         self.counts = {}
@@ -163,7 +174,10 @@ class RecorderNode(Node):
             if self.closed:
                 return
             self.closed = True
-            self.writer.close()
+            try:
+                self.writer.close()
+            finally:
+                self.marker.unlink(missing_ok=True)
         total = sum(self.counts.values())
         self.get_logger().info(f"closed {self.path}: {total} messages ("
                                + ", ".join(f"{t}: {n}" for t, n in self.counts.items()) + ")")
@@ -171,9 +185,9 @@ class RecorderNode(Node):
 
 def _drain(node, executor):
     """After the stop signal: no more discovery; take what is still queued until nothing
-    arrives for ``drain_time`` s (at most 5 s)."""
+    arrives for ``drain_time`` s (at most DRAIN_LIMIT s)."""
     node.timer.cancel()
-    end = time.monotonic() + 5.0
+    end = time.monotonic() + DRAIN_LIMIT
     last, quiet_since = node.received, time.monotonic()
     while time.monotonic() < end and time.monotonic() - quiet_since < node.drain_time:
         executor.spin_once(timeout_sec=0.02)
