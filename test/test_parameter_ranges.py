@@ -67,13 +67,19 @@ def test_a_value_out_of_range_is_refused_naming_field_and_range(scenarios, plann
 
 @pytest.mark.parametrize("model, q", PARAMETERS, ids=IDS)
 def test_the_bounds_themselves_are_accepted(scenarios, model, q):
-    """Both ends of a range are valid values of a request (checked, not solved)."""
+    """Both ends of a range pass the parameter check of a request (checked, not solved);
+    a few (a 1 mm beam, a 10 m thick one) are then refused for the re-simulation's cost
+    of their fast modes, naming the duration."""
     if q.name == "tau" and model == "joint":
         pytest.skip("the joint scenario plans without lag (no tau)")
     for value in (q.minimum, q.maximum):
-        r = resolve_request(MotionRequest(plant=model, parameter_names=[q.name],
-                                          parameter_values=[value]), scenarios)
-        assert r.parameters[q.name] == value
+        req = MotionRequest(plant=model, parameter_names=[q.name], parameter_values=[value])
+        try:
+            r = resolve_request(req, scenarios)
+        except InputError as exc:
+            assert exc.field == "duration" and "rad/s" in exc.message, exc
+        else:
+            assert r.parameters[q.name] == value
 
 
 def test_the_reported_case_a_nanometre_cable(scenarios, planner):
@@ -138,6 +144,13 @@ EXTREMES = [
     ("beam", {"parameter_names": ["h"], "parameter_values": [1e-4]}, None),
     ("joint", {"parameter_names": ["k"], "parameter_values": [1e-3]}, None),
     ("joint", {"parameter_names": ["J2"], "parameter_values": [1e6]}, None),
+    # a 1 mm beam's modes at 5e7 rad/s: its shaped plan's re-simulation would take hours
+    ("beam", {"parameter_names": ["L"], "parameter_values": [1e-3], "method": "zvd"},
+     "bad request: duration"),
+    # the shortest search would start beyond the longest move (it met infs in linprog)
+    ("crane", {"shortest": True, "max_input": 1.0, "max_speed": 1e-9},
+     "bad request: max_speed: the rigid move takes 3e+08 s"),
+    ("crane", {"shortest": True, "max_input": 1e-9}, "bad request: max_input"),
 ]
 
 

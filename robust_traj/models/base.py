@@ -201,6 +201,17 @@ class Plant:
         m = self.velocity_index - self.position_index
         return [(self.state_names[i], i, m + i) for i in range(m)]
 
+    def rest_rate(self, pvals) -> float:
+        """The spectral radius of the Jacobian at rest (rad/s): the model's fastest mode or
+        lag, what a fixed-step re-simulation's step count grows with."""
+        jac = getattr(self, "_rest_jacobian", None)
+        if jac is None:
+            jac = self._rest_jacobian = ca.Function(
+                "rest_jacobian", [self.x, self.v, self.p], [ca.jacobian(self.f, self.x)])
+        pvals = np.asarray(pvals, float)
+        J = np.array(jac(self.rest_state(0.0, pvals), 0.0, pvals))
+        return float(np.max(np.abs(np.linalg.eigvals(J))))
+
     # ----------------------------------------------------------------- numerics
     def rhs_numeric(self, x: np.ndarray, v: float, pvals: np.ndarray) -> np.ndarray:
         raise NotImplementedError

@@ -16,6 +16,7 @@ predictions (beta, gamma and smooth do not apply).
 """
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 
 from ..errors import InputError, check_number as _finite
@@ -25,6 +26,7 @@ from ..shaping.shaped_plan import method_name, parse_method
 from ..trajectory.sampling import acceleration_driven
 
 MAX_DURATION = 600.0  # s: the longest move (its re-simulations' cost grows with it)
+MAX_RATE_TIME = 3e5  # the fastest rate at rest (rad/s) times the simulated time (s)
 
 
 @dataclass
@@ -129,6 +131,11 @@ def resolve_request(req: MotionRequest, scenarios: dict) -> ResolvedRequest:
                 or sc.duration_for(tuple(ranges) or robust))
     if duration > MAX_DURATION:
         raise InputError("duration", f"must be <= {MAX_DURATION:g} s, got {duration:g}")
+    rate, span = plant.rest_rate(plant.parameter_vector(params)), duration + sc.residual_window
+    if rate * span > MAX_RATE_TIME:
+        raise InputError("duration", f"{span:g} s (with the residual window) of a model whose "
+                                     f"fastest mode or lag is {rate:.3g} rad/s: more than "
+                                     f"{MAX_RATE_TIME:g} / rate s to re-simulate")
     shortest = bool(req.shortest)
     if shortest and req.duration:
         raise InputError("duration", "must be 0 with shortest: the duration is searched")
@@ -155,6 +162,11 @@ def resolve_request(req: MotionRequest, scenarios: dict) -> ResolvedRequest:
     if shortest and method is not None:
         raise InputError("method", "shortest is the planner's: leave method empty")
     speed_max = _finite("max_speed", req.max_speed, nonnegative=True) or None
+    least = plant.min_duration(goal - start, speed_max or math.inf, u_max,
+                               plant.parameter_vector(params)) if shortest else 0.0
+    if least > MAX_DURATION:  # the shortest search would start beyond the longest move
+        raise InputError("max_speed" if speed_max else "max_input",
+                         f"the rigid move takes {least:.4g} s, more than {MAX_DURATION:g} s")
     if speed_max is not None and method is not None:
         raise InputError("max_speed", "the speed bound is the planner's: leave method empty")
     if ranges:
