@@ -7,7 +7,8 @@ nothing FORBIDDEN in the output.
 The delays count from the moment the package's entry point has taken SIGTERM
 (/proc/PID/status ``SigCgt``: Python itself never catches SIGTERM), i.e. after the
 interpreter's own start-up (site-packages' ``.pth`` files, the ROS wheels' re-exec), where
-no package code runs yet and Python's defaults apply."""
+no package code runs yet and Python's defaults apply.  Also: the ``cannot start`` line of
+a node that cannot be built carries the node's name."""
 from __future__ import annotations
 
 import signal
@@ -79,3 +80,21 @@ def test_a_stop_signal_during_start_up_exits_0_cleanly(tmp_path, executable, del
     text = proc.log_path.read_text()
     assert code == 0, text
     assert not forbidden_lines(text), text
+
+
+@pytest.mark.parametrize("executable, args, label", [
+    ("planner_node", ["-p", "tolerance:=0"], "[planner]"),
+    ("plant_node", ["-r", "__node:=crane_sim", "-r", "__ns:=/lab", "-p",
+                    "start_tolerance:=0"], "[lab.crane_sim]"),
+], ids=["planner", "plant-remapped"])
+def test_cannot_start_lines_carry_the_node_name(tmp_path, executable, args, label):
+    """A node that cannot be built logs ``cannot start`` under the name it would have had
+    (its built-in name, or the remapped name and namespace), not its class name."""
+    proc = NodeProcess(executable, args, ros_env(domain()), tmp_path / "node.log")
+    try:
+        code = proc.proc.wait(timeout=60)
+    finally:
+        proc.stop()
+    text = proc.log_path.read_text()
+    assert code == 2, text
+    assert f"{label}: cannot start" in text, text
