@@ -376,11 +376,11 @@ def main():
 
 
 def test_a_signal_swallowed_during_the_import_still_stops(tmp_path):
-    """The SIGINT the entry point turns into SystemExit during a node's import can land
-    where a library catches everything and be swallowed (seen once in CI: plant_node,
-    signalled 0.3 s into its imports, started and ran on, deaf to it, for 10 s).  The
-    entry point remembers the signal: the module's ``main`` is not run and the status is
-    0.  Fails without that (checked)."""
+    """A SIGINT during a node's import, where a library catches everything (seen once in
+    CI when the entry point raised SystemExit into the import: plant_node, signalled
+    0.3 s into its imports, swallowed it and ran on, deaf to it, for 10 s).  The entry
+    point notes the signal (it raises nothing into the import now): the module's
+    ``main`` is not run and the status is 0."""
     pkg = tmp_path / "swallowing"
     pkg.mkdir()
     (pkg / "__init__.py").write_text("")
