@@ -16,6 +16,7 @@ predictions (beta, gamma and smooth do not apply).
 """
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 
 from ..errors import InputError, check_number as _finite
@@ -24,6 +25,9 @@ from ..models.scenarios import Scenario
 from ..shaping.shaped_plan import method_name, parse_method
 from ..trajectory.sampling import acceleration_driven
 from .limits import MAX_POINTS, check_points, check_range_validity
+
+MAX_DURATION = 600.0  # s: the longest move (its re-simulations' cost grows with it)
+MAX_RATE_TIME = 3e5  # the fastest rate at rest (rad/s) times the simulated time (s)
 
 
 @dataclass
@@ -112,7 +116,7 @@ def resolve_request(req: MotionRequest, scenarios: dict,
             raise InputError("parameter_names", f"unknown parameter {n!r} of {plant.name}; "
                                                 f"known: {', '.join(known)}")
         params[n] = _finite(f"parameter_values[{n}]", v)
-    plant.parameter_vector(params)  # checks each value's range (e.g. lengths > 0)
+    plant.parameter_vector(params, field="parameter_values[{}]")  # physical ranges
     robust = tuple(req.uncertain_parameters)
     for n in robust:
         if n not in known:
@@ -129,6 +133,13 @@ def resolve_request(req: MotionRequest, scenarios: dict,
     ranges, tol = _ranges(req, plant, robust)
     duration = (_finite("duration", req.duration, nonnegative=True)
                 or sc.duration_for(tuple(ranges) or robust))
+    if duration > MAX_DURATION:
+        raise InputError("duration", f"must be <= {MAX_DURATION:g} s, got {duration:g}")
+    rate, span = plant.rest_rate(plant.parameter_vector(params)), duration + sc.residual_window
+    if rate * span > MAX_RATE_TIME:
+        raise InputError("duration", f"{span:g} s (with the residual window) of a model whose "
+                                     f"fastest mode or lag is {rate:.3g} rad/s: more than "
+                                     f"{MAX_RATE_TIME:g} / rate s to re-simulate")
     shortest = bool(req.shortest)
     if shortest and req.duration:
         raise InputError("duration", "must be 0 with shortest: the duration is searched")
@@ -155,6 +166,11 @@ def resolve_request(req: MotionRequest, scenarios: dict,
     if shortest and method is not None:
         raise InputError("method", "shortest is the planner's: leave method empty")
     speed_max = _finite("max_speed", req.max_speed, nonnegative=True) or None
+    least = plant.min_duration(goal - start, speed_max or math.inf, u_max,
+                               plant.parameter_vector(params)) if shortest else 0.0
+    if least > MAX_DURATION:  # the shortest search would start beyond the longest move
+        raise InputError("max_speed" if speed_max else "max_input",
+                         f"the rigid move takes {least:.4g} s, more than {MAX_DURATION:g} s")
     if speed_max is not None and method is not None:
         raise InputError("max_speed", "the speed bound is the planner's: leave method empty")
     if ranges:
