@@ -99,15 +99,16 @@ def cmd_plan(args) -> int:
         robust, duration = rng.names, rng.duration
         plan = rng.plan if rng.success else PlanResult(
             False, rng.message, plant.name, dict(params), robust, {}, kw["start"],
-            kw["goal"], duration)
+            kw["goal"], duration, status=rng.status)
     elif args.shortest:
         from .shortest_command import shortest_search
         search = shortest_search(Planner(), plant, params, args, kw)
         plan, duration = search.plan, search.duration
     else:
         plan = Planner().plan(plant, params, duration=duration, **kw)
-    out = {"success": plan.success, "message": plan.message, "scenario": sc.name,
-           "robust": list(robust), "duration_s": duration, "cost": plan.cost,
+    out = {"success": plan.success, "status": plan.status, "message": plan.message,
+           "scenario": sc.name, "robust": list(robust), "duration_s": duration,
+           "smooth": bool(kw["smooth"]), "cost": plan.cost,
            "effort": plan.effort, "solve_time_s": plan.solve_time_s,
            "mesh_nodes": plan.mesh_nodes, "newton_iterations": plan.newton_iterations,
            "v_max": math.nan, "v_unit": plant.input_unit, "residual_sway": math.nan,
@@ -163,14 +164,15 @@ def _print_summary(out):
         sh = out["shortest"]
         speed = f" and |x'| <= {sh['speed_max']:g}" if sh.get("speed_max") else ""
         print(f"shortest move under |v| <= {sh['u_max']:g}{speed}: {sh['duration_s']:g} s "
-              f"({sh['refused_s']:g} s refused, the bound estimate allows "
-              f"{sh['estimate_s']:g} s; {sh['evaluations']} plans and {sh['estimates']} "
+              f"({sh['refused_s']:g} s refused: {sh['refused_by']}; the bound estimate "
+              f"allows {sh['estimate_s']:g} s; {sh['evaluations']} plans and {sh['estimates']} "
               f"estimates in {sh['search_time_s']:.2f} s)")
     kind = 'robust to ' + ', '.join(out['robust']) if out['robust'] else 'nominal'
     if "range" in out:
         kind = "range (" + ", ".join(f"{n} +-{100 * r:g} %" for n, r in zip(
             out["range"]["parameters"], out["range"]["half_widths"])) + ")"
-    print(f"{out['scenario']}: {kind} plan, {out['duration_s']:g} s  ({out['message']})")
+    smooth = "smooth " if out.get("smooth") else ""
+    print(f"{out['scenario']}: {smooth}{kind} plan, {out['duration_s']:g} s ({out['message']})")
     print(f"  cost {out['cost']:.6g}, effort {out['effort']:.6g}, "
           f"peak reference {out['v_max']:.4g} {out['v_unit']}, peak speed "
           f"{out['peak_speed']:.4g}" + (f" (bound {out['speed_max']:g})"

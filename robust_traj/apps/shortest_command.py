@@ -7,7 +7,8 @@ from ..errors import InputError
 
 def shortest_search(planner, plant, params, args, kw):
     """The shortest move of ``plan --shortest`` (planning.shortest): a failed search is
-    reported as a failed plan (its longest refused duration in the message)."""
+    reported as a failed plan with the search's status and message (no plan up to its
+    longest refused duration; or the time limit: unknown)."""
     from ..planning.result import PlanResult
     from ..planning.shortest import shortest_plan
 
@@ -17,9 +18,9 @@ def shortest_search(planner, plant, params, args, kw):
         raise InputError("--u-max", "--shortest needs a bound on |v| (--u-max U)")
     search = shortest_plan(planner, plant, params, **kw)
     if search.plan is None:
-        search.plan = PlanResult(False, f"no plan within the bound up to "
-                                 f"{search.refused:g} s", plant.name, dict(params),
-                                 kw["robust"], {}, kw["start"], kw["goal"], search.refused)
+        search.plan = PlanResult(False, search.message, plant.name, dict(params),
+                                 kw["robust"], {}, kw["start"], kw["goal"], search.refused,
+                                 status=search.status)
         search.duration = search.refused
     return search
 

@@ -41,7 +41,7 @@ from ..models.base import Plant
 from .hermite import hermite_ppoly
 from .mesh import graded_mesh
 from .guesses import poly5
-from .result import PlanResult
+from .result import INFEASIBLE, NOT_CONVERGED, TIME_LIMIT, PlanResult
 
 OMEGA_STEP = 0.2   # omega_max * (W / M): the residual rows' time step
 MAX_ROWS = 4000    # residual rows per sample at most
@@ -238,6 +238,9 @@ def solve_ensemble(plant: Plant, samples, tolerances, *, start: float, goal: flo
                       plant.parameter_dict(P[0]), (), options, float(start), float(goal),
                       tf, solve_time_s=time.perf_counter() - t0,
                       state_names=plant.state_names, input_unit=plant.input_unit)
+    if not plan.success:  # IPOPT's wall time (or CPU time) is no refusal: unknown
+        plan.status = TIME_LIMIT if "Time" in status else \
+            INFEASIBLE if "Infeasible" in status else NOT_CONVERGED
     plan.newton_iterations = int(stats["iter_count"])
     out = EnsembleSolution(plan, wopt, linear, int(stats["iter_count"]), status, build, solve)
     if not plan.success:

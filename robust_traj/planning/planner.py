@@ -3,8 +3,10 @@ solver, with warm starts and continuation in beta and nu when a direct solve fai
 
 Limits (documented in the README): ``max_iter`` Newton iterations per mesh (30),
 ``max_refinements`` mesh refinements (12), ``max_nodes`` mesh nodes (20000) and a
-wall-clock ``time_limit`` (60 s) over the whole solve, continuation included (not the
-one-off build and compilation of a new problem structure).
+wall-clock ``time_limit`` (60 s; None: none) over the whole solve, continuation included
+(not the one-off build and compilation of a new problem structure).  A solve that fails
+after its deadline passed has ``status`` TIME_LIMIT ("unknown whether a plan exists"),
+and no branch takes another path because time ran short.
 """
 from __future__ import annotations
 
@@ -19,7 +21,8 @@ import numpy as np
 from ..errors import InputError, check_number as _finite
 from ..models.base import Plant
 from .pmp import COST_FORMS, OptimalControlProblem
-from .result import PlanResult, fill_from_solution
+from .result import (NOT_CONVERGED, TIME_LIMIT, PlanResult, fill_from_solution,
+                     time_limit_message)
 from .end_conditions import RobustEnds, robust_end_conditions
 from .collocation import DEFAULT_SCHEME
 from .solver import CollocationSolver
@@ -160,9 +163,10 @@ class Planner:
             Relative collocation tolerance of the mesh refinement.
         max_nodes, max_iter, max_refinements : int
             Limits of the mesh, of Newton iterations per mesh, of refinements.
-        time_limit : float
+        time_limit : float or None
             Wall-clock limit of the solve, in s (building a new problem structure, which
-            compiles it once, does not count).
+            compiles it once, does not count; None: no limit).  Running out of it gives
+            ``status`` TIME_LIMIT: unknown whether a plan exists.
         warm_start : PlanResult, optional
             A plan of the same problem structure to start from.
         n_mid : int, optional
@@ -206,7 +210,8 @@ class Planner:
             smooth_time = 0.02 * tf if smooth_time is None else \
                 _finite("smooth_time", smooth_time, positive=True)
         eps = (smooth_time or 1.0) ** 2
-        deadline = t_start + _finite("time_limit", time_limit, positive=True)
+        deadline = t_start + (math.inf if time_limit is None else
+                              _finite("time_limit", time_limit, positive=True))
         # before any problem is built or solved: what robustness asks at the end of the
         # move (refused when no input can meet it; redundant parameters dropped)
         ends = self.end_conditions(plant, robust, pvals, start, goal)
@@ -227,7 +232,7 @@ class Planner:
                    cost_form=cost_form, sway=sway, n_mid=n_mid, warm_start=warm_start,
                    kw=kw, options=options, t_start=t_start,
                    continuation=bool(continuation), speed_max=speed_max,
-                   check_speed=bound_check)
+                   check_speed=bound_check, time_limit=time_limit)
         if u_max is None:
             return self._solve(job, None)
         u_max = _finite("u_max", u_max, positive=True)
@@ -252,6 +257,8 @@ class Planner:
             ends.min_energy_peak(tf) > BINDS_MARGIN * u_max
         options.update(unbounded_first=not surely)
         free = None if surely else self._solve(job, None)
+        if free is not None and free.status == TIME_LIMIT:
+            return free  # with more time it might have been the answer: unknown
         if free is not None and free.success:
             peak = self._peak(free)
             if peak <= u_max:
@@ -262,7 +269,7 @@ class Planner:
                 return free
         result = self._solve(job, u_max)
         result.options.update(bound_active=True)
-        if not result.success and u_max < 1.05 * need:
+        if result.status == NOT_CONVERGED and u_max < 1.05 * need:
             result.message += (f" (the bound {u_max:g} {plant.input_unit} is within "
                                f"{100 * (u_max / need - 1):.2g} % of the smallest peak the "
                                f"linearised move allows, {need:.4g}: the input must be "
@@ -360,8 +367,11 @@ class Planner:
         result.newton_iterations = sol.newton_iterations
         result.refinements = sol.refinements
         result.max_error = sol.max_error
-        if not sol.success:
-            result.message = f"the TPBVP solve failed: {sol.message}"
+        if not sol.success:  # past the deadline, whatever stopped it may have been the limit
+            late = time.perf_counter() > kw["deadline"]
+            result.status, result.message = (TIME_LIMIT, time_limit_message(
+                job["time_limit"], f"the TPBVP solve stopped: {sol.message}")) if late \
+                else (NOT_CONVERGED, f"the TPBVP solve failed: {sol.message}")
             return result
         failed = result
         result = fill_from_solution(copy.copy(result), prob, plant, sol, P, tf)
@@ -383,8 +393,7 @@ class Planner:
         1e-2) first, then beta up and nu down, halving a step whenever a solve fails."""
         s, Y = self.initial_guess(prob, plant, pvals, start, goal, tf, smooth, n_mid,
                                   speed_max)
-        ib = prob.ocp.n_plant_params + 1
-        inu = ib + 2
+        ib, inu = prob.ocp.n_plant_params + 1, prob.ocp.n_plant_params + 3
         # the path: (beta, nu) from (0, nu0) to (beta, nu), nu moving in log10
         nu0 = max(nu, 1e-2) if bounded else nu
         path = lambda lam: (beta * lam, 10 ** ((1 - lam) * math.log10(nu0) + lam * math.log10(nu)))

@@ -14,7 +14,17 @@ from .hermite import hermite_on_grid, hermite_ppoly
 # Reference v(t): a quartic per mesh interval through v at theta = 0, 1/4, 1/2, 3/4, 1.
 QUARTIC_NODES = np.linspace(0.0, 1.0, 5)
 _VINV = np.linalg.inv(np.vander(QUARTIC_NODES, 5, increasing=True))
+# what became of a solve (``PlanResult.status``), named after the service's outcomes
+# (SUCCESS, NOT_CONVERGED, TIME_LIMIT, INFEASIBLE): a time-out says nothing about
+# whether a plan exists
+CONVERGED, NOT_CONVERGED, TIME_LIMIT, INFEASIBLE = ("converged", "not_converged",
+                                                    "time_limit", "infeasible")
 
+
+def time_limit_message(limit, what: str) -> str:
+    """The message of a solve that ran out of its wall-clock limit of ``limit`` s."""
+    return (f"time limit of {limit:g} s reached: unknown whether a plan exists ({what}); "
+            f"allow more time")
 
 
 def sample_times(duration: float, dt: float) -> np.ndarray:
@@ -34,7 +44,10 @@ class PlanResult:
     - ``solution``: ``(s, Y)``, the normalised mesh and the augmented solution there
       (states, sensitivities, costates), the warm start of a later plan;
     - ``key``: the problem structure the plan was solved with (``Planner.problem``);
-    - ``require()``: raises ``PlanningError`` when the plan failed.
+    - ``require()``: raises ``PlanningError`` when the plan failed;
+    - ``status``: CONVERGED, NOT_CONVERGED (the solve failed within its work limits),
+      TIME_LIMIT (it ran out of its wall-clock limit: unknown whether a plan exists) or
+      INFEASIBLE (proven: e.g. IPOPT's infeasibility); by default from ``success``.
     """
 
     success: bool
@@ -61,12 +74,17 @@ class PlanResult:
     continuation: list = field(default_factory=list)
     state_names: tuple = ()
     input_unit: str = ""
+    status: str = ""
     # the states x(t): built on first use from (t, x, x', x'') at the nodes
     state_nodes: tuple | None = field(default=None, repr=False)
     _state_spline: PPoly | None = field(default=None, repr=False)
     v_poly: PPoly | None = field(default=None, repr=False)  # the reference v(t)
     solution: object = field(default=None, repr=False)  # (s, Y) for warm starts
     key: tuple = field(default=(), repr=False)  # the problem structure
+
+    def __post_init__(self):
+        if not self.status:
+            self.status = CONVERGED if self.success else NOT_CONVERGED
 
     @property
     def state_spline(self) -> PPoly | None:
@@ -110,7 +128,8 @@ class PlanResult:
 
     def summary(self) -> dict:
         return {
-            "success": self.success, "message": self.message, "plant": self.plant_name,
+            "success": self.success, "status": self.status, "message": self.message,
+            "plant": self.plant_name,
             "robust": list(self.robust), "duration_s": self.duration,
             "start": self.start, "goal": self.goal, "cost": self.cost,
             "effort": self.effort, "solve_time_s": self.solve_time_s,
@@ -160,7 +179,7 @@ def fill_from_solution(result, prob, plant, sol, P, tf):
                                        + w[4] * pts[1:, k]))) for k in (1, 2))
     samples = np.column_stack([v[:-1], q1[:, 0], q2[:, 0], q3[:, 0], v[1:]])
     n = plant.n_states
-    result.success = True
+    result.success, result.status = True, CONVERGED
     result.message = "converged" if len(result.continuation) == 1 else \
         f"converged after {len(result.continuation) - 1} continuation steps"
     result.t, result.v = t, v

@@ -21,8 +21,8 @@ The search (``shortest_plan``):
    gap between the two above the longest refused duration (at first ``T_est -
    resolution``) until a trial fails, halfway after that, down to ``resolution``
    (``APPROACH``).  A trial is feasible
-   when it converges; one that fails (below the shortest duration the nonlinear plant
-   allows Newton's method stalls: the costates blow up) or runs out of ``time_limit``
+   when it converges; one that fails within the work limits (below the shortest
+   duration the nonlinear plant allows Newton's method stalls: the costates blow up)
    refuses its duration.
 3. **Plan.** The plan at the shortest feasible trial duration, solved at the caller's
    tolerance and limits, warm-started from the trial plan there, and feasible when it
@@ -31,9 +31,10 @@ The search (``shortest_plan``):
    continues above it with plans at the caller's tolerance (from the longer trial plans,
    else cold at growing durations).
 
-The found duration is feasible; the one ``resolution`` shorter was refused, by the
-certified estimate or by a plan warm-started from a feasible plan at most a few ms
-longer.  A cold plan's failure is no proof (``descend``): after the trials, and again
+The found duration is feasible; the one ``resolution`` shorter was refused
+(``refused_by``), by the certified estimate or by a plan warm-started from a feasible
+plan at most a few ms longer that converged above the bound or failed within the work
+limits.  A cold plan's failure is no proof (``descend``): after the trials, and again
 after the plan at the caller's tolerance, such a duration is retried warm from the
 shortest feasible plan, and when that succeeds the search steps down from it (steps
 doubling from 2 ms) until a warm plan fails, then approaches as in step 2.
@@ -44,6 +45,15 @@ the linear programme with the speed rows (``Linearised.min_peak_within_speed``),
 is not a certified bound: a duration it refuses is retried as a cold failure is, and
 the certified floor is the rigid move's ``Plant.min_duration``.  The search's plans use
 the barrier weight SEARCH_SPEED_BARRIER.
+
+**No wall clock decides a result.**  The plans have no wall-clock limit (the work limits
+bound each one: what they answer does not depend on the machine's load), and they run on
+one numeric path: with a cold cache the search waits for the compiled solver (the
+interpreted functions gcc compiles meanwhile give the same numbers, 16 times slower, but
+switching solvers mid-search would lose the Newton factors a warm start reuses).  A
+``time_limit`` bounds the whole search: running out of it ends the search with
+``status`` TIME_LIMIT and no plan, "unknown" (what was feasible and refused so far in
+the message), never a refusal.
 """
 from __future__ import annotations
 
@@ -52,15 +62,22 @@ import time
 from dataclasses import dataclass, field
 
 from ..errors import InputError, check_number
+from .pmp import COST_FORMS
+from .result import CONVERGED, NOT_CONVERGED, TIME_LIMIT
+from .shortest_estimate import _estimate, _grid
 
 # peak |v| allowed above u_max, relative: the sampled quartic reference of a saturated
 # plan overshoots the bound between the collocation points (where the saturation holds
 # it) by about the mesh's error; the plan's tolerance when that is larger
 PEAK_TOLERANCE = 1e-6
-# wall-clock limit of each plan of the search (s; ``time_limit`` among ``plan_kw``
-# overrides it): a plan that runs out of time counts as refused.  The trials' work
-# limits (TRIAL_LIMITS) end a failing trial well before it
-TRIAL_TIME_LIMIT = 3.0
+# longest wait (s) for the compiled solver of a problem structure gcc is compiling
+# (about 20-40 s for the robust crane on 2 shared cores)
+COMPILE_WAIT = 600.0
+# how the longest refused duration was refused (``ShortestResult.refused_by``)
+BY_ESTIMATE = "estimate"  # the certified bound estimate (no speed bound)
+BY_RIGID = "rigid bound"  # the rigid move's shortest duration within both bounds
+BY_PEAK = "peak above the bound"  # a plan converged with its peak |v| above u_max
+BY_WORK = "no convergence within the work limits"  # a warm plan failed within them
 # tolerance of the trial plans (the caller's when that is looser): the found duration's
 # plan is solved again at the caller's tolerance
 TRIAL_TOL = 3e-2
@@ -86,7 +103,11 @@ class ShortestResult:
     infeasible (``duration - resolution`` after a full search); ``estimate`` the shortest
     duration the linear-programme bound allows; ``evaluations`` the real plans solved,
     ``estimates`` the bound estimates; ``trials`` (duration, feasible, peak, message,
-    wall time in s, tolerance) of every real plan in the order solved."""
+    wall time in s, tolerance, outcome) of every real plan in the order solved, outcome
+    "feasible", BY_PEAK, BY_WORK or TIME_LIMIT.  ``status`` CONVERGED (found, the
+    duration below refused: ``refused_by`` says how), NOT_CONVERGED (no duration up to
+    ``t_max`` feasible) or TIME_LIMIT (the search's ``time_limit`` ran out: unknown,
+    ``message`` says what was known); ``solver`` "compiled" or "interpreted"."""
     plan: object
     duration: float
     refused: float
@@ -99,6 +120,11 @@ class ShortestResult:
     trials: list = field(default_factory=list)
     estimate_time_s: float = 0.0
     speed_max: float | None = None  # the bound on the actuated speed, if any
+    status: str = NOT_CONVERGED
+    refused_by: str = ""
+    message: str = ""
+    solver: str = ""
+    compile_wait_s: float = 0.0  # waiting for the compiled solver (a cold cache)
 
     @property
     def success(self) -> bool:
@@ -110,73 +136,48 @@ class ShortestResult:
                     estimate_s=self.estimate, u_max=self.u_max, speed_max=self.speed_max,
                     resolution_s=self.resolution, evaluations=self.evaluations,
                     estimates=self.estimates, search_time_s=self.time_s,
-                    estimate_time_s=self.estimate_time_s,
+                    estimate_time_s=self.estimate_time_s, status=self.status,
+                    refused_by=self.refused_by, message=self.message, solver=self.solver,
+                    compile_wait_s=self.compile_wait_s,
                     trials=[dict(duration_s=t, feasible=f, peak=p, message=m, time_s=w,
-                                 tol=tol)
-                            for t, f, p, m, w, tol in self.trials])
+                                 tol=tol, outcome=o)
+                            for t, f, p, m, w, tol, o in self.trials])
 
 
-def _grid(T, res, up=True) -> float:
-    """T on the grid of ``res``, rounded up (or down), free of float noise."""
-    k = T / res
-    k = math.ceil(k - 1e-9) if up else math.floor(k + 1e-9)
-    return round(k * res, 9)
+class _OutOfTime(Exception):
+    """The search's time limit ran out before the plan at ``args[0]`` s ended."""
 
 
-def _estimate(f, T_floor, res):
-    """(lo, hi): consecutive grid durations with f(lo) > 0 >= f(hi), f = log(bound
-    needed / u_max) falling in T and positive at ``T_floor`` (a duration the rigid bound
-    already refuses).  Secant steps in (log T, f) through the two latest points, rounded
-    to the grid and kept inside the bracket (the bracket's log-midpoint when a step
-    leaves it, or after four steps in a row that halved it less); before any duration is
-    allowed the secant extrapolates, at most quadrupling T."""
-    lo = _grid(T_floor, res, up=False)
-    f_lo = f(lo) if lo > res else math.inf
-    while lo > res and f_lo <= 0:
-        lo = _grid(lo / 2, res, up=False)
-        f_lo = f(lo) if lo > res else math.inf
-    hi = None
-    # the first guess: the bound needed falling as T^-10 (the robust crane's slope
-    # between the rigid floor and its root; 5 for the nominal crane)
-    T = _grid(lo * math.exp(min(f_lo / 10, math.log(4))) if math.isfinite(f_lo)
-              else 2 * lo, res)
-    T = max(T, round(lo + res, 9))
-    prev = (lo, f_lo)
-    slow = 0
-    while True:
-        f_T = f(T)
-        width = (hi if hi is not None else math.inf) - lo
-        if f_T > 0:
-            lo = T
-        else:
-            hi = T
-        if hi is not None and hi - lo < 1.5 * res:
-            return lo, hi
-        slow = slow + 1 if hi is not None and hi - lo > 0.5 * width else 0
-        (T1, f1), (T2, f2) = prev, (T, f_T)
-        prev = (T, f_T)
-        x = math.nan
-        if math.isfinite(f1) and f1 != f2:
-            x = math.log(T2) - f2 * (math.log(T2) - math.log(T1)) / (f2 - f1)
-        if hi is None:  # extrapolate upwards, at most four times T (f is convex in
-            # log T: the secant's root lies below f's)
-            x = min(x, math.log(4 * T)) if math.isfinite(x) else math.log(2 * T)
-            T = max(_grid(math.exp(x), res), round(lo + res, 9))
-            continue
-        if not (math.log(lo) <= x <= math.log(hi)) or slow >= 4:
-            x, slow = 0.5 * (math.log(lo) + math.log(hi)), 0
-        T = round(round(math.exp(x) / res) * res, 9)
-        T = round(min(max(T, lo + res), hi - res), 9)
+def _structure(planner, plant, ends, plan_kw, speed_max):
+    """The problem structure of the search's plans, built (a cold cache starts its
+    compile in the background), or None for bad input (the first plan says why)."""
+    cost_form, sway = plan_kw.get("cost_form", "squared"), plan_kw.get("sway")
+    if not hasattr(planner, "problem") or cost_form not in COST_FORMS or \
+            (sway is not None and sway not in plant.sways):
+        return None
+    return planner.problem(plant, ends.planned, True, bool(plan_kw.get("smooth")),
+                           cost_form, sway, speed_max is not None)
+
+
+def _wait_compiled(prob) -> str:
+    """Wait for ``prob``'s compiled solver (at most COMPILE_WAIT s): the solver the
+    search's plans run on, "compiled" or "interpreted" (no compiler, a failed compile)."""
+    if prob is None:
+        return ""
+    prob.wait_compiled(COMPILE_WAIT)
+    return "compiled" if prob.solver.codegen.get("compiled") else "interpreted"
 
 
 def shortest_plan(planner, plant, params=None, *, u_max, start=0.0, goal=1.0, robust=(),
-                  resolution=1e-3, t_max=None, **plan_kw) -> ShortestResult:
+                  resolution=1e-3, t_max=None, time_limit=None, **plan_kw) -> ShortestResult:
     """The shortest duration (a multiple of ``resolution`` s) for which ``planner.plan``
     finds a plan ``start -> goal`` robust to ``robust`` with peak |v| <= ``u_max``, and
     that plan.  ``plan_kw`` go to every ``plan`` call (beta, gamma, smooth, tol,
     speed_max, ...); ``t_max`` (s; default 20 times the estimate) is the longest duration
-    tried: the search ends with no plan when nothing up to it is feasible; each plan has
-    ``time_limit`` ``TRIAL_TIME_LIMIT`` unless ``plan_kw`` gives one.
+    tried: the search ends with no plan when nothing up to it is feasible.
+    ``time_limit`` (s; None: none) bounds the whole search but the build and compile of
+    its problem structure: running out of it ends the search with status TIME_LIMIT and
+    no plan (module docstring).
 
     Raises InputError for bad input (as ``plan``), ``duration`` among ``plan_kw``, or a
     move of zero distance (no shortest duration)."""
@@ -188,8 +189,9 @@ def shortest_plan(planner, plant, params=None, *, u_max, start=0.0, goal=1.0, ro
     start, goal = check_number("start", start), check_number("goal", goal)
     if goal == start:
         raise InputError("goal", "a move of zero distance has no shortest duration")
+    limit = None if time_limit is None else \
+        check_number("time_limit", time_limit, positive=True)
     robust = tuple(robust or ())
-    plan_kw.setdefault("time_limit", TRIAL_TIME_LIMIT)
     for name in ("bound_check", "continuation", "warm_start"):
         plan_kw.pop(name, None)
     pvals = plant.parameter_vector(params)
@@ -202,6 +204,7 @@ def shortest_plan(planner, plant, params=None, *, u_max, start=0.0, goal=1.0, ro
         plan_kw["speed_max"] = speed_max
         if plan_kw.get("speed_barrier") is None:
             plan_kw["speed_barrier"] = SEARCH_SPEED_BARRIER
+    prob = _structure(planner, plant, ends, plan_kw, speed_max)  # compiles meanwhile
 
     def f(T):  # > 0: refused by the estimate
         out.estimates += 1
@@ -222,37 +225,62 @@ def shortest_plan(planner, plant, params=None, *, u_max, start=0.0, goal=1.0, ro
     out.estimate = est
     out.estimate_time_s = time.perf_counter() - t0
     t_max = 20.0 * est if t_max is None else check_number("t_max", t_max, positive=True)
+    t_wait = time.perf_counter()
+    out.solver = _wait_compiled(prob)  # one numeric path for every plan
+    out.compile_wait_s = time.perf_counter() - t_wait
+    deadline = None if limit is None else time.perf_counter() + limit
 
     # 2. trial plans, then the plan at the caller's tolerance
     tol = check_number("tol", plan_kw.get("tol", 1e-6), positive=True)
     full_kw = dict(plan_kw, tol=tol)
     trial_kw = dict(plan_kw, tol=max(TRIAL_TOL, tol))
-    for name, limit in TRIAL_LIMITS.items():
-        trial_kw[name] = min(limit, plan_kw.get(name, limit))
+    for name, limit_ in TRIAL_LIMITS.items():
+        trial_kw[name] = min(limit_, plan_kw.get(name, limit_))
 
     trial_ok, full_ok = {}, {}  # duration -> feasible plan, per tolerance
     refused_warm = set()  # durations a plan warm-started from a longer one failed at
     peak_margin = max(PEAK_TOLERANCE, tol)
+    hard = certified if speed_max is None else _grid(floor, res, up=False)
 
     def attempt(T, full, warm):
         kw = full_kw if full else trial_kw
+        left = None if deadline is None else deadline - time.perf_counter()
+        if left is not None and left <= 0:
+            raise _OutOfTime(T)
         t1 = time.perf_counter()
         plan = planner.plan(plant, params, start=start, goal=goal, duration=T,
                             robust=robust, u_max=u_max, warm_start=warm,
-                            bound_check=False, continuation=warm is None, **kw)
+                            bound_check=False, continuation=warm is None,
+                            time_limit=left, **kw)
         out.evaluations += 1
         peak = planner._peak(plan) if plan.success else math.nan
         # a trial counts when it converges: the saturation holds |v| within the bound at
         # every collocation point, and on a trial's coarse mesh the quartic between
         # them overshoots it (by up to 9e-3 relative at 3e-2 near the shortest duration)
         ok = plan.success and (not full or peak <= u_max * (1 + peak_margin))
+        outcome = "feasible" if ok else TIME_LIMIT if plan.status == TIME_LIMIT else \
+            BY_PEAK if plan.success else BY_WORK
+        out.trials.append((T, ok, peak, plan.message, time.perf_counter() - t1,
+                           kw["tol"], outcome))
+        if outcome == TIME_LIMIT:  # unknown: never a refusal
+            raise _OutOfTime(T)
         if not ok and warm is not None:
             refused_warm.add(T)
-        out.trials.append((T, ok, peak, plan.message, time.perf_counter() - t1,
-                           kw["tol"]))
         if ok:
             (full_ok if full else trial_ok)[T] = plan
         return ok
+
+    def how(T) -> str:
+        """How the duration T was refused."""
+        if T <= hard:
+            return BY_ESTIMATE if speed_max is None else BY_RIGID
+        return ([t[6] for t in out.trials if t[0] == T] or [""])[-1]
+
+    def refusal(T) -> str:
+        """The message of T's refusal: how, and the refusing plan's message."""
+        last = [t for t in out.trials if t[0] == T]
+        plan = f" (tol {last[-1][5]:g}: {last[-1][3]})" if T > hard and last else ""
+        return f"{T:g} s refused: {how(T)}{plan}"
 
     def approach(refused, best, full):
         """The shortest feasible duration above ``refused`` (``best`` is feasible), each
@@ -280,21 +308,9 @@ def shortest_plan(planner, plant, params=None, *, u_max, start=0.0, goal=1.0, ro
 
     def give_up(refused):
         out.refused, out.time_s = refused, time.perf_counter() - t0
+        out.status, out.refused_by = NOT_CONVERGED, how(refused)
+        out.message = f"no plan within the bound up to {refused:g} s; {refusal(refused)}"
         return out
-
-    # near the estimate's duration the input is nearly bang-bang, hard from the default
-    # guess: the first plan 5 % above it, the shorter ones warm-started from it
-    if est > last:
-        return give_up(refused)
-    T, step = min(max(_grid(1.05 * est, res), est), last), 0.05
-    while not attempt(T, False, None):
-        refused = T
-        T = longer(T, step, refused)
-        if T is None:
-            return give_up(refused)
-        step *= 2
-    refused, best = approach(refused, T, False)
-    hard = certified if speed_max is None else _grid(floor, res, up=False)
 
     def descend(refused, best, full):
         """While ``refused`` is not proven (the estimate's, or a cold plan's failure): a
@@ -314,33 +330,63 @@ def shortest_plan(planner, plant, params=None, *, u_max, start=0.0, goal=1.0, ro
             refused, best = approach(refused, best, full)
         return refused, best
 
-    refused, best = descend(refused, best, False)
-    # 3. the plan at the caller's tolerance, from the trial plan; should it fail there,
-    # the search continues above it at that tolerance
-    if best not in full_ok:
-        failed = None
-        for T in sorted(T for T in trial_ok if T >= best):
-            if attempt(T, True, trial_ok[T]):
-                best = T
-                if failed is not None:  # the trial-feasible durations below T failed
-                    refused, best = approach(failed, T, True)
-                break
-            failed = T
-        else:  # every trial-feasible duration failed there: longer ones, cold
-            T, step = failed, 0.05
-            while True:
-                T = longer(T, step, failed)
-                if T is None:
-                    return give_up(failed)
-                step *= 2
-                if attempt(T, True, None):
-                    refused, best = approach(failed, T, True)
+    def search(refused):
+        # near the estimate's duration the input is nearly bang-bang, hard from the
+        # default guess: the first plan 5 % above it, the shorter ones warm-started
+        if est > last:
+            return give_up(refused)
+        T, step = min(max(_grid(1.05 * est, res), est), last), 0.05
+        while not attempt(T, False, None):
+            refused = T
+            T = longer(T, step, refused)
+            if T is None:
+                return give_up(refused)
+            step *= 2
+        refused, best = approach(refused, T, False)
+        refused, best = descend(refused, best, False)
+        # 3. the plan at the caller's tolerance, from the trial plan; should it fail
+        # there, the search continues above it at that tolerance
+        if best not in full_ok:
+            failed = None
+            for T in sorted(T for T in trial_ok if T >= best):
+                if attempt(T, True, trial_ok[T]):
+                    best = T
+                    if failed is not None:  # the trial-feasible durations below failed
+                        refused, best = approach(failed, T, True)
                     break
                 failed = T
-    # the duration below the found one is refused by the estimate when that is certified
-    # (no speed bound), else by a plan warm-started from the found one: a cold plan's
-    # failure (or the speed-bounded estimate) is not proof, and is retried from it
-    refused, best = descend(refused, best, True)
-    out.plan, out.duration, out.refused = full_ok[best], best, refused
-    out.time_s = time.perf_counter() - t0
-    return out
+            else:  # every trial-feasible duration failed there: longer ones, cold
+                T, step = failed, 0.05
+                while True:
+                    T = longer(T, step, failed)
+                    if T is None:
+                        return give_up(failed)
+                    step *= 2
+                    if attempt(T, True, None):
+                        refused, best = approach(failed, T, True)
+                        break
+                    failed = T
+        # the duration below the found one is refused by the estimate when that is
+        # certified (no speed bound), else by a plan warm-started from the found one: a
+        # cold plan's failure (or the speed-bounded estimate) is not proof, retried
+        refused, best = descend(refused, best, True)
+        out.plan, out.duration, out.refused = full_ok[best], best, refused
+        out.status, out.refused_by = CONVERGED, how(refused)
+        out.message = refusal(refused)
+        out.time_s = time.perf_counter() - t0
+        return out
+
+    try:
+        return search(refused)
+    except _OutOfTime as stop:  # unknown: what is known so far in the message
+        feasible = sorted(set(full_ok) | set(trial_ok))
+        best = feasible[0] if feasible else math.nan
+        known = max([certified] + [T for T in refused_warm if not T > best])
+        out.plan, out.duration, out.refused = None, best, known
+        out.status, out.refused_by = TIME_LIMIT, how(known)
+        out.message = (f"time limit of {limit:g} s reached: unknown whether a plan exists "
+                       f"at {stop.args[0]:g} s, so the shortest duration is unknown ("
+                       + (f"feasible at {best:g} s; " if feasible else "")
+                       + f"{refusal(known)})")
+        out.time_s = time.perf_counter() - t0
+        return out

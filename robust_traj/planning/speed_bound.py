@@ -78,6 +78,8 @@ def plan_within(solve_once, job, u_max):
     plant, tf = job["plant"], job["tf"]
     if job["check_speed"] and 1.5 * abs(job["goal"] - job["start"]) / tf <= speed_max:
         free = solve_once(job, u_max, None)
+        if free.status == "time_limit":  # with more time it might have been the answer
+            return free
         if free.success:
             free.options["peak_speed"] = peak_speed(free, plant)
         if free.success and free.options["peak_speed"] <= speed_max:

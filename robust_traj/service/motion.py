@@ -20,8 +20,8 @@ import numpy as np
 from ..errors import InputError
 from ..models.base import Plant
 from ..planning.planner import Planner
-from ..planning.result import PlanResult
-from ..planning.shortest import TRIAL_TIME_LIMIT, shortest_plan
+from ..planning.result import CONVERGED, NOT_CONVERGED, TIME_LIMIT, PlanResult
+from ..planning.shortest import shortest_plan
 from ..shaping.shaped_plan import ShapedPlan, shaped_plan
 from ..simulation.over_range import RangePlan, plan_over_range
 from ..simulation.plant_simulator import execute
@@ -37,12 +37,18 @@ RANGE_TIME_LIMIT = 300.0
 # the planner's argument names as the request calls them
 _REQUEST_FIELD = {"u_max": "max_input", "start": "start_position", "goal": "goal_position",
                   "robust": "uncertain_parameters", "speed_max": "max_speed"}
+# ``MotionPlan.status`` beyond the planner's (``planning.result``: CONVERGED,
+# NOT_CONVERGED, TIME_LIMIT, INFEASIBLE): the service's outcomes SUCCESS (CONVERGED),
+# INVALID_REQUEST, INFEASIBLE, NOT_CONVERGED, NOT_VERIFIED and TIME_LIMIT
+INVALID_REQUEST, NOT_VERIFIED = "invalid_request", "not_verified"
 
 
 @dataclass
 class MotionPlan:
     """The answer to a request: the plan, its samples and the re-simulated predictions.
-    ``success`` False means no samples and a message that says why."""
+    ``success`` False means no samples and a message that says why; ``status`` says
+    which outcome (CONVERGED, INVALID_REQUEST, INFEASIBLE, NOT_CONVERGED, NOT_VERIFIED or
+    TIME_LIMIT: unknown whether a plan exists)."""
 
     success: bool
     message: str
@@ -57,6 +63,11 @@ class MotionPlan:
     solve_time: float = math.nan
     redundant: tuple = ()  # uncertain parameters whose end conditions the others imply
     ranged: RangePlan | None = None  # a range plan's fine grid, samples and rounds
+    status: str = ""
+
+    def __post_init__(self):
+        if not self.status:
+            self.status = CONVERGED if self.success else NOT_CONVERGED
 
     @property
     def range_worst_residual(self) -> float:
@@ -102,7 +113,8 @@ def plan_motion(planner: Planner, req: MotionRequest, scenarios: dict,
     problem, never samples.  The perturbed predictions are those of the uncertain
     parameters, or of the scenario's for a nominal plan (what it would leave).  With
     ``req.shortest`` the duration is searched (``planning.shortest``) and ``time_limit``
-    bounds each plan of the search (at most ``TRIAL_TIME_LIMIT``).  With ``req``'s
+    bounds the whole search (its plans have none: the answer does not depend on the
+    load; running out of it answers TIME_LIMIT, unknown).  With ``req``'s
     ``range_parameters`` it is a range plan (``simulation.over_range``; ``range_time_limit``
     over its whole exchange loop), whose perturbed predictions are those of the range's
     parameters and whose gate bounds the nominal residual by the request's
@@ -116,13 +128,14 @@ def plan_motion(planner: Planner, req: MotionRequest, scenarios: dict,
                                    start=r.start, goal=r.goal, robust=r.robust,
                                    beta=r.beta, gamma=r.gamma, smooth=r.smooth,
                                    cost_form=r.scenario.cost_form, sway=r.sway, tol=tol,
-                                   time_limit=min(time_limit, TRIAL_TIME_LIMIT),
-                                   speed_max=r.speed_max)
+                                   time_limit=time_limit, speed_max=r.speed_max)
             if search.plan is None:
                 speed = "" if r.speed_max is None else f" and max_speed {r.speed_max:g}"
-                return MotionPlan(False, f"no plan within max_input {r.u_max:g}{speed} up to "
-                                  f"{search.refused:g} s (shortest)", r,
-                                  solve_time=time.perf_counter() - t0)
+                why = f"{search.message} (shortest)" if search.status == TIME_LIMIT else \
+                    f"no plan within max_input {r.u_max:g}{speed} up to " \
+                    f"{search.refused:g} s (shortest)"
+                return MotionPlan(False, why, r, solve_time=time.perf_counter() - t0,
+                                  status=search.status)
             plan, r = search.plan, replace(r, duration=search.duration)
         elif r.ranges:
             ranged = plan_over_range(r.plant, r.parameters, r.ranges, r.residual_tolerance,
@@ -131,7 +144,8 @@ def plan_motion(planner: Planner, req: MotionRequest, scenarios: dict,
                                      u_max=r.u_max, time_limit=range_time_limit)
             if not ranged.success:
                 return MotionPlan(False, ranged.message, r, ranged=ranged,
-                                  solve_time=time.perf_counter() - t0)
+                                  solve_time=time.perf_counter() - t0,
+                                  status=ranged.status)
             plan = ranged.plan
         elif r.method is None:
             plan = planner.plan(r.plant, r.parameters, start=r.start, goal=r.goal,
@@ -145,15 +159,16 @@ def plan_motion(planner: Planner, req: MotionRequest, scenarios: dict,
     except InputError as exc:
         name = _REQUEST_FIELD.get(exc.field, exc.field)
         return MotionPlan(False, f"bad request: {name}: {exc.message}",
-                          solve_time=time.perf_counter() - t0)
+                          solve_time=time.perf_counter() - t0, status=INVALID_REQUEST)
     if not plan.success:
-        return MotionPlan(False, plan.message, r, solve_time=time.perf_counter() - t0)
+        return MotionPlan(False, plan.message, r, solve_time=time.perf_counter() - t0,
+                          status=getattr(plan, "status", NOT_CONVERGED))
     window = r.scenario.residual_window
     samples = sample_plan(r.plant, plan, r.sample_period)
     unit = r.plant.sways[r.sway].unit
     if not np.all(np.isfinite(samples.accelerations)):
         return MotionPlan(False, "the plan did not verify: non-finite accelerations", r,
-                          solve_time=time.perf_counter() - t0)
+                          solve_time=time.perf_counter() - t0, status=NOT_VERIFIED)
     pred = predict(r.plant, plan.parameters, r.start, samples, r.sway, window,
                    () if r.ranges else r.robust or r.scenario.robust)
     for name, width in r.ranges.items():  # a range plan: at the ends of its range
@@ -164,14 +179,18 @@ def plan_motion(planner: Planner, req: MotionRequest, scenarios: dict,
                        range_tolerance=r.residual_tolerance if r.ranges else None)
     if why:
         return MotionPlan(False, f"the plan did not verify: {why}", r,
-                          solve_time=time.perf_counter() - t0)
+                          solve_time=time.perf_counter() - t0, status=NOT_VERIFIED)
     out = MotionPlan(True, "", r, plan, samples, pred["peak"], pred["rms"], pred["residual"],
                      pred["perturbed"], window, time.perf_counter() - t0, ranged=ranged)
     kind = ('robust to ' + ', '.join(r.robust) if r.robust else 'nominal') \
         if r.method is None else f"{r.method[0]}-shaped {r.method[1]}"
+    if r.smooth and r.method is None:
+        kind = f"smooth {kind}"
     if r.shortest:
         kind = f"shortest (within {r.u_max:g} {r.plant.input_unit}) {kind}"
     notes = plan.options.get("notes", []) if r.method is None else []
+    if r.shortest:  # how 1 ms shorter was refused
+        notes = [f"shortest: {search.message}"] + notes
     if r.speed_max is not None:
         kind = (f"{kind}, within |x'| <= {r.speed_max:g} {r.plant.position_unit}/s (peak "
                 f"{plan.options['peak_speed']:.4g})")

@@ -20,10 +20,12 @@ The exchange loop around ``planning.over_range.solve_ensemble``:
    already gets its tolerance scaled down by ``(1 - MARGIN) tol / residual``: the linear
    residual measure missed the nonlinear one there) and step 2 is solved again, warm.
 
-It refuses (``success`` False, the reason in ``message``) when a solve fails (IPOPT's
-status: e.g. infeasible under the bound ``u_max``, or the time limit; a warm-started
-solve that fails otherwise is tried once more from the rigid guess) or when
-``MAX_ROUNDS`` rounds do not bring the worst residual below ``tol``.
+It refuses (``success`` False, the reason in ``message``, ``status`` INFEASIBLE or
+NOT_CONVERGED) when a solve fails (IPOPT's status: e.g. infeasible under the bound
+``u_max``; a warm-started solve that fails otherwise is tried once more from the rigid
+guess) or when ``MAX_ROUNDS`` rounds do not bring the worst residual below ``tol``.
+Running out of ``time_limit`` (over the whole loop: IPOPT's wall-time limit is what is
+left of it) is no refusal: ``status`` TIME_LIMIT, "unknown whether one exists".
 """
 from __future__ import annotations
 
@@ -37,7 +39,8 @@ import numpy as np
 from ..errors import InputError, check_number
 from ..models.base import Plant
 from ..planning.over_range import solve_ensemble
-from ..planning.result import PlanResult
+from ..planning.result import (CONVERGED, INFEASIBLE, NOT_CONVERGED, TIME_LIMIT,
+                               PlanResult)
 from ..trajectory.sampling import acceleration_driven
 from .verify import sway_peaks
 
@@ -54,7 +57,8 @@ class RangePlan:
     """A plan over a range and how it was checked.  ``plan`` is a ``PlanResult`` usable
     wherever a plan is (``robust`` names the range's parameters); ``grid`` (G, d) the fine
     grid's factors of the nominal values, ``residuals`` (G,) the re-simulated residual
-    there; ``samples`` the parameter values the planner constrained (factors, (K, d))."""
+    there; ``samples`` the parameter values the planner constrained (factors, (K, d));
+    ``status`` CONVERGED, INFEASIBLE, NOT_CONVERGED or TIME_LIMIT (``planning.result``)."""
 
     success: bool
     message: str
@@ -70,6 +74,7 @@ class RangePlan:
     samples: np.ndarray = field(default_factory=lambda: np.zeros((0, 0)))
     rounds: list = field(default_factory=list)  # per round: samples, worst, effort, s
     solve_time_s: float = math.nan
+    status: str = NOT_CONVERGED
 
     @property
     def worst(self) -> float:
@@ -95,7 +100,7 @@ class RangePlan:
                 "grid_residuals": self.residuals.tolist(),
                 "grid_factors": self.grid.tolist(), "samples": self.samples.tolist(),
                 "rounds": self.rounds, "effort": self.effort,
-                "solve_time_s": self.solve_time_s}
+                "solve_time_s": self.solve_time_s, "status": self.status}
 
 
 def check_range(plant: Plant, ranges, tolerance):
@@ -194,7 +199,9 @@ def plan_over_range(plant: Plant, parameters: dict, ranges: dict, tolerance: flo
     for k in range(int(max_rounds)):
         left = deadline - time.perf_counter()
         if left <= 0:
-            out.message = f"no plan within the time limit ({time_limit:g} s) for {what}"
+            out.status = TIME_LIMIT
+            out.message = (f"no plan within the time limit ({time_limit:g} s) for {what}: "
+                           f"unknown whether one exists")
             break
         P = _values(plant, parameters, names, factors)
         solve = dict(start=start, goal=goal, duration=tf, window=window, sway=sway,
@@ -207,14 +214,20 @@ def plan_over_range(plant: Plant, parameters: dict, ranges: dict, tolerance: flo
         out.samples = factors.copy()
         if not sol.plan.success and ("Time" in sol.status
                                      or time.perf_counter() >= deadline):
-            out.message = (f"no plan within the time limit ({time_limit:g} s) for {what} "
-                           f"(IPOPT on {len(P)} sampled plants: {sol.status})")
+            out.status = TIME_LIMIT
+            out.message = (f"no plan within the time limit ({time_limit:g} s) for {what}: "
+                           f"unknown whether one exists (IPOPT on {len(P)} sampled plants: "
+                           f"{sol.status})")
             break
         if not sol.plan.success:
             bound = f" with |v| <= {u_max:g} {plant.input_unit}" if u_max else ""
-            why = "infeasible" if "Infeasible" in sol.status else sol.status
-            out.message = (f"the residual tolerance {what} cannot be met in {tf:g} s{bound}"
-                           f" (the least-effort problem on {len(P)} sampled plants: {why})")
+            out.status = sol.plan.status
+            what_ = (f"cannot be met in {tf:g} s{bound} (the least-effort problem on "
+                     if out.status == INFEASIBLE else f"was not reached in {tf:g} s{bound} "
+                     f"(IPOPT did not converge on the least-effort problem on ")
+            why = "infeasible" if out.status == INFEASIBLE else sol.status
+            out.message = (f"the residual tolerance {what} {what_}{len(P)} sampled plants: "
+                           f"{why})")
             break
         warm = (P, sol.w)
         plan = sol.plan
@@ -225,7 +238,7 @@ def plan_over_range(plant: Plant, parameters: dict, ranges: dict, tolerance: flo
                            "effort": plan.effort, "time_s": time.perf_counter() - t0})
         out.plan, out.residuals = plan, res
         if worst <= tol:
-            out.success = True
+            out.success, out.status = True, CONVERGED
             break
         for i in _local_maxima(out.grid, res, tol):
             near = np.flatnonzero(np.all(np.isclose(factors, out.grid[i], rtol=0,
