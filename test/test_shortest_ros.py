@@ -11,6 +11,8 @@ def test_shortest_through_the_node(ros_system):
     assert "shortest" in res.message
     T = seconds(res.trajectory.points[-1].time_from_start)
     assert abs(T * 1000 - round(T * 1000)) < 1e-6 and f"in {T:g} s" in res.message
+    # how 1 ms shorter was refused (the estimate, for the joint)
+    assert f"shortest: {T - 1e-3:g} s refused: " in res.message, res.message
     refused = call(ros_system.node, ros_system.client,
                    ros_system.request(plant="joint", shortest=True))
     assert not refused.success and "max_input" in refused.message
