@@ -109,8 +109,9 @@ PARAMETERS = (
           "scenario (default the model's: crane cart, beam beam_cart, joint motor)"),
     Param("tolerance", 1e-6, "TPBVP collocation tolerance (relative)", low=0.0,
           low_open=True, high=1e-2, live=True),
-    Param("time_limit", 60.0, "wall-clock limit per solve", "s", low=0.0, low_open=True,
-          live=True),
+    Param("time_limit", 60.0, "wall-clock limit per solve (of a shortest request: the "
+          "whole search); a request that runs out is answered as unknown, never refused",
+          "s", low=0.0, low_open=True, live=True),
     Param("range_time_limit", RANGE_TIME_LIMIT, "wall-clock limit of a range plan "
           "(range_parameters: an ensemble of sampled plants, solved a few times)", "s",
           low=0.0, low_open=True, live=True),

@@ -18,6 +18,7 @@ class Answer:
     success: bool
     message: str
     solve_time: float = math.nan
+    status: str = ""  # ``MotionPlan.status``: converged, invalid_request, time_limit, ...
     range_worst_residual: float = math.nan
     plant: str = ""                     # the scenario's name
     resolved: MotionRequest | None = None
@@ -38,7 +39,7 @@ class Answer:
 def answer_of(result: MotionPlan) -> Answer:
     """The plain answer of ``result``."""
     out = Answer(bool(result.success), str(result.message), float(result.solve_time),
-                 float(result.range_worst_residual))
+                 str(result.status), float(result.range_worst_residual))
     if not result.success:
         return out
     r, plan = result.resolved, result.plan
