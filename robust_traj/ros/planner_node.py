@@ -215,13 +215,14 @@ class PlannerNode(Node):
             if msg is None:
                 return
             # let the response go out first: serialising the Plan holds the interpreter
-            # (0.7 s for 20000 points): once, for the topic and the store (which held
-            # the message itself meanwhile)
+            # (0.7 s for 20000 points).  The message is published as a message: its
+            # serialised bytes published raw reach a raw subscriber (a bag recorder)
+            # with trailing bytes that rosbags refuses.  The store then keeps the bytes
+            # (it held the message itself meanwhile)
             time.sleep(PLAN_DELAY)
             try:
-                data = serialize_message(msg)
-                self.store.replace(msg.plan_id, data)
-                self.plan_pub.publish(data)
+                self.plan_pub.publish(msg)
+                self.store.replace(msg.plan_id, serialize_message(msg))
             except Exception as exc:  # noqa: BLE001 - e.g. during shutdown
                 self.get_logger().warn(f"plan {msg.plan_id} not published: {exc!r}")
 
