@@ -143,7 +143,9 @@ def test_a_good_move_still_runs_and_the_log_names_the_limits(plant):
 
 def test_a_real_lag_is_still_warned_about(plant):
     """rate_factor set live to 1e5, more than the simulation can do: the move back to 0 is
-    done and the log warns that it cannot keep up, once."""
+    done and the log warns that it cannot keep up, once.  The move lasts 40 s, so that
+    at 1e5x its simulation takes longer than the half second of wall-clock lag that
+    counts as falling behind, on a fast machine too."""
     from rcl_interfaces.srv import SetParameters
     from rclpy.parameter import Parameter
 
@@ -155,7 +157,8 @@ def test_a_real_lag_is_still_warned_about(plant):
     start = plant.position()
     rate(1e5)
     try:
-        back = poly5(span=-start, start=start) if abs(start) > 1e-6 else poly5()
+        back = poly5(span=-start, start=start, duration=40.0) if abs(start) > 1e-6 \
+            else poly5(duration=40.0)
         summary = plant.send(back, "lagging")
         assert summary is not None and summary.status == "done", summary
     finally:
