@@ -118,6 +118,22 @@ def spin_until(node, predicate, timeout: float, executor=None):
     return predicate()
 
 
+def wait_for_proc(pid: int, name: str, predicate, timeout: float = 30.0,
+                  poll: float = 0.005) -> bool:
+    """True once ``predicate(text)`` holds for ``/proc/PID/NAME`` (read every ``poll``
+    s), False after ``timeout`` s or when the process is gone."""
+    end = time.monotonic() + timeout
+    while time.monotonic() < end:
+        try:
+            text = Path(f"/proc/{pid}/{name}").read_text()
+        except OSError:
+            return False
+        if predicate(text):
+            return True
+        time.sleep(poll)
+    return False
+
+
 def plan_request(**fields):
     """A PlanMotion request with ``fields`` set (the rest zero: the scenario's)."""
     from robust_traj_interfaces.srv import PlanMotion

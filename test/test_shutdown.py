@@ -20,7 +20,8 @@ from pathlib import Path
 
 import pytest
 
-from ros_support import NodeProcess, pick_domain_id, plan_request, ros_env, spin_until
+from ros_support import (NodeProcess, pick_domain_id, plan_request, ros_env, spin_until,
+                         wait_for_proc)
 
 pytestmark = pytest.mark.ros
 
@@ -325,16 +326,9 @@ HEAVY_LIBRARIES = ("_multiarray_umath", "_casadi", "_rclpy_pybind11", "librcl")
 def wait_for_heavy_import(pid: int, timeout: float = 30.0) -> bool:
     """True once the process maps one of HEAVY_LIBRARIES (/proc/PID/maps): its entry
     point has run and the node's module is being imported."""
-    end = time.monotonic() + timeout
-    while time.monotonic() < end:
-        try:
-            maps = Path(f"/proc/{pid}/maps").read_text()
-        except OSError:
-            return False
-        if any(name in maps for name in HEAVY_LIBRARIES):
-            return True
-        time.sleep(0.005)
-    return False
+    return wait_for_proc(pid, "maps", lambda maps: any(name in maps
+                                                       for name in HEAVY_LIBRARIES),
+                         timeout)
 
 
 @pytest.mark.parametrize("executable", ["planner_node", "plant_node", "bag_recorder"])
@@ -346,11 +340,22 @@ def test_a_signal_while_the_node_still_imports(tmp_path, executable, delay):
     library is mapped, not after a fixed time from the start: on a loaded machine the
     interpreter's own start-up (before any code of the package runs, where Python's
     default Ctrl-C handler applies) can take longer than a fixed delay."""
-    extra = ["-p", f"output:={tmp_path / 'bag'}"] if executable == "bag_recorder" else []
-    proc = NodeProcess(executable, extra, ros_env(pick_domain_id()), tmp_path / "node.log")
+    proc = start_node(executable, tmp_path, pick_domain_id())
     assert wait_for_heavy_import(proc.proc.pid), proc.log_path.read_text()
     time.sleep(delay)
     proc.send_signal(signal.SIGINT)
+    assert_exits_cleanly(proc)
+
+
+def start_node(executable: str, tmp_path, domain_id: int) -> NodeProcess:
+    """``executable`` started alone on ``domain_id`` (the recorder into tmp_path/bag)."""
+    extra = ["-p", f"output:={tmp_path / 'bag'}"] if executable == "bag_recorder" else []
+    return NodeProcess(executable, extra, ros_env(domain_id), tmp_path / "node.log")
+
+
+def assert_exits_cleanly(proc: NodeProcess):
+    """The signalled ``proc`` exits with status 0 within EXIT_BOUND s (then it is stopped
+    whatever happened), nothing FORBIDDEN in its output."""
     try:
         code = proc.proc.wait(timeout=EXIT_BOUND)
     finally:

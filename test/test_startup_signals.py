@@ -13,12 +13,11 @@ from __future__ import annotations
 
 import signal
 import time
-from pathlib import Path
 
 import pytest
 
-from ros_support import NodeProcess, pick_domain_id, ros_env
-from test_shutdown import forbidden_lines
+from ros_support import NodeProcess, pick_domain_id, ros_env, wait_for_proc
+from test_shutdown import assert_exits_cleanly, start_node
 
 pytestmark = pytest.mark.ros
 
@@ -27,7 +26,6 @@ DELAYS = (0.0, 0.05, 0.3, 0.7, 1.0, 1.5, 2.0, 3.0, 3.5)  # s after the entry poi
 PATTERNS = {"once": [signal.SIGINT], "twice-50ms": [signal.SIGINT, signal.SIGINT],
             "sigterm": [signal.SIGTERM]}
 FAST = {(0.05, "twice-50ms"), (1.0, "twice-50ms"), (2.0, "once")}
-EXIT_BOUND = 10.0  # s from the first signal to the exit
 _DOMAIN = []
 
 
@@ -41,18 +39,11 @@ def domain() -> int:
 def entry_caught_sigterm(pid: int, timeout: float = 30.0) -> bool:
     """True once process ``pid`` catches SIGTERM (the entry point's handler is in place)."""
     bit = 1 << (signal.SIGTERM - 1)
-    end = time.monotonic() + timeout
-    while time.monotonic() < end:
-        try:
-            status = Path(f"/proc/{pid}/status").read_text()
-        except OSError:
-            return False
-        caught = next(int(line.split()[1], 16) for line in status.splitlines()
-                      if line.startswith("SigCgt:"))
-        if caught & bit:
-            return True
-        time.sleep(0.002)
-    return False
+
+    def caught(status):
+        return bool(next(int(line.split()[1], 16) for line in status.splitlines()
+                         if line.startswith("SigCgt:")) & bit)
+    return wait_for_proc(pid, "status", caught, timeout, poll=0.002)
 
 
 CASES = [pytest.param(exe, delay, pattern, id=f"{exe}-{delay}s-{pattern}",
@@ -63,10 +54,10 @@ CASES = [pytest.param(exe, delay, pattern, id=f"{exe}-{delay}s-{pattern}",
 @pytest.mark.parametrize("executable, delay, pattern", CASES)
 def test_a_stop_signal_during_start_up_exits_0_cleanly(tmp_path, executable, delay,
                                                        pattern):
-    """``pattern`` sent ``delay`` s into the node's start-up: status 0 within EXIT_BOUND,
-    no traceback, no "Exception ignored", no KeyboardInterrupt."""
-    extra = ["-p", f"output:={tmp_path / 'bag'}"] if executable == "bag_recorder" else []
-    proc = NodeProcess(executable, extra, ros_env(domain()), tmp_path / "node.log")
+    """``pattern`` sent ``delay`` s into the node's start-up: status 0 within
+    test_shutdown.EXIT_BOUND, no traceback, no "Exception ignored", no
+    KeyboardInterrupt."""
+    proc = start_node(executable, tmp_path, domain())
     try:
         assert entry_caught_sigterm(proc.proc.pid), proc.output()
         time.sleep(delay)
@@ -74,12 +65,10 @@ def test_a_stop_signal_during_start_up_exits_0_cleanly(tmp_path, executable, del
             if i:
                 time.sleep(0.05)
             proc.send_signal(sig)
-        code = proc.proc.wait(timeout=EXIT_BOUND)
-    finally:
+    except BaseException:
         proc.stop()
-    text = proc.log_path.read_text()
-    assert code == 0, text
-    assert not forbidden_lines(text), text
+        raise
+    assert_exits_cleanly(proc)
 
 
 @pytest.mark.parametrize("executable, args, label", [

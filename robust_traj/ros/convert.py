@@ -125,13 +125,9 @@ def trajectory_msg(samples: TrajectorySamples, joint_name: str, stamp=None,
     return msg
 
 
-def samples_from_msg(msg: JointTrajectory, max_points: int | None = None) -> TrajectorySamples:
-    """The points of a one-joint trajectory; ValueError says what is missing, or that it
-    has more than ``max_points`` points (checked before anything is converted)."""
+def samples_from_msg(msg: JointTrajectory) -> TrajectorySamples:
+    """The points of a one-joint trajectory; ValueError says what is missing."""
     pts = msg.points
-    if max_points is not None and len(pts) > max_points:
-        raise ValueError(f"trajectory: has {len(pts)} points, more than max_points = "
-                         f"{max_points}")
     if len(msg.joint_names) != 1:
         raise ValueError(f"expected one joint, got {clip(list(msg.joint_names))}")
     if len(pts) < 2:

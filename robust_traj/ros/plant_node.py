@@ -219,7 +219,7 @@ class PlantNode(Node):
                 raise InputError("trajectory", f"plan {plan_id} was made for "
                                                f"{plan.plant!r}, this plant is "
                                                f"{self.scenario.name!r}")
-            samples = samples_from_msg(msg, self.max_points)
+            samples = samples_from_msg(msg)
             with self.lock:
                 status = self.sim.submit(samples, plan_id, (execution, msg.header.stamp))
         except (ValueError, InputError) as exc:

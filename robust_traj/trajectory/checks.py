@@ -107,18 +107,14 @@ def check_end_at_rest(samples: TrajectorySamples, velocity_tolerance: float,
     (after it the reference is zero, so a moving last point would coast for ever) and
     |acceleration| <= ``acceleration_tolerance`` (the step to zero a drive makes)."""
     k = len(samples.t) - 1
-    if samples.velocities is not None:
-        w = float(samples.velocities[-1])
-        if abs(w) > velocity_tolerance:
-            raise InputError("trajectory", f"does not end at rest: velocity {w:.6g} at the "
-                                           f"last {_at(samples, k)} (tolerance "
-                                           f"{velocity_tolerance:g}); it would run away")
-    if samples.accelerations is not None:
-        a = float(samples.accelerations[-1])
-        if abs(a) > acceleration_tolerance:
-            raise InputError("trajectory", f"does not end at rest: acceleration {a:.6g} at "
-                                           f"the last {_at(samples, k)} (tolerance "
-                                           f"{acceleration_tolerance:g})")
+    for name, values, tolerance, why in (
+            ("velocity", samples.velocities, velocity_tolerance, "; it would run away"),
+            ("acceleration", samples.accelerations, acceleration_tolerance, "")):
+        if values is not None and abs(float(values[-1])) > tolerance:
+            raise InputError("trajectory", f"does not end at rest: {name} "
+                                           f"{float(values[-1]):.6g} at the last "
+                                           f"{_at(samples, k)} (tolerance {tolerance:g})"
+                                           f"{why}")
 
 
 def consistency(samples: TrajectorySamples):
