@@ -36,8 +36,10 @@ import math
 from ..errors import InputError
 from ..models.base import Plant
 from ..models.modes import linearised_modes
+from ..trajectory.checks import MAX_POINTS  # the plant's default, so its plans execute
 
-MAX_POINTS = 20000
+__all__ = ["MAX_POINTS", "RANGE_TOLERANCE_FLOOR", "MODE_SHIFT_MAX", "points_of",
+           "check_points", "check_range_validity"]
 RANGE_TOLERANCE_FLOOR = 1e-6
 MODE_SHIFT_MAX = 0.5
 

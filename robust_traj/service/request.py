@@ -116,7 +116,7 @@ def resolve_request(req: MotionRequest, scenarios: dict,
             raise InputError("parameter_names", f"unknown parameter {n!r} of {plant.name}; "
                                                 f"known: {', '.join(known)}")
         params[n] = _finite(f"parameter_values[{n}]", v)
-    plant.parameter_vector(params, field="parameter_values[{}]")  # physical ranges
+    pvals = plant.parameter_vector(params, field="parameter_values[{}]")  # physical ranges
     robust = tuple(req.uncertain_parameters)
     for n in robust:
         if n not in known:
@@ -135,7 +135,7 @@ def resolve_request(req: MotionRequest, scenarios: dict,
                 or sc.duration_for(tuple(ranges) or robust))
     if duration > MAX_DURATION:
         raise InputError("duration", f"must be <= {MAX_DURATION:g} s, got {duration:g}")
-    rate, span = plant.rest_rate(plant.parameter_vector(params)), duration + sc.residual_window
+    rate, span = plant.rest_rate(pvals), duration + sc.residual_window
     if rate * span > MAX_RATE_TIME:
         raise InputError("duration", f"{span:g} s (with the residual window) of a model whose "
                                      f"fastest mode or lag is {rate:.3g} rad/s: more than "
@@ -167,7 +167,7 @@ def resolve_request(req: MotionRequest, scenarios: dict,
         raise InputError("method", "shortest is the planner's: leave method empty")
     speed_max = _finite("max_speed", req.max_speed, nonnegative=True) or None
     least = plant.min_duration(goal - start, speed_max or math.inf, u_max,
-                               plant.parameter_vector(params)) if shortest else 0.0
+                               pvals) if shortest else 0.0
     if least > MAX_DURATION:  # the shortest search would start beyond the longest move
         raise InputError("max_speed" if speed_max else "max_input",
                          f"the rigid move takes {least:.4g} s, more than {MAX_DURATION:g} s")
