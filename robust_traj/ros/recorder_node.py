@@ -14,11 +14,13 @@ process writes.  The bag's metadata holds each topic's message definition and ty
 its receive time (as ``ros2 bag record``).
 
 Stop with SIGINT (or SIGTERM): the recorder stops discovering, takes what is still queued
-(until nothing arrives for ``drain_time`` s, at most ``DRAIN_LIMIT`` = 2 s: a publisher
+(until nothing arrives for ``drain_time`` s, at most ``DRAIN_LIMIT`` = 4 s: a publisher
 that goes on publishing never lets the queue go quiet, and what arrives after the signal
 is not wanted anyway), closes the bag (the mcap summary/footer or the sqlite3 metadata)
-and exits 0, within ``STOP_LIMIT`` = 4 s of the signal (the close takes tens of
-milliseconds).  While the bag is open its directory holds ``.recording`` with the
+and exits 0, within ``STOP_LIMIT`` = 5 s of the signal (the close takes tens of
+milliseconds).  The drain's bound leaves a loaded recorder time to take the backlog it
+received before the signal: at 2 s a recorder behind a 10x plant on a loaded machine
+lost the last move's sway samples.  While the bag is open its directory holds ``.recording`` with the
 recorder's process id (``bags.reader.RECORDING_MARKER``), removed once the bag is
 closed: ``robust-traj analyze-bag`` on a bag still being written or closed says so.
 
@@ -52,8 +54,8 @@ PARAMETERS = (
     Param("drain_time", 0.3, "at stop, take what is still queued until nothing arrived "
           "for this long (at most 2 s)", "s", low=0.0, low_open=True),
 )
-DRAIN_LIMIT = 2.0  # s: the longest drain after the stop signal
-STOP_LIMIT = 4.0  # s from the stop signal to the exit (the drain, the close, the cleanup)
+DRAIN_LIMIT = 4.0  # s: the longest drain after the stop signal
+STOP_LIMIT = 5.0  # s from the stop signal to the exit (the drain, the close, the cleanup)
 INFINITE = (2147483647, 4294967295)  # rosbag2's "infinite" duration
 
 
