@@ -46,7 +46,7 @@ def test_a_domain_with_a_foreign_node_is_skipped():
         assert proc.stdout.readline().strip() == "up"
         assert "/someone_elses_planner" in foreign_nodes(taken, seconds=10.0)
         others = [d for d in range(1, 101) if d != taken and d not in HELD]
-        chosen = pick_domain_id([taken] + others, seconds=3.0)
+        chosen = pick_domain_id([taken] + others, seconds=10.0)
         assert chosen != taken and chosen in others
         assert chosen in HELD and taken not in HELD
     finally:
