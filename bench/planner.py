@@ -13,7 +13,7 @@ from the on-disk cache) once, outside the timings.  Then, in this one process:
   ``plan`` recovered by its continuation from the default guess, or failed outright;
 * the Newton configurations against each other (CONFIGS), cold and warm, interleaved run
   by run in this process on the same problem structure: the default (the block LU of
-  ``planning.abd`` with Jacobian reuse), the banded LU (LAPACK dgbtrf) with the same
+  ``bvp.abd`` with Jacobian reuse), the banded LU (LAPACK dgbtrf) with the same
   Newton iteration, and the banded LU without Jacobian reuse (the Newton iteration before
   issue 12: a fresh Jacobian every iteration, no factors kept for a warm start); their
   ratios, and the largest relative cost difference between them.  Also one Newton system
@@ -58,10 +58,11 @@ import scipy  # noqa: E402
 from scipy.integrate import solve_bvp  # noqa: E402
 
 from robust_traj.models import Beam, Crane, Joint  # noqa: E402
-from robust_traj.planning.codegen import cache_dir  # noqa: E402
+from robust_traj.native.codegen import cache_dir  # noqa: E402
 from robust_traj.planning.planner import Planner  # noqa: E402
-from robust_traj.planning import abd, compiled_map  # noqa: E402
-from robust_traj.planning.newton import linear_solver, single_threaded_blas  # noqa: E402
+from robust_traj.bvp import abd
+from robust_traj.native import compiled_map  # noqa: E402
+from robust_traj.bvp.newton import linear_solver, single_threaded_blas  # noqa: E402
 
 TOL = 1e-7            # for both solvers
 DEFAULT_TOL = 1e-6    # the planner's default, timed as well for reference

@@ -1,5 +1,5 @@
 #!/usr/bin/env python3
-"""Benchmark: the shortest robust move (planning/shortest.py) of the crane, 0 -> 0.3 m
+"""Benchmark: the shortest robust move (planning/shortest_move.py) of the crane, 0 -> 0.3 m
 robust to L1 under |v| <= U_MAX (issue 13, section 3).
 
 In one process, so that the figures are ratios on the same (shared) machine:
@@ -35,7 +35,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent.parent))  # run from a fr
 
 from robust_traj.models.scenarios import load_scenario  # noqa: E402
 from robust_traj.planning.planner import Planner  # noqa: E402
-from robust_traj.planning.shortest import TRIAL_TOL, shortest_plan  # noqa: E402
+from robust_traj.planning.shortest_move import TRIAL_TOL, shortest_plan  # noqa: E402
 
 REPEATS = 3
 

@@ -1,11 +1,11 @@
-"""The C loop over points (planning/compiled_map.py) against CasADi's own mapped
+"""The C loop over points (native/compiled_map.py) against CasADi's own mapped
 evaluation of the same compiled functions: the same numbers, bit for bit, on one thread
 and split between two, for every function the solver evaluates."""
 import numpy as np
 import pytest
 
 from robust_traj.models import Crane
-from robust_traj.planning import compiled_map
+from robust_traj.native import compiled_map
 
 PARAMS = {"L1": 0.47, "L2": 0.391, "m1": 0.192, "m2": 0.203, "g": 9.81, "tau": 0.002}
 
@@ -86,7 +86,7 @@ def test_cpu_specific_code_gives_the_portable_results_bit_for_bit(tmp_path, monk
     import casadi as ca
 
     from robust_traj.models import Joint
-    from robust_traj.planning import codegen
+    from robust_traj.native import codegen
     from robust_traj.planning.planner import Planner
 
     flags = codegen.casadi_flags()

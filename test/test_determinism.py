@@ -17,7 +17,7 @@ from robust_traj.models.crane import Crane
 from robust_traj.models.scenarios import load_scenario
 from robust_traj.planning.planner import Planner
 from robust_traj.planning.result import CONVERGED, NOT_CONVERGED, TIME_LIMIT
-from robust_traj.planning.shortest import BY_WORK, TRIAL_LIMITS, TRIAL_TOL, shortest_plan
+from robust_traj.planning.shortest_move import BY_WORK, TRIAL_LIMITS, TRIAL_TOL, shortest_plan
 from robust_traj.service.motion import plan_motion
 from robust_traj.service.request import MotionRequest
 from test_range import plan_range

@@ -16,8 +16,8 @@ import grimp  # noqa: E402 - a test dependency (requirements*.txt)
 ROOT = Path(__file__).resolve().parent.parent
 PKG = "robust_traj"
 # top to bottom; a set holds siblings that must not import each other
-LAYERS = ["apps", "ros", {"bags", "studies"}, "service", "simulation", "trajectory",
-          "shaping", "planning", "models", "measures"]
+LAYERS = ["apps", "ros", {"bags", "studies"}, "service", "verified", "simulation",
+          "trajectory", "shaping", "planning", "bvp", "models", "measures", "native"]
 ROS = ("rclpy", "rcl_interfaces", "builtin_interfaces", "std_msgs", "std_srvs",
        "sensor_msgs", "trajectory_msgs", "robust_traj_interfaces", "ament_index_python",
        "launch", "launch_ros")
@@ -125,6 +125,25 @@ def test_a_nodes_import_closure_has_no_studies_nor_matplotlib(graph, node):
     closure = graph.find_downstream_modules(node)
     bad = sorted(m for m in closure if m.startswith(f"{PKG}.studies") or m == "matplotlib")
     assert not bad, {m: graph.find_shortest_chain(node, m) for m in bad}
+
+
+def test_the_bvp_engine_knows_no_optimal_control(graph):
+    """bvp/ (the collocation engine) imports of the package only the native code and the
+    errors: no models, planners, service or ROS."""
+    allowed = (f"{PKG}.bvp", f"{PKG}.native", f"{PKG}.errors")
+    bad = {m: sorted(i for i in graph.find_modules_directly_imported_by(m)
+                     if i.startswith(PKG + ".") and not i.startswith(allowed))
+           for m in graph.modules if m.startswith(f"{PKG}.bvp")}
+    assert not any(bad.values()), bad
+
+
+def test_no_two_modules_share_a_file_name():
+    """A traceback or an editor tab names a module by its file: each is unique."""
+    seen = {}
+    for p in sorted((ROOT / PKG).rglob("*.py")):
+        if p.name != "__init__.py":
+            seen.setdefault(p.name, []).append(str(p.relative_to(ROOT)))
+    assert not {k: v for k, v in seen.items() if len(v) > 1}
 
 
 def test_no_module_is_over_about_400_lines():

@@ -179,7 +179,7 @@ def test_continuation_backs_off_from_its_last_solved_point(monkeypatch):
     doubled step, below the last solved point, and the solves repeated until the time
     limit."""
     from robust_traj.planning.planner import Planner
-    from robust_traj.planning.solver import BVPSolution
+    from robust_traj.bvp.solver import BVPSolution
     pl = Planner(compile=False)
     c = Crane()
     prob = pl.problem(c, ("L1",))

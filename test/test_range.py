@@ -14,7 +14,7 @@ from robust_traj.models.scenarios import load_scenario
 from robust_traj.planning.planner import Planner
 from robust_traj.service.motion import plan_motion
 from robust_traj.service.request import MotionRequest
-from robust_traj.simulation.over_range import plan_over_range
+from robust_traj.verified.range_planner import plan_over_range
 from robust_traj.simulation.simulate import simulate_batch
 from robust_traj.trajectory.sampling import sample_plan
 
@@ -46,7 +46,7 @@ def test_the_linearised_residual_rows_match_the_re_simulated_residual():
     """The planner's residual measure: from the re-simulated terminal state of the
     first-order robust plan at L1 x 0.8 and x 1.2, ``max |G (x(tf) - rest)|`` is the
     residual peak the nonlinear re-simulation gives over the window, to 1e-4."""
-    from robust_traj.planning.over_range import residual_rows
+    from robust_traj.planning.ensemble import residual_rows
     from robust_traj.simulation.verify import run_plan, sway_peaks
     plant = CRANE.plant()
     p0 = plant.parameter_vector(CRANE.parameters)

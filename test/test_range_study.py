@@ -1,5 +1,5 @@
 """compare CASE --range: the range plan beside the first-order robust plan, EI and ZVD,
-every residual re-simulated by solve_ivp on a grid of the range (studies.over_range)."""
+every residual re-simulated by solve_ivp on a grid of the range (studies.range_study)."""
 import json
 
 import pytest

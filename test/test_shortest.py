@@ -1,4 +1,4 @@
-"""The shortest move under a bound on |v| (planning/shortest.py): feasible at the duration
+"""The shortest move under a bound on |v| (planning/shortest_move.py): feasible at the duration
 found, infeasible 1 % shorter; the bound estimate it brackets with is a lower bound."""
 import math
 
@@ -6,7 +6,7 @@ import pytest
 
 from robust_traj.errors import InputError
 from robust_traj.models import Crane
-from robust_traj.planning.shortest import PEAK_TOLERANCE, shortest_plan
+from robust_traj.planning.shortest_move import PEAK_TOLERANCE, shortest_plan
 
 PARAMS = {"L1": 0.47, "L2": 0.391, "m1": 0.192, "m2": 0.203, "g": 9.81, "tau": 0.002}
 U_MAX, GOAL = 0.5, 0.3
@@ -87,9 +87,9 @@ def test_t_max_bounds_every_plan_tried(planner):
 
 
 def test_estimate_search_brackets_the_root_on_the_grid():
-    """``_estimate``: consecutive grid points around the root of a falling function
+    """``estimate_bracket``: consecutive grid points around the root of a falling function
     shaped like log(bound needed / u_max), in a handful of evaluations."""
-    from robust_traj.planning.shortest import _estimate
+    from robust_traj.planning.shortest_move import estimate_bracket
     for root, k, floor in ((2.6304, 10.0, 1.549), (1.9727, 4.5, 1.549), (0.8, 3.0, 0.1),
                            (7.2345, 12.0, 1.0)):
         calls = []
@@ -100,7 +100,7 @@ def test_estimate_search_brackets_the_root_on_the_grid():
             x = math.log(root / T)
             return k * x + 2.0 * x * abs(x)
 
-        lo, hi = _estimate(f, floor, 1e-3)
+        lo, hi = estimate_bracket(f, floor, 1e-3)
         assert hi == pytest.approx(lo + 1e-3) and f(lo) > 0 >= f(hi)
         assert lo < root <= hi + 1e-12
         assert all(abs(T * 1000 - round(T * 1000)) < 1e-6 for T in calls)
@@ -180,7 +180,7 @@ def test_shortest_shaped_moves():
     """The shortest shaped poly5 moves: within the bound at the duration found, over it
     (or shorter than the shaper's delay) 1 ms shorter; ZVD waits longer than ZV."""
     from robust_traj.shaping.shaped_plan import shaped_plan
-    from robust_traj.studies.shortest import SHAPERS, shortest_shaped
+    from robust_traj.studies.shortest_study import SHAPERS, shortest_shaped
     plant = Crane()
     found = {}
     for shaper in SHAPERS:
@@ -194,7 +194,7 @@ def test_shortest_shaped_moves():
 
 
 def test_shortest_comparison_crane(planner):
-    from robust_traj.studies.shortest import shortest_comparison, shortest_markdown
+    from robust_traj.studies.shortest_study import shortest_comparison, shortest_markdown
     result = shortest_comparison("crane", U_MAX, planner)
     robust, *shaped = result["rows"]
     assert [r["method"] for r in shaped] == ["ZV, poly5", "ZVD, poly5", "EI, poly5"]

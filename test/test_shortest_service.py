@@ -3,7 +3,7 @@ conversions of its field."""
 import pytest
 
 from robust_traj.models.scenarios import load_scenario
-from robust_traj.planning.shortest import PEAK_TOLERANCE
+from robust_traj.planning.shortest_move import PEAK_TOLERANCE
 from robust_traj.service.motion import plan_motion
 from robust_traj.service.request import MotionRequest
 

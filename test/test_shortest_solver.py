@@ -1,4 +1,4 @@
-"""What the shortest move's search needed from the solver (planning/solver.py): mapped
+"""What the shortest move's search needed from the solver (bvp/solver.py): mapped
 functions evaluated in blocks of a few fixed sizes (creating a map of a new size per mesh
 refinement cost up to a third of a solve), and intervals at the round-off scale left
 out of the error test (``H_MIN``: near the shortest duration the mesh used to grow past
@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from robust_traj.models import Crane
-from robust_traj.planning import solver as solver_module
+from robust_traj.bvp import solver as solver_module
 
 PARAMS = {"L1": 0.47, "L2": 0.391, "m1": 0.192, "m2": 0.203, "g": 9.81, "tau": 0.002}
 

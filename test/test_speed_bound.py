@@ -16,7 +16,7 @@ from robust_traj.planning.guesses import cruise
 from robust_traj.planning.planner import Planner
 from robust_traj.planning.speed_bound import VELOCITY_TOLERANCE, peak_speed
 from robust_traj.planning.pmp import BARRIER_DELTA, velocity_barrier
-from robust_traj.planning.shortest import PEAK_TOLERANCE, shortest_plan
+from robust_traj.planning.shortest_move import PEAK_TOLERANCE, shortest_plan
 from test_shortest import _cli
 
 PARAMS = {"L1": 0.47, "L2": 0.391, "m1": 0.192, "m2": 0.203, "g": 9.81, "tau": 0.002}
@@ -225,7 +225,7 @@ def test_shortest_shaped_move_under_a_speed_bound(shaper):
     shaped move's speed (computed independently) is within the bound, 1 ms shorter above
     it, and shaped_plan refuses that duration naming max_speed."""
     from robust_traj.shaping.shaped_plan import shaped_plan
-    from robust_traj.studies.shortest import shortest_shaped
+    from robust_traj.studies.shortest_study import shortest_shaped
     crane, V = Crane(), 0.12
     T, plan, n = shortest_shaped(crane, PARAMS, 0.0, GOAL, shaper, "poly5", 5.0,
                                  speed_max=V)
@@ -241,7 +241,7 @@ def test_shortest_shaped_move_under_a_speed_bound(shaper):
 
 @pytest.mark.slow
 def test_shortest_comparison_under_both_bounds(planner):
-    from robust_traj.studies.shortest import shortest_comparison, shortest_markdown
+    from robust_traj.studies.shortest_study import shortest_comparison, shortest_markdown
     result = shortest_comparison("crane", 0.5, planner, speed_max=0.2)
     robust, *shaped = result["rows"]
     assert result["speed_max"] == 0.2 and "|x'| <= 0.2 m/s" in shortest_markdown(result)

@@ -11,7 +11,8 @@ import pytest
 
 from robust_traj.models import Crane, Joint
 from robust_traj.models.scenarios import load_scenario
-from robust_traj.planning import built, planner as planner_module
+from robust_traj.bvp import built
+from robust_traj.planning import planner as planner_module
 from robust_traj.planning.planner import Planner
 from robust_traj.simulation.verify import check_plan
 

@@ -1,8 +1,8 @@
 """Mesh refinement of the collocation solver (no solves)."""
 import numpy as np
 
-from robust_traj.planning.hermite import hermite_on_grid
-from robust_traj.planning.mesh import interpolate, observed_order, refine
+from robust_traj.bvp.hermite import hermite_on_grid
+from robust_traj.bvp.mesh import interpolate, observed_order, refine
 
 
 def test_refine_keeps_the_old_nodes_and_splits_by_the_error():
@@ -80,7 +80,7 @@ def test_observed_order():
 import casadi as ca  # noqa: E402
 import pytest  # noqa: E402
 
-from robust_traj.planning.solver import CollocationSolver  # noqa: E402
+from robust_traj.bvp.solver import CollocationSolver  # noqa: E402
 
 W = 3 * np.pi
 
@@ -250,8 +250,8 @@ def test_newton_loose_stops_within_its_bound():
 
 
 # ---------------------------------------------------------------------- linear solvers
-from robust_traj.planning import abd  # noqa: E402
-from robust_traj.planning.newton import BandedLU, linear_solver  # noqa: E402
+from robust_traj.bvp import abd  # noqa: E402
+from robust_traj.bvp.newton import BandedLU, linear_solver  # noqa: E402
 
 needs_kernel = pytest.mark.skipif(abd.library() is None,
                                   reason="no C compiler for the block LU kernel")
@@ -416,7 +416,7 @@ def test_newton_ends_at_the_round_off_floor_of_its_residual():
     steps are taken and stop contracting at that floor): Newton ends by a full step below
     the floor's 1e-8 instead of stalling in the monotonicity test (with a 1e-10
     threshold, 2 of these 20 runs failed and others took up to 10 iterations)."""
-    from robust_traj.planning.newton import newton
+    from robust_traj.bvp.newton import newton
     N, m, nl = 10, 3, 1
     J, bc, A, b = _random_abd(np.random.default_rng(5), N, m, nl)
     exact = np.linalg.solve(A, b)

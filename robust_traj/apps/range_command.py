@@ -1,5 +1,5 @@
 """``robust-traj plan --robust-range NAME=REL ... --residual-tol TOL``: the command's part
-of the range plan (``simulation.over_range``), and ``compare --range``'s."""
+of the range plan (``verified.range_planner``), and ``compare --range``'s."""
 from __future__ import annotations
 
 from ..errors import InputError
@@ -24,8 +24,8 @@ def parse_range(items, flag="--robust-range") -> dict:
 
 def range_plan(sc, plant, params, args, kw):
     """``plan --robust-range NAME=REL ... --residual-tol TOL``
-    (``simulation.over_range``)."""
-    from ..simulation.over_range import plan_over_range
+    (``verified.range_planner``)."""
+    from ..verified.range_planner import plan_over_range
 
     if not args.robust_range:
         raise InputError("--residual-tol", "goes with --robust-range NAME=REL")
@@ -57,11 +57,11 @@ def range_plan(sc, plant, params, args, kw):
 def compare_range(args) -> int:
     """``compare CASE --range NAME=REL ... --residual-tol TOL [--points N] [--out DIR]
     [--json]``: the range plan beside the first-order robust plan and the EI and ZVD
-    shapers (``studies.over_range``), instead of the papers' comparison."""
+    shapers (``studies.range_study``), instead of the papers' comparison."""
     import json
 
     from ..errors import require
-    from ..studies.over_range import range_comparison, range_markdown, write_range_outputs
+    from ..studies.range_study import range_comparison, range_markdown, write_range_outputs
 
     ranges, tolerance = range_flags(args)
     if args.shortest is not None:

@@ -1,16 +1,16 @@
 """``robust-traj plan --shortest`` and ``compare --shortest U [--speed-max V]``: the
-commands' part of the shortest move (``planning.shortest``, ``studies.shortest``)."""
+commands' part of the shortest move (``planning.shortest_move``, ``studies.shortest_study``)."""
 from __future__ import annotations
 
 from ..errors import InputError
 
 
 def shortest_search(planner, plant, params, args, kw):
-    """The shortest move of ``plan --shortest`` (planning.shortest): a failed search is
+    """The shortest move of ``plan --shortest`` (planning.shortest_move): a failed search is
     reported as a failed plan with the search's status and message (no plan up to its
     longest refused duration; or the time limit: unknown)."""
     from ..planning.result import PlanResult
-    from ..planning.shortest import shortest_plan
+    from ..planning.shortest_move import shortest_plan
 
     if args.tf is not None:
         raise InputError("--tf", "--shortest searches the duration: leave out --tf")
@@ -34,6 +34,6 @@ def shortest_comparison_of(args):
     if args.case not in ("crane", "beam"):
         raise InputError("--shortest", "the shortest moves are compared for crane and "
                          "beam (the shapers shape an acceleration)")
-    from ..studies.shortest import shortest_comparison, shortest_markdown
+    from ..studies.shortest_study import shortest_comparison, shortest_markdown
     result = shortest_comparison(args.case, args.shortest, speed_max=args.speed_max)
     return {"shortest": result}, "\n" + shortest_markdown(result)

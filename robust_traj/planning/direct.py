@@ -48,7 +48,7 @@ import numpy as np
 
 from .guesses import poly5
 from .pmp import OptimalControlProblem
-from .mesh import graded_mesh
+from ..bvp.mesh import graded_mesh
 
 
 @dataclass

@@ -3,7 +3,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .mesh import graded_mesh
+from ..bvp.mesh import graded_mesh
 
 # a speed-bounded guess cruises at this fraction of the bound (halfway between the mean
 # speed |D| / tf and the bound when that is lower)

@@ -24,9 +24,9 @@ from .pmp import COST_FORMS, OptimalControlProblem
 from .result import (NOT_CONVERGED, TIME_LIMIT, PlanResult, fill_from_solution,
                      time_limit_message)
 from .end_conditions import RobustEnds, robust_end_conditions
-from .collocation import DEFAULT_SCHEME
-from .solver import CollocationSolver
-from .built import SolverFunctions
+from ..bvp.collocation import DEFAULT_SCHEME
+from ..bvp.solver import CollocationSolver
+from ..bvp.built import SolverFunctions
 from . import speed_bound
 from .guesses import default_guess, poly5  # noqa: F401 (poly5: planner.poly5)
 

@@ -9,7 +9,7 @@ import numpy as np
 from scipy.interpolate import PPoly
 
 from ..errors import PlanningError
-from .hermite import hermite_on_grid, hermite_ppoly
+from ..bvp.hermite import hermite_on_grid, hermite_ppoly
 
 # Reference v(t): a quartic per mesh interval through v at theta = 0, 1/4, 1/2, 3/4, 1.
 QUARTIC_NODES = np.linspace(0.0, 1.0, 5)

@@ -21,9 +21,9 @@ from ..errors import InputError
 from ..models.base import Plant
 from ..planning.planner import Planner
 from ..planning.result import CONVERGED, NOT_CONVERGED, TIME_LIMIT, PlanResult
-from ..planning.shortest import shortest_plan
+from ..planning.shortest_move import shortest_plan
 from ..shaping.shaped_plan import ShapedPlan, shaped_plan
-from ..simulation.over_range import RangePlan, plan_over_range
+from ..verified.range_planner import RangePlan, plan_over_range
 from ..simulation.plant_simulator import execute
 from ..trajectory.sampling import TrajectorySamples, sample_plan
 from .gate import Gate
@@ -114,10 +114,10 @@ def plan_motion(planner: Planner, req: MotionRequest, scenarios: dict,
     fail the ``gate`` when re-simulated give ``success=False`` with a message naming the
     problem, never samples.  The perturbed predictions are those of the uncertain
     parameters, or of the scenario's for a nominal plan (what it would leave).  With
-    ``req.shortest`` the duration is searched (``planning.shortest``) and ``time_limit``
+    ``req.shortest`` the duration is searched (``planning.shortest_move``) and ``time_limit``
     bounds the whole search (its plans have none: the answer does not depend on the
     load; running out of it answers TIME_LIMIT, unknown).  With ``req``'s
-    ``range_parameters`` it is a range plan (``simulation.over_range``; ``range_time_limit``
+    ``range_parameters`` it is a range plan (``verified.range_planner``; ``range_time_limit``
     over its whole exchange loop), whose perturbed predictions are those of the range's
     parameters and whose gate bounds the nominal residual by the request's
     ``residual_tolerance``.  A plan of more than ``max_points`` points is refused: before

@@ -5,9 +5,9 @@ Conventions: ``duration``, ``sample_period`` and ``gamma`` equal to 0 take the s
 values; ``max_input = 0`` is unbounded; ``start_position = goal_position = 0`` takes the
 scenario's move; ``beta`` is used as given; ``max_speed`` > 0 bounds the actuated speed
 (``planning.speed_bound``; the planner's plans only); ``shortest`` searches the shortest duration
-(``planning.shortest``; ``duration`` 0 and ``max_input`` > 0 then); ``range_parameters``
+(``planning.shortest_move``; ``duration`` 0 and ``max_input`` > 0 then); ``range_parameters``
 with ``range_half_widths`` and ``residual_tolerance`` ask for a range plan
-(``simulation.over_range``: the residual at most the tolerance for every value in
+(``verified.range_planner``: the residual at most the tolerance for every value in
 nominal x (1 +- half-width), at the least effort; max_input its hard bound).  ``method``: ``""`` or ``"tpbvp"`` is the
 planner (robust to ``uncertain_parameters``, nominal when empty); a shaper, e.g. ``"zvd"``
 or ``"nzv/harmonic"``, is that input-shaped baseline (``shaping.shaped_plan``;

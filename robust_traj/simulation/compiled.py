@@ -12,7 +12,7 @@ output interval, local error about (h rho)^9 / 9! ~ 1e-14 relative.  The referen
 evaluated in numpy at every stage time beforehand (vectorised), so the compiled function
 takes the stage values as an input.  ``chunk(x0, V, h, p)`` maps the step over CHUNK steps
 (CasADi ``mapaccum``), compiled to C and cached on disk like every other function
-(``planning.codegen``); without a compiler it runs interpreted (slower, same figures).
+(``native.codegen``); without a compiler it runs interpreted (slower, same figures).
 
 ``test/test_startup.py`` checks the figures against ``simulate`` (solve_ivp, DOP853 at
 rtol 1e-10 through the numpy right-hand side): they agree to 1e-6 relative.
@@ -26,7 +26,7 @@ import numpy as np
 from scipy.integrate._ivp import dop853_coefficients as _dop
 
 from ..models.base import Plant
-from ..planning.codegen import compile_functions
+from ..native.codegen import compile_functions
 from ..planning.sensitivities import augment
 
 RHO_STEP = 0.25

@@ -21,7 +21,7 @@ import casadi as ca
 import numpy as np
 
 from ..models.base import Plant
-from ..planning.codegen import compile_functions
+from ..native.codegen import compile_functions
 
 STEP_RHO = 0.1
 MAX_BLOCK = 8
@@ -33,7 +33,7 @@ _ADVANCE_LOCK = threading.Lock()
 def advance_function(plant: Plant, m: int) -> ca.Function:
     """``block(x, c, s0, dt, p)``: ``m`` RK4 steps of size ``dt`` from local time ``s0``
     under the cubic ``c``, built and compiled once per plant structure (the parameters
-    are an input), cached on disk (planning.codegen); interpreted when there is no
+    are an input), cached on disk (native.codegen); interpreted when there is no
     compiler."""
     if not 1 <= m <= MAX_BLOCK:
         raise ValueError(f"a block has 1..{MAX_BLOCK} steps, got {m}")

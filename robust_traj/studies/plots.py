@@ -7,7 +7,7 @@ from pathlib import Path
 import numpy as np
 
 
-def _plt():
+def pyplot():
     from ..errors import require
     matplotlib = require("matplotlib", "the figures")
     matplotlib.use("Agg")
@@ -21,7 +21,7 @@ def _scale(unit):
 
 def comparison_figures(cmp, out_dir) -> list[str]:
     """Write every figure of ``cmp`` (a run ``Comparison``) to ``out_dir``; their paths."""
-    plt = _plt()
+    plt = pyplot()
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     case, plant = cmp.case, cmp.eval_plant
@@ -128,7 +128,7 @@ def comparison_figures(cmp, out_dir) -> list[str]:
 
 def sweep_figure(result, path) -> str:
     """Sensitivity curves (a grid over one parameter) or histograms (Monte Carlo)."""
-    plt = _plt()
+    plt = pyplot()
     scale, unit = _scale(result.unit)
     fig, axes = plt.subplots(1, 2, figsize=(11, 4))
     keys = ("transient_peak", "residual_peak")

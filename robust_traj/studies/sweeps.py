@@ -156,7 +156,7 @@ def run_sweep(scenario, profile=None, grid=(), montecarlo=0, spread=(), sway=Non
               workers=None, chunk=None, dt=1e-3, rtol=1e-10, progress=True,
               ranged=None) -> SweepResult:
     """Run a sweep of one profile of ``scenario`` (a comparison case: crane, beam, joint);
-    ``ranged = (ranges, tolerance)``: the range plan (``simulation.over_range``) planned on
+    ``ranged = (ranges, tolerance)``: the range plan (``verified.range_planner``) planned on
     the scenario's planning model instead (its cost sway by default)."""
     from .compare import Comparison
     t0 = time.perf_counter()
@@ -229,7 +229,7 @@ def run_sweep(scenario, profile=None, grid=(), montecarlo=0, spread=(), sway=Non
 def _range_profile(cmp, ranges, tolerance):
     """(label, reference) of the range plan of ``ranges`` within ``tolerance``."""
     from ..planning.reference import PlanReference
-    from ..simulation.over_range import plan_over_range
+    from ..verified.range_planner import plan_over_range
     sc = cmp.sc
     out = plan_over_range(cmp.plant, sc.parameters, ranges, tolerance, start=sc.start,
                           goal=sc.goal, duration=sc.duration_for(tuple(ranges)),

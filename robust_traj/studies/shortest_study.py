@@ -1,4 +1,4 @@
-"""The shortest moves under one bound on |v|: the robust planner's (``planning.shortest``)
+"""The shortest moves under one bound on |v|: the robust planner's (``planning.shortest_move``)
 beside the shortest ZV, ZVD and EI shaped poly5 moves of the same distance on the same
 plant (``compare CASE --shortest U``).
 
@@ -17,7 +17,7 @@ import time
 from ..errors import InputError
 from ..models.scenarios import load_scenario
 from ..planning.planner import Planner
-from ..planning.shortest import _grid, shortest_plan
+from ..planning.shortest_move import on_grid, shortest_plan
 from ..service.motion import predict
 from ..shaping.shaped_plan import shaped_plan
 from ..trajectory.sampling import sample_plan
@@ -43,13 +43,13 @@ def shortest_shaped(plant, params, start, goal, shaper, profile, u_max,
             return None
 
     res = impulse_period
-    lo, hi = 0.0, _grid(2 * math.sqrt(abs(goal - start) / u_max), res)
+    lo, hi = 0.0, on_grid(2 * math.sqrt(abs(goal - start) / u_max), res)
     best = feasible(hi)
     while best is None:
-        lo, hi = hi, _grid(2 * hi, res)
+        lo, hi = hi, on_grid(2 * hi, res)
         best = feasible(hi)
     while hi - lo > 1.5 * res:
-        mid = _grid((lo + hi) / 2, res)
+        mid = on_grid((lo + hi) / 2, res)
         got = feasible(mid)
         if got is None:
             lo = mid

@@ -1,4 +1,4 @@
-"""Robust over a range (issue 13, section 4): the range plan (``simulation.over_range``)
+"""Robust over a range (issue 13, section 4): the range plan (``verified.range_planner``)
 beside the first-order robust plan and the EI and ZVD shapers, on the crane (L1 +-20 %)
 and the beam (m_p +-50 %): ``compare CASE --range NAME=REL --residual-tol TOL``.
 
@@ -25,7 +25,7 @@ from ..models.scenarios import load_scenario
 from ..planning.planner import Planner
 from ..planning.reference import PlanReference
 from ..shaping.shaped_plan import shaped_plan
-from ..simulation.over_range import plan_over_range
+from ..verified.range_planner import plan_over_range
 from ..simulation.simulate import simulate_batch
 
 SHAPERS = ("EI", "ZVD")
@@ -149,8 +149,8 @@ def range_markdown(result: dict) -> str:
 def range_figure(result: dict, path) -> str:
     """Residual against the (first) range parameter for every profile (dotted: on the
     evaluation model), tolerance marked; the right panel zoomed to the tolerance."""
-    from .plots import _plt
-    plt = _plt()
+    from .plots import pyplot
+    plt = pyplot()
     scale, unit = (1e3, "mm") if result["sway_unit"] == "m" else (1.0, result["sway_unit"])
     name = next(iter(result["ranges"]))
     grid = np.asarray(result["grid_factors"])

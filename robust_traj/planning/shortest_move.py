@@ -64,7 +64,7 @@ from dataclasses import dataclass, field
 from ..errors import InputError, check_number
 from .pmp import COST_FORMS
 from .result import CONVERGED, NOT_CONVERGED, TIME_LIMIT
-from .shortest_estimate import _estimate, _grid
+from .shortest_estimate import estimate_bracket, on_grid
 
 # peak |v| allowed above u_max, relative: the sampled quartic reference of a saturated
 # plan overshoots the bound between the collocation points (where the saturation holds
@@ -219,7 +219,7 @@ def shortest_plan(planner, plant, params=None, *, u_max, start=0.0, goal=1.0, ro
     floor = 2.0 * math.sqrt(abs(goal - start) / u_max)
     if speed_max is not None:
         floor = max(floor, plant.min_duration(goal - start, speed_max, u_max, pvals))
-    refused, est = _estimate(f, floor, res)
+    refused, est = estimate_bracket(f, floor, res)
     certified = refused
     out.speed_max = speed_max
     out.estimate = est
@@ -240,7 +240,7 @@ def shortest_plan(planner, plant, params=None, *, u_max, start=0.0, goal=1.0, ro
     trial_ok, full_ok = {}, {}  # duration -> feasible plan, per tolerance
     refused_warm = set()  # durations a plan warm-started from a longer one failed at
     peak_margin = max(PEAK_TOLERANCE, tol)
-    hard = certified if speed_max is None else _grid(floor, res, up=False)
+    hard = certified if speed_max is None else on_grid(floor, res, up=False)
 
     def attempt(T, full, warm):
         kw = full_kw if full else trial_kw
@@ -288,7 +288,7 @@ def shortest_plan(planner, plant, params=None, *, u_max, start=0.0, goal=1.0, ro
         plans at the caller's tolerance).  Returns (refused, best)."""
         frac = APPROACH
         while best - refused > 1.5 * res:
-            T = _grid(refused + frac * (best - refused), res)
+            T = on_grid(refused + frac * (best - refused), res)
             T = round(min(max(T, refused + res), best - res), 9)
             warm = full_ok.get(best) or trial_ok[best]
             if attempt(T, full, warm):
@@ -297,14 +297,14 @@ def shortest_plan(planner, plant, params=None, *, u_max, start=0.0, goal=1.0, ro
                 refused, frac = T, 0.5
         return refused, best
 
-    last = _grid(t_max, res, up=False)  # the longest duration the search may try
+    last = on_grid(t_max, res, up=False)  # the longest duration the search may try
 
     def longer(T, step, refused):
         """The next duration of a cold growth, T (1 + step) on the grid and above
         ``refused``, at most ``last``; None once ``last`` has been refused."""
         if refused >= last:
             return None
-        return min(max(_grid(T * (1 + step), res), round(refused + res, 9)), last)
+        return min(max(on_grid(T * (1 + step), res), round(refused + res, 9)), last)
 
     def give_up(refused):
         out.refused, out.time_s = refused, time.perf_counter() - t0
@@ -335,7 +335,7 @@ def shortest_plan(planner, plant, params=None, *, u_max, start=0.0, goal=1.0, ro
         # default guess: the first plan 5 % above it, the shorter ones warm-started
         if est > last:
             return give_up(refused)
-        T, step = min(max(_grid(1.05 * est, res), est), last), 0.05
+        T, step = min(max(on_grid(1.05 * est, res), est), last), 0.05
         while not attempt(T, False, None):
             refused = T
             T = longer(T, step, refused)

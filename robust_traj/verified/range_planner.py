@@ -1,7 +1,7 @@
 """A plan robust over a range: residual sway at most ``tol`` for every value of the
 uncertain parameters in ``nominal x (1 +- rel)``, at the least effort (issue 13, section 4).
 
-The exchange loop around ``planning.over_range.solve_ensemble``:
+The exchange loop around ``planning.ensemble.solve_ensemble``:
 
 1. samples: the planning model, the corners of the range (for one parameter also the
    middle of each half);
@@ -38,11 +38,11 @@ import numpy as np
 
 from ..errors import InputError, check_number
 from ..models.base import Plant
-from ..planning.over_range import solve_ensemble
+from ..planning.ensemble import solve_ensemble
 from ..planning.result import (CONVERGED, INFEASIBLE, NOT_CONVERGED, TIME_LIMIT,
                                PlanResult)
 from ..trajectory.sampling import acceleration_driven
-from .verify import sway_peaks
+from ..simulation.verify import sway_peaks
 
 MARGIN = 0.01       # the samples' tolerance is (1 - MARGIN) tol
 MAX_ROUNDS = 8

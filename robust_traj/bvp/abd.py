@@ -49,7 +49,7 @@ import threading
 
 import numpy as np
 
-from .codegen import NATIVE, address, c_library, cpu_key
+from ..native.codegen import NATIVE, address, c_library, cpu_key
 
 FLAGS = ("-O3", "-fPIC", "-shared")
 

@@ -20,7 +20,7 @@ import threading
 from pathlib import Path
 
 from . import collocation
-from .codegen import compile_keyed, load_keyed
+from ..native.codegen import compile_keyed, load_keyed
 from .collocation import build_functions
 from .solver import CollocationSolver
 

@@ -35,8 +35,8 @@ from dataclasses import dataclass, field
 import casadi as ca
 import numpy as np
 
-from .codegen import compile_functions
-from .compiled_map import CompiledMap
+from ..native.codegen import compile_functions
+from ..native.compiled_map import CompiledMap
 from .collocation import DEFAULT_SCHEME, SCHEMES, build_functions
 from .hermite import hermite_ppoly
 from .mesh import interpolate, observed_order, refine

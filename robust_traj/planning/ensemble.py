@@ -1,6 +1,6 @@
 """Least-effort rest-to-rest move whose residual sway stays below a tolerance at a set of
 sampled plants: one step of the range plan (the exchange loop that picks the samples and
-re-simulates the plan on a fine grid of the range is ``simulation.over_range``).
+re-simulates the plan on a fine grid of the range is ``verified.range_planner``).
 
 For the plant ``x' = f(x, v, p)`` and sampled parameter values ``p_0 .. p_K`` (``p_0`` the
 planning model's), every sample follows the same reference v(t) from rest at ``start``:
@@ -38,8 +38,8 @@ from scipy.linalg import expm
 
 from ..errors import InputError
 from ..models.base import Plant
-from .hermite import hermite_ppoly
-from .mesh import graded_mesh
+from ..bvp.hermite import hermite_ppoly
+from ..bvp.mesh import graded_mesh
 from .guesses import poly5
 from .result import INFEASIBLE, NOT_CONVERGED, TIME_LIMIT, PlanResult
 
