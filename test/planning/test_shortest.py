@@ -149,7 +149,7 @@ def _cli(*args):
     import subprocess
     import sys
     from pathlib import Path
-    root = Path(__file__).resolve().parent.parent
+    root = Path(__file__).resolve().parents[2]
     return subprocess.run([sys.executable, "-m", "robust_traj.apps.cli", *args],
                           capture_output=True, text=True, timeout=300, cwd=root,
                           env=dict(os.environ, PYTHONPATH=str(root)))

@@ -19,7 +19,7 @@ from ros_support import (ClientNode, NodeProcess, _param_client, call, describe,
 
 pytestmark = pytest.mark.ros
 
-ROOT = Path(__file__).resolve().parent.parent
+ROOT = Path(__file__).resolve().parents[2]
 CFG = ROOT / "config"
 BIN = Path(sys.executable).parent
 

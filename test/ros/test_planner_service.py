@@ -16,7 +16,7 @@ from ros_support import ClientNode, NodeProcess, pick_domain_id, plan_request, r
 
 pytestmark = pytest.mark.ros
 
-ROOT = Path(__file__).resolve().parent.parent
+ROOT = Path(__file__).resolve().parents[2]
 CFG = ROOT / "config"
 BIN = Path(sys.executable).parent
 LONG = dict(plant="crane", range_parameters=["L1"], range_half_widths=[0.1],

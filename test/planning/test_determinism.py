@@ -22,7 +22,7 @@ from robust_traj.service.motion import plan_motion
 from robust_traj.service.request import MotionRequest
 from test_range import plan_range
 
-ROOT = Path(__file__).resolve().parent.parent
+ROOT = Path(__file__).resolve().parents[2]
 CRANE = load_scenario("crane")
 MOVE = dict(start=CRANE.start, goal=CRANE.goal, robust=("L1",), u_max=0.5)
 SCENARIOS = {"crane": CRANE}

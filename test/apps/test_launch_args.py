@@ -16,7 +16,7 @@ import pytest
 from robust_traj.apps.launch_args import (LaunchArgumentError, check_launch_arguments,
                                           check_params_file, check_rate_factor)
 
-ROOT = Path(__file__).resolve().parent.parent
+ROOT = Path(__file__).resolve().parents[2]
 CFG = ROOT / "config"
 LAUNCH = ROOT / "launch" / "demo.launch.py"
 

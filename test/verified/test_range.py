@@ -280,13 +280,3 @@ def test_service_bad_range_request_names_the_field(fields, named):
     assert out.message.startswith(f"bad request: {named}:"), out.message
 
 
-def test_range_fields_round_trip_through_the_messages():
-    pytest.importorskip("robust_traj_interfaces")
-    from robust_traj_interfaces.msg import MotionRequest as MotionRequestMsg
-    from robust_traj_interfaces.srv import PlanMotion
-    from robust_traj.ros.convert import fill_request_msg, request_from_msg
-
-    req = MotionRequest("crane", range_parameters=["L1", "L2"],
-                        range_half_widths=[0.2, 0.1], residual_tolerance=1e-3)
-    for msg in (MotionRequestMsg(), PlanMotion.Request()):
-        assert request_from_msg(fill_request_msg(msg, req)) == req

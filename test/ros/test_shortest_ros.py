@@ -1,5 +1,8 @@
 """The shortest move through the real planner node (the session's ros_system)."""
+import pytest
 from ros_support import call
+
+from robust_traj.service.request import MotionRequest
 
 from robust_traj.ros.convert import seconds
 
@@ -30,3 +33,27 @@ def test_speed_bound_through_the_node(ros_system):
     refused = call(ros_system.node, ros_system.client,
                    ros_system.request(plant="crane", max_speed=0.09))
     assert not refused.success and refused.message.startswith("bad request: max_speed")
+
+
+def test_shortest_field_round_trips_through_the_messages():
+    pytest.importorskip("robust_traj_interfaces")
+    from robust_traj_interfaces.msg import MotionRequest as MotionRequestMsg
+    from robust_traj_interfaces.srv import PlanMotion
+    from robust_traj.ros.convert import fill_request_msg, request_from_msg
+
+    req = MotionRequest("crane", max_input=0.5, shortest=True)
+    for msg in (MotionRequestMsg(), PlanMotion.Request()):
+        back = request_from_msg(fill_request_msg(msg, req))
+        assert back.shortest is True and back == req
+
+
+def test_max_speed_field_round_trips_through_the_messages():
+    pytest.importorskip("robust_traj_interfaces")
+    from robust_traj_interfaces.msg import MotionRequest as MotionRequestMsg
+    from robust_traj_interfaces.srv import PlanMotion
+    from robust_traj.ros.convert import fill_request_msg, request_from_msg
+
+    req = MotionRequest("crane", max_input=0.5, shortest=True, max_speed=0.2)
+    for msg in (MotionRequestMsg(), PlanMotion.Request()):
+        back = request_from_msg(fill_request_msg(msg, req))
+        assert back.max_speed == 0.2 and back == req

@@ -13,7 +13,7 @@ import pytest
 
 import grimp  # noqa: E402 - a test dependency (requirements*.txt)
 
-ROOT = Path(__file__).resolve().parent.parent
+ROOT = Path(__file__).resolve().parents[2]
 PKG = "robust_traj"
 # top to bottom; a set holds siblings that must not import each other
 LAYERS = ["apps", "ros", {"bags", "studies"}, "service", "verified", "simulation",

@@ -17,7 +17,7 @@ from pathlib import Path
 
 from robust_traj.ros.processes import NodeProcess as _NodeProcess
 
-ROOT = Path(__file__).resolve().parent.parent
+ROOT = Path(__file__).resolve().parents[2]
 
 
 def ros_env(domain_id: int) -> dict:

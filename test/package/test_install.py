@@ -18,7 +18,7 @@ import pytest
 from catkin_pkg.package import parse_package
 from catkin_pkg.packages import find_packages
 
-ROOT = Path(__file__).resolve().parent.parent
+ROOT = Path(__file__).resolve().parents[2]
 README = ROOT / "README.md"
 PACKAGES = {"robust_traj", "robust_traj_interfaces"}
 

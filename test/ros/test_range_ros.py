@@ -6,6 +6,8 @@ import pytest
 
 from ros_support import call, execute_and_wait, set_params
 
+from robust_traj.service.request import MotionRequest
+
 from robust_traj.ros.convert import samples_from_msg
 
 TOL, REL = 2e-3, 0.1
@@ -61,3 +63,15 @@ def test_range_time_limit_is_live_and_bounds_a_range_plan(ros_system):
         assert set_params(ros_system, "planner", range_time_limit=300)[0].successful
     (bad,) = set_params(ros_system, "planner", range_time_limit=0.0)
     assert not bad.successful and "range_time_limit" in bad.reason
+
+
+def test_range_fields_round_trip_through_the_messages():
+    pytest.importorskip("robust_traj_interfaces")
+    from robust_traj_interfaces.msg import MotionRequest as MotionRequestMsg
+    from robust_traj_interfaces.srv import PlanMotion
+    from robust_traj.ros.convert import fill_request_msg, request_from_msg
+
+    req = MotionRequest("crane", range_parameters=["L1", "L2"],
+                        range_half_widths=[0.2, 0.1], residual_tolerance=1e-3)
+    for msg in (MotionRequestMsg(), PlanMotion.Request()):
+        assert request_from_msg(fill_request_msg(msg, req)) == req

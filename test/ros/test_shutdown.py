@@ -25,7 +25,7 @@ from ros_support import (NodeProcess, pick_domain_id, plan_request, ros_env, spi
 
 pytestmark = pytest.mark.ros
 
-ROOT = Path(__file__).resolve().parent.parent
+ROOT = Path(__file__).resolve().parents[2]
 CFG = ROOT / "config"
 
 # signal patterns: (delay before, signal), sent to every node's process group

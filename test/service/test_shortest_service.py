@@ -38,18 +38,6 @@ def test_shortest_request_needs_a_bound(planner, fields, named):
     assert out.message.startswith(f"bad request: {named}"), out.message
 
 
-def test_shortest_field_round_trips_through_the_messages():
-    pytest.importorskip("robust_traj_interfaces")
-    from robust_traj_interfaces.msg import MotionRequest as MotionRequestMsg
-    from robust_traj_interfaces.srv import PlanMotion
-    from robust_traj.ros.convert import fill_request_msg, request_from_msg
-
-    req = MotionRequest("crane", max_input=0.5, shortest=True)
-    for msg in (MotionRequestMsg(), PlanMotion.Request()):
-        back = request_from_msg(fill_request_msg(msg, req))
-        assert back.shortest is True and back == req
-
-
 def test_speed_bound_request_keeps_the_speed_within_it(planner):
     """``max_speed`` through the service body: the robust crane under 0.15 m/s in its
     3 s, re-simulated to rest, the peak speed named in the message; a bound the rigid
@@ -74,13 +62,3 @@ def test_speed_bound_request_keeps_the_speed_within_it(planner):
         assert bad.message.startswith(f"bad request: {named}"), bad.message
 
 
-def test_max_speed_field_round_trips_through_the_messages():
-    pytest.importorskip("robust_traj_interfaces")
-    from robust_traj_interfaces.msg import MotionRequest as MotionRequestMsg
-    from robust_traj_interfaces.srv import PlanMotion
-    from robust_traj.ros.convert import fill_request_msg, request_from_msg
-
-    req = MotionRequest("crane", max_input=0.5, shortest=True, max_speed=0.2)
-    for msg in (MotionRequestMsg(), PlanMotion.Request()):
-        back = request_from_msg(fill_request_msg(msg, req))
-        assert back.max_speed == 0.2 and back == req
