@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # Build robust_traj_interfaces with colcon from PyPI into the project venv, which is the
-# ROS prefix of the PyPI wheels (DESIGN.md section 2). Usage: tools/build_interfaces.sh VENV
+# ROS prefix of the PyPI wheels (docs/ros.md). Usage: tools/build_interfaces.sh VENV
 # On a real ROS 2 install use colcon directly instead (README, "On a ROS 2 Jazzy install").
 set -euo pipefail
 cd "$(dirname "$0")/.."

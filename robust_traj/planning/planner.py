@@ -154,7 +154,7 @@ class Planner:
             The reference becomes a state driven by its rate, so it starts and ends at
             zero; the rate is weighted by ``smooth_time^2`` (s; default 2 % of tf).
         cost_form : {"squared", "paper"}
-            The sway term's form (DESIGN.md section 3).
+            The sway term's form (docs/method.md, section 2).
         sway : str, optional
             The sway measure in the cost (``plant.sways``; default ``plant.cost_sway``).
         nu : float

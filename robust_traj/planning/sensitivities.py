@@ -1,6 +1,6 @@
 """Robust augmentation: the state with its sensitivities S_j = dx/dmu_j appended.
 
-Full sensitivity equation (DESIGN.md section 3; the papers' printed form drops f_x S):
+Full sensitivity equation (docs/method.md, section 2; the papers' printed form drops f_x S):
 
     S_j' = f_x(x, v, p) S_j + f_mu_j(x, v, p),    S_j(0) = 0,  S_j(tf) = 0
 

@@ -157,7 +157,7 @@ def test_failed_solve_returns_no_trajectory(planner):
 
 
 def test_paper_cost_form_is_reported_as_a_failure_not_a_plan(planner):
-    """beta*exp((gamma*s)^2) with gamma = 500 is about e^49 at 14 mm (DESIGN.md): the
+    """beta*exp((gamma*s)^2) with gamma = 500 is about e^49 at 14 mm (docs/method.md): the
     solve fails (the continuation in beta stalls, in about 3 s) and says so, with no
     trajectory, well before the time limit."""
     c = Crane()

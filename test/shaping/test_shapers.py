@@ -101,7 +101,7 @@ def test_cascade_and_rounding():
 
 def test_crane_cascade_delays():
     """Paper: 0.808 s (NZV) and, in the text, 1.789 s (ZVD); the cascade's ZVD delay is
-    T1 + T2 = 2.423 s, which is what reproduces Table 1 (DESIGN.md)."""
+    T1 + T2 = 2.423 s, which is what reproduces Table 1 (docs/method.md)."""
     modes = linearised_modes(Crane())
     assert design("NZV", modes, 0.001)[1][-1] == pytest.approx(0.807, abs=1.5e-3)
     assert design("ZVD", modes, 0.001)[1][-1] == pytest.approx(2.423, abs=1e-9)

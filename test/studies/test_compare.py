@@ -30,7 +30,7 @@ def test_crane_table2_shaper_rows_in_the_papers_measure(crane, label):
     """The shaper rows of Table 2 in the 'paper' sway measure.  Partly a calibration:
     that measure (L1 sin th1 + L2 sin th2, th2 relative, the planning model's L1 kept
     when the plant's is perturbed, residual window 3-6 s) was chosen because it is the
-    reading that reproduces this table (DESIGN.md section 3); the shapers themselves
+    reading that reproduces this table (docs/method.md, section 2); the shapers themselves
     come from the paper's stated parameters, with nothing fitted."""
     row = rows_by(crane, "paper")[label]
     peak, rms, _, perturbed = PAPER["crane"]["table_s"][label]
