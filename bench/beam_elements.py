@@ -1,5 +1,5 @@
 #!/usr/bin/env python3
-"""Beams with more elements (issue 12 item 4): the robust beam move planned on the full
+"""Beams with more elements: the robust beam move planned on the full
 n-element model, on its modal reduction (``Beam(n, modes=k)``: k modes plus a static
 correction, ``models/modal.py``) and on one element (the 2023 paper's way), every plan
 re-simulated on the full n-element plant.
@@ -10,7 +10,7 @@ the problem; its time is printed as "build"), its mesh, and on the full n-elemen
 the residual tip sway at the nominal m_p and at m_p x 0.8 and x 1.2 (the worse of the two)
 and the transient peak.  Times are printed as ratios in the same run: the speed-up of
 each reduced plan over the full-model plan of the same n (where that converges), and
-each time against the baseline, the full two-element plan (the issue's 0.56 s case).
+each time against the baseline, the full two-element plan.
 
 The move is the beam scenario's: 0 -> 0.4 m in 1 s, robust to m_p, beta = 0, residual
 window 2 s.

@@ -14,8 +14,8 @@ from the on-disk cache) once, outside the timings.  Then, in this one process:
 * the Newton configurations against each other (CONFIGS), cold and warm, interleaved run
   by run in this process on the same problem structure: the default (the block LU of
   ``bvp.abd`` with Jacobian reuse), the banded LU (LAPACK dgbtrf) with the same
-  Newton iteration, and the banded LU without Jacobian reuse (the Newton iteration before
-  issue 12: a fresh Jacobian every iteration, no factors kept for a warm start); their
+  Newton iteration, and the banded LU without Jacobian reuse (the earlier Newton
+  iteration: a fresh Jacobian every iteration, no factors kept for a warm start); their
   ratios, and the largest relative cost difference between them.  Also one Newton system
   (the Jacobian at the cold result) factored and solved by both linear solvers, its
   median time and the relative difference of the two solutions;

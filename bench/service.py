@@ -19,7 +19,7 @@ Both spacings are measured: the default request (the scenario's ``move.sample_pe
 10 ms: 301 points; the target's figure) and ``sample_period = 0.001`` (3001 points).
 
 Run from the repository root:  .venv/bin/python bench/service.py   (or: make bench)
-Target (issue "ROS 2: the planning service"): the service adds at most 20 ms.
+Target: the service adds at most 20 ms.
 """
 from __future__ import annotations
 

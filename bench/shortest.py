@@ -1,6 +1,6 @@
 #!/usr/bin/env python3
 """Benchmark: the shortest robust move (planning/shortest_move.py) of the crane, 0 -> 0.3 m
-robust to L1 under |v| <= U_MAX (issue 13, section 3).
+robust to L1 under |v| <= U_MAX.
 
 In one process, so that the figures are ratios on the same (shared) machine:
 

@@ -1,5 +1,5 @@
 #!/usr/bin/env python3
-"""Benchmark: how fast the first answer comes (issue 12, items 1 and 2).
+"""Benchmark: how fast the first answer comes.
 
 In one run, as ratios (the machine is shared; absolute times are noisy):
 
