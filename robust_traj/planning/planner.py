@@ -1,7 +1,7 @@
 """The planner: builds each problem structure once, solves it with the collocation
 solver, with warm starts and continuation in beta and nu when a direct solve fails.
 
-Limits (documented in the README): ``max_iter`` Newton iterations per mesh (30),
+Limits (docs/method.md, section 8): ``max_iter`` Newton iterations per mesh (30),
 ``max_refinements`` mesh refinements (12), ``max_nodes`` mesh nodes (20000) and a
 wall-clock ``time_limit`` (60 s; None: none) over the whole solve, continuation included
 (not the one-off build and compilation of a new problem structure).  A solve that fails

@@ -7,15 +7,15 @@ whose tolerance or width the verification or the model cannot stand behind.
 - ``RANGE_TOLERANCE_FLOOR``: a range plan's ``residual_tolerance`` must be at least this
   fraction of the move ``|goal - start|`` (1 um per m of move).  Every plan is verified by
   re-simulation, which agrees with an independent integrator (solve_ivp, rtol 1e-10) to
-  1e-6 of the transient peak (README, "Every residual figure is re-simulated"); the
+  1e-6 of the transient peak (docs/method.md, section 9); the
   transient peak is a few % of the move (crane: 23.7 mm for 0.3 m), so a tolerance below
   1e-6 of the move is within the verification's own error: it could be neither met
   reliably nor told apart from round-off (an L1 +-99 % range within 1e-12 m ran 304 s).
-  The plans of README "Robust over a range" ask 3e-3 (crane, 1 mm of 0.3 m) and 2.5e-3
+  The range plans of docs/cli.md ask 3e-3 (crane, 1 mm of 0.3 m) and 2.5e-3
   to 5e-3 (beam, 1 and 2 mm of 0.4 m) of the move.
 - ``MODE_SHIFT_MAX``: every linearised vibration mode's frequency
   (``models.modes.linearised_modes``) at every corner of a range must be within
-  ``1 +- MODE_SHIFT_MAX`` of its nominal value.  The range plans of the README shift
+  ``1 +- MODE_SHIFT_MAX`` of its nominal value.  The range plans of docs/cli.md shift
   them by 6 % (crane L1 +-20 %: 1.060, 0.947 of the first mode) and 7 % (beam
   m_p +-50 %: 1.072 of the second); L1 +-50 % shifts the crane's second mode by 21 %;
   L1 +-99 % by a factor 7.3, where the sampled plants no longer describe one crane (and
