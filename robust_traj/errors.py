@@ -28,6 +28,11 @@ class InputError(RobustTrajError, ValueError):
         super().__init__(f"{self.field}: {self.message}")
 
 
+class InfeasibleError(InputError):
+    """A bound, a duration or a robust set that no plan can meet (proven before solving):
+    ``field`` names the argument to change."""
+
+
 class PlanningError(RobustTrajError):
     """The planner could not produce a verified plan (never a valid-looking trajectory)."""
 

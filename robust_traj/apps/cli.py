@@ -17,7 +17,9 @@
                      [--window W]
 
 Exit codes: 0 plan found and verified (analyze-bag: analysed), 1 the solve failed, 2 bad
-input (analyze-bag: a bag that cannot be analysed).
+input (analyze-bag: a bag that cannot be analysed).  ``plan --json`` prints ``"status"``,
+a name of ``robust_traj.status`` (SUCCESS, INVALID_REQUEST, INFEASIBLE, NOT_CONVERGED,
+TIME_LIMIT), also for input refused with exit 2 (INVALID_REQUEST or INFEASIBLE).
 """
 from __future__ import annotations
 
@@ -29,7 +31,9 @@ import sys
 
 import numpy as np
 
-from ..errors import InputError, MissingDependencyError, RobustTrajError, require
+from ..errors import (InfeasibleError, InputError, MissingDependencyError, RobustTrajError,
+                      require)
+from ..status import INFEASIBLE, INVALID_REQUEST
 
 
 def _parse_set(items):
@@ -380,7 +384,9 @@ def main(argv=None) -> int:
         return args.func(args)
     except InputError as exc:
         if getattr(args, "json", False):
-            print(json.dumps({"success": False, "message": str(exc), "field": exc.field}))
+            status = INFEASIBLE if isinstance(exc, InfeasibleError) else INVALID_REQUEST
+            print(json.dumps({"success": False, "status": status, "message": str(exc),
+                              "field": exc.field}))
         print(f"robust-traj: error: {exc}", file=sys.stderr)
         return 2
     except MissingDependencyError as exc:

@@ -51,7 +51,7 @@ def range_plan(sc, plant, params, args, kw):
                 "duration": "--tf"}.get(exc.field, exc.field)
         if flag.startswith("robust_range"):
             flag = "--robust-range"
-        raise InputError(flag, exc.message) from None
+        raise type(exc)(flag, exc.message) from None  # InfeasibleError stays one
 
 
 def compare_range(args) -> int:

@@ -7,7 +7,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..errors import InputError
+from ..errors import InfeasibleError, InputError
 from ..models.base import Plant
 from .linearised import Linearised, linearise
 
@@ -120,7 +120,7 @@ def robust_end_conditions(plant: Plant, robust, pvals, start: float = 0.0,
             miss = lin.unreachable(distance)
             if miss is not None:
                 others = f" together with {', '.join(kept)}" if len(trial) > 1 else ""
-                raise InputError("robust", f"no plan can be robust to {name}{others}: to "
+                raise InfeasibleError("robust", f"no plan can be robust to {name}{others}: to "
                                  f"first order every rest-to-rest move of the {plant.name} "
                                  f"from {start:g} to {goal:g}, whatever its input and "
                                  f"duration, ends with {_combination(*miss, lin)}, not 0")

@@ -41,7 +41,8 @@ from ..models.base import Plant
 from ..bvp.hermite import hermite_ppoly
 from ..bvp.mesh import graded_mesh
 from .guesses import poly5
-from .result import INFEASIBLE, NOT_CONVERGED, TIME_LIMIT, PlanResult
+from ..status import INFEASIBLE, NOT_CONVERGED, TIME_LIMIT
+from .result import PlanResult
 
 OMEGA_STEP = 0.2   # omega_max * (W / M): the residual rows' time step
 MAX_ROWS = 4000    # residual rows per sample at most

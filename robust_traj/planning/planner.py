@@ -18,11 +18,11 @@ import time
 
 import numpy as np
 
-from ..errors import InputError, check_number as _finite
+from ..errors import InfeasibleError, InputError, check_number as _finite
 from ..models.base import Plant
 from .pmp import COST_FORMS, OptimalControlProblem
-from .result import (NOT_CONVERGED, TIME_LIMIT, PlanResult, fill_from_solution,
-                     time_limit_message)
+from ..status import NOT_CONVERGED, TIME_LIMIT
+from .result import PlanResult, fill_from_solution, time_limit_message
 from .end_conditions import RobustEnds, robust_end_conditions
 from ..bvp.collocation import DEFAULT_SCHEME
 from ..bvp.solver import CollocationSolver
@@ -245,7 +245,7 @@ class Planner:
         options.update(u_max=u_max, u_max_needed=need)
         if u_max < need:
             what = f" robust to {', '.join(robust)}" if robust else ""
-            raise InputError("u_max", f"a bound of {u_max:g} {plant.input_unit} cannot "
+            raise InfeasibleError("u_max", f"a bound of {u_max:g} {plant.input_unit} cannot "
                              f"move {abs(goal - start):g} {plant.position_unit} in {tf:g} s "
                              f"from rest to rest{what}: at least {need:.4g} is needed (the "
                              f"smallest peak of an input that meets the move's end "

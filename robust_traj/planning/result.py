@@ -10,15 +10,11 @@ from scipy.interpolate import PPoly
 
 from ..errors import PlanningError
 from ..bvp.hermite import hermite_on_grid, hermite_ppoly
+from ..status import NOT_CONVERGED, SUCCESS
 
 # Reference v(t): a quartic per mesh interval through v at theta = 0, 1/4, 1/2, 3/4, 1.
 QUARTIC_NODES = np.linspace(0.0, 1.0, 5)
 _VINV = np.linalg.inv(np.vander(QUARTIC_NODES, 5, increasing=True))
-# what became of a solve (``PlanResult.status``), named after the service's outcomes
-# (SUCCESS, NOT_CONVERGED, TIME_LIMIT, INFEASIBLE): a time-out says nothing about
-# whether a plan exists
-CONVERGED, NOT_CONVERGED, TIME_LIMIT, INFEASIBLE = ("converged", "not_converged",
-                                                    "time_limit", "infeasible")
 
 
 def time_limit_message(limit, what: str) -> str:
@@ -45,9 +41,9 @@ class PlanResult:
       (states, sensitivities, costates), the warm start of a later plan;
     - ``key``: the problem structure the plan was solved with (``Planner.problem``);
     - ``require()``: raises ``PlanningError`` when the plan failed;
-    - ``status``: CONVERGED, NOT_CONVERGED (the solve failed within its work limits),
-      TIME_LIMIT (it ran out of its wall-clock limit: unknown whether a plan exists) or
-      INFEASIBLE (proven: e.g. IPOPT's infeasibility); by default from ``success``.
+    - ``status`` (``robust_traj.status``): SUCCESS, NOT_CONVERGED (the solve failed
+      within its work limits), TIME_LIMIT (it ran out of its wall-clock limit: unknown
+      whether a plan exists) or INFEASIBLE (proven: e.g. IPOPT's infeasibility); by default from ``success``.
     """
 
     success: bool
@@ -84,7 +80,7 @@ class PlanResult:
 
     def __post_init__(self):
         if not self.status:
-            self.status = CONVERGED if self.success else NOT_CONVERGED
+            self.status = SUCCESS if self.success else NOT_CONVERGED
 
     @property
     def state_spline(self) -> PPoly | None:
@@ -179,7 +175,7 @@ def fill_from_solution(result, prob, plant, sol, P, tf):
                                        + w[4] * pts[1:, k]))) for k in (1, 2))
     samples = np.column_stack([v[:-1], q1[:, 0], q2[:, 0], q3[:, 0], v[1:]])
     n = plant.n_states
-    result.success, result.status = True, CONVERGED
+    result.success, result.status = True, SUCCESS
     result.message = "converged" if len(result.continuation) == 1 else \
         f"converged after {len(result.continuation) - 1} continuation steps"
     result.t, result.v = t, v

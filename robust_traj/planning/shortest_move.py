@@ -63,7 +63,7 @@ from dataclasses import dataclass, field
 
 from ..errors import InputError, check_number
 from .pmp import COST_FORMS
-from .result import CONVERGED, NOT_CONVERGED, TIME_LIMIT
+from ..status import NOT_CONVERGED, SUCCESS, TIME_LIMIT
 from .shortest_estimate import estimate_bracket, on_grid
 
 # peak |v| allowed above u_max, relative: the sampled quartic reference of a saturated
@@ -104,7 +104,7 @@ class ShortestResult:
     duration the linear-programme bound allows; ``evaluations`` the real plans solved,
     ``estimates`` the bound estimates; ``trials`` (duration, feasible, peak, message,
     wall time in s, tolerance, outcome) of every real plan in the order solved, outcome
-    "feasible", BY_PEAK, BY_WORK or TIME_LIMIT.  ``status`` CONVERGED (found, the
+    "feasible", BY_PEAK, BY_WORK or TIME_LIMIT.  ``status`` SUCCESS (found, the
     duration below refused: ``refused_by`` says how), NOT_CONVERGED (no duration up to
     ``t_max`` feasible) or TIME_LIMIT (the search's ``time_limit`` ran out: unknown,
     ``message`` says what was known); ``solver`` "compiled" or "interpreted"."""
@@ -371,7 +371,7 @@ def shortest_plan(planner, plant, params=None, *, u_max, start=0.0, goal=1.0, ro
         # cold plan's failure (or the speed-bounded estimate) is not proof, retried
         refused, best = descend(refused, best, True)
         out.plan, out.duration, out.refused = full_ok[best], best, refused
-        out.status, out.refused_by = CONVERGED, how(refused)
+        out.status, out.refused_by = SUCCESS, how(refused)
         out.message = refusal(refused)
         out.time_s = time.perf_counter() - t0
         return out

@@ -16,7 +16,8 @@ import types
 import numpy as np
 from scipy.interpolate import PPoly
 
-from ..errors import InputError, check_number
+from ..errors import InfeasibleError, check_number
+from ..status import TIME_LIMIT
 
 # the speed barrier's weight relative to the square of the rigid bang-bang input
 # (pmp.velocity_barrier; calibrated in test_speed_bound.py against IPOPT's hard bound)
@@ -41,7 +42,7 @@ def check_request(plant, pvals, start, goal, tf, speed_max, speed_barrier, u_max
     bound = None if u_max is None else check_number("u_max", u_max, positive=True)
     t_min = plant.min_duration(goal - start, speed_max, bound, pvals)
     if not tf > t_min:
-        raise InputError("speed_max", f"a speed bound of {speed_max:g} "
+        raise InfeasibleError("speed_max", f"a speed bound of {speed_max:g} "
                          f"{plant.position_unit}/s cannot move {abs(goal - start):g} "
                          f"{plant.position_unit} in {tf:g} s from rest to rest: the rigid "
                          f"move takes more than {t_min:.4g} s")
@@ -78,7 +79,7 @@ def plan_within(solve_once, job, u_max):
     plant, tf = job["plant"], job["tf"]
     if job["check_speed"] and 1.5 * abs(job["goal"] - job["start"]) / tf <= speed_max:
         free = solve_once(job, u_max, None)
-        if free.status == "time_limit":  # with more time it might have been the answer
+        if free.status == TIME_LIMIT:  # with more time it might have been the answer
             return free
         if free.success:
             free.options["peak_speed"] = peak_speed(free, plant)

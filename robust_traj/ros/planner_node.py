@@ -22,7 +22,9 @@ set while it runs (the next request uses them), the others are read-only.  A pla
 more than ``max_points`` trajectory points is refused before solving
 (``service.limits``).  Every plan is re-simulated before it is returned and refused
 (``success: false`` with the figures) when it misses the goal or rest or leaves a
-residual beyond the gate's tolerances.
+residual beyond the gate's tolerances.  Every response carries ``error_code``, the
+answer's status (``robust_traj.status``) as the srv's constant of the same name: bad
+requests, refusals before solving and a full long-solve queue (BUSY) included.
 """
 from __future__ import annotations
 
@@ -52,6 +54,7 @@ from ..service.long_solves import LongSolves
 from ..service.motion import RANGE_TIME_LIMIT, plan_motion
 from ..service.plan_store import STORE_POINTS, STORE_SIZE, PlanStore
 from ..service.request import MotionRequest, resolve_request
+from ..status import INTERNAL_ERROR, error_code
 from ..models.scenarios import builtin_names, load_scenario
 from .convert import default_joint, fill_request_msg, request_from_msg, trajectory_msg
 from .parameters import Param, declare_all
@@ -252,6 +255,7 @@ class PlannerNode(Node):
             self.get_logger().error(f"request failed unexpectedly: {exc!r}")
             response = PlanMotion.Response()
             response.success = False
+            response.error_code = error_code(INTERNAL_ERROR)
             response.message = f"internal error: {exc!r}"
             return response
 
@@ -285,6 +289,7 @@ class PlannerNode(Node):
         req = request_from_msg(request)
         result = self._solve(req)
         response.success = result.success
+        response.error_code = error_code(result.status)
         response.message = result.message
         response.solve_time = float(result.solve_time)
         response.range_worst_residual_sway = float(result.range_worst_residual)  # NaN: none

@@ -18,7 +18,7 @@ class Answer:
     success: bool
     message: str
     solve_time: float = math.nan
-    status: str = ""  # ``MotionPlan.status``: converged, invalid_request, time_limit, ...
+    status: str = ""  # ``MotionPlan.status`` (``robust_traj.status``): SUCCESS, ...
     range_worst_residual: float = math.nan
     plant: str = ""                     # the scenario's name
     resolved: MotionRequest | None = None

@@ -33,7 +33,7 @@ from __future__ import annotations
 import itertools
 import math
 
-from ..errors import InputError
+from ..errors import InfeasibleError, InputError
 from ..models.base import Plant
 from ..models.modes import linearised_modes
 from ..trajectory.checks import MAX_POINTS  # the plant's default, so its plans execute
@@ -73,7 +73,7 @@ def check_range_validity(plant: Plant, parameters: dict, ranges: dict, tolerance
     if u_max is not None and duration:
         need = plant.min_input_bound(goal - start, duration, base)
         if u_max < need:
-            raise InputError("max_input", f"{u_max:g} {plant.input_unit} cannot move "
+            raise InfeasibleError("max_input", f"{u_max:g} {plant.input_unit} cannot move "
                                           f"{move:g} {plant.position_unit} in {duration:g} "
                                           f"s at all: a rest-to-rest move needs at least "
                                           f"4 D / T^2 = {need:.4g} {plant.input_unit}")

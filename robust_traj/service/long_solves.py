@@ -9,9 +9,10 @@ the cores first.  The worker plans one request at a time with ``motion.plan_moti
 ``Planner`` of its own) and sends back an ``answer.Answer``.  ``run`` blocks the calling
 thread until the answer comes; at most ``limit`` requests are in the worker at once (the
 one solving and those waiting): beyond that ``run`` answers at once with a refusal that
-names the limit, instead of queueing without end.  If the worker dies, the requests in
-it are answered with a refusal saying so and the next request starts a new worker.
-``stop`` ends the worker (asked, then terminated) and answers what was waiting.  No ROS.
+names the limit (status BUSY: ask again), instead of queueing without end.  If the worker
+dies, the requests in it are answered with a refusal saying so (INTERNAL_ERROR) and the
+next request starts a new worker.  ``stop`` ends the worker (asked, then terminated) and
+answers what was waiting (BUSY).  No ROS.
 """
 from __future__ import annotations
 
@@ -21,6 +22,7 @@ import queue
 import signal
 import threading
 
+from ..status import BUSY, INTERNAL_ERROR
 from .answer import Answer
 
 WORKER_NICE = 10   # added to the worker's niceness
@@ -64,7 +66,8 @@ def _worker(jobs, results, scenario_files, nice):
         try:
             out = answer_of(plan_motion(planner, req, scenarios, **kwargs))
         except Exception as exc:  # noqa: BLE001 - a request must never kill the worker
-            out = Answer(False, f"internal error in the long-solve worker: {exc!r}")
+            out = Answer(False, f"internal error in the long-solve worker: {exc!r}",
+                         status=INTERNAL_ERROR)
         results.put((job_id, out))
 
 
@@ -108,10 +111,10 @@ class LongSolves:
                 if proc.is_alive():
                     continue
                 self._fail_all(proc, f"the long-solve worker stopped (exit code "
-                                     f"{proc.exitcode}) before answering")
+                                     f"{proc.exitcode}) before answering", INTERNAL_ERROR)
                 return
             except (EOFError, OSError):
-                self._fail_all(proc, "the long-solve worker's pipe closed")
+                self._fail_all(proc, "the long-solve worker's pipe closed", INTERNAL_ERROR)
                 return
             self._answer(job_id, out)
 
@@ -122,14 +125,14 @@ class LongSolves:
             slot[1] = out
             slot[0].set()
 
-    def _fail_all(self, proc, why):
+    def _fail_all(self, proc, why, status=BUSY):
         with self._lock:
             if proc is not self._proc:
                 return
             slots, self._pending = list(self._pending.values()), {}
             self._proc = None
         for slot in slots:
-            slot[1] = Answer(False, why)
+            slot[1] = Answer(False, why, status=status)
             slot[0].set()
 
     @property
@@ -150,11 +153,12 @@ class LongSolves:
         called once the request is in, with the number of requests in the worker."""
         with self._lock:
             if self._stopping:
-                return Answer(False, "the planner is stopping")
+                return Answer(False, "the planner is stopping", status=BUSY)
             if len(self._pending) >= self.limit:
                 return Answer(False, f"too many long solves: {len(self._pending)} range "
                                      f"plans are solving or waiting (long_solve_queue "
-                                     f"{self.limit}); ask again when one is answered")
+                                     f"{self.limit}); ask again when one is answered",
+                              status=BUSY)
             if self._proc is None or not self._proc.is_alive():
                 self._start()
             job_id = next(self._ids)

@@ -17,14 +17,16 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
-from ..errors import InputError
+from ..errors import InfeasibleError, InputError
 from ..models.base import Plant
 from ..planning.planner import Planner
-from ..planning.result import CONVERGED, NOT_CONVERGED, TIME_LIMIT, PlanResult
+from ..planning.result import PlanResult
 from ..planning.shortest_move import shortest_plan
 from ..shaping.shaped_plan import ShapedPlan, shaped_plan
 from ..verified.range_planner import RangePlan, plan_over_range
 from ..simulation.plant_simulator import execute
+from ..status import (INFEASIBLE, INVALID_REQUEST, NOT_CONVERGED, NOT_VERIFIED, SUCCESS,
+                      TIME_LIMIT)
 from ..trajectory.sampling import TrajectorySamples, sample_plan
 from .gate import Gate
 from .limits import MAX_POINTS, check_points
@@ -38,18 +40,15 @@ RANGE_TIME_LIMIT = 300.0
 # the planner's argument names as the request calls them
 _REQUEST_FIELD = {"u_max": "max_input", "start": "start_position", "goal": "goal_position",
                   "robust": "uncertain_parameters", "speed_max": "max_speed"}
-# ``MotionPlan.status`` beyond the planner's (``planning.result``: CONVERGED,
-# NOT_CONVERGED, TIME_LIMIT, INFEASIBLE): the service's outcomes SUCCESS (CONVERGED),
-# INVALID_REQUEST, INFEASIBLE, NOT_CONVERGED, NOT_VERIFIED and TIME_LIMIT
-INVALID_REQUEST, NOT_VERIFIED = "invalid_request", "not_verified"
 
 
 @dataclass
 class MotionPlan:
     """The answer to a request: the plan, its samples and the re-simulated predictions.
     ``success`` False means no samples and a message that says why; ``status`` says
-    which outcome (CONVERGED, INVALID_REQUEST, INFEASIBLE, NOT_CONVERGED, NOT_VERIFIED or
-    TIME_LIMIT: unknown whether a plan exists)."""
+    which outcome (``robust_traj.status``: SUCCESS, INVALID_REQUEST, INFEASIBLE (proven
+    before solving, or by the solver), NOT_CONVERGED, NOT_VERIFIED (the gate refused
+    it) or TIME_LIMIT: unknown whether a plan exists)."""
 
     success: bool
     message: str
@@ -68,7 +67,7 @@ class MotionPlan:
 
     def __post_init__(self):
         if not self.status:
-            self.status = CONVERGED if self.success else NOT_CONVERGED
+            self.status = SUCCESS if self.success else NOT_CONVERGED
 
     @property
     def range_worst_residual(self) -> float:
@@ -164,7 +163,9 @@ def plan_motion(planner: Planner, req: MotionRequest, scenarios: dict,
     except InputError as exc:
         name = _REQUEST_FIELD.get(exc.field, exc.field)
         return MotionPlan(False, f"bad request: {name}: {exc.message}",
-                          solve_time=time.perf_counter() - t0, status=INVALID_REQUEST)
+                          solve_time=time.perf_counter() - t0,
+                          status=INFEASIBLE if isinstance(exc, InfeasibleError)
+                          else INVALID_REQUEST)
     if not plan.success:
         return MotionPlan(False, plan.message, r, solve_time=time.perf_counter() - t0,
                           status=getattr(plan, "status", NOT_CONVERGED))

@@ -39,8 +39,8 @@ import numpy as np
 from ..errors import InputError, check_number
 from ..models.base import Plant
 from ..planning.ensemble import solve_ensemble
-from ..planning.result import (CONVERGED, INFEASIBLE, NOT_CONVERGED, TIME_LIMIT,
-                               PlanResult)
+from ..planning.result import PlanResult
+from ..status import INFEASIBLE, NOT_CONVERGED, SUCCESS, TIME_LIMIT
 from ..trajectory.sampling import acceleration_driven
 from ..simulation.verify import sway_peaks
 
@@ -58,7 +58,7 @@ class RangePlan:
     wherever a plan is (``robust`` names the range's parameters); ``grid`` (G, d) the fine
     grid's factors of the nominal values, ``residuals`` (G,) the re-simulated residual
     there; ``samples`` the parameter values the planner constrained (factors, (K, d));
-    ``status`` CONVERGED, INFEASIBLE, NOT_CONVERGED or TIME_LIMIT (``planning.result``)."""
+    ``status`` SUCCESS, INFEASIBLE, NOT_CONVERGED or TIME_LIMIT (``robust_traj.status``)."""
 
     success: bool
     message: str
@@ -238,7 +238,7 @@ def plan_over_range(plant: Plant, parameters: dict, ranges: dict, tolerance: flo
                            "effort": plan.effort, "time_s": time.perf_counter() - t0})
         out.plan, out.residuals = plan, res
         if worst <= tol:
-            out.success, out.status = True, CONVERGED
+            out.success, out.status = True, SUCCESS
             break
         for i in _local_maxima(out.grid, res, tol):
             near = np.flatnonzero(np.all(np.isclose(factors, out.grid[i], rtol=0,

@@ -16,7 +16,7 @@ import grimp  # noqa: E402 - a test dependency (requirements*.txt)
 ROOT = Path(__file__).resolve().parents[2]
 PKG = "robust_traj"
 # top to bottom; a set holds siblings that must not import each other
-LAYERS = ["apps", "ros", {"bags", "studies"}, "service", "verified", "simulation",
+LAYERS = [{"api", "apps"}, "ros", {"bags", "studies"}, "service", "verified", "simulation",
           "trajectory", "shaping", "planning", "bvp", "models", "measures", "native"]
 ROS = ("rclpy", "rcl_interfaces", "builtin_interfaces", "std_msgs", "std_srvs",
        "sensor_msgs", "trajectory_msgs", "robust_traj_interfaces", "ament_index_python",
@@ -24,6 +24,7 @@ ROS = ("rclpy", "rcl_interfaces", "builtin_interfaces", "std_msgs", "std_srvs",
 ROS_USERS = (f"{PKG}.ros", f"{PKG}.apps.demo")
 NODES = [f"{PKG}.ros.planner_node", f"{PKG}.ros.plant_node", f"{PKG}.ros.recorder_node"]
 MAX_LINES = 420  # "about 400"
+BASE = (f"{PKG}.errors", f"{PKG}.status")  # below every layer, importing nothing of it
 
 
 @pytest.fixture(scope="module")
@@ -52,16 +53,19 @@ def test_packages_import_only_downward(graph):
 
 
 def test_every_module_is_in_a_layer(graph):
-    """Nothing sits outside the layers but the package itself and its errors module."""
+    """Nothing sits outside the layers but the package itself and its base modules (the
+    errors and the statuses), which import nothing of the package."""
     known = set()
     for n in LAYERS:
         known |= {n} if isinstance(n, str) else set(n)
     modules = {m for m in graph.modules if m.startswith(PKG + ".")}
-    loose = {m for m in modules if m.split(".")[1] not in known} - {f"{PKG}.errors"}
+    loose = {m for m in modules if m.split(".")[1] not in known} - set(BASE)
     assert not loose, loose
-    errors_imports = {m for m in graph.find_modules_directly_imported_by(f"{PKG}.errors")
-                      if m.startswith(PKG)}
-    assert not errors_imports  # the base of everything imports nothing of the package
+    for base in BASE:
+        assert base in graph.modules, base
+        imports = {m for m in graph.find_modules_directly_imported_by(base)
+                   if m.startswith(PKG)}
+        assert not imports, (base, imports)
 
 
 def _cycles(edges: dict) -> list:

@@ -16,7 +16,7 @@ from robust_traj.errors import InputError
 from robust_traj.models.crane import Crane
 from robust_traj.models.scenarios import load_scenario
 from robust_traj.planning.planner import Planner
-from robust_traj.planning.result import CONVERGED, NOT_CONVERGED, TIME_LIMIT
+from robust_traj.status import NOT_CONVERGED, SUCCESS, TIME_LIMIT
 from robust_traj.planning.shortest_move import BY_WORK, TRIAL_LIMITS, TRIAL_TOL, shortest_plan
 from robust_traj.service.motion import plan_motion
 from robust_traj.service.request import MotionRequest
@@ -51,7 +51,7 @@ def _search(planner, **kw):
 @pytest.fixture(scope="module")
 def undisturbed():
     found = _search(Planner(background=False))
-    assert found.success and found.status == CONVERGED, found.summary()
+    assert found.success and found.status == SUCCESS, found.summary()
     return found
 
 
@@ -68,7 +68,7 @@ def test_a_held_up_trial_is_not_a_refusal(undisturbed):
     assert found.duration == undisturbed.duration and found.refused == undisturbed.refused
     assert [t[:2] for t in found.trials] == [t[:2] for t in undisturbed.trials]
     assert all(t[1] and t[6] == "feasible" for t in found.trials if t[0] == T)
-    assert found.status == CONVERGED and found.refused_by == undisturbed.refused_by
+    assert found.status == SUCCESS and found.refused_by == undisturbed.refused_by
 
 
 def test_the_crane_refusal_is_proven_and_says_how(undisturbed):
@@ -95,7 +95,7 @@ def test_a_search_that_runs_out_of_time_is_unknown_not_refused():
     assert outcome == TIME_LIMIT and not ok
     assert found.refused < T  # the timed-out duration is not counted as refused
     assert "unknown" in found.message and found.message.startswith("time limit of 2 s")
-    assert found.summary()["status"] == "time_limit"
+    assert found.summary()["status"] == "TIME_LIMIT"
     with pytest.raises(InputError):
         _search(held, time_limit=0.0)
 
@@ -118,7 +118,7 @@ def test_plan_with_a_tiny_time_limit_reports_the_time_limit(planner):
     stuck = planner.plan(c, **kw, max_iter=1)
     assert stuck.status == NOT_CONVERGED and stuck.message.startswith("the TPBVP solve")
     ok = planner.plan(c, **kw, time_limit=None)
-    assert ok.success and ok.status == CONVERGED
+    assert ok.success and ok.status == SUCCESS
 
 
 def test_interpreted_and_compiled_solvers_give_the_same_plan(planner):
@@ -146,13 +146,13 @@ def test_service_shortest_out_of_time_is_a_time_limit(planner):
                                   "exists"), out.message
     assert "no plan within max_input" not in out.message
     bad = plan_motion(planner, MotionRequest("crane", max_input=-1.0), SCENARIOS)
-    assert bad.status == "invalid_request"
+    assert bad.status == "INVALID_REQUEST"
 
 
 def test_service_says_a_plan_is_smooth(planner):
     """A smooth plan's service message says it is smooth."""
     out = plan_motion(planner, MotionRequest("crane", smooth=True), SCENARIOS)
-    assert out.success and out.status == CONVERGED, out.message
+    assert out.success and out.status == SUCCESS, out.message
     assert out.message.startswith("crane: smooth nominal plan of 0 -> 0.3"), out.message
 
 
@@ -199,7 +199,7 @@ def test_cli_shortest_with_an_empty_cache_on_a_loaded_machine():
         assert warm.returncode == 0, warm.stderr
     for proc in (cold, warm):
         sh = json.loads(proc.stdout)["shortest"]
-        assert sh["duration_s"] == pytest.approx(2.631) and sh["status"] == "converged"
+        assert sh["duration_s"] == pytest.approx(2.631) and sh["status"] == "SUCCESS"
         assert sh["refused_s"] == pytest.approx(2.630) and sh["refused_by"] == BY_WORK
         assert sh["solver"] == "compiled"
         assert sh["message"].startswith("2.63 s refused: no convergence within the work")
