@@ -1,13 +1,18 @@
 """ament_python package robust_traj; also installable with pip."""
+import re
 from glob import glob
+from pathlib import Path
 
 from setuptools import find_packages, setup
 
 PACKAGE = "robust_traj"
+# the version lives in package.xml only (robust_traj.__version__ reads it back)
+VERSION = re.search(r"<version>\s*([^<\s]+)\s*</version>",
+                    (Path(__file__).resolve().parent / "package.xml").read_text()).group(1)
 
 setup(
     name=PACKAGE,
-    version="0.1.0",
+    version=VERSION,
     packages=find_packages(exclude=["test", "test.*", "bench", "bench.*",
                                     "robust_traj_interfaces*"]),
     data_files=[

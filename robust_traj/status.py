@@ -16,7 +16,7 @@ class Status(str, Enum):
     INFEASIBLE = "INFEASIBLE"            # a bound, duration or robust set no plan can meet
     NOT_CONVERGED = "NOT_CONVERGED"      # the solve failed within its work limits
     NOT_VERIFIED = "NOT_VERIFIED"        # re-simulated, the plan failed the gate
-    TIME_LIMIT = "TIME_LIMIT"            # out of wall-clock time: unknown whether one exists
+    TIME_LIMIT = "TIME_LIMIT"            # out of time: unknown whether a plan exists
     BUSY = "BUSY"                        # the planner cannot take it now: ask again
     INTERNAL_ERROR = "INTERNAL_ERROR"    # an unexpected error in the planner
 

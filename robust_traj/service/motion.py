@@ -64,6 +64,7 @@ class MotionPlan:
     redundant: tuple = ()  # uncertain parameters whose end conditions the others imply
     ranged: RangePlan | None = None  # a range plan's fine grid, samples and rounds
     status: str = ""
+    field: str = ""  # INVALID_REQUEST, INFEASIBLE: the request's field at fault
 
     def __post_init__(self):
         if not self.status:
@@ -165,7 +166,7 @@ def plan_motion(planner: Planner, req: MotionRequest, scenarios: dict,
         return MotionPlan(False, f"bad request: {name}: {exc.message}",
                           solve_time=time.perf_counter() - t0,
                           status=INFEASIBLE if isinstance(exc, InfeasibleError)
-                          else INVALID_REQUEST)
+                          else INVALID_REQUEST, field=name)
     if not plan.success:
         return MotionPlan(False, plan.message, r, solve_time=time.perf_counter() - t0,
                           status=getattr(plan, "status", NOT_CONVERGED))
