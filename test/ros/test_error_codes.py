@@ -1,7 +1,9 @@
 """``PlanMotion.error_code`` from a real planner_node, one code per test: each request is
 one that really ends so (no stand-ins), and every failure answers ``success`` false
 with an empty trajectory.  The srv's constants are the statuses of
-``robust_traj.status`` by name and value."""
+``robust_traj.status`` by name and value.  BUSY (a full long-solve queue) and
+INTERNAL_ERROR (a killed long-solve worker) are tested with the worker, in
+test_planner_service.py."""
 from __future__ import annotations
 
 import pytest

@@ -112,8 +112,8 @@ def test_execute_plan_by_old_id_by_plant_and_a_mistyped_id(system):
 def test_long_solves_leave_ordinary_requests_answered_and_are_limited(tmp_path, limit):
     """``limit`` range plans in the worker (long_solve_queue ``limit``) and an ordinary plan
     asked after them: the ordinary one is answered first; one more range plan, asked
-    while they are in the worker, is refused at once naming the limit; the range plans
-    in the worker are all answered with plans."""
+    while they are in the worker, is refused at once naming the limit (error_code BUSY);
+    the range plans in the worker are all answered with plans."""
     from robust_traj_interfaces.srv import PlanMotion
     s = Planner(tmp_path, f"long_solve_queue:={limit}")
     try:
@@ -140,12 +140,14 @@ def test_long_solves_leave_ordinary_requests_answered_and_are_limited(tmp_path, 
     finally:
         codes = s.close()
     assert not beyond.success and len(beyond.trajectory.points) == 0
+    assert beyond.error_code == PlanMotion.Response.BUSY  # transient: ask again
     assert f"too many long solves: {limit} range plans are solving or waiting " \
            f"(long_solve_queue {limit})" in beyond.message, beyond.message
     order = [label for label, _ in answers]
     assert order[0] == "ordinary" and sorted(order[1:]) == longs, order
     for label, res in answers:
-        assert res.success, (label, res.message)
+        assert res.success and res.error_code == PlanMotion.Response.SUCCESS, \
+            (label, res.message)
     assert "range (L1 +-10 %)" in dict(answers)["long1"].message
     assert codes == {"planner": 0, "plant": 0}, codes
 
@@ -232,8 +234,8 @@ def test_a_stop_signal_during_a_long_solve_ends_the_worker_and_exits_0(tmp_path,
 @pytest.mark.slow
 def test_a_killed_worker_refuses_its_request_and_a_new_one_serves_the_next(tmp_path):
     """The worker killed (SIGKILL) during a range plan: that request is refused saying the
-    worker stopped, never a plan; the next range request starts a new worker and is
-    answered with a plan."""
+    worker stopped (error_code INTERNAL_ERROR), never a plan; the next range request
+    starts a new worker and is answered with a plan."""
     import re
     import signal
 
@@ -251,6 +253,7 @@ def test_a_killed_worker_refuses_its_request_and_a_new_one_serves_the_next(tmp_p
         assert s.client.spin(fut.done, 30)
         res = fut.result()
         assert not res.success and len(res.trajectory.points) == 0
+        assert res.error_code == PlanMotion.Response.INTERNAL_ERROR
         assert "the long-solve worker stopped (exit code -9) before answering" in res.message
         again = s.plan(**LONG)
         assert "range (L1 +-10 %)" in again.message
