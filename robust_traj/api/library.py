@@ -69,7 +69,7 @@ def shared_planner():
         return state
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class Samples:
     """The sampled reference trajectory (what the ROS service's JointTrajectory carries):
     times ``t`` (s), the actuated coordinate's ``position``, ``velocity`` and
@@ -90,7 +90,7 @@ class Samples:
 _EMPTY = Samples(*(np.empty(0) for _ in range(5)))
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class Plan:
     """The outcome of ``plan``.  ``status`` is a ``robust_traj.status.Status`` (a str:
     "SUCCESS", "INVALID_REQUEST", "INFEASIBLE", "NOT_CONVERGED", "NOT_VERIFIED",
