@@ -120,10 +120,11 @@ def robust_end_conditions(plant: Plant, robust, pvals, start: float = 0.0,
             miss = lin.unreachable(distance)
             if miss is not None:
                 others = f" together with {', '.join(kept)}" if len(trial) > 1 else ""
-                raise InfeasibleError("robust", f"no plan can be robust to {name}{others}: to "
-                                 f"first order every rest-to-rest move of the {plant.name} "
-                                 f"from {start:g} to {goal:g}, whatever its input and "
-                                 f"duration, ends with {_combination(*miss, lin)}, not 0")
+                raise InfeasibleError(
+                    "robust", f"no plan can be robust to {name}{others}: to "
+                    f"first order every rest-to-rest move of the {plant.name} "
+                    f"from {start:g} to {goal:g}, whatever its input and "
+                    f"duration, ends with {_combination(*miss, lin)}, not 0")
         conditions[name] = lin.rank - current.rank
         if conditions[name] <= 0:
             conditions[name] = 0

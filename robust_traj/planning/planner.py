@@ -245,11 +245,12 @@ class Planner:
         options.update(u_max=u_max, u_max_needed=need)
         if u_max < need:
             what = f" robust to {', '.join(robust)}" if robust else ""
-            raise InfeasibleError("u_max", f"a bound of {u_max:g} {plant.input_unit} cannot "
-                             f"move {abs(goal - start):g} {plant.position_unit} in {tf:g} s "
-                             f"from rest to rest{what}: at least {need:.4g} is needed (the "
-                             f"smallest peak of an input that meets the move's end "
-                             f"conditions, on the linearised model)")
+            raise InfeasibleError(
+                "u_max", f"a bound of {u_max:g} {plant.input_unit} cannot "
+                f"move {abs(goal - start):g} {plant.position_unit} in {tf:g} s "
+                f"from rest to rest{what}: at least {need:.4g} is needed (the "
+                f"smallest peak of an input that meets the move's end "
+                f"conditions, on the linearised model)")
         # a bound that does not bind gives the unbounded plan: solved first, kept when
         # its reference stays inside the bound (the saturation would only blur it);
         # not tried when it surely binds (``BINDS_MARGIN``)

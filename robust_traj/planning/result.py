@@ -43,7 +43,8 @@ class PlanResult:
     - ``require()``: raises ``PlanningError`` when the plan failed;
     - ``status`` (``robust_traj.status``): SUCCESS, NOT_CONVERGED (the solve failed
       within its work limits), TIME_LIMIT (it ran out of its wall-clock limit: unknown
-      whether a plan exists) or INFEASIBLE (proven: e.g. IPOPT's infeasibility); by default from ``success``.
+      whether a plan exists) or INFEASIBLE (proven: e.g. IPOPT's infeasibility); by
+      default from ``success``.
     """
 
     success: bool

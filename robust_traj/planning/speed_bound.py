@@ -42,10 +42,11 @@ def check_request(plant, pvals, start, goal, tf, speed_max, speed_barrier, u_max
     bound = None if u_max is None else check_number("u_max", u_max, positive=True)
     t_min = plant.min_duration(goal - start, speed_max, bound, pvals)
     if not tf > t_min:
-        raise InfeasibleError("speed_max", f"a speed bound of {speed_max:g} "
-                         f"{plant.position_unit}/s cannot move {abs(goal - start):g} "
-                         f"{plant.position_unit} in {tf:g} s from rest to rest: the rigid "
-                         f"move takes more than {t_min:.4g} s")
+        raise InfeasibleError(
+            "speed_max", f"a speed bound of {speed_max:g} "
+            f"{plant.position_unit}/s cannot move {abs(goal - start):g} "
+            f"{plant.position_unit} in {tf:g} s from rest to rest: the rigid "
+            f"move takes more than {t_min:.4g} s")
     return speed_max, weight
 
 

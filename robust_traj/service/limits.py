@@ -73,10 +73,11 @@ def check_range_validity(plant: Plant, parameters: dict, ranges: dict, tolerance
     if u_max is not None and duration:
         need = plant.min_input_bound(goal - start, duration, base)
         if u_max < need:
-            raise InfeasibleError("max_input", f"{u_max:g} {plant.input_unit} cannot move "
-                                          f"{move:g} {plant.position_unit} in {duration:g} "
-                                          f"s at all: a rest-to-rest move needs at least "
-                                          f"4 D / T^2 = {need:.4g} {plant.input_unit}")
+            raise InfeasibleError(
+                "max_input", f"{u_max:g} {plant.input_unit} cannot move "
+                             f"{move:g} {plant.position_unit} in {duration:g} "
+                             f"s at all: a rest-to-rest move needs at least "
+                             f"4 D / T^2 = {need:.4g} {plant.input_unit}")
     floor = RANGE_TOLERANCE_FLOOR * move
     if tolerance < floor:
         raise InputError("residual_tolerance", (

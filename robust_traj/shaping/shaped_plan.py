@@ -81,15 +81,17 @@ def shaped_plan(plant: Plant, parameters: dict, start: float, goal: float, durat
     figures = reference_metrics(ref)
     v_max = figures["v_max"]
     if u_max is not None and v_max > u_max:
-        raise InfeasibleError("max_input", f"the {shaper}-shaped {profile} move peaks at "
-                                      f"{v_max:.4g} {plant.input_unit} > {u_max:g}; a "
-                                      f"shaper cannot respect a bound, the planner can")
+        raise InfeasibleError(
+            "max_input", f"the {shaper}-shaped {profile} move peaks at "
+                         f"{v_max:.4g} {plant.input_unit} > {u_max:g}; a "
+                         f"shaper cannot respect a bound, the planner can")
     if speed_max is not None:
         peak = speed_peak(ref)
         if peak > speed_max:
-            raise InfeasibleError("max_speed", f"the {shaper}-shaped {profile} move's speed "
-                                          f"peaks at {peak:.4g} {plant.position_unit}/s > "
-                                          f"{speed_max:g}")
+            raise InfeasibleError(
+                "max_speed", f"the {shaper}-shaped {profile} move's speed "
+                             f"peaks at {peak:.4g} {plant.position_unit}/s > "
+                             f"{speed_max:g}")
     effort = 0.5 * duration * figures["v_rms"] ** 2
     if not math.isfinite(effort):
         raise InputError("method", "the shaped profile is not finite")
