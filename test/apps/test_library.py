@@ -41,7 +41,8 @@ def _python(code: str, timeout=120):
 
 def test_import_loads_nothing_until_a_name_is_used():
     """``import robust_traj`` imports no submodule, numpy or ROS; ``rt.plan`` then loads
-    the front door, still without ROS; ``__version__`` is package.xml's."""
+    the front door, still without ROS; ``__version__`` is package.xml's, installed or
+    not (read from the source's package.xml)."""
     out = _python("import sys, robust_traj as rt\n"
                   "pre = lambda: sorted(m for m in sys.modules if m.split('.')[0] in "
                   "('robust_traj', 'numpy', 'scipy', 'rclpy', 'robust_traj_interfaces'))\n"
@@ -52,6 +53,12 @@ def test_import_loads_nothing_until_a_name_is_used():
     assert first == "['robust_traj']" and ros == "False", out.stdout
     xml = re.search(r"<version>(.*)</version>", (ROOT / "package.xml").read_text()).group(1)
     assert version == xml == rt.__version__
+    bare = subprocess.run(  # -S: no site-packages, so no installed distribution
+        [sys.executable, "-S", "-c", "import importlib.metadata as m, robust_traj as rt\n"
+         "try:\n    m.version('robust_traj')\nexcept m.PackageNotFoundError:\n"
+         "    print(rt.__version__)"], capture_output=True, text=True, timeout=60,
+        env=dict(os.environ, PYTHONPATH=str(ROOT)), cwd="/")
+    assert bare.returncode == 0 and bare.stdout.strip() == xml, (bare.stdout, bare.stderr)
     assert {"plan", "Plan", "Status", "SUCCESS", "__version__"} <= set(dir(rt))
     with pytest.raises(AttributeError):
         rt.no_such_name  # noqa: B018
