@@ -321,7 +321,7 @@ def plan_of(out: MotionPlan, req: MotionRequest, scenario) -> Plan:
     common = dict(plant=scenario.name, request=req, motion=out,
                   position_unit=plant.position_unit, input_unit=plant.input_unit)
     if not out.success:
-        return Plan(False, status, message, robust=tuple(req.uncertain_parameters),
+        return Plan(False, status, in_keywords(message), robust=tuple(req.uncertain_parameters),
                     duration=nan, effort=nan, cost=nan, solve_time=float(out.solve_time),
                     samples=_EMPTY, peak=nan, rms=nan, residual=nan, perturbed={},
                     worst_residual=nan, range_worst_residual=nan, sway="", sway_unit="",
