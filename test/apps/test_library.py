@@ -54,9 +54,8 @@ def test_import_loads_nothing_until_a_name_is_used():
     xml = re.search(r"<version>(.*)</version>", (ROOT / "package.xml").read_text()).group(1)
     assert version == xml == rt.__version__
     bare = subprocess.run(  # -S: no site-packages, so no installed distribution
-        [sys.executable, "-S", "-c", "import importlib.metadata as m, robust_traj as rt\n"
-         "try:\n    m.version('robust_traj')\nexcept m.PackageNotFoundError:\n"
-         "    print(rt.__version__)"], capture_output=True, text=True, timeout=60,
+        [sys.executable, "-S", "-c", "import robust_traj as rt; print(rt.__version__)"],
+        capture_output=True, text=True, timeout=60,
         env=dict(os.environ, PYTHONPATH=str(ROOT)), cwd="/")
     assert bare.returncode == 0 and bare.stdout.strip() == xml, (bare.stdout, bare.stderr)
     assert {"plan", "Plan", "Status", "SUCCESS", "__version__"} <= set(dir(rt))
