@@ -13,6 +13,8 @@ from robust_traj.models.modes import linearised_modes
 from robust_traj.models.scenarios import load_scenario
 from robust_traj.simulation.verify import check_plan, sway_peaks
 
+from fd_support import end_ratios
+
 BEAM = dict(start=0.0, goal=0.4, duration=1.0)
 
 
@@ -133,6 +135,19 @@ def test_reduced_robust_plan_holds_on_the_full_five_element_plant(five):
     assert r["k2"][1] < r["one"][1], r
     assert r["k1"][0] < r["one"][0], r
     assert r["k2"][0] < r["k1"][0], r
+
+
+def test_reduced_robust_plans_end_with_zero_sensitivity_on_their_model(five):
+    """The plans on one and two modes of the five-element beam meet S(tf) = 0 for m_p
+    on the reduced model they were planned on, measured by central differences of the
+    re-simulated reduced plant (fd_support: the parameter at m_p (1 +- 1e-4), no
+    sensitivity equation): |D(tf)| at most 1e-5 of max |D| over the move."""
+    _, plans = five
+    for label in ("k1", "k2"):
+        plan = plans[label]
+        plant = Beam(5, modes=int(label[1]))
+        ratios = end_ratios(plant, plan)
+        assert ratios["m_p"] <= 1e-5, (label, ratios)
 
 
 @pytest.mark.slow  # 7-15 s: the sensitivities re-simulated on the full plant

@@ -16,8 +16,9 @@ from robust_traj.planning.linearised import linearise
 from robust_traj.planning.sensitivities import augment, conserved_combinations
 from robust_traj.service.motion import plan_motion
 from robust_traj.service.request import MotionRequest
-from robust_traj.simulation.simulate import simulate_sensitivities
-from robust_traj.simulation.verify import plan_reference, sway_peaks
+from robust_traj.simulation.verify import sway_peaks
+
+from fd_support import end_ratios
 
 MODELS = {"crane": Crane, "beam": lambda: Beam(1), "joint": Joint}
 MOVES = {"crane": dict(start=0.0, goal=0.3, duration=3.0),
@@ -151,6 +152,13 @@ def test_a_plan_robust_to_the_kept_parameter_is_robust_to_the_redundant_one(plan
     assert plan.robust == robust and plan.options["redundant"] == robust[1:]
     assert plan.options["robust_planned"] == robust[:1]
     assert f"{robust[1]} is redundant" in plan.message
+    # S(tf) by central differences of the re-simulated plant (fd_support), not by the
+    # planner's sensitivity equation: the planned parameter's vanishes; the redundant
+    # one's to first order only (its conditions are implied at rest: measured 1.0e-3 of
+    # max |D| for L2, where the nominal plan leaves order one)
+    ratios = end_ratios(plant, plan, robust)
+    assert ratios[robust[0]] <= 1e-5, ratios
+    assert ratios[robust[1]] <= 3e-3, ratios
     nominal = planner.plan(plant, **move)
     for name in robust:
         alone = planner.plan(plant, **move, robust=(name,))
@@ -182,11 +190,10 @@ def test_a_lag_is_planned_with_its_one_independent_condition(planner, model, rob
     plan = planner.plan(plant, **move, robust=robust)
     assert plan.success, plan.message
     assert plan.options["redundant"] == () and plan.options["end_conditions"]["tau"] == 1
-    p = plant.parameter_vector(plan.parameters)
-    _, S = simulate_sensitivities(plant, robust, p, plan_reference(plan), plan.duration,
-                                  x0=plant.rest_state(plan.start, p))
-    for name, s in S.items():  # measured 2e-9 (beam), 4e-4 (crane tau, second order)
-        assert np.max(np.abs(s[-1])) <= 1e-3 * np.max(np.abs(s)), name
+    # S(tf) by central differences of the re-simulated plant (fd_support), not through
+    # the sensitivity equation the planner solved
+    ratios = end_ratios(plant, plan, robust)
+    assert max(ratios.values()) <= 1e-3, ratios
     nominal = planner.plan(plant, **move)
     for name in robust:
         alone = planner.plan(plant, **move, robust=(name,))

@@ -16,6 +16,8 @@ from robust_traj.planning import planner as planner_module
 from robust_traj.planning.planner import Planner
 from robust_traj.simulation.verify import check_plan
 
+from fd_support import end_ratios
+
 
 def _figures(check: dict) -> dict:
     """{name: (value, scale)}: every re-simulated figure with the scale it is read at
@@ -61,6 +63,10 @@ def test_compiled_resimulation_agrees_with_solve_ivp(planner, scenario):
     if "residual_sway_perturbed" in old:
         value = old["residual_sway_perturbed"][0]
         assert abs(new["residual_sway_perturbed"][0] - value) <= 1e-7 * value
+    # both integrate the same sensitivity equation; that S(tf) vanishes is measured
+    # apart from it, by central differences of the re-simulated plant (fd_support)
+    ratios = end_ratios(plant, plan)
+    assert max(ratios.values()) <= 1e-5, ratios
 
 
 def test_per_structure_locks(monkeypatch):
