@@ -12,7 +12,8 @@ from robust_traj.apps.cli import main
 from robust_traj.measures.sway import sway_figures
 from robust_traj.models.scenarios import load_scenario
 from robust_traj.planning.planner import Planner
-from robust_traj.service.motion import plan_motion
+from robust_traj.service.gate import Gate
+from robust_traj.service.motion import plan_motion, predict
 from robust_traj.service.request import MotionRequest
 from robust_traj.verified.range_planner import plan_over_range
 from robust_traj.simulation.simulate import simulate_batch
@@ -280,3 +281,69 @@ def test_service_bad_range_request_names_the_field(fields, named):
     assert out.message.startswith(f"bad request: {named}:"), out.message
 
 
+
+
+# ---------------------------------------------------------------- the verification gate
+def test_the_gate_refuses_a_range_plan_whose_residual_is_over_its_tolerance(crane_range):
+    """The gate bounds a range plan's re-simulated residual on its planning model by
+    the request's residual_tolerance (within RANGE_SLACK), not by a fraction of its
+    transient peak: the real range plan, sampled and re-simulated as the service does
+    (``predict``), passes at a tolerance equal to that residual and is refused, naming
+    the range plan's residual_tolerance, at one 1.5 times below it."""
+    plant = CRANE.plant()
+    samples = sample_plan(plant, crane_range.plan, CRANE.sample_period)
+    pred = predict(plant, crane_range.plan.parameters, CRANE.start, samples,
+                   plant.cost_sway, CRANE.residual_window)
+    residual = pred["residual"]
+    assert 1e-5 < residual <= TOL * (1 + SLACK), residual  # a real residual, not zero
+    args = (plant, CRANE.goal, pred["end_state"], pred["peak"], residual, "m")
+    assert Gate().refusal(*args, range_tolerance=residual) == ""
+    why = Gate().refusal(*args, range_tolerance=residual / 1.5)
+    assert "above the range plan's residual_tolerance" in why, why
+    # a range plan is one the ordinary gate (a fraction of the transient peak) refuses:
+    # on its planning model it leaves a residual up to its tolerance, not zero
+    assert "of its transient peak" in Gate().refusal(*args)
+
+
+# ---------------------------------------------------------------- the exchange loop
+BEAM = load_scenario("beam")
+BEAM_TOL, BEAM_REL, BEAM_POINTS = 1e-3, 0.5, 11  # 1 mm over m_p +-50 %: about 4 s
+
+
+@pytest.fixture(scope="module")
+def beam_range():
+    out = plan_over_range(BEAM.plant(), BEAM.parameters, {"m_p": BEAM_REL}, BEAM_TOL,
+                          start=BEAM.start, goal=BEAM.goal, duration=BEAM.duration,
+                          window=BEAM.residual_window, points=BEAM_POINTS, max_rounds=4)
+    assert out.success, out.message
+    return out
+
+
+def test_the_exchange_loop_tightens_until_the_re_simulated_residual_meets_it(beam_range):
+    """The beam, 1 mm over m_p +-50 % on an 11-point grid: the first round's plan keeps
+    its 5 samples within (1 - MARGIN) tol by the linearised residual rows, yet
+    re-simulated it leaves 1.07 mm at a grid point between them (measured); that point
+    becomes a sample and the second round meets 1 mm.  So: at least two rounds, the
+    first one's worst re-simulated residual above the tolerance but by less than 20 %
+    (the rows measure the nonlinear residual), each round's samples at least the last
+    one's, and the last round's worst within the tolerance."""
+    rounds = beam_range.rounds
+    assert 2 <= len(rounds) <= 3, rounds
+    assert BEAM_TOL < rounds[0]["worst_residual"] <= 1.2 * BEAM_TOL, rounds
+    assert all(a["samples"] <= b["samples"] for a, b in zip(rounds, rounds[1:])), rounds
+    assert rounds[-1]["worst_residual"] == beam_range.worst <= BEAM_TOL
+    assert len(beam_range.samples) == rounds[-1]["samples"] > rounds[0]["samples"] or \
+        len(beam_range.samples) == rounds[-1]["samples"]
+
+
+def test_the_two_round_plan_meets_the_tolerance_on_an_independent_grid(beam_range):
+    """The plan of the exchange loop re-simulated by solve_ivp through the numpy model
+    at 41 values of m_p over the range (the planner's 11 and three between each two):
+    the worst residual is within the tolerance (measured 0.9996 mm), and the planner's
+    own figures at its 11 points agree with these."""
+    plan = beam_range.plan
+    factors = np.linspace(1 - BEAM_REL, 1 + BEAM_REL, 4 * (BEAM_POINTS - 1) + 1)
+    res = independent_residuals(plan.reference, plan.duration, plan.v_poly.x, factors,
+                                name="m_p", sc=BEAM)
+    assert res.max() <= BEAM_TOL * (1 + SLACK), res.max()
+    assert np.allclose(res[::4], beam_range.residuals, rtol=1e-3, atol=1e-9)
