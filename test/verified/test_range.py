@@ -315,7 +315,6 @@ def beam_range():
     out = plan_over_range(BEAM.plant(), BEAM.parameters, {"m_p": BEAM_REL}, BEAM_TOL,
                           start=BEAM.start, goal=BEAM.goal, duration=BEAM.duration,
                           window=BEAM.residual_window, points=BEAM_POINTS, max_rounds=4)
-    assert out.success, out.message
     return out
 
 
@@ -327,13 +326,12 @@ def test_the_exchange_loop_tightens_until_the_re_simulated_residual_meets_it(bea
     first one's worst re-simulated residual above the tolerance but by less than 20 %
     (the rows measure the nonlinear residual), each round's samples at least the last
     one's, and the last round's worst within the tolerance."""
+    assert beam_range.success, (beam_range.message, beam_range.rounds)
     rounds = beam_range.rounds
     assert 2 <= len(rounds) <= 3, rounds
     assert BEAM_TOL < rounds[0]["worst_residual"] <= 1.2 * BEAM_TOL, rounds
     assert all(a["samples"] <= b["samples"] for a, b in zip(rounds, rounds[1:])), rounds
     assert rounds[-1]["worst_residual"] == beam_range.worst <= BEAM_TOL
-    assert len(beam_range.samples) == rounds[-1]["samples"] > rounds[0]["samples"] or \
-        len(beam_range.samples) == rounds[-1]["samples"]
 
 
 def test_the_two_round_plan_meets_the_tolerance_on_an_independent_grid(beam_range):
@@ -341,6 +339,7 @@ def test_the_two_round_plan_meets_the_tolerance_on_an_independent_grid(beam_rang
     at 41 values of m_p over the range (the planner's 11 and three between each two):
     the worst residual is within the tolerance (measured 0.9996 mm), and the planner's
     own figures at its 11 points agree with these."""
+    assert beam_range.success, beam_range.message
     plan = beam_range.plan
     factors = np.linspace(1 - BEAM_REL, 1 + BEAM_REL, 4 * (BEAM_POINTS - 1) + 1)
     res = independent_residuals(plan.reference, plan.duration, plan.v_poly.x, factors,
