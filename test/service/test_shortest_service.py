@@ -1,11 +1,14 @@
 """The shortest move through the service body (ROS-free: plan_motion) and the request
 conversions of its field."""
+import numpy as np
 import pytest
 
 from robust_traj.models.scenarios import load_scenario
 from robust_traj.planning.shortest_move import PEAK_TOLERANCE
 from robust_traj.service.motion import plan_motion
 from robust_traj.service.request import MotionRequest
+from robust_traj.simulation.simulate import simulate_compiled
+from robust_traj.trajectory.rebuild import SampledReference
 
 SCENARIOS = {n: load_scenario(n) for n in ("crane", "joint")}
 
@@ -40,13 +43,29 @@ def test_shortest_request_needs_a_bound(planner, fields, named):
 
 def test_speed_bound_request_keeps_the_speed_within_it(planner):
     """``max_speed`` through the service body: the robust crane under 0.15 m/s in its
-    3 s, re-simulated to rest, the peak speed named in the message; a bound the rigid
-    move cannot meet and a shaper with a speed bound are bad requests."""
+    3 s (the plan without the bound peaks at 0.189), the peak speed named in the
+    message; a bound the rigid move cannot meet and a shaper with a speed bound are bad
+    requests.  The cart's speed is measured on re-simulations, not taken from the
+    planner: the plan's reference and the returned points (rebuilt as the plant node
+    executes them, ``SampledReference``) through the model (compiled DOP853 steps,
+    output every 0.25 ms).  Measured: 2.4e-6 below the bound, and 1.1e-5 above it for
+    the 10 ms points' rebuild."""
     out = plan_motion(planner, MotionRequest("crane", uncertain_parameters=["L1"],
                                              max_speed=0.15), SCENARIOS)
     assert out.success, out.message
-    assert out.plan.options["peak_speed"] <= 0.15 * (1 + 1e-6)
     assert out.plan.options["speed_bound_active"] is True
+    plant, plan, samples = out.resolved.plant, out.plan, out.samples
+    pvals = plant.parameter_vector(plan.parameters)
+    x0 = plant.rest_state(out.resolved.start, pvals)
+    runs = {"plan": simulate_compiled(plant, pvals, plan.v_poly, plan.duration, x0=x0,
+                                      dt=2.5e-4, breakpoints=plan.v_poly.x),
+            "points": simulate_compiled(plant, pvals, SampledReference(samples, False),
+                                        samples.t[-1], x0=x0, dt=2.5e-4,
+                                        breakpoints=samples.t)}
+    speed = {k: float(np.max(np.abs(r.x[:, plant.velocity_index]))) for k, r in runs.items()}
+    assert speed["plan"] <= 0.15 * (1 + 1e-5), speed
+    assert speed["points"] <= 0.15 * (1 + 1e-4), speed
+    assert speed["plan"] >= 0.15 * (1 - 1e-3), speed  # the bound is reached: it binds
     assert "|x'| <= 0.15 m/s" in out.message
     # the trajectory's velocities are the reference's integral, x' + tau a (the cart's
     # speed leads by the lag): within the bound but for tau max |a|
