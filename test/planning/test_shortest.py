@@ -18,18 +18,39 @@ def _need(planner, plant, robust, T):
     return planner.bound_needed(plant, ends, 0.0, GOAL, T, pvals)
 
 
+class CountingPlanner:
+    """The session's planner, counting the plans it is asked for (every other attribute
+    is the planner's own)."""
+
+    def __init__(self, planner):
+        self.planner, self.plans = planner, 0
+
+    def plan(self, *args, **kwargs):
+        self.plans += 1
+        return self.planner.plan(*args, **kwargs)
+
+    def __getattr__(self, name):
+        return getattr(self.planner, name)
+
+
 def _check_shortest(planner, plant, robust):
-    found = shortest_plan(planner, plant, PARAMS, u_max=U_MAX, goal=GOAL, robust=robust)
+    counting = CountingPlanner(planner)
+    found = shortest_plan(counting, plant, PARAMS, u_max=U_MAX, goal=GOAL, robust=robust)
     assert found.success, found.summary()
     T, plan = found.duration, found.plan
     # on the 1 ms grid, feasible: converged, its own duration, peak within the bound
     assert abs(T * 1000 - round(T * 1000)) < 1e-6
     assert plan.success and plan.duration == pytest.approx(T)
     assert planner._peak(plan) <= U_MAX * (1 + PEAK_TOLERANCE)
-    # the estimate is a lower bound of the duration; 1 ms shorter was refused
-    assert found.estimate <= T
+    # the estimate is where the bound needed (the linear programme, computed again
+    # here) falls to u_max on the 1 ms grid: 1 ms before it the bound needed is above
+    assert abs(found.estimate * 1000 - round(found.estimate * 1000)) < 1e-6
+    assert _need(planner, plant, robust, found.estimate) <= U_MAX
+    assert _need(planner, plant, robust, found.estimate - 1e-3) > U_MAX
+    # 1 ms shorter was refused
     assert found.refused == pytest.approx(T - 1e-3)
-    assert found.evaluations == len(found.trials)
+    # the plans it reports solving are the plans the planner was asked for
+    assert found.evaluations == counting.plans > 0
     # the plan returned is one solved at the caller's tolerance (1e-6); every shorter
     # duration tried was refused (the last plan at each: a trial plan that converged
     # there and failed at 1e-6 counts as refused)

@@ -10,6 +10,7 @@ from scipy.integrate import trapezoid
 from robust_traj.errors import InputError
 from robust_traj.measures.sway import SwayAccumulator, sway_figures
 from robust_traj.simulation.plant_simulator import PlantSimulator
+from robust_traj.simulation.simulate import simulate_compiled
 from robust_traj.trajectory.rebuild import SampledReference
 from robust_traj.trajectory.sampling import TrajectorySamples
 from robust_traj.simulation.verify import sway_peaks
@@ -151,7 +152,7 @@ def test_plant_simulator_executes_a_plan_like_the_offline_simulation(planner):
     assert (first.plan_id, second.plan_id) == ("a", "b")
     # offline: the planning model's plan, but simulated on the two-element plant
     plan = out.plan
-    ref = sway_peaks(plant2, pv, plan, 2.0, "tip")
+    ref = sway_peaks(plant2, pv, plan, 2.0, "tip", compiled=False)  # solve_ivp, numpy
     assert first.figures['tip'].transient_peak == pytest.approx(ref["transient_peak"], rel=1e-3)
     assert first.figures['tip'].residual_peak == pytest.approx(ref["residual_peak"], rel=1e-2)
     assert sim.reset(0.0) == 0 and not sim.busy
@@ -279,6 +280,17 @@ def test_one_pass_execution_equals_stepping(planner, name, robust, spacing):
     assert passed.plan_id == stepped[0].plan_id == "a"
     assert sims[1].t == sims[0].t
     assert np.max(np.abs(sims[1].x - sims[0].x)) <= 1e-12 * np.max(np.abs(sims[0].x))
+    # and where both end is where another integrator takes the same rebuilt reference
+    # (DOP853 steps with h rho <= 0.25 from rest, not the plant's segments and RK4 steps;
+    # it agrees with solve_ivp at rtol 1e-10 to 1e-9 here): measured 7e-12 (crane),
+    # 2.7e-6 (beam: the plant's 1 ms RK4 steps on its 14 Hz mode), 2e-13 (joint) of max |x|
+    T = out.samples.t[-1]
+    run = simulate_compiled(plant, pv, SampledReference(out.samples, out.samples.effort
+                                                        is not None),
+                            T, t_end=T + 1.5, x0=plant.rest_state(out.plan.start, pv),
+                            dt=1e-3, breakpoints=out.samples.t)
+    assert run.t[-1] == pytest.approx(sims[0].t, abs=1e-9)
+    assert np.max(np.abs(run.x[-1] - sims[0].x)) <= 1e-5 * np.max(np.abs(run.x))
     for sway, fig in stepped[0].figures.items():
         other = passed.figures[sway]
         assert other.samples == fig.samples
