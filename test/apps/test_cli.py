@@ -1,4 +1,4 @@
-"""The ``robust-traj`` command: real solves and every bad input of the issue, run as a
+"""The ``robust-traj`` command: real solves and bad input of every kind, run as a
 separate process (exit code 2, one clear message naming the field, no traceback)."""
 import csv
 import json

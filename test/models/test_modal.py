@@ -1,8 +1,9 @@
-"""The beam's modal reduction (``Beam(n, modes=k)``, ``models/modal.py``; issue 12
-item 4): its frequencies and static tip compliance against the full n-element model
-(numpy's generalised eigenvalues of the full matrices, an independent computation), its
-numeric right-hand side against its CasADi one, and a robust plan on the reduced
-five-element model re-simulated on the full five-element plant."""
+"""The beam's modal reduction (``Beam(n, modes=k)``, ``models/modal.py``): its
+frequencies and static tip compliance against the full n-element model (numpy's
+generalised eigenvalues of the full matrices, an independent computation), its numeric
+right-hand side against its CasADi one, the reduced robust plans' S(tf) = 0 by finite
+differences, and a robust plan on the reduced five-element model re-simulated on the
+full five-element plant."""
 import numpy as np
 import pytest
 

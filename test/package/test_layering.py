@@ -1,4 +1,4 @@
-"""The package's layering (issue 11), checked on its real import graph (grimp, which reads
+"""The package's layering, checked on its real import graph (grimp, which reads
 every import statement, those inside functions too):
 
 - the packages import only downward, in the order the data flows;

@@ -1,4 +1,5 @@
-"""Several uncertain parameters and input bounds (issue 13, sections 1 and 2).
+"""Several uncertain parameters and input bounds: which end conditions a set asks for,
+the plans robust to a set, and bounds on |v| (estimated, binding or not, too tight).
 
 Which end conditions a set of uncertain parameters asks for is decided before any solve,
 on the augmented system linearised at rest at the request's parameter values

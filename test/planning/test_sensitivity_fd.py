@@ -1,6 +1,6 @@
 """The property robust plans sell, zero sensitivity S = dx/dmu at the end of the move,
 checked by finite differences through the plant's hand-written numeric right-hand side,
-independently of the code that derives the sensitivity equation (issue 11).
+independently of the code that derives the sensitivity equation.
 
 For the robust plan of each scenario at its defaults (crane robust to L1, beam to m_p,
 joint to k; ``config/scenarios/*.yaml``) the planned reference v(t) is simulated through
@@ -36,9 +36,10 @@ What is checked:
 
 A copy of the planner with the Coriolis block of the crane's state Jacobian dropped from
 the sensitivity equation still converges, and its S(tf) re-simulated through the
-project's own ``augment()`` is 3.9e-8 of max |S| (test_planner's end-of-move check
-passes); these checks fail on it: the finite-difference S(tf) is up to 8.1e-4 of its
-maximum and differs from the plan's S by up to 1.1e-3 of max |S| during the move.
+project's own ``augment()`` is 3.9e-8 of max |S|; these checks fail on it: the
+finite-difference S(tf) is up to 8.1e-4 of its maximum and differs from the plan's S by
+up to 1.1e-3 of max |S| during the move (the other S(tf) checks measure it by finite
+differences too: ``fd_support``).
 """
 import numpy as np
 import pytest

@@ -1,4 +1,4 @@
-"""Fast from the first answer (issue 12, items 1 and 2): the compiled re-simulation agrees
+"""Fast from the first answer: the compiled re-simulation agrees
 with solve_ivp, built problems load without rebuilding, a library missing from the cache
 is compiled in the background while the interpreted functions answer (a failed compile
 falls back), and building one problem never blocks requests for a built one."""

@@ -1,4 +1,4 @@
-"""The package as a ROS 2 user meets it (issue 10): what the ``ros2`` command line does,
+"""The package as a ROS 2 user meets it: what the ``ros2`` command line does,
 done here at the rclpy level against real node processes — ``ros2 param set`` /
 ``describe`` through the nodes' parameter services, ``-p name:=value`` as typed, a late
 ``ros2 topic echo``, a fresh ``ros2 bag record`` — and the plant's refusals of what a drive

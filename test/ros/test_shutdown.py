@@ -1,4 +1,4 @@
-"""Shutdown (issue 10, section 3): every node — planner_node, plant_node, bag_recorder —
+"""Shutdown: every node — planner_node, plant_node, bag_recorder —
 exits 0 with no traceback, no ``[ERROR]`` / ``[FATAL]`` line and no KeyboardInterrupt after
 one SIGINT, after two SIGINTs to its process group 10 ms or 200 ms apart (a terminal's
 Ctrl-C reaches every process of the group, then ``ros2 launch`` forwards its own), and after

@@ -1,5 +1,5 @@
-"""The papers' comparisons: the crane's Table 2 shaper rows, the TPBVP checks of issue 3,
-the JSON schema of `compare`, the joint and beam tables, sweeps."""
+"""The papers' comparisons: the crane's Table 2 shaper rows and its TPBVP rows against
+them, the JSON schema of `compare`, the joint and beam tables, sweeps."""
 import json
 
 import numpy as np

@@ -1,4 +1,4 @@
-"""The range plan (issue 13 section 4): residual sway below a tolerance for every value of
+"""The range plan: residual sway below a tolerance for every value of
 a parameter in a range, at the least effort.  Every residual here is re-simulated by
 solve_ivp (DOP853, rtol 1e-10, the numpy right-hand side: ``simulate_batch``) on a grid
 of its own, never the planner's samples nor its compiled re-simulation."""
