@@ -1,4 +1,4 @@
-"""Fast from the first answer (issue 12, items 1 and 2): the compiled re-simulation agrees
+"""Fast from the first answer: the compiled re-simulation agrees
 with solve_ivp, built problems load without rebuilding, a library missing from the cache
 is compiled in the background while the interpreted functions answer (a failed compile
 falls back), and building one problem never blocks requests for a built one."""
@@ -15,6 +15,8 @@ from robust_traj.bvp import built
 from robust_traj.planning import planner as planner_module
 from robust_traj.planning.planner import Planner
 from robust_traj.simulation.verify import check_plan
+
+from fd_support import end_ratios
 
 
 def _figures(check: dict) -> dict:
@@ -61,6 +63,10 @@ def test_compiled_resimulation_agrees_with_solve_ivp(planner, scenario):
     if "residual_sway_perturbed" in old:
         value = old["residual_sway_perturbed"][0]
         assert abs(new["residual_sway_perturbed"][0] - value) <= 1e-7 * value
+    # both integrate the same sensitivity equation; that S(tf) vanishes is measured
+    # apart from it, by central differences of the re-simulated plant (fd_support)
+    ratios = end_ratios(plant, plan)
+    assert max(ratios.values()) <= 1e-5, ratios
 
 
 def test_per_structure_locks(monkeypatch):
