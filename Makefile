@@ -1,11 +1,12 @@
-# robust_traj: `make demo` (main job) and `make test` (test suite), both in .venv/.
+# robust_traj: `make demo` (main job), `make test` (test suite) and `make lint` (ruff,
+# ruff.toml), all in .venv/.
 VENV ?= .venv
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
 # Every ROS process started from here stays on this machine (DDS discovery on loopback).
 export ROS_AUTOMATIC_DISCOVERY_RANGE := LOCALHOST
 
-.PHONY: venv demo test test-slow test-all test-compat bench clean
+.PHONY: venv demo lint test test-slow test-all test-compat bench clean
 
 IFACE := $(VENV)/.interfaces
 IFACE_SRC := $(wildcard robust_traj_interfaces/*.txt robust_traj_interfaces/*.xml \
@@ -26,6 +27,11 @@ venv: $(STAMP) $(IFACE)
 
 demo: venv
 	$(PY) -m robust_traj.apps.demo --out demo_output
+
+LINT_PATHS := robust_traj test bench tools launch
+
+lint: $(STAMP)
+	$(PY) -m ruff check $(LINT_PATHS)
 
 test: venv
 	$(PY) -m pytest -q

@@ -108,8 +108,8 @@ def main() -> int:
 
     print("\nresidual / transient tip sway on the full n-element plant, mm "
           "(+-20 %: the worse of m_p x 0.8 and x 1.2)")
-    print(f"| n | plan | solve s | vs full 2-el. | speed-up vs full | nodes | residual nominal "
-          f"| residual m_p x1.2 | residual +-20 % | transient peak |")
+    print("| n | plan | solve s | vs full 2-el. | speed-up vs full | nodes | residual nominal "
+          "| residual m_p x1.2 | residual +-20 % | transient peak |")
     print("|---|---|---|---|---|---|---|---|---|---|")
     for r in rows:
         if not r["ok"]:

@@ -338,8 +338,8 @@ def main():
     print(f"tolerance {TOL:g} for both; ours: median of {REPEATS} runs after one untimed "
           f"first call; solve_bvp: median of {BVP_REPEATS} runs (1 if a run takes > "
           f"{BVP_SINGLE_S:g} s), max_nodes {BVP_MAX_NODES}")
-    print(f"compiled-function cache: {cache_dir()} "
-          f"(ROBUST_TRAJ_CACHE={'set' if os.environ.get('ROBUST_TRAJ_CACHE') else 'unset, default'})")
+    cache_env = "set" if os.environ.get("ROBUST_TRAJ_CACHE") else "unset, default"
+    print(f"compiled-function cache: {cache_dir()} (ROBUST_TRAJ_CACHE={cache_env})")
     print()
     pl = Planner()  # the default scheme
     pl_hs = Planner(scheme="hermite-simpson")
@@ -361,8 +361,9 @@ def main():
         print(f"## {row['name']}  (m = {row['m']} ODEs, guess mesh {row['guess_nodes']} nodes)")
         print(f"  build: {row['build_s']:.2f} s (not timed), compiled functions: {how}")
         if row["ours_ok"]:
-            print(f"  ours: first call {row['first_ms']:.1f} ms, cold median {row['ours_ms']:.1f} ms"
-                  f" (min {row['ours_min_ms']:.1f}), {row['nodes']} nodes, {row['its']} Newton its,"
+            print(f"  ours: first call {row['first_ms']:.1f} ms, "
+                  f"cold median {row['ours_ms']:.1f} ms (min {row['ours_min_ms']:.1f}), "
+                  f"{row['nodes']} nodes, {row['its']} Newton its,"
                   f" {row['refinements']} refinements, {row['steps'] - 1} continuation steps")
             ws = row["warm_status"]
             print(f"  ours, warm start from that result: median {row['warm_ms']:.1f} ms, "

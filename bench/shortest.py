@@ -135,7 +135,8 @@ def main(argv=None) -> int:
             for T, ok, w, tol in trials))
     if args.speed_max is not None:
         print(f"  search under |x'| <= {args.speed_max:g} m/s too: "
-              f"{out['speed_search_s']:.2f} s (median of {args.repeats}); found {out['speed_durations_found_s']} s, "
+              f"{out['speed_search_s']:.2f} s (median of {args.repeats}); "
+              f"found {out['speed_durations_found_s']} s, "
               f"estimate {out['speed_estimate_s']:g} s; plans {out['speed_evaluations']}")
     if args.others:
         for line in others(args.repeats):

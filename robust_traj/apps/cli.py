@@ -1,7 +1,8 @@
 """The ``robust-traj`` command.
 
     robust-traj plan SCENARIO [--robust NAME ...] [--nominal] [--beta B] [--gamma G]
-                     [--u-max U] [--speed-max V] [--tf T | --shortest] [--start X0] [--goal X1] [--set NAME=VALUE ...]
+                     [--u-max U] [--speed-max V] [--tf T | --shortest] [--start X0] [--goal X1]
+                     [--set NAME=VALUE ...]
                      [--smooth] [--cost-form squared|paper] [--json] [--out FILE.csv]
     robust-traj plan SCENARIO --robust-range NAME=REL [...] --residual-tol TOL [--tf T]
                      [--u-max U] [--start X0] [--goal X1] [--set NAME=VALUE ...] [--json]

@@ -17,7 +17,8 @@ Moves.  With MoveSummary messages, one move per summary of an executed move (sta
 "done"; refusals are counted, not moves) that started in the recording, at or after the
 first sway sample (``[t0, t0 + T]``, residual window ``W`` from the summary): the latched
 summary topic hands a new bag the last summary of a move made before it started, and that
-move is not in the bag (counted as ``earlier_summaries``).  Without them, moves are found from the motion of the actuated
+move is not in the bag (counted as ``earlier_summaries``).  Without them, moves are found
+from the motion of the actuated
 coordinate: a move starts at the last sample at rest before ``|x - x_rest| > motion_tol``
 and its motion ends at the last sample that moved by more than ``motion_tol`` before the
 coordinate stays within ``motion_tol`` for ``hold`` seconds; segments shorter than

@@ -34,8 +34,6 @@ import os
 import threading
 import time
 
-import numpy as np
-
 from .codegen import LOAD_LOCK, address, c_library
 
 SOURCE = r"""

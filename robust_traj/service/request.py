@@ -8,7 +8,8 @@ scenario's move; ``beta`` is used as given; ``max_speed`` > 0 bounds the actuate
 (``planning.shortest_move``; ``duration`` 0 and ``max_input`` > 0 then); ``range_parameters``
 with ``range_half_widths`` and ``residual_tolerance`` ask for a range plan
 (``verified.range_planner``: the residual at most the tolerance for every value in
-nominal x (1 +- half-width), at the least effort; max_input its hard bound).  ``method``: ``""`` or ``"tpbvp"`` is the
+nominal x (1 +- half-width), at the least effort; max_input its hard bound).  ``method``:
+``""`` or ``"tpbvp"`` is the
 planner (robust to ``uncertain_parameters``, nominal when empty); a shaper, e.g. ``"zvd"``
 or ``"nzv/harmonic"``, is that input-shaped baseline (``shaping.shaped_plan``;
 acceleration-driven plants), whose ``uncertain_parameters`` only choose the perturbed

@@ -14,8 +14,8 @@ ROOT = Path(__file__).resolve().parents[2]
 
 def run(*args, timeout=300):
     env = dict(os.environ, PYTHONPATH=str(ROOT))
-    return subprocess.run([sys.executable, "-m", "robust_traj.apps.cli", *args], capture_output=True,
-                          text=True, timeout=timeout, env=env, cwd=ROOT)
+    return subprocess.run([sys.executable, "-m", "robust_traj.apps.cli", *args],
+                          capture_output=True, text=True, timeout=timeout, env=env, cwd=ROOT)
 
 
 def test_plan_json_and_csv(tmp_path):

@@ -94,7 +94,8 @@ def _known_solution_problem(scheme):
     exact = ca.sin(W * s) + s
     g = -W**2 * ca.sin(W * s) + ca.sin(exact)
     rhs = ca.Function("rhs", [y, P], [ca.vertcat(du, -ca.sin(u) + g, 1)])
-    solver = CollocationSolver(rhs, 3, 1, "known_" + scheme.replace("-", ""), compile=False, scheme=scheme)
+    solver = CollocationSolver(rhs, 3, 1, "known_" + scheme.replace("-", ""), compile=False,
+                               scheme=scheme)
     bc = ((np.array([[1.0, 0, 0], [0, 0, 1.0]]), np.zeros(2)),
           (np.array([[1.0, 0, 0]]), np.array([1 + np.sin(W)])))
     return solver, bc

@@ -80,7 +80,8 @@ def test_crane_sway_measures():
     c = Crane()
     p = c.parameter_vector()
     x = np.array([0.1, -0.05, 0, 0, 0, 0, 0])
-    assert c.sway_numeric(x, "physical", p) == pytest.approx(0.47 * np.sin(0.1) + 0.391 * np.sin(0.05))
+    assert c.sway_numeric(x, "physical", p) == pytest.approx(0.47 * np.sin(0.1)
+                                                             + 0.391 * np.sin(0.05))
     p2 = c.parameter_vector({"L1": 0.47 * 1.2})
     # the paper measure keeps the reference (planning) L1
     assert c.sway_numeric(x, "paper", p2, reference=p) == pytest.approx(

@@ -214,7 +214,8 @@ def test_memory_stays_bounded_after_many_large_plans(tmp_path):
     Plan (as before) grew it by 140 MB a plan, 840 MB over these six.  Measured: 12
     plans, 300 MB after the 2nd, flat at 337-340 MB from the 3rd to the 12th; 30 plans
     published without waiting, 292 MB after the 2nd, flat at 392 MB from the 9th to the
-    30th (the middleware's and the allocator's pools filled once).  At 1x real time nothing is reported as lagging while it is at rest."""
+    30th (the middleware's and the allocator's pools filled once).  At 1x real time nothing
+    is reported as lagging while it is at rest."""
     from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
     from rclpy.serialization import serialize_message
 

@@ -188,7 +188,8 @@ def test_every_parameter_is_described(ros_system):
         in_yaml = set(yaml.safe_load(path.read_text())[node_name]["ros__parameters"])
         client = _param_client(ros_system, node_name, ListParameters, "list_parameters")
         listed = set(call(ros_system.node, client, ListParameters.Request(),
-                          timeout=20).result.names) - {"use_sim_time", "start_type_description_service"}
+                          timeout=20).result.names) - {"use_sim_time",
+                                                       "start_type_description_service"}
         assert listed == in_yaml, (node_name, listed ^ in_yaml)
         for d in describe(ros_system, node_name, *sorted(listed)):
             assert len(d.description) > 10, d
@@ -487,7 +488,8 @@ def test_execute_plan_wait_reports_this_execution_not_an_earlier_one(own):
 
 def test_a_fault_in_the_simulation_refuses_everything_after(own):
     """A trajectory whose accelerations (1e250, finite; this plant's limits set out of the
-    way, else it is refused) make the simulated state overflow stops the simulation: the move is reported ``failed`` with the reason, and from then
+    way, else it is refused) make the simulated state overflow stops the simulation: the
+    move is reported ``failed`` with the reason, and from then
     on every trajectory is refused and ``reset`` answers false; the node does not keep
     serving as if nothing happened (run last: it leaves this plant unusable)."""
     from std_srvs.srv import Trigger
