@@ -191,73 +191,110 @@ def shortest_plan(planner, plant, params=None, *, u_max, start=0.0, goal=1.0, ro
         raise InputError("goal", "a move of zero distance has no shortest duration")
     limit = None if time_limit is None else \
         check_number("time_limit", time_limit, positive=True)
-    robust = tuple(robust or ())
     for name in ("bound_check", "continuation", "warm_start"):
         plan_kw.pop(name, None)
-    pvals = plant.parameter_vector(params)
-    ends = planner.end_conditions(plant, robust, pvals, start, goal)
-    out = ShortestResult(None, math.nan, math.nan, math.nan, u_max, res)
+    search = ShortestSearch(planner, plant, params, start, goal, tuple(robust or ()), u_max,
+                            res, limit, plan_kw, t0)
+    return search.run(t_max)
 
-    speed_max = plan_kw.get("speed_max")
-    if speed_max is not None:
-        speed_max = check_number("speed_max", speed_max, positive=True)
-        plan_kw["speed_max"] = speed_max
-        if plan_kw.get("speed_barrier") is None:
-            plan_kw["speed_barrier"] = SEARCH_SPEED_BARRIER
-    prob = _structure(planner, plant, ends, plan_kw, speed_max)  # compiles meanwhile
 
-    def f(T):  # > 0: refused by the estimate
-        out.estimates += 1
-        need = planner.bound_needed(plant, ends, start, goal, T, pvals)
-        if speed_max is not None and need <= u_max:
-            need = max(need, ends.min_peak_within_speed(T, speed_max))
-        return math.log(need / u_max)
+class ShortestSearch:
+    """One search of ``shortest_plan``: the move, the plans solved so far (feasible ones
+    by duration and tolerance, durations refused warm) and the result being filled."""
 
-    # 1. the estimate; the rigid bound 4 |D| / T^2 is a lower bound of the bound
-    # needed, so T below 2 sqrt(|D| / u_max) is out (below the rigid bang-coast-bang
-    # time with a speed bound)
-    floor = 2.0 * math.sqrt(abs(goal - start) / u_max)
-    if speed_max is not None:
-        floor = max(floor, plant.min_duration(goal - start, speed_max, u_max, pvals))
-    refused, est = estimate_bracket(f, floor, res)
-    certified = refused
-    out.speed_max = speed_max
-    out.estimate = est
-    out.estimate_time_s = time.perf_counter() - t0
-    t_max = 20.0 * est if t_max is None else check_number("t_max", t_max, positive=True)
-    t_wait = time.perf_counter()
-    out.solver = _wait_compiled(prob)  # one numeric path for every plan
-    out.compile_wait_s = time.perf_counter() - t_wait
-    deadline = None if limit is None else time.perf_counter() + limit
+    def __init__(self, planner, plant, params, start, goal, robust, u_max, res, limit,
+                 plan_kw, t0):
+        self.planner, self.plant, self.params = planner, plant, params
+        self.start, self.goal, self.robust = start, goal, robust
+        self.u_max, self.res, self.limit, self.t0 = u_max, res, limit, t0
+        self.pvals = plant.parameter_vector(params)
+        self.ends = planner.end_conditions(plant, robust, self.pvals, start, goal)
+        self.out = ShortestResult(None, math.nan, math.nan, math.nan, u_max, res)
+        speed_max = plan_kw.get("speed_max")
+        if speed_max is not None:
+            speed_max = check_number("speed_max", speed_max, positive=True)
+            plan_kw["speed_max"] = speed_max
+            if plan_kw.get("speed_barrier") is None:
+                plan_kw["speed_barrier"] = SEARCH_SPEED_BARRIER
+        self.speed_max, self.plan_kw = speed_max, plan_kw
+        self.trial_ok, self.full_ok = {}, {}  # duration -> feasible plan, per tolerance
+        self.refused_warm = set()  # durations a plan warm-started from a longer one failed at
+        self.deadline = None
+        self.certified = self.hard = self.last = math.nan
 
-    # 2. trial plans, then the plan at the caller's tolerance
-    tol = check_number("tol", plan_kw.get("tol", 1e-6), positive=True)
-    full_kw = dict(plan_kw, tol=tol)
-    trial_kw = dict(plan_kw, tol=max(TRIAL_TOL, tol))
-    for name, limit_ in TRIAL_LIMITS.items():
-        trial_kw[name] = min(limit_, plan_kw.get(name, limit_))
+    # -- step 1: the estimate ------------------------------------------------------------
+    def log_excess(self, T) -> float:
+        """log(bound needed in T / u_max): > 0 when the estimate refuses T."""
+        self.out.estimates += 1
+        need = self.planner.bound_needed(self.plant, self.ends, self.start, self.goal, T,
+                                         self.pvals)
+        if self.speed_max is not None and need <= self.u_max:
+            need = max(need, self.ends.min_peak_within_speed(T, self.speed_max))
+        return math.log(need / self.u_max)
 
-    trial_ok, full_ok = {}, {}  # duration -> feasible plan, per tolerance
-    refused_warm = set()  # durations a plan warm-started from a longer one failed at
-    peak_margin = max(PEAK_TOLERANCE, tol)
-    hard = certified if speed_max is None else on_grid(floor, res, up=False)
+    def estimate(self):
+        """(refused, estimate): the estimate's root bracketed on the grid, above the rigid
+        floor 2 sqrt(|D| / u_max) (a lower bound of the bound needed 4 |D| / T^2; with a
+        speed bound the rigid bang-coast-bang time)."""
+        floor = 2.0 * math.sqrt(abs(self.goal - self.start) / self.u_max)
+        if self.speed_max is not None:
+            floor = max(floor, self.plant.min_duration(self.goal - self.start,
+                                                       self.speed_max, self.u_max,
+                                                       self.pvals))
+        refused, est = estimate_bracket(self.log_excess, floor, self.res)
+        self.certified = refused
+        self.hard = refused if self.speed_max is None else on_grid(floor, self.res, up=False)
+        return refused, est
 
-    def attempt(T, full, warm):
-        kw = full_kw if full else trial_kw
-        left = None if deadline is None else deadline - time.perf_counter()
+    def set_tolerances(self):
+        """The keywords of the plans at the caller's tolerance and of the trial plans."""
+        tol = check_number("tol", self.plan_kw.get("tol", 1e-6), positive=True)
+        self.full_kw = dict(self.plan_kw, tol=tol)
+        self.trial_kw = dict(self.plan_kw, tol=max(TRIAL_TOL, tol))
+        for name, limit_ in TRIAL_LIMITS.items():
+            self.trial_kw[name] = min(limit_, self.plan_kw.get(name, limit_))
+        self.peak_margin = max(PEAK_TOLERANCE, tol)
+
+    def run(self, t_max) -> ShortestResult:
+        """Estimate, wait for the compiled solver, then search (steps 2 and 3)."""
+        out = self.out
+        prob = _structure(self.planner, self.plant, self.ends, self.plan_kw,
+                          self.speed_max)  # compiles meanwhile
+        refused, est = self.estimate()
+        out.speed_max, out.estimate = self.speed_max, est
+        out.estimate_time_s = time.perf_counter() - self.t0
+        t_max = 20.0 * est if t_max is None else check_number("t_max", t_max, positive=True)
+        t_wait = time.perf_counter()
+        out.solver = _wait_compiled(prob)  # one numeric path for every plan
+        out.compile_wait_s = time.perf_counter() - t_wait
+        self.deadline = None if self.limit is None else time.perf_counter() + self.limit
+        self.set_tolerances()
+        self.last = on_grid(t_max, self.res, up=False)  # the longest duration it may try
+        try:
+            return self.search(refused, est)
+        except _OutOfTime as stop:  # unknown: what is known so far in the message
+            return self.out_of_time(stop.args[0])
+
+    # -- plans -------------------------------------------------------------------------
+    def attempt(self, T, full, warm) -> bool:
+        """A plan at T (at the caller's tolerance with ``full``, else a trial), warm from
+        ``warm`` or cold; recorded in ``out.trials``, whether feasible."""
+        out = self.out
+        kw = self.full_kw if full else self.trial_kw
+        left = None if self.deadline is None else self.deadline - time.perf_counter()
         if left is not None and left <= 0:
             raise _OutOfTime(T)
         t1 = time.perf_counter()
-        plan = planner.plan(plant, params, start=start, goal=goal, duration=T,
-                            robust=robust, u_max=u_max, warm_start=warm,
-                            bound_check=False, continuation=warm is None,
-                            time_limit=left, **kw)
+        plan = self.planner.plan(self.plant, self.params, start=self.start, goal=self.goal,
+                                 duration=T, robust=self.robust, u_max=self.u_max,
+                                 warm_start=warm, bound_check=False,
+                                 continuation=warm is None, time_limit=left, **kw)
         out.evaluations += 1
-        peak = planner._peak(plan) if plan.success else math.nan
+        peak = self.planner._peak(plan) if plan.success else math.nan
         # a trial counts when it converges: the saturation holds |v| within the bound at
         # every collocation point, and on a trial's coarse mesh the quartic between
         # them overshoots it (by up to 9e-3 relative at 3e-2 near the shortest duration)
-        ok = plan.success and (not full or peak <= u_max * (1 + peak_margin))
+        ok = plan.success and (not full or peak <= self.u_max * (1 + self.peak_margin))
         outcome = "feasible" if ok else TIME_LIMIT if plan.status == TIME_LIMIT else \
             BY_PEAK if plan.success else BY_WORK
         out.trials.append((T, ok, peak, plan.message, time.perf_counter() - t1,
@@ -265,128 +302,147 @@ def shortest_plan(planner, plant, params=None, *, u_max, start=0.0, goal=1.0, ro
         if outcome == TIME_LIMIT:  # unknown: never a refusal
             raise _OutOfTime(T)
         if not ok and warm is not None:
-            refused_warm.add(T)
+            self.refused_warm.add(T)
         if ok:
-            (full_ok if full else trial_ok)[T] = plan
+            (self.full_ok if full else self.trial_ok)[T] = plan
         return ok
 
-    def how(T) -> str:
+    def how(self, T) -> str:
         """How the duration T was refused."""
-        if T <= hard:
-            return BY_ESTIMATE if speed_max is None else BY_RIGID
-        return ([t[6] for t in out.trials if t[0] == T] or [""])[-1]
+        if T <= self.hard:
+            return BY_ESTIMATE if self.speed_max is None else BY_RIGID
+        return ([t[6] for t in self.out.trials if t[0] == T] or [""])[-1]
 
-    def refusal(T) -> str:
+    def refusal(self, T) -> str:
         """The message of T's refusal: how, and the refusing plan's message."""
-        last = [t for t in out.trials if t[0] == T]
-        plan = f" (tol {last[-1][5]:g}: {last[-1][3]})" if T > hard and last else ""
-        return f"{T:g} s refused: {how(T)}{plan}"
+        last = [t for t in self.out.trials if t[0] == T]
+        plan = f" (tol {last[-1][5]:g}: {last[-1][3]})" if T > self.hard and last else ""
+        return f"{T:g} s refused: {self.how(T)}{plan}"
 
-    def approach(refused, best, full):
+    # -- steps 2 and 3 -----------------------------------------------------------------
+    def approach(self, refused, best, full):
         """The shortest feasible duration above ``refused`` (``best`` is feasible), each
         plan warm-started from the shortest feasible one (trial plans, or with ``full``
         plans at the caller's tolerance).  Returns (refused, best)."""
-        frac = APPROACH
+        frac, res = APPROACH, self.res
         while best - refused > 1.5 * res:
             T = on_grid(refused + frac * (best - refused), res)
             T = round(min(max(T, refused + res), best - res), 9)
-            warm = full_ok.get(best) or trial_ok[best]
-            if attempt(T, full, warm):
+            warm = self.full_ok.get(best) or self.trial_ok[best]
+            if self.attempt(T, full, warm):
                 best = T
             else:
                 refused, frac = T, 0.5
         return refused, best
 
-    last = on_grid(t_max, res, up=False)  # the longest duration the search may try
-
-    def longer(T, step, refused):
+    def longer(self, T, step, refused):
         """The next duration of a cold growth, T (1 + step) on the grid and above
         ``refused``, at most ``last``; None once ``last`` has been refused."""
-        if refused >= last:
+        if refused >= self.last:
             return None
-        return min(max(on_grid(T * (1 + step), res), round(refused + res, 9)), last)
+        return min(max(on_grid(T * (1 + step), self.res), round(refused + self.res, 9)),
+                   self.last)
 
-    def give_up(refused):
-        out.refused, out.time_s = refused, time.perf_counter() - t0
-        out.status, out.refused_by = NOT_CONVERGED, how(refused)
-        out.message = f"no plan within the bound up to {refused:g} s; {refusal(refused)}"
-        return out
-
-    def descend(refused, best, full):
+    def descend(self, refused, best, full):
         """While ``refused`` is not proven (the estimate's, or a cold plan's failure): a
         plan there warm-started from ``best``; should it succeed, steps down doubling
         from 2 ``res`` (at least ``hard``) until one fails, then ``approach``."""
-        pool = full_ok if full else trial_ok
-        while refused > hard and refused not in refused_warm:
-            if not attempt(refused, full, pool[best]):
+        pool, hard = (self.full_ok if full else self.trial_ok), self.hard
+        while refused > hard and refused not in self.refused_warm:
+            if not self.attempt(refused, full, pool[best]):
                 break
-            best, step = refused, 2 * res
+            best, step = refused, 2 * self.res
             while True:
                 T = round(max(best - step, hard), 9)
-                if T <= hard or not attempt(T, full, pool[best]):
+                if T <= hard or not self.attempt(T, full, pool[best]):
                     refused = T
                     break
                 best, step = T, 2 * step
-            refused, best = approach(refused, best, full)
+            refused, best = self.approach(refused, best, full)
         return refused, best
 
-    def search(refused):
-        # near the estimate's duration the input is nearly bang-bang, hard from the
-        # default guess: the first plan 5 % above it, the shorter ones warm-started
-        if est > last:
-            return give_up(refused)
-        T, step = min(max(on_grid(1.05 * est, res), est), last), 0.05
-        while not attempt(T, False, None):
+    def first_trial(self, refused, est):
+        """(refused, T): the first feasible trial, cold, from 5 % above the estimate's
+        duration growing (near it the input is nearly bang-bang, hard from the default
+        guess); T None when nothing up to ``last`` is feasible."""
+        if est > self.last:
+            return refused, None
+        T, step = min(max(on_grid(1.05 * est, self.res), est), self.last), 0.05
+        while not self.attempt(T, False, None):
             refused = T
-            T = longer(T, step, refused)
+            T = self.longer(T, step, refused)
             if T is None:
-                return give_up(refused)
+                return refused, None
             step *= 2
-        refused, best = approach(refused, T, False)
-        refused, best = descend(refused, best, False)
-        # 3. the plan at the caller's tolerance, from the trial plan; should it fail
-        # there, the search continues above it at that tolerance
-        if best not in full_ok:
-            failed = None
-            for T in sorted(T for T in trial_ok if T >= best):
-                if attempt(T, True, trial_ok[T]):
-                    best = T
-                    if failed is not None:  # the trial-feasible durations below failed
-                        refused, best = approach(failed, T, True)
-                    break
-                failed = T
-            else:  # every trial-feasible duration failed there: longer ones, cold
-                T, step = failed, 0.05
-                while True:
-                    T = longer(T, step, failed)
-                    if T is None:
-                        return give_up(failed)
-                    step *= 2
-                    if attempt(T, True, None):
-                        refused, best = approach(failed, T, True)
-                        break
-                    failed = T
+        return refused, T
+
+    def at_callers_tolerance(self, refused, best):
+        """Step 3: (refused, best) with a plan at the caller's tolerance at ``best``, from
+        the trial plan; should it fail there, the search continues above it at that
+        tolerance (from the longer trial plans, else cold).  best None: none found, then
+        ``refused`` the longest duration refused."""
+        if best in self.full_ok:
+            return refused, best
+        failed = None
+        for T in sorted(T for T in self.trial_ok if T >= best):
+            if self.attempt(T, True, self.trial_ok[T]):
+                if failed is not None:  # the trial-feasible durations below failed
+                    return self.approach(failed, T, True)
+                return refused, T
+            failed = T
+        T, step = failed, 0.05  # every trial-feasible duration failed there: longer, cold
+        while True:
+            T = self.longer(T, step, failed)
+            if T is None:
+                return failed, None
+            step *= 2
+            if self.attempt(T, True, None):
+                return self.approach(failed, T, True)
+            failed = T
+
+    def search(self, refused, est) -> ShortestResult:
+        """Steps 2 and 3 from the estimate's bracket: the result."""
+        refused, T = self.first_trial(refused, est)
+        if T is None:
+            return self.give_up(refused)
+        refused, best = self.approach(refused, T, False)
+        refused, best = self.descend(refused, best, False)
+        refused, best = self.at_callers_tolerance(refused, best)
+        if best is None:
+            return self.give_up(refused)
         # the duration below the found one is refused by the estimate when that is
         # certified (no speed bound), else by a plan warm-started from the found one: a
         # cold plan's failure (or the speed-bounded estimate) is not proof, retried
-        refused, best = descend(refused, best, True)
-        out.plan, out.duration, out.refused = full_ok[best], best, refused
-        out.status, out.refused_by = CONVERGED, how(refused)
-        out.message = refusal(refused)
-        out.time_s = time.perf_counter() - t0
+        refused, best = self.descend(refused, best, True)
+        out = self.out
+        out.plan, out.duration, out.refused = self.full_ok[best], best, refused
+        out.status, out.refused_by = CONVERGED, self.how(refused)
+        out.message = self.refusal(refused)
+        out.time_s = time.perf_counter() - self.t0
         return out
 
-    try:
-        return search(refused)
-    except _OutOfTime as stop:  # unknown: what is known so far in the message
-        feasible = sorted(set(full_ok) | set(trial_ok))
+    # -- endings -----------------------------------------------------------------------
+    def give_up(self, refused) -> ShortestResult:
+        """No plan up to ``refused``: NOT_CONVERGED."""
+        out = self.out
+        out.refused, out.time_s = refused, time.perf_counter() - self.t0
+        out.status, out.refused_by = NOT_CONVERGED, self.how(refused)
+        out.message = (f"no plan within the bound up to {refused:g} s; "
+                       f"{self.refusal(refused)}")
+        return out
+
+    def out_of_time(self, at) -> ShortestResult:
+        """The time limit ran out during the plan at ``at`` s: TIME_LIMIT, no plan, what
+        is known so far in the message."""
+        out = self.out
+        feasible = sorted(set(self.full_ok) | set(self.trial_ok))
         best = feasible[0] if feasible else math.nan
-        known = max([certified] + [T for T in refused_warm if not T > best])
+        known = max([self.certified] + [T for T in self.refused_warm if not T > best])
         out.plan, out.duration, out.refused = None, best, known
-        out.status, out.refused_by = TIME_LIMIT, how(known)
-        out.message = (f"time limit of {limit:g} s reached: unknown whether a plan exists "
-                       f"at {stop.args[0]:g} s, so the shortest duration is unknown ("
+        out.status, out.refused_by = TIME_LIMIT, self.how(known)
+        out.message = (f"time limit of {self.limit:g} s reached: unknown whether a plan "
+                       f"exists at {at:g} s, so the shortest duration is unknown ("
                        + (f"feasible at {best:g} s; " if feasible else "")
-                       + f"{refusal(known)})")
-        out.time_s = time.perf_counter() - t0
+                       + f"{self.refusal(known)})")
+        out.time_s = time.perf_counter() - self.t0
         return out
