@@ -78,7 +78,7 @@ def main(argv=None) -> int:
         planner = fresh()
         t0 = time.perf_counter()
         plan = planner.plan(plant, params, duration=T_single, u_max=args.u_max, **move)
-        assert plan.success and plan.options.get("bound_active"), plan.message
+        assert plan.success and plan.diagnostics.bound_active, plan.message
         return time.perf_counter() - t0
 
     # interleaved, so that a change of the machine's load hits both alike

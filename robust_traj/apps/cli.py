@@ -107,6 +107,7 @@ def cmd_plan(args) -> int:
         plan, duration = search.plan, search.duration
     else:
         plan = Planner().plan(plant, params, duration=duration, **kw)
+    found = plan.diagnostics
     out = {"success": plan.success, "status": plan.status, "message": plan.message,
            "scenario": sc.name, "robust": list(robust), "duration_s": duration,
            "smooth": bool(kw["smooth"]), "cost": plan.cost,
@@ -114,16 +115,15 @@ def cmd_plan(args) -> int:
            "mesh_nodes": plan.mesh_nodes, "newton_iterations": plan.newton_iterations,
            "v_max": math.nan, "v_unit": plant.input_unit, "residual_sway": math.nan,
            "sway_unit": None, "sensitivity_norm_tf": math.nan,
-           "redundant": list(plan.options.get("redundant", ())),
-           "robust_planned": list(plan.options.get("robust_planned", ())),
-           "end_conditions": dict(plan.options.get("end_conditions", {})),
+           "redundant": list(found.redundant), "robust_planned": list(found.robust_planned),
+           "end_conditions": dict(found.end_conditions),
            "u_max": plan.options.get("u_max"),
-           "bound_active": plan.options.get("bound_active"),
-           "u_max_needed": plan.options.get("u_max_needed"),
+           "bound_active": found.bound_active,
+           "u_max_needed": found.u_max_needed,
            "speed_max": plan.options.get("speed_max"),
-           "speed_bound_active": plan.options.get("speed_bound_active"),
-           "peak_speed": plan.options.get("peak_speed", math.nan)}
-    if plan.success and "peak_speed" not in plan.options:
+           "speed_bound_active": found.speed_bound_active,
+           "peak_speed": math.nan if found.peak_speed is None else found.peak_speed}
+    if plan.success and found.peak_speed is None:
         from ..planning.speed_bound import peak_speed
         out["peak_speed"] = peak_speed(plan, plant)
     if search is not None:

@@ -233,7 +233,7 @@ def solve_ensemble(plant: Plant, samples, tolerances, *, start: float, goal: flo
                                           - plant.rest_state(goal, P[k]))))
                        for k, G in zip(range(first, Ks), rows)])
     options = dict(beta=0.0, gamma=0.0, u_max=u_max, smooth=False, sway=sway,
-                   cost_form="squared", notes=[])
+                   cost_form="squared")
     plan = PlanResult(bool(stats["success"]), status, plant.name,
                       plant.parameter_dict(P[0]), (), options, float(start), float(goal),
                       tf, solve_time_s=time.perf_counter() - t0,

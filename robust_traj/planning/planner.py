@@ -21,9 +21,10 @@ import numpy as np
 from ..errors import InputError, check_number as _finite
 from ..models.base import Plant
 from .pmp import COST_FORMS, OptimalControlProblem
-from .result import (NOT_CONVERGED, TIME_LIMIT, PlanResult, fill_from_solution,
-                     time_limit_message)
+from .result import (NOT_CONVERGED, TIME_LIMIT, PlanDiagnostics, PlanResult,
+                     fill_from_solution, time_limit_message)
 from .end_conditions import RobustEnds, robust_end_conditions
+from .plan_job import PlanJob
 from ..bvp.collocation import DEFAULT_SCHEME
 from ..bvp.solver import CollocationSolver
 from ..bvp.built import SolverFunctions
@@ -133,8 +134,8 @@ class Planner:
         robust : sequence of str
             Parameters the plan is made insensitive to (empty: a nominal plan).  Those
             whose end conditions the ones before them imply to first order are dropped
-            (``options["redundant"]``, named in ``message``; ``options["end_conditions"]``
-            counts each one's independent conditions, ``options["robust_planned"]`` the
+            (``diagnostics.redundant``, named in ``message``; ``diagnostics.end_conditions``
+            counts each one's independent conditions, ``diagnostics.robust_planned`` the
             parameters planned with): ``end_conditions.robust_end_conditions``.
         beta : float
             Weight of the transient-sway term (of the cost's unit, ``input_unit^2 s``).
@@ -143,13 +144,13 @@ class Planner:
         u_max : float, optional
             Bound on |v| in ``plant.input_unit`` (m/s^2 or N m), by the smooth saturation
             of the 2016 paper with ``nu``; None: unbounded.  A bound the unbounded plan
-            stays within gives that plan (``options["bound_active"]`` False); the
+            stays within gives that plan (``diagnostics.bound_active`` False); the
             unbounded plan is not tried when the bound surely binds (``BINDS_MARGIN``;
-            ``options["unbounded_first"]`` False).
+            ``diagnostics.unbounded_first`` False).
         speed_max, speed_barrier : float, optional
             Bound on the actuated speed |x'| (``plant.position_unit``/s; None: none) and
             its barrier's relative weight (``speed_bound``, the method and its checks);
-            ``options["peak_speed"]`` and ``options["speed_bound_active"]``.
+            ``diagnostics.peak_speed`` and ``diagnostics.speed_bound_active``.
         smooth : bool
             The reference becomes a state driven by its rate, so it starts and ends at
             zero; the rate is weighted by ``smooth_time^2`` (s; default 2 % of tf).
@@ -174,7 +175,7 @@ class Planner:
         bound_check : bool
             With ``u_max``: refuse a bound below the estimate and try the unbounded plan
             first (see ``u_max``).  False solves the bounded problem at once, for a
-            caller that has made both checks (``shortest``); ``options["u_max_needed"]``
+            caller that has made both checks (``shortest``); ``diagnostics.u_max_needed``
             is then None.
         continuation : bool
             When the direct solve fails (beta > 0 or a bound), try again by continuation
@@ -194,6 +195,34 @@ class Planner:
             a bound below the smallest peak of the linearised move (``u_max``, with the
             bound needed).
         """
+        job = self._job(plant, params, start, goal, duration, robust, beta, gamma, smooth,
+                        smooth_time, cost_form, sway, nu, tol, max_nodes, max_iter,
+                        max_refinements, time_limit, warm_start, n_mid, bound_check,
+                        continuation, speed_max, speed_barrier, u_max)
+        if u_max is None:
+            return self._solve(job, None)
+        u_max = _finite("u_max", u_max, positive=True)
+        if not bound_check:
+            result = self._solve(job.bounded(u_max, u_max_needed=None), u_max)
+            result.record(bound_active=True)
+            return result
+        need = self.bound_needed(plant, job.ends, job.start, job.goal, job.tf, job.pvals)
+        if u_max < need:
+            what = f" robust to {', '.join(job.ends.requested)}" if job.ends.requested else ""
+            raise InputError("u_max", f"a bound of {u_max:g} {plant.input_unit} cannot "
+                             f"move {abs(job.goal - job.start):g} {plant.position_unit} in "
+                             f"{job.tf:g} s from rest to rest{what}: at least {need:.4g} is "
+                             f"needed (the smallest peak of an input that meets the move's "
+                             f"end conditions, on the linearised model)")
+        return self._bounded(job, u_max, need)
+
+    def _job(self, plant, params, start, goal, duration, robust, beta, gamma, smooth,
+             smooth_time, cost_form, sway, nu, tol, max_nodes, max_iter, max_refinements,
+             time_limit, warm_start, n_mid, bound_check, continuation, speed_max,
+             speed_barrier, u_max) -> PlanJob:
+        """``plan``'s arguments checked (InputError naming the field) into a PlanJob,
+        with the end conditions robustness asks (refused when no input can meet them;
+        redundant parameters dropped): before any problem is built or solved."""
         t_start = time.perf_counter()
         pvals = plant.parameter_vector(params)
         tf = _finite("duration", duration, positive=True)
@@ -203,59 +232,42 @@ class Planner:
         gamma = _finite("gamma", gamma, nonnegative=True)
         nu = _finite("nu", nu, positive=True)
         tol = _finite("tol", tol, positive=True)
-        robust = tuple(robust or ())
         if cost_form not in COST_FORMS:
             raise InputError("cost_form", f"must be one of {COST_FORMS}, got {cost_form!r}")
         if smooth:
             smooth_time = 0.02 * tf if smooth_time is None else \
                 _finite("smooth_time", smooth_time, positive=True)
-        eps = (smooth_time or 1.0) ** 2
         deadline = t_start + (math.inf if time_limit is None else
                               _finite("time_limit", time_limit, positive=True))
-        # before any problem is built or solved: what robustness asks at the end of the
-        # move (refused when no input can meet it; redundant parameters dropped)
-        ends = self.end_conditions(plant, robust, pvals, start, goal)
+        ends = self.end_conditions(plant, tuple(robust or ()), pvals, start, goal)
         options = dict(beta=beta, gamma=gamma, u_max=None, smooth=bool(smooth),
                        smooth_time=smooth_time, cost_form=cost_form,
-                       sway=sway or plant.cost_sway, nu=nu, tol=tol,
-                       redundant=ends.redundant, robust_planned=ends.planned,
-                       end_conditions=dict(ends.conditions),
-                       notes=[ends.note()] if ends.redundant else [])
+                       sway=sway or plant.cost_sway, nu=nu, tol=tol)
+        diagnostics = PlanDiagnostics(redundant=ends.redundant, robust_planned=ends.planned,
+                                      end_conditions=dict(ends.conditions),
+                                      notes=(ends.note(),) if ends.redundant else ())
         if speed_max is not None:
             speed_max, weight = speed_bound.check_request(plant, pvals, start, goal, tf,
                                                           speed_max, speed_barrier, u_max)
             options.update(speed_max=speed_max, speed_barrier=weight)
-        kw = dict(tol=tol, max_nodes=int(max_nodes), max_iter=int(max_iter),
-                  max_refinements=int(max_refinements), deadline=deadline)
-        job = dict(plant=plant, pvals=pvals, ends=ends, start=start, goal=goal, tf=tf,
-                   beta=beta, gamma=gamma, nu=nu, eps=eps, smooth=smooth,
-                   cost_form=cost_form, sway=sway, n_mid=n_mid, warm_start=warm_start,
-                   kw=kw, options=options, t_start=t_start,
-                   continuation=bool(continuation), speed_max=speed_max,
-                   check_speed=bound_check, time_limit=time_limit)
-        if u_max is None:
-            return self._solve(job, None)
-        u_max = _finite("u_max", u_max, positive=True)
-        if not bound_check:
-            options.update(u_max=u_max, u_max_needed=None)
-            result = self._solve(job, u_max)
-            result.options.update(bound_active=True)
-            return result
-        need = self.bound_needed(plant, ends, start, goal, tf, pvals)
-        options.update(u_max=u_max, u_max_needed=need)
-        if u_max < need:
-            what = f" robust to {', '.join(robust)}" if robust else ""
-            raise InputError("u_max", f"a bound of {u_max:g} {plant.input_unit} cannot "
-                             f"move {abs(goal - start):g} {plant.position_unit} in {tf:g} s "
-                             f"from rest to rest{what}: at least {need:.4g} is needed (the "
-                             f"smallest peak of an input that meets the move's end "
-                             f"conditions, on the linearised model)")
-        # a bound that does not bind gives the unbounded plan: solved first, kept when
-        # its reference stays inside the bound (the saturation would only blur it);
-        # not tried when it surely binds (``BINDS_MARGIN``)
-        surely = beta == 0 and not smooth and \
-            ends.min_energy_peak(tf) > BINDS_MARGIN * u_max
-        options.update(unbounded_first=not surely)
+        limits = dict(tol=tol, max_nodes=int(max_nodes), max_iter=int(max_iter),
+                      max_refinements=int(max_refinements), deadline=deadline)
+        return PlanJob(plant=plant, pvals=pvals, ends=ends, start=start, goal=goal, tf=tf,
+                       beta=beta, gamma=gamma, nu=nu, eps=(smooth_time or 1.0) ** 2,
+                       smooth=smooth, cost_form=cost_form, sway=sway, n_mid=n_mid,
+                       warm_start=warm_start, limits=limits, options=options,
+                       diagnostics=diagnostics, t_start=t_start,
+                       continuation=bool(continuation), speed_max=speed_max,
+                       check_speed=bound_check, time_limit=time_limit)
+
+    def _bounded(self, job: PlanJob, u_max, need) -> PlanResult:
+        """The plan under the bound ``u_max`` (at least ``need``): the unbounded plan when
+        its reference stays inside the bound (the saturation would only blur it), tried
+        first unless the bound surely binds (``BINDS_MARGIN``); else the bounded one."""
+        plant = job.plant
+        surely = job.beta == 0 and not job.smooth and \
+            job.ends.min_energy_peak(job.tf) > BINDS_MARGIN * u_max
+        job = job.bounded(u_max, u_max_needed=need, unbounded_first=not surely)
         free = None if surely else self._solve(job, None)
         if free is not None and free.status == TIME_LIMIT:
             return free  # with more time it might have been the answer: unknown
@@ -264,11 +276,11 @@ class Planner:
             if peak <= u_max:
                 note = (f"the bound {u_max:g} {plant.input_unit} does not bind (the "
                         f"unbounded plan's peak is {peak:.4g})")
-                free.options.update(bound_active=False, notes=free.options["notes"] + [note])
+                free.record(bound_active=False, notes=free.diagnostics.notes + (note,))
                 free.message += f"; {note}"
                 return free
         result = self._solve(job, u_max)
-        result.options.update(bound_active=True)
+        result.record(bound_active=True)
         if result.status == NOT_CONVERGED and u_max < 1.05 * need:
             result.message += (f" (the bound {u_max:g} {plant.input_unit} is within "
                                f"{100 * (u_max / need - 1):.2g} % of the smallest peak the "
@@ -306,32 +318,32 @@ class Planner:
         t = np.linspace(0.0, plan.duration, 16 * len(plan.t))
         return float(np.max(np.abs(plan.v_poly(t))))
 
-    def _solve(self, job, u_max) -> PlanResult:
+    def _solve(self, job: PlanJob, u_max) -> PlanResult:
         """The plan bounded by ``u_max`` (None: unbounded) and the job's ``speed_max``."""
         return speed_bound.plan_within(self._solve_once, job, u_max)
 
-    def _solve_once(self, job, u_max, speed_max) -> PlanResult:
+    def _solve_once(self, job: PlanJob, u_max, speed_max) -> PlanResult:
         """One solve of the planned set, bounded by ``u_max`` and ``speed_max`` (None:
         unbounded), with continuation when the direct solve fails."""
-        plant, pvals, ends, tf = job["plant"], job["pvals"], job["ends"], job["tf"]
-        start, goal, smooth, n_mid = job["start"], job["goal"], job["smooth"], job["n_mid"]
-        beta, nu = job["beta"], job["nu"]
+        plant, pvals, ends, tf = job.plant, job.pvals, job.ends, job.tf
+        start, goal, smooth, n_mid = job.start, job.goal, job.smooth, job.n_mid
+        beta, nu = job.beta, job.nu
         bounded = u_max is not None
         t_build = time.perf_counter()
-        prob = self.problem(plant, ends.planned, bounded, smooth, job["cost_form"],
-                            job["sway"], speed_max is not None)
+        prob = self.problem(plant, ends.planned, bounded, smooth, job.cost_form, job.sway,
+                            speed_max is not None)
         # building (and compiling) a new problem structure is a one-off, cached on disk:
         # it does not count against the time limit (a big robust set compiles for ~50 s)
-        kw = dict(job["kw"], deadline=job["kw"]["deadline"] + time.perf_counter() - t_build)
+        kw = dict(job.limits, deadline=job.limits["deadline"] + time.perf_counter() - t_build)
         ocp = prob.ocp
         # the barrier's weight: the relative one times the square of the rigid bang-bang
         # move's input, the scale of the effort's integrand
-        weight = job["options"].get("speed_barrier") or speed_bound.VELOCITY_BARRIER_WEIGHT
+        weight = job.options.get("speed_barrier") or speed_bound.VELOCITY_BARRIER_WEIGHT
         eps_v = weight * plant.min_input_bound(goal - start, tf, pvals) ** 2
-        P = ocp.runtime_vector(pvals, tf, beta, job["gamma"], nu, u_max or 1.0, job["eps"],
+        P = ocp.runtime_vector(pvals, tf, beta, job.gamma, nu, u_max or 1.0, job.eps,
                                speed_max or 1.0, eps_v)
         bc = ocp.boundary_conditions(start, goal, pvals)
-        warm_start = job["warm_start"]
+        warm_start = job.warm_start
         warm = warm_start is not None and getattr(warm_start, "key", None) == ocp.key \
             and warm_start.solution is not None
         if warm:
@@ -346,7 +358,7 @@ class Planner:
             sol = prob.solver.solve(s, Y, P, bc, coarse_start=not warm, **kw)
             steps.append(("direct" if P is P_final else f"eps_v={P[-1]:.3g}",
                           sol.success, sol.message))
-            if not sol.success and (beta > 0 or bounded) and job["continuation"]:
+            if not sol.success and (beta > 0 or bounded) and job.continuation:
                 sol = self._continuation(prob, plant, pvals, start, goal, tf, smooth,
                                          n_mid, P, bc, beta, nu, bounded, kw, steps,
                                          speed_max)
@@ -358,26 +370,26 @@ class Planner:
                                             (s, Y), solve, bc, kw, steps)
         else:
             sol = solve(P)
-        solve_time = time.perf_counter() - job["t_start"]
+        solve_time = time.perf_counter() - job.t_start
         result = PlanResult(False, sol.message, plant.name, plant.parameter_dict(pvals),
-                            ends.requested, dict(job["options"]), start, goal, tf,
+                            ends.requested, dict(job.options), start, goal, tf,
                             solve_time_s=solve_time, continuation=steps,
                             state_names=plant.state_names, input_unit=plant.input_unit,
-                            key=ocp.key)
+                            key=ocp.key, diagnostics=job.diagnostics)
         result.newton_iterations = sol.newton_iterations
         result.refinements = sol.refinements
         result.max_error = sol.max_error
         if not sol.success:  # past the deadline, whatever stopped it may have been the limit
             late = time.perf_counter() > kw["deadline"]
             result.status, result.message = (TIME_LIMIT, time_limit_message(
-                job["time_limit"], f"the TPBVP solve stopped: {sol.message}")) if late \
+                job.time_limit, f"the TPBVP solve stopped: {sol.message}")) if late \
                 else (NOT_CONVERGED, f"the TPBVP solve failed: {sol.message}")
             return result
         failed = result
         result = fill_from_solution(copy.copy(result), prob, plant, sol, P, tf)
-        if not speed_bound.within(result, failed, plant, speed_max, job["kw"]["tol"]):
+        if not speed_bound.within(result, failed, plant, speed_max, job.limits["tol"]):
             return failed
-        result.message = "; ".join([result.message] + result.options["notes"])
+        result.message = "; ".join([result.message, *result.diagnostics.notes])
         return result
 
     # ------------------------------------------------------------------ helpers

@@ -3,7 +3,7 @@ the figures of the solve; ``at_time(t)`` and ``reference(t)`` evaluate it anywhe
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 
 import numpy as np
 from scipy.interpolate import PPoly
@@ -32,6 +32,47 @@ def sample_times(duration: float, dt: float) -> np.ndarray:
     n = max(1, int(round(duration / dt)))
     return np.linspace(0.0, duration, n + 1)
 
+
+@dataclass(frozen=True)
+class PlanDiagnostics:
+    """What the planner found out about a request, beside the plan (``PlanResult.options``
+    holds what was asked).  None: does not apply to this plan.
+
+    - ``redundant``: robust parameters dropped, their end conditions implied to first
+      order by those before them; ``robust_planned`` the ones planned with;
+      ``end_conditions`` each one's number of independent end conditions;
+    - ``notes``: remarks added to the message (a dropped parameter, a bound that does
+      not bind);
+    - ``u_max_needed``: the smallest bound on |v| the linearised move allows (None with
+      ``bound_check=False``); ``unbounded_first``: the unbounded plan was tried first;
+      ``bound_active``: the plan is the bounded one (False: the unbounded plan stays
+      within the bound);
+    - ``peak_speed``: the plan's peak |x'| (measured under a speed bound);
+      ``speed_bound_active``: the plan is solved with the speed barrier;
+    - ``range_worst_residual``, ``range_samples``, ``range_rounds``: a range plan's worst
+      re-simulated residual, sampled plants and exchange rounds."""
+
+    redundant: tuple = ()
+    robust_planned: tuple = ()
+    end_conditions: dict = field(default_factory=dict)
+    notes: tuple = ()
+    u_max_needed: float | None = None
+    unbounded_first: bool | None = None
+    bound_active: bool | None = None
+    peak_speed: float | None = None
+    speed_bound_active: bool | None = None
+    range_worst_residual: float | None = None
+    range_samples: int | None = None
+    range_rounds: int | None = None
+
+    def summary(self) -> dict:
+        """The fields in JSON-friendly form."""
+        out = asdict(self)
+        out.update(redundant=list(self.redundant), robust_planned=list(self.robust_planned),
+                   notes=list(self.notes))
+        return out
+
+
 @dataclass
 class PlanResult:
     """A plan.  When ``success`` is False every array is None and evaluating it raises.
@@ -47,7 +88,9 @@ class PlanResult:
     - ``require()``: raises ``PlanningError`` when the plan failed;
     - ``status``: CONVERGED, NOT_CONVERGED (the solve failed within its work limits),
       TIME_LIMIT (it ran out of its wall-clock limit: unknown whether a plan exists) or
-      INFEASIBLE (proven: e.g. IPOPT's infeasibility); by default from ``success``.
+      INFEASIBLE (proven: e.g. IPOPT's infeasibility); by default from ``success``;
+    - ``options``: the request's settings (beta, gamma, u_max, tol, ...);
+      ``diagnostics``: what the planner found (``PlanDiagnostics``).
     """
 
     success: bool
@@ -81,10 +124,15 @@ class PlanResult:
     v_poly: PPoly | None = field(default=None, repr=False)  # the reference v(t)
     solution: object = field(default=None, repr=False)  # (s, Y) for warm starts
     key: tuple = field(default=(), repr=False)  # the problem structure
+    diagnostics: PlanDiagnostics = field(default_factory=PlanDiagnostics)
 
     def __post_init__(self):
         if not self.status:
             self.status = CONVERGED if self.success else NOT_CONVERGED
+
+    def record(self, **found):
+        """Replace ``diagnostics`` by a copy with the fields ``found`` set."""
+        self.diagnostics = replace(self.diagnostics, **found)
 
     @property
     def state_spline(self) -> PPoly | None:
@@ -136,7 +184,7 @@ class PlanResult:
             "mesh_nodes": self.mesh_nodes, "newton_iterations": self.newton_iterations,
             "refinements": self.refinements, "max_error": self.max_error,
             "v_max": self.v_max if self.success else math.nan,
-            "input_unit": self.input_unit, **self.options,
+            "input_unit": self.input_unit, **self.options, **self.diagnostics.summary(),
         }
 
 

@@ -50,14 +50,15 @@ def check_request(plant, pvals, start, goal, tf, speed_max, speed_barrier, u_max
 
 def within(result, failed, plant, speed_max, tol) -> bool:
     """With a ``speed_max`` (None: True), record the plan's peak speed in both results'
-    options; False (``failed`` then says why) when it exceeds ``speed_max`` by more than
+    diagnostics; False (``failed`` then says why) when it exceeds ``speed_max`` by more than
     VELOCITY_TOLERANCE relative or ``tol (1 + speed_max)``, the mesh's error measure (the
     interpolant between the nodes, where the barrier holds the speed, overshoots by
     about that)."""
     if speed_max is None:
         return True
     peak = peak_speed(result, plant)
-    result.options["peak_speed"] = failed.options["peak_speed"] = peak
+    result.record(peak_speed=peak)
+    failed.record(peak_speed=peak)
     if peak <= speed_max + max(VELOCITY_TOLERANCE * speed_max, tol * (1 + speed_max)):
         return True
     failed.message = (f"no plan within the speed bound: the solution's peak "
@@ -72,29 +73,27 @@ def plan_within(solve_once, job, u_max):
     the job's ``speed_max`` (``solve_once(job, u_max, speed_max)`` solves once): a speed
     bound that the plan without it stays within gives that plan, tried first unless the
     least-energy rigid move's peak speed 1.5 |D| / tf exceeds the bound."""
-    speed_max = job["speed_max"]
+    speed_max = job.speed_max
     if speed_max is None:
         return solve_once(job, u_max, None)
-    plant, tf = job["plant"], job["tf"]
-    if job["check_speed"] and 1.5 * abs(job["goal"] - job["start"]) / tf <= speed_max:
+    plant, tf = job.plant, job.tf
+    if job.check_speed and 1.5 * abs(job.goal - job.start) / tf <= speed_max:
         free = solve_once(job, u_max, None)
         if free.status == "time_limit":  # with more time it might have been the answer
             return free
         if free.success:
-            free.options["peak_speed"] = peak_speed(free, plant)
-        if free.success and free.options["peak_speed"] <= speed_max:
+            free.record(peak_speed=peak_speed(free, plant))
+        if free.success and free.diagnostics.peak_speed <= speed_max:
             note = (f"the speed bound {speed_max:g} {plant.position_unit}/s does not bind "
                     f"(the plan without it peaks at "
-                    f"{free.options['peak_speed']:.4g})")
-            free.options.update(speed_bound_active=False,
-                                notes=free.options["notes"] + [note])
+                    f"{free.diagnostics.peak_speed:.4g})")
+            free.record(speed_bound_active=False, notes=free.diagnostics.notes + (note,))
             free.message += f"; {note}"
             return free
     result = solve_once(job, u_max, speed_max)
-    result.options.update(speed_bound_active=True)
+    result.record(speed_bound_active=True)
     if not result.success:
-        t_min = plant.min_duration(job["goal"] - job["start"], speed_max, u_max,
-                                   job["pvals"])
+        t_min = plant.min_duration(job.goal - job.start, speed_max, u_max, job.pvals)
         result.message += (f" (under the speed bound {speed_max:g} "
                            f"{plant.position_unit}/s the rigid move needs {t_min:.4g} of "
                            f"the {tf:g} s; a robust or vibration-free move needs more, and "

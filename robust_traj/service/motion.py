@@ -193,18 +193,18 @@ def plan_motion(planner: Planner, req: MotionRequest, scenarios: dict,
         kind = f"smooth {kind}"
     if r.shortest:
         kind = f"shortest (within {r.u_max:g} {r.plant.input_unit}) {kind}"
-    notes = plan.options.get("notes", []) if r.method is None else []
+    notes = list(plan.diagnostics.notes) if r.method is None else []
     if r.shortest:  # how 1 ms shorter was refused
         notes = [f"shortest: {search.message}"] + notes
     if r.speed_max is not None:
         kind = (f"{kind}, within |x'| <= {r.speed_max:g} {r.plant.position_unit}/s (peak "
-                f"{plan.options['peak_speed']:.4g})")
+                f"{plan.diagnostics.peak_speed:.4g})")
     if ranged is not None:
         kind = "range (" + ", ".join(f"{n} +-{100 * w:g} %" for n, w in r.ranges.items()) + ")"
         notes = [f"worst re-simulated residual over the range {ranged.worst:.4g} {unit} "
                  f"(residual_tolerance {r.residual_tolerance:g}; {len(ranged.grid)} grid "
                  f"points, {len(ranged.samples)} sampled plants, effort {plan.effort:.4g})"]
-    out.redundant = tuple(plan.options.get("redundant", ())) if r.method is None else ()
+    out.redundant = tuple(plan.diagnostics.redundant) if r.method is None else ()
     out.message = (f"{r.scenario.name}: {kind}"
                    f" plan of {r.start:g} -> {r.goal:g} in {r.duration:g} s; predicted "
                    f"{r.sway} sway: peak {pred['peak']:.4g} {unit}, residual "

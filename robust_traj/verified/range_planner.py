@@ -256,9 +256,9 @@ def plan_over_range(plant: Plant, parameters: dict, ranges: dict, tolerance: flo
         plan = out.plan
         plan.robust = names
         plan.solve_time_s = out.solve_time_s
-        plan.options.update(robust_range=dict(zip(names, rels)), residual_tolerance=tol,
-                            range_worst_residual=out.worst, range_samples=len(factors),
-                            range_rounds=len(out.rounds))
+        plan.options.update(robust_range=dict(zip(names, rels)), residual_tolerance=tol)
+        plan.record(range_worst_residual=out.worst, range_samples=len(factors),
+                    range_rounds=len(out.rounds))
         out.message = plan.message = (
             f"converged: residual <= {what} (worst re-simulated {out.worst:.4g} {unit} at "
             + ", ".join(f"{n} x {f:.4g}" for n, f in out.worst_at.items())

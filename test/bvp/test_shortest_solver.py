@@ -97,10 +97,10 @@ def test_plan_flags_default_to_the_checked_path(planner, flag):
     plant = Crane()
     plan = planner.plan(plant, PARAMS, goal=0.3, duration=3.0, robust=("L1",), u_max=1e9,
                         **{flag: True})
-    assert plan.success and plan.options["bound_active"] is False
+    assert plan.success and plan.diagnostics.bound_active is False
     if flag == "bound_check":
         forced = planner.plan(plant, PARAMS, goal=0.3, duration=3.0, robust=("L1",),
                               u_max=1.0, bound_check=False)
-        assert forced.success and forced.options["bound_active"] is True
-        assert forced.options["u_max_needed"] is None
+        assert forced.success and forced.diagnostics.bound_active is True
+        assert forced.diagnostics.u_max_needed is None
         assert planner._peak(forced) < 1.0

@@ -113,8 +113,8 @@ def test_plan_with_a_tiny_time_limit_reports_the_time_limit(planner):
                                    "plan exists"), late.message
     assert late.summary()["status"] == TIME_LIMIT
     bounded = planner.plan(c, **kw, u_max=1.0, time_limit=1e-6)
-    assert bounded.options["unbounded_first"] and bounded.status == TIME_LIMIT
-    assert "bound_active" not in bounded.options and bounded.t is None
+    assert bounded.diagnostics.unbounded_first and bounded.status == TIME_LIMIT
+    assert bounded.diagnostics.bound_active is None and bounded.t is None
     stuck = planner.plan(c, **kw, max_iter=1)
     assert stuck.status == NOT_CONVERGED and stuck.message.startswith("the TPBVP solve")
     ok = planner.plan(c, **kw, time_limit=None)

@@ -148,8 +148,8 @@ def test_a_plan_robust_to_the_kept_parameter_is_robust_to_the_redundant_one(plan
     move, window = MOVES[model], WINDOW[model]
     plan = planner.plan(plant, **move, robust=robust)
     assert plan.success, plan.message
-    assert plan.robust == robust and plan.options["redundant"] == robust[1:]
-    assert plan.options["robust_planned"] == robust[:1]
+    assert plan.robust == robust and plan.diagnostics.redundant == robust[1:]
+    assert plan.diagnostics.robust_planned == robust[:1]
     assert f"{robust[1]} is redundant" in plan.message
     nominal = planner.plan(plant, **move)
     for name in robust:
@@ -181,7 +181,7 @@ def test_a_lag_is_planned_with_its_one_independent_condition(planner, model, rob
     move, window = MOVES[model], WINDOW[model]
     plan = planner.plan(plant, **move, robust=robust)
     assert plan.success, plan.message
-    assert plan.options["redundant"] == () and plan.options["end_conditions"]["tau"] == 1
+    assert plan.diagnostics.redundant == () and plan.diagnostics.end_conditions["tau"] == 1
     p = plant.parameter_vector(plan.parameters)
     _, S = simulate_sensitivities(plant, robust, p, plan_reference(plan), plan.duration,
                                   x0=plant.rest_state(plan.start, p))
@@ -204,11 +204,11 @@ def test_a_bound_that_does_not_bind_gives_the_unbounded_plan(planner):
     for u_max in (1e9, 1.001 * peak):
         plan = planner.plan(j, **MOVES["joint"], robust=("k",), u_max=u_max)
         assert plan.success, plan.message
-        assert plan.options["bound_active"] is False and plan.options["u_max"] == u_max
+        assert plan.diagnostics.bound_active is False and plan.options["u_max"] == u_max
         assert "does not bind" in plan.message
         assert plan.cost == free.cost and np.array_equal(plan.v, free.v)
     active = planner.plan(j, **MOVES["joint"], robust=("k",), u_max=0.9 * peak)
-    assert active.success and active.options["bound_active"] is True
+    assert active.success and active.diagnostics.bound_active is True
     assert Planner._peak(active) <= 0.9 * peak * (1 + 1e-6)
 
 
@@ -237,12 +237,12 @@ def test_a_bound_that_surely_binds_is_solved_bounded_at_once(planner):
     free = planner.plan(j, **move, robust=("k",))
     tight = planner.plan(j, **move, robust=("k",), u_max=2.5)
     assert tight.success, tight.message
-    assert tight.options["unbounded_first"] is False and tight.options["bound_active"]
+    assert tight.diagnostics.unbounded_first is False and tight.diagnostics.bound_active
     assert Planner._peak(free) > 2.5 >= Planner._peak(tight) * (1 - 1e-6)
     near = planner.plan(j, **move, robust=("k",), u_max=0.95 * Planner._peak(free))
-    assert near.success and near.options["unbounded_first"] is True
+    assert near.success and near.diagnostics.unbounded_first is True
     weighted = planner.plan(j, **move, robust=("k",), u_max=2.5, beta=1.0)
-    assert weighted.success and weighted.options["unbounded_first"] is True
+    assert weighted.success and weighted.diagnostics.unbounded_first is True
 
 
 def test_a_robust_bound_too_tight_for_the_time_is_refused_with_the_bound_needed():
@@ -284,7 +284,7 @@ def test_the_bound_estimate_against_the_planner(planner, model, robust, duration
         planner.plan(plant, **move, robust=robust, u_max=0.99 * need)
     plan = planner.plan(plant, **move, robust=robust, u_max=1.02 * need)
     assert plan.success, plan.message
-    assert plan.options["bound_active"] is True
+    assert plan.diagnostics.bound_active is True
     assert 0.99 * 1.02 * need <= Planner._peak(plan) <= 1.02 * need * (1 + 1e-6)
 
 

@@ -89,11 +89,11 @@ def test_a_speed_bound_that_does_not_bind_gives_the_plan_without_it(planner):
     free = planner.plan(crane, PARAMS, goal=GOAL, duration=TF, robust=["L1"])
     loose = planner.plan(crane, PARAMS, goal=GOAL, duration=TF, robust=["L1"],
                          speed_max=1.0)
-    assert loose.success and loose.options["speed_bound_active"] is False
+    assert loose.success and loose.diagnostics.speed_bound_active is False
     assert "does not bind" in loose.message
     assert loose.effort == free.effort
-    assert loose.options["peak_speed"] == peak_speed(free, crane) < 1.0
-    assert "peak_speed" not in free.options  # measured only under a speed bound
+    assert loose.diagnostics.peak_speed == peak_speed(free, crane) < 1.0
+    assert free.diagnostics.peak_speed is None  # measured only under a speed bound
 
 
 @pytest.mark.slow
@@ -107,8 +107,8 @@ def test_speed_bounded_plan_matches_ipopt_with_a_hard_bound():
     V = 0.15
     plan = planner.plan(crane, PARAMS, goal=GOAL, duration=TF, robust=["L1"], speed_max=V)
     assert plan.success, plan.message
-    assert plan.options["speed_bound_active"] is True
-    assert plan.options["peak_speed"] <= V * (1 + VELOCITY_TOLERANCE)
+    assert plan.diagnostics.speed_bound_active is True
+    assert plan.diagnostics.peak_speed <= V * (1 + VELOCITY_TOLERANCE)
     # the reference re-simulated on the plant: the speed stays within the bound
     t = np.linspace(0.0, TF, 6001)
     x = plan.state_spline(t)
@@ -162,7 +162,7 @@ def test_shortest_under_both_bounds(planner):
     assert abs(T * 1000 - round(T * 1000)) < 1e-6
     assert plan.success and plan.duration == pytest.approx(T)
     assert planner._peak(plan) <= U * (1 + PEAK_TOLERANCE)
-    assert plan.options["peak_speed"] <= V * (1 + VELOCITY_TOLERANCE)
+    assert plan.diagnostics.peak_speed <= V * (1 + VELOCITY_TOLERANCE)
     # above the certified floor, the rigid bang-coast-bang time
     assert T > crane.min_duration(GOAL, V, U, crane.parameter_vector(PARAMS))
     # 1 ms shorter was refused by a plan warm-started from a feasible one (the speed

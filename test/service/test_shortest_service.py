@@ -45,8 +45,8 @@ def test_speed_bound_request_keeps_the_speed_within_it(planner):
     out = plan_motion(planner, MotionRequest("crane", uncertain_parameters=["L1"],
                                              max_speed=0.15), SCENARIOS)
     assert out.success, out.message
-    assert out.plan.options["peak_speed"] <= 0.15 * (1 + 1e-6)
-    assert out.plan.options["speed_bound_active"] is True
+    assert out.plan.diagnostics.peak_speed <= 0.15 * (1 + 1e-6)
+    assert out.plan.diagnostics.speed_bound_active is True
     assert "|x'| <= 0.15 m/s" in out.message
     # the trajectory's velocities are the reference's integral, x' + tau a (the cart's
     # speed leads by the lag): within the bound but for tau max |a|
