@@ -123,51 +123,69 @@ def plan_motion(planner: Planner, req: MotionRequest, scenarios: dict,
     ``residual_tolerance``.  A plan of more than ``max_points`` points is refused: before
     solving, or for ``shortest`` once the duration is found."""
     t0 = time.perf_counter()
-    ranged = None
     try:
         r = resolve_request(req, scenarios, max_points=max_points)
-        if r.shortest:
-            search = shortest_plan(planner, r.plant, r.parameters, u_max=r.u_max,
-                                   start=r.start, goal=r.goal, robust=r.robust,
-                                   beta=r.beta, gamma=r.gamma, smooth=r.smooth,
-                                   cost_form=r.scenario.cost_form, sway=r.sway, tol=tol,
-                                   time_limit=time_limit, speed_max=r.speed_max)
-            if search.plan is None:
-                speed = "" if r.speed_max is None else f" and max_speed {r.speed_max:g}"
-                why = f"{search.message} (shortest)" if search.status == TIME_LIMIT else \
-                    f"no plan within max_input {r.u_max:g}{speed} up to " \
-                    f"{search.refused:g} s (shortest)"
-                return MotionPlan(False, why, r, solve_time=time.perf_counter() - t0,
-                                  status=search.status)
-            plan, r = search.plan, replace(r, duration=search.duration)
-            check_points(r.duration, r.sample_period, max_points,
-                         f"the shortest move found, {r.duration:g} s")
-        elif r.ranges:
-            ranged = plan_over_range(r.plant, r.parameters, r.ranges, r.residual_tolerance,
-                                     start=r.start, goal=r.goal, duration=r.duration,
-                                     window=r.scenario.residual_window, sway=r.sway,
-                                     u_max=r.u_max, time_limit=range_time_limit)
-            if not ranged.success:
-                return MotionPlan(False, ranged.message, r, ranged=ranged,
-                                  solve_time=time.perf_counter() - t0,
-                                  status=ranged.status)
-            plan = ranged.plan
-        elif r.method is None:
-            plan = planner.plan(r.plant, r.parameters, start=r.start, goal=r.goal,
-                                duration=r.duration, robust=r.robust, beta=r.beta,
-                                gamma=r.gamma, u_max=r.u_max, smooth=r.smooth,
-                                cost_form=r.scenario.cost_form, sway=r.sway, tol=tol,
-                                time_limit=time_limit, speed_max=r.speed_max)
-        else:
-            plan = shaped_plan(r.plant, r.parameters, r.start, r.goal, r.duration, r.method,
-                               r.robust, r.scenario.sample_period, r.u_max)
+        r, plan, search, ranged = _solve(planner, r, tol, time_limit, range_time_limit,
+                                         max_points)
     except InputError as exc:
         name = _REQUEST_FIELD.get(exc.field, exc.field)
         return MotionPlan(False, f"bad request: {name}: {exc.message}",
                           solve_time=time.perf_counter() - t0, status=INVALID_REQUEST)
+    if search is not None and search.plan is None:
+        speed = "" if r.speed_max is None else f" and max_speed {r.speed_max:g}"
+        why = f"{search.message} (shortest)" if search.status == TIME_LIMIT else \
+            f"no plan within max_input {r.u_max:g}{speed} up to " \
+            f"{search.refused:g} s (shortest)"
+        return MotionPlan(False, why, r, solve_time=time.perf_counter() - t0,
+                          status=search.status)
+    if ranged is not None and not ranged.success:
+        return MotionPlan(False, ranged.message, r, ranged=ranged,
+                          solve_time=time.perf_counter() - t0,
+                          status=ranged.status)
     if not plan.success:
         return MotionPlan(False, plan.message, r, solve_time=time.perf_counter() - t0,
                           status=getattr(plan, "status", NOT_CONVERGED))
+    return _verified(r, plan, gate, t0, search, ranged)
+
+
+def _solve(planner, r, tol, time_limit, range_time_limit, max_points):
+    """(r, plan, search, ranged): the plan of the resolved request ``r`` by the shortest
+    search (``search``; ``r`` then with the duration found), the range planner
+    (``ranged``), the planner or a shaper.  ``plan`` None when the search or the range
+    plan found none."""
+    search = ranged = None
+    if r.shortest:
+        search = shortest_plan(planner, r.plant, r.parameters, u_max=r.u_max,
+                               start=r.start, goal=r.goal, robust=r.robust,
+                               beta=r.beta, gamma=r.gamma, smooth=r.smooth,
+                               cost_form=r.scenario.cost_form, sway=r.sway, tol=tol,
+                               time_limit=time_limit, speed_max=r.speed_max)
+        if search.plan is None:
+            return r, None, search, None
+        plan, r = search.plan, replace(r, duration=search.duration)
+        check_points(r.duration, r.sample_period, max_points,
+                     f"the shortest move found, {r.duration:g} s")
+    elif r.ranges:
+        ranged = plan_over_range(r.plant, r.parameters, r.ranges, r.residual_tolerance,
+                                 start=r.start, goal=r.goal, duration=r.duration,
+                                 window=r.scenario.residual_window, sway=r.sway,
+                                 u_max=r.u_max, time_limit=range_time_limit)
+        plan = ranged.plan if ranged.success else None
+    elif r.method is None:
+        plan = planner.plan(r.plant, r.parameters, start=r.start, goal=r.goal,
+                            duration=r.duration, robust=r.robust, beta=r.beta,
+                            gamma=r.gamma, u_max=r.u_max, smooth=r.smooth,
+                            cost_form=r.scenario.cost_form, sway=r.sway, tol=tol,
+                            time_limit=time_limit, speed_max=r.speed_max)
+    else:
+        plan = shaped_plan(r.plant, r.parameters, r.start, r.goal, r.duration, r.method,
+                           r.robust, r.scenario.sample_period, r.u_max)
+    return r, plan, search, ranged
+
+
+def _verified(r, plan, gate, t0, search, ranged) -> MotionPlan:
+    """The successful ``plan`` sampled, re-simulated (``predict``) and put to the
+    ``gate``: the answer, refused NOT_VERIFIED when the gate or the samples say so."""
     window = r.scenario.residual_window
     samples = sample_plan(r.plant, plan, r.sample_period)
     unit = r.plant.sways[r.sway].unit
@@ -187,6 +205,14 @@ def plan_motion(planner: Planner, req: MotionRequest, scenarios: dict,
                           solve_time=time.perf_counter() - t0, status=NOT_VERIFIED)
     out = MotionPlan(True, "", r, plan, samples, pred["peak"], pred["rms"], pred["residual"],
                      pred["perturbed"], window, time.perf_counter() - t0, ranged=ranged)
+    out.redundant = tuple(plan.diagnostics.redundant) if r.method is None else ()
+    out.message = _message(r, plan, pred, unit, search, ranged, out.predicted_worst_residual)
+    return out
+
+
+def _message(r, plan, pred, unit, search, ranged, worst) -> str:
+    """The message of a verified plan: what kind of plan, its predicted sway (``worst``
+    the worst residual of the perturbed plants) and the planner's notes."""
     kind = ('robust to ' + ', '.join(r.robust) if r.robust else 'nominal') \
         if r.method is None else f"{r.method[0]}-shaped {r.method[1]}"
     if r.smooth and r.method is None:
@@ -204,12 +230,10 @@ def plan_motion(planner: Planner, req: MotionRequest, scenarios: dict,
         notes = [f"worst re-simulated residual over the range {ranged.worst:.4g} {unit} "
                  f"(residual_tolerance {r.residual_tolerance:g}; {len(ranged.grid)} grid "
                  f"points, {len(ranged.samples)} sampled plants, effort {plan.effort:.4g})"]
-    out.redundant = tuple(plan.diagnostics.redundant) if r.method is None else ()
-    out.message = (f"{r.scenario.name}: {kind}"
-                   f" plan of {r.start:g} -> {r.goal:g} in {r.duration:g} s; predicted "
-                   f"{r.sway} sway: peak {pred['peak']:.4g} {unit}, residual "
-                   f"{pred['residual']:.3g} {unit}, worst residual at "
-                   f"{'the range ends' if r.ranges else '+-20 %'} "
-                   f"{out.predicted_worst_residual:.3g} {unit}"
-                   + "".join(f"; {note}" for note in notes))
-    return out
+    return (f"{r.scenario.name}: {kind}"
+            f" plan of {r.start:g} -> {r.goal:g} in {r.duration:g} s; predicted "
+            f"{r.sway} sway: peak {pred['peak']:.4g} {unit}, residual "
+            f"{pred['residual']:.3g} {unit}, worst residual at "
+            f"{'the range ends' if r.ranges else '+-20 %'} "
+            f"{worst:.3g} {unit}"
+            + "".join(f"; {note}" for note in notes))
