@@ -188,46 +188,25 @@ def plan_over_range(plant: Plant, parameters: dict, ranges: dict, tolerance: flo
     unit = plant.sways[sway].unit
     out = RangePlan(False, "", None, names, rels, tol, sway, unit, tf)
     out.grid = range_grid(rels, points)
-    levels = [(1 - r, 1 - r / 2, 1 + r / 2, 1 + r) if len(rels) == 1 else (1 - r, 1 + r)
-              for r in rels]
-    factors = np.vstack([np.ones(len(names))] + [np.array(c)
-                                                 for c in itertools.product(*levels)])
+    factors = _initial_samples(names, rels)
     tols = np.full(len(factors), (1 - MARGIN) * tol)
     deadline = t0 + check_number("time_limit", time_limit, positive=True)
     warm, what = None, f"{tol:g} {unit} over " + ", ".join(
         f"{n} +-{100 * r:g} %" for n, r in zip(names, rels))
+    solve = dict(start=start, goal=goal, duration=tf, window=window, sway=sway,
+                 u_max=u_max, exact=False)
     for k in range(int(max_rounds)):
-        left = deadline - time.perf_counter()
-        if left <= 0:
+        if deadline - time.perf_counter() <= 0:
             out.status = TIME_LIMIT
             out.message = (f"no plan within the time limit ({time_limit:g} s) for {what}: "
                            f"unknown whether one exists")
             break
         P = _values(plant, parameters, names, factors)
-        solve = dict(start=start, goal=goal, duration=tf, window=window, sway=sway,
-                     u_max=u_max, exact=False)
-        sol = solve_ensemble(plant, P, tols, warm=warm, time_limit=left, **solve)
-        left = deadline - time.perf_counter()
-        if not sol.plan.success and warm is not None and left > 0 \
-                and "Infeasible" not in sol.status:  # once more, from the rigid guess
-            sol = solve_ensemble(plant, P, tols, time_limit=left, **solve)
+        sol = _solve_samples(plant, P, tols, warm, deadline, solve)
         out.samples = factors.copy()
-        if not sol.plan.success and ("Time" in sol.status
-                                     or time.perf_counter() >= deadline):
-            out.status = TIME_LIMIT
-            out.message = (f"no plan within the time limit ({time_limit:g} s) for {what}: "
-                           f"unknown whether one exists (IPOPT on {len(P)} sampled plants: "
-                           f"{sol.status})")
-            break
         if not sol.plan.success:
-            bound = f" with |v| <= {u_max:g} {plant.input_unit}" if u_max else ""
-            out.status = sol.plan.status
-            what_ = (f"cannot be met in {tf:g} s{bound} (the least-effort problem on "
-                     if out.status == INFEASIBLE else f"was not reached in {tf:g} s{bound} "
-                     f"(IPOPT did not converge on the least-effort problem on ")
-            why = "infeasible" if out.status == INFEASIBLE else sol.status
-            out.message = (f"the residual tolerance {what} {what_}{len(P)} sampled plants: "
-                           f"{why})")
+            out.status, out.message = _refusal(sol, deadline, time_limit, what, tf, u_max,
+                                               plant, len(P))
             break
         warm = (P, sol.w)
         plan = sol.plan
@@ -240,30 +219,84 @@ def plan_over_range(plant: Plant, parameters: dict, ranges: dict, tolerance: flo
         if worst <= tol:
             out.success, out.status = True, CONVERGED
             break
-        for i in _local_maxima(out.grid, res, tol):
-            near = np.flatnonzero(np.all(np.isclose(factors, out.grid[i], rtol=0,
-                                                    atol=1e-9), axis=1))
-            if len(near):
-                tols[near] *= (1 - MARGIN) * tol / res[i]
-            else:
-                factors = np.vstack([factors, out.grid[i]])
-                tols = np.append(tols, (1 - MARGIN) * tol)
+        factors, tols = _exchange(out.grid, res, tol, factors, tols)
     else:
         out.message = (f"the residual tolerance {what} was not reached in {max_rounds} "
                        f"rounds (worst re-simulated residual {out.worst:.4g} {unit})")
     out.solve_time_s = time.perf_counter() - t0
     if out.success:
-        plan = out.plan
-        plan.robust = names
-        plan.solve_time_s = out.solve_time_s
-        plan.options.update(robust_range=dict(zip(names, rels)), residual_tolerance=tol)
-        plan.record(range_worst_residual=out.worst, range_samples=len(factors),
-                    range_rounds=len(out.rounds))
-        out.message = plan.message = (
-            f"converged: residual <= {what} (worst re-simulated {out.worst:.4g} {unit} at "
-            + ", ".join(f"{n} x {f:.4g}" for n, f in out.worst_at.items())
-            + f", {len(out.grid)} grid points; {len(factors)} sampled plants, "
-            f"{len(out.rounds)} rounds)")
+        _label(out, len(factors), what)
     else:
         out.plan = None
     return out
+
+
+def _initial_samples(names, rels) -> np.ndarray:
+    """The first round's sampled factors: the nominal plant, then for one parameter the
+    ends and midpoints of each half of its range, for several the corners."""
+    levels = [(1 - r, 1 - r / 2, 1 + r / 2, 1 + r) if len(rels) == 1 else (1 - r, 1 + r)
+              for r in rels]
+    return np.vstack([np.ones(len(names))] + [np.array(c)
+                                              for c in itertools.product(*levels)])
+
+
+def _solve_samples(plant, P, tols, warm, deadline, solve):
+    """``solve_ensemble`` on the sampled plants ``P`` within the time left, warm from the
+    last round; a warm failure but infeasibility is tried once more from the rigid
+    guess."""
+    left = deadline - time.perf_counter()
+    sol = solve_ensemble(plant, P, tols, warm=warm, time_limit=left, **solve)
+    left = deadline - time.perf_counter()
+    if not sol.plan.success and warm is not None and left > 0 \
+            and "Infeasible" not in sol.status:  # once more, from the rigid guess
+        sol = solve_ensemble(plant, P, tols, time_limit=left, **solve)
+    return sol
+
+
+def _refusal(sol, deadline, time_limit, what, tf, u_max, plant, n_samples):
+    """(status, message) of a round whose ensemble problem failed: TIME_LIMIT (unknown),
+    INFEASIBLE or NOT_CONVERGED."""
+    if "Time" in sol.status or time.perf_counter() >= deadline:
+        return TIME_LIMIT, (f"no plan within the time limit ({time_limit:g} s) for {what}: "
+                            f"unknown whether one exists (IPOPT on {n_samples} sampled "
+                            f"plants: {sol.status})")
+    bound = f" with |v| <= {u_max:g} {plant.input_unit}" if u_max else ""
+    status = sol.plan.status
+    what_ = (f"cannot be met in {tf:g} s{bound} (the least-effort problem on "
+             if status == INFEASIBLE else f"was not reached in {tf:g} s{bound} "
+             f"(IPOPT did not converge on the least-effort problem on ")
+    why = "infeasible" if status == INFEASIBLE else sol.status
+    return status, (f"the residual tolerance {what} {what_}{n_samples} sampled plants: "
+                    f"{why})")
+
+
+def _exchange(grid, res, tol, factors, tols):
+    """(factors, tols) of the next round: every local maximum of the grid's residual
+    ``res`` above ``tol`` is sampled (tolerance (1 - MARGIN) tol), or when sampled already
+    its tolerance tightened by (1 - MARGIN) tol / res."""
+    for i in _local_maxima(grid, res, tol):
+        near = np.flatnonzero(np.all(np.isclose(factors, grid[i], rtol=0, atol=1e-9),
+                                     axis=1))
+        if len(near):
+            tols[near] *= (1 - MARGIN) * tol / res[i]
+        else:
+            factors = np.vstack([factors, grid[i]])
+            tols = np.append(tols, (1 - MARGIN) * tol)
+    return factors, tols
+
+
+def _label(out: RangePlan, n_samples, what):
+    """The converged range plan's plan: robust to the range's names, with the range among
+    its options, the figures among its diagnostics and the message."""
+    plan = out.plan
+    plan.robust = out.names
+    plan.solve_time_s = out.solve_time_s
+    plan.options.update(robust_range=dict(zip(out.names, out.half_widths)),
+                        residual_tolerance=out.tolerance)
+    plan.record(range_worst_residual=out.worst, range_samples=n_samples,
+                range_rounds=len(out.rounds))
+    out.message = plan.message = (
+        f"converged: residual <= {what} (worst re-simulated {out.worst:.4g} {out.unit} at "
+        + ", ".join(f"{n} x {f:.4g}" for n, f in out.worst_at.items())
+        + f", {len(out.grid)} grid points; {n_samples} sampled plants, "
+        f"{len(out.rounds)} rounds)")
