@@ -176,89 +176,148 @@ def newton(evaluate, residual, linear, Y, bc, max_iter=30, deadline=math.inf,
     ``factors``: a factorisation to try simplified steps with first; ``reuse``: keep the
     factors of strongly contracting full steps; ``loose``: the error at which a
     simplified step may end the iteration early (see the module docstring)."""
-    clock = time.perf_counter
-    shape = Y.shape
-    Y = Y.copy()
-    its = full = 0
-    fac = factors
-    scale = 1.0 + np.max(np.abs(Y), axis=0)
-    pending = None  # (dbar, its norm): the next simplified step with ``fac``
-    if fac is not None:
-        R = residual(Y)
-        if np.all(np.isfinite(R)):
-            d = -fac.solve(R).reshape(shape)
-            nd = _norm(d, scale)
-            if math.isfinite(nd):
-                if _scaled_max(d, scale) < 1e-10:
-                    return NewtonResult(True, Y + d, 1, "converged", fac, 0)
-                pending = (d, nd)
+    run = _Iteration(evaluate, residual, linear, Y, bc, max_iter, deadline, factors, reuse,
+                     loose)
+    if factors is not None:
+        done = run.first_step_with_factors()
+        if done is not None:
+            return done
     while True:
-        simplified = 0
-        while pending is not None and simplified < MAX_SIMPLIFIED and its < max_iter:
-            if clock() > deadline:
-                return NewtonResult(False, Y, its, "time limit reached", fac, full)
-            d, nd = pending
-            Yc = Y + d
-            Rc = residual(Yc)
-            pending = None
+        done = run.simplified_steps()
+        if done is None:
+            done = run.out_of_work()
+        if done is None:
+            done = run.full_step()
+        if done is not None:
+            return done
+
+
+class _Iteration:
+    """One run of ``newton``: the iterate ``Y``, its per-component ``scale``, the steps
+    taken (``its``; ``full`` of them full), the factors ``fac`` and the ``pending``
+    simplified step (dbar, its norm) to try with them."""
+
+    def __init__(self, evaluate, residual, linear, Y, bc, max_iter, deadline, factors,
+                 reuse, loose):
+        self.evaluate, self.residual, self.linear, self.bc = evaluate, residual, linear, bc
+        self.max_iter, self.deadline, self.reuse, self.loose = max_iter, deadline, reuse, \
+            loose
+        self.shape = Y.shape
+        self.Y = Y.copy()
+        self.its = self.full = 0
+        self.fac = factors
+        self.scale = 1.0 + np.max(np.abs(self.Y), axis=0)
+        self.pending = None
+
+    def _solve(self, R):
+        """-M^{-1} R with the current factors, shaped as Y."""
+        return -self.fac.solve(R).reshape(self.shape)
+
+    def _failed(self, message, fac) -> NewtonResult:
+        return NewtonResult(False, self.Y, self.its, message, fac, self.full)
+
+    def first_step_with_factors(self) -> NewtonResult | None:
+        """The first step with factors passed in: converged when below 1e-10, else the
+        pending simplified step."""
+        R = self.residual(self.Y)
+        if np.all(np.isfinite(R)):
+            d = self._solve(R)
+            nd = _norm(d, self.scale)
+            if math.isfinite(nd):
+                if _scaled_max(d, self.scale) < 1e-10:
+                    return NewtonResult(True, self.Y + d, 1, "converged", self.fac, 0)
+                self.pending = (d, nd)
+        return None
+
+    def simplified_steps(self) -> NewtonResult | None:
+        """Simplified steps with the same factors while each contracts by THETA_KEEP (at
+        most MAX_SIMPLIFIED); converged when the error left, rho / (1 - rho) |d|, is
+        below 1e-12 (or ``loose``)."""
+        simplified, scale = 0, self.scale
+        while self.pending is not None and simplified < MAX_SIMPLIFIED \
+                and self.its < self.max_iter:
+            if time.perf_counter() > self.deadline:
+                return self._failed("time limit reached", self.fac)
+            d, nd = self.pending
+            Yc = self.Y + d
+            Rc = self.residual(Yc)
+            self.pending = None
             if not np.all(np.isfinite(Rc)):
                 break
-            dc = -fac.solve(Rc).reshape(shape)
+            dc = self._solve(Rc)
             nc = _norm(dc, scale)
             if not (math.isfinite(nc) and nc <= THETA_KEEP * nd):
                 break  # too slow a contraction: a fresh Jacobian at Y
-            Y, its, simplified = Yc, its + 1, simplified + 1
+            self.Y, self.its, simplified = Yc, self.its + 1, simplified + 1
             # the error after a step of a linearly converging iteration, rate rho:
             # about rho / (1 - rho) times the step
             rho = nc / nd
             left = _scaled_max(dc, scale) * rho / (1 - rho)
-            if left < max(1e-12, loose):
-                return NewtonResult(True, Y + dc, its, "converged", fac, full,
-                                    loose=left >= 1e-12)
-            pending = (dc, nc)
-        if its >= max_iter:
-            return NewtonResult(False, Y, its, f"no convergence in {max_iter} Newton "
-                                "iterations", fac, full)
-        if clock() > deadline:
-            return NewtonResult(False, Y, its, "time limit reached", fac, full)
-        # a full step
-        pending = None
-        full += 1
-        its += 1
-        R, Jb = evaluate(Y)
+            if left < max(1e-12, self.loose):
+                return NewtonResult(True, self.Y + dc, self.its, "converged", self.fac,
+                                    self.full, loose=left >= 1e-12)
+            self.pending = (dc, nc)
+        return None
+
+    def out_of_work(self) -> NewtonResult | None:
+        """The failure once ``max_iter`` steps are taken or the deadline has passed."""
+        if self.its >= self.max_iter:
+            return self._failed(f"no convergence in {self.max_iter} Newton iterations",
+                                self.fac)
+        if time.perf_counter() > self.deadline:
+            return self._failed("time limit reached", self.fac)
+        return None
+
+    def full_step(self) -> NewtonResult | None:
+        """A full step at a fresh Jacobian, damped by the monotonicity test; its factors
+        kept for simplified steps when it contracts by THETA_REUSE."""
+        self.pending = None
+        self.full += 1
+        self.its += 1
+        R, Jb = self.evaluate(self.Y)
         if not np.all(np.isfinite(R)):
-            return NewtonResult(False, Y, its, "non-finite residual (the iterate diverged)",
-                                None, full)
-        fac = linear.factor(Jb, bc)
-        if fac is None:
-            return NewtonResult(False, Y, its, "singular Newton matrix: the end conditions "
-                                "are redundant or cannot be met", None, full)
-        scale = 1.0 + np.max(np.abs(Y), axis=0)
-        dY = -fac.solve(R).reshape(shape)
+            return self._failed("non-finite residual (the iterate diverged)", None)
+        self.fac = self.linear.factor(Jb, self.bc)
+        if self.fac is None:
+            return self._failed("singular Newton matrix: the end conditions are redundant "
+                                "or cannot be met", None)
+        self.scale = scale = 1.0 + np.max(np.abs(self.Y), axis=0)
+        dY = self._solve(R)
         norm = _norm(dY, scale)
         if not math.isfinite(norm):
-            return NewtonResult(False, Y, its, "non-finite Newton step", fac, full)
+            return self._failed("non-finite Newton step", self.fac)
         if _scaled_max(dY, scale) < 1e-8:
             # already converged (e.g. a warm start from this very solution, or an
             # ill-conditioned system at its round-off floor): a full step this small
             # leaves an error ~1e-16, and the monotonicity test below would only
             # compare round-off with round-off
-            return NewtonResult(True, Y + dY, its, "converged", fac, full)
-        alpha = 1.0
-        while True:
-            Yn = Y + alpha * dY
-            dbar = -fac.solve(residual(Yn)).reshape(shape)
-            nbar = _norm(dbar, scale)
-            if math.isfinite(nbar) and nbar <= (1 - alpha / 4) * norm:
-                break
-            alpha /= 2
-            if alpha < 1e-4:
-                return NewtonResult(False, Y, its, "Newton's method stalled (no descent "
-                                    "along the step)", fac, full)
-        Y = Yn
+            return NewtonResult(True, self.Y + dY, self.its, "converged", self.fac,
+                                self.full)
+        alpha, Yn, dbar, nbar = self._damped(dY, norm)
+        if alpha is None:
+            return self._failed("Newton's method stalled (no descent along the step)",
+                                self.fac)
+        self.Y = Yn
         if alpha == 1.0:
             # quadratic convergence: a simplified step this small leaves an error ~1e-16
             if _scaled_max(dbar, scale) < 1e-8:
-                return NewtonResult(True, Y + dbar, its, "converged", fac, full)
-            if reuse and nbar < THETA_REUSE * norm:
-                pending = (dbar, nbar)
+                return NewtonResult(True, self.Y + dbar, self.its, "converged", self.fac,
+                                    self.full)
+            if self.reuse and nbar < THETA_REUSE * norm:
+                self.pending = (dbar, nbar)
+        return None
+
+    def _damped(self, dY, norm):
+        """(alpha, Y + alpha dY, dbar, ||dbar||): the largest alpha = 1, 1/2, ... whose
+        simplified step dbar = -M^{-1} R(Y + alpha dY) has ||dbar|| <= (1 - alpha/4) ||dY||;
+        alpha None below 1e-4."""
+        alpha = 1.0
+        while True:
+            Yn = self.Y + alpha * dY
+            dbar = self._solve(self.residual(Yn))
+            nbar = _norm(dbar, self.scale)
+            if math.isfinite(nbar) and nbar <= (1 - alpha / 4) * norm:
+                return alpha, Yn, dbar, nbar
+            alpha /= 2
+            if alpha < 1e-4:
+                return None, Yn, dbar, nbar
