@@ -87,6 +87,40 @@ def _interleave(nodes, mids):
     return out
 
 
+def hermite_simpson_defects(X, F, h):
+    """The collocation constraints of the module docstring, midpoint rows then node rows
+    interval by interval: states ``X`` and rates ``F`` (n, 2N + 1) at the nodes and
+    midpoints interleaved, intervals ``h`` (N,)."""
+    K = X.shape[1]
+    Xk, Xm, Xk1 = X[:, 0:K - 1:2], X[:, 1:K:2], X[:, 2:K:2]
+    Fk, Fm, Fk1 = F[:, 0:K - 1:2], F[:, 1:K:2], F[:, 2:K:2]
+    H = ca.repmat(ca.DM(h).T, X.shape[0], 1)
+    g_mid = Xm - (Xk + Xk1) / 2 - H / 8 * (Fk - Fk1)
+    g_node = Xk1 - Xk - H / 6 * (Fk + 4 * Fm + Fk1)
+    return ca.vec(ca.vertcat(g_mid, g_node))
+
+
+def simpson(vals, h):
+    """Simpson's rule sum_k h_k/6 (L_k + 4 L_{k+1/2} + L_{k+1}) of the row ``vals`` at the
+    nodes and midpoints interleaved."""
+    K = vals.shape[1]
+    return ca.sum2(ca.DM(h).T / 6 * (vals[:, 0:K - 1:2] + 4 * vals[:, 1:K:2]
+                                     + vals[:, 2:K:2]))
+
+
+def _bounds(ocp, n_w, nX, K, u_max, speed_max):
+    """(lbx, ubx) of the decision vector: |u| <= u_max for a bounded, not smooth problem;
+    |x'| <= speed_max on the velocity entry of every point's X (column-major nX x K)."""
+    lbx = -np.inf * np.ones(n_w)
+    ubx = np.inf * np.ones(n_w)
+    if ocp.bounded and not ocp.smooth:
+        lbx[nX * K:], ubx[nX * K:] = -u_max, u_max
+    if speed_max is not None:
+        iv = ocp.plant.velocity_index + nX * np.arange(K)
+        lbx[iv], ubx[iv] = -float(speed_max), float(speed_max)
+    return lbx, ubx
+
+
 def _guess(ocp, pvals, start, goal, tf, s, u_max, speed_max=None):
     """Rigid poly5 guess of X (K, nX) and u (K,) at normalised times ``s`` (with
     ``speed_max``, the speed clipped to it: IPOPT starts from a point inside its bounds)."""
@@ -146,8 +180,7 @@ def solve_direct(ocp: OptimalControlProblem, pvals, start, goal, tf, beta=0.0, g
         s = graded_mesh(tf, float(layer), n_mid=int(n_intervals))
     else:
         s = np.linspace(0.0, 1.0, int(n_intervals) + 1)
-    t_nodes = tf * s
-    h = np.diff(t_nodes)
+    h = np.diff(tf * s)
     N, nX = len(h), ocp.nX
     K = 2 * N + 1  # nodes and midpoints
 
@@ -159,29 +192,11 @@ def solve_direct(ocp: OptimalControlProblem, pvals, start, goal, tf, beta=0.0, g
     Pdm = ca.DM(P)
     F = ocp.dynamics.map(K)(Xall, Uall, Pdm)
     Lall, Eall, _ = ocp.running_cost.map(K)(Xall, Uall, Pdm)
-
-    Xk, Xm, Xk1 = Xall[:, 0:K - 1:2], Xall[:, 1:K:2], Xall[:, 2:K:2]
-    Fk, Fm, Fk1 = F[:, 0:K - 1:2], F[:, 1:K:2], F[:, 2:K:2]
-    H = ca.repmat(ca.DM(h).T, nX, 1)
-    g_mid = Xm - (Xk + Xk1) / 2 - H / 8 * (Fk - Fk1)
-    g_node = Xk1 - Xk - H / 6 * (Fk + 4 * Fm + Fk1)
-    g = ca.vertcat(Xall[:, 0] - ca.DM(x0), ca.vec(ca.vertcat(g_mid, g_node)),
+    g = ca.vertcat(Xall[:, 0] - ca.DM(x0), hermite_simpson_defects(Xall, F, h),
                    Xall[:, K - 1] - ca.DM(x1))
-
-    def simpson(vals):
-        return ca.sum2(ca.DM(h).T / 6 * (vals[:, 0:K - 1:2] + 4 * vals[:, 1:K:2]
-                                         + vals[:, 2:K:2]))
-
-    J = simpson(Lall)
-    quad = ca.Function("quad", [w], [J, simpson(Eall)])
-
-    lbx = -np.inf * np.ones(w.shape[0])
-    ubx = np.inf * np.ones(w.shape[0])
-    if ocp.bounded and not ocp.smooth:
-        lbx[nX * K:], ubx[nX * K:] = -u_max, u_max
-    if speed_max is not None:  # the velocity entry of every point's X (column-major nX x K)
-        iv = ocp.plant.velocity_index + nX * np.arange(K)
-        lbx[iv], ubx[iv] = -float(speed_max), float(speed_max)
+    J = simpson(Lall, h)
+    quad = ca.Function("quad", [w], [J, simpson(Eall, h)])
+    lbx, ubx = _bounds(ocp, w.shape[0], nX, K, u_max, speed_max)
 
     s_all = _interleave(s, (s[:-1] + s[1:]) / 2)
     Xg, ug = _guess(ocp, pvals, start, goal, tf, s_all, u_max, speed_max)

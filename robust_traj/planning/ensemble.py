@@ -40,6 +40,7 @@ from ..errors import InputError
 from ..models.base import Plant
 from ..bvp.hermite import hermite_ppoly
 from ..bvp.mesh import graded_mesh
+from .direct import hermite_simpson_defects, simpson
 from .guesses import poly5
 from .result import INFEASIBLE, NOT_CONVERGED, TIME_LIMIT, PlanResult
 
@@ -147,32 +148,68 @@ def solve_ensemble(plant: Plant, samples, tolerances, *, start: float, goal: flo
     if len(tols) != len(P) - bool(exact) or np.any(tols <= 0):
         raise InputError("tolerances", f"one tolerance > 0 per sample (but the first when "
                                        f"exact), got {tols.tolist()} for {len(P)} samples")
-    Ks, n, tf = len(P), plant.n_states, float(duration)
+    tf = float(duration)
     names = plant.parameter_names
     tau = P[0, names.index("tau")] if "tau" in names else 0.0
     s = graded_mesh(tf, float(tau), n_mid=int(n_intervals))
-    t_nodes = tf * s
+    nlp = _transcribe(plant, P, tols, tf * s, start, goal, window, sway, u_max, exact)
+    w0 = _initial_point(plant, P, s, start, goal, tf, u_max, warm)
+    opts = {"print_time": False, "ipopt.hessian_approximation": "exact",
+            "ipopt.tol": 1e-9, "ipopt.constr_viol_tol": 1e-9,
+            "ipopt.max_iter": int(max_iter), "ipopt.max_wall_time": float(time_limit),
+            "ipopt.print_level": int(print_level),
+            "ipopt.sb": "yes"}
+    solver = ca.nlpsol("over_range", "ipopt", {"x": nlp.w, "f": nlp.J, "g": nlp.g}, opts)
+    build = time.perf_counter() - t0
+    t1 = time.perf_counter()
+    sol = solver(x0=w0, lbx=nlp.lbx, ubx=nlp.ubx, lbg=nlp.lbg, ubg=nlp.ubg)
+    solve = time.perf_counter() - t1
+    stats = solver.stats()
+    wopt = np.asarray(sol["x"]).ravel()
+    status = str(stats["return_status"])
+    plan, linear = _plan_from(plant, P, nlp, wopt, stats, start, goal, tf, sway, u_max, t0)
+    return EnsembleSolution(plan, wopt, linear, int(stats["iter_count"]), status, build,
+                            solve)
+
+
+@dataclass
+class _Transcription:
+    """The NLP of ``solve_ensemble``: decision vector ``w`` (the stacked states at the
+    nodes and midpoints, then v there), cost ``J``, constraints ``g`` with bounds, the
+    residual rows of each bounded sample (from ``first``) and the mesh."""
+
+    w: ca.MX
+    J: ca.MX
+    g: ca.MX
+    lbg: np.ndarray
+    ubg: np.ndarray
+    lbx: np.ndarray
+    ubx: np.ndarray
+    rows: list
+    first: int
+    t_nodes: np.ndarray
+
+
+def _transcribe(plant, P, tols, t_nodes, start, goal, window, sway, u_max,
+                exact) -> _Transcription:
+    """Hermite-Simpson collocation of the stacked plants on ``t_nodes``, their ends, the
+    scaled residual rows and the bound (module docstring)."""
+    Ks, n = len(P), plant.n_states
     h = np.diff(t_nodes)
     N = len(h)
     Kp = 2 * N + 1
     nS = n * Ks
-
     w = ca.MX.sym("w", nS * Kp + Kp)
     Xall = ca.reshape(w[:nS * Kp], nS, Kp)
     U = ca.reshape(w[nS * Kp:], 1, Kp)
     F = _stacked_dynamics(plant, P).map(Kp)(Xall, U)
-    Xk, Xm, Xk1 = Xall[:, 0:Kp - 1:2], Xall[:, 1:Kp:2], Xall[:, 2:Kp:2]
-    Fk, Fm, Fk1 = F[:, 0:Kp - 1:2], F[:, 1:Kp:2], F[:, 2:Kp:2]
-    H = ca.repmat(ca.DM(h).T, nS, 1)
-    g_mid = Xm - (Xk + Xk1) / 2 - H / 8 * (Fk - Fk1)
-    g_node = Xk1 - Xk - H / 6 * (Fk + 4 * Fm + Fk1)
     x0 = np.concatenate([plant.rest_state(start, p) for p in P])
     x1 = plant.rest_state(goal, P[0])
     xf = Xall[:, Kp - 1]
     ends = list(range(n)) if exact else [i for i in (plant.position_index,
                                                       plant.velocity_index,
                                                       plant.input_index) if i is not None]
-    g = [Xall[:, 0] - ca.DM(x0), ca.vec(ca.vertcat(g_mid, g_node)),
+    g = [Xall[:, 0] - ca.DM(x0), hermite_simpson_defects(Xall, F, h),
          xf[ends] - ca.DM(x1[ends])]
     lbg = [np.zeros(nS), np.zeros(2 * N * nS), np.zeros(len(ends))]
     ubg = [np.zeros(nS), np.zeros(2 * N * nS), np.zeros(len(ends))]
@@ -186,10 +223,7 @@ def solve_ensemble(plant: Plant, samples, tolerances, *, start: float, goal: flo
         g.append(ca.mtimes(ca.DM(G / tols[k]), xf[k * n:(k + 1) * n] - ca.DM(rest)))
         lbg.append(-np.ones(len(G)))
         ubg.append(np.ones(len(G)))
-    Uv = U  # the control is the reference
-    effort_terms = 0.5 * Uv**2
-    J = ca.sum2(ca.DM(h).T / 6 * (effort_terms[:, 0:Kp - 1:2] + 4 * effort_terms[:, 1:Kp:2]
-                                  + effort_terms[:, 2:Kp:2]))
+    J = simpson(0.5 * U**2, h)  # the control is the reference
     lbx = -np.inf * np.ones(w.shape[0])
     ubx = np.inf * np.ones(w.shape[0])
     if u_max is not None:  # v linear on each interval: within the bound everywhere
@@ -197,7 +231,16 @@ def solve_ensemble(plant: Plant, samples, tolerances, *, start: float, goal: flo
         g.append((U[:, 1:Kp:2] - (U[:, 0:Kp - 1:2] + U[:, 2:Kp:2]) / 2).T)
         lbg.append(np.zeros(N))
         ubg.append(np.zeros(N))
+    return _Transcription(w, J, ca.vertcat(*g), np.concatenate(lbg), np.concatenate(ubg),
+                          lbx, ubx, rows, first, t_nodes)
 
+
+def _initial_point(plant, P, s, start, goal, tf, u_max, warm) -> np.ndarray:
+    """The starting decision vector: the rigid poly5 move for every sample (v clipped to
+    the bound), or from ``warm`` = (samples, w) on the same mesh each sample the states of
+    the nearest earlier one and the earlier reference."""
+    n, Ks = plant.n_states, len(P)
+    Kp = 2 * (len(s) - 1) + 1
     s_all = np.empty(Kp)
     s_all[0::2], s_all[1::2] = s, (s[:-1] + s[1:]) / 2
     Xg, ug = _guess(plant, P[0], start, goal, tf, s_all)
@@ -213,25 +256,25 @@ def solve_ensemble(plant: Plant, samples, tolerances, *, start: float, goal: flo
                 j = int(np.argmin(np.linalg.norm((old_P - p) / P[0], axis=1)))
                 X0[:, k * n:(k + 1) * n] = Xold[:, j * n:(j + 1) * n]
             ug = old_w[n * len(old_P) * Kp:]
-    w0 = np.concatenate([X0.ravel(), ug])
-    opts = {"print_time": False, "ipopt.hessian_approximation": "exact",
-            "ipopt.tol": 1e-9, "ipopt.constr_viol_tol": 1e-9,
-            "ipopt.max_iter": int(max_iter), "ipopt.max_wall_time": float(time_limit),
-            "ipopt.print_level": int(print_level),
-            "ipopt.sb": "yes"}
-    solver = ca.nlpsol("over_range", "ipopt", {"x": w, "f": J, "g": ca.vertcat(*g)}, opts)
-    build = time.perf_counter() - t0
-    t1 = time.perf_counter()
-    sol = solver(x0=w0, lbx=lbx, ubx=ubx, lbg=np.concatenate(lbg), ubg=np.concatenate(ubg))
-    solve = time.perf_counter() - t1
-    stats = solver.stats()
-    wopt = np.asarray(sol["x"]).ravel()
+    return np.concatenate([X0.ravel(), ug])
+
+
+def _plan_from(plant, P, nlp: _Transcription, wopt, stats, start, goal, tf, sway, u_max,
+               t0):
+    """(plan, linearised residual of each bounded sample) from IPOPT's ``wopt``: the
+    reference the quadratic through node, midpoint, node; the states the cubic Hermite
+    interpolant; the effort by Simpson's rule."""
+    n, Ks = plant.n_states, len(P)
+    t_nodes = nlp.t_nodes
+    h = np.diff(t_nodes)
+    N = len(h)
+    Kp, nS = 2 * N + 1, n * Ks
     status = str(stats["return_status"])
     Xopt = wopt[:nS * Kp].reshape(Kp, nS)
     v = wopt[nS * Kp:]
     linear = np.array([np.max(np.abs(G @ (Xopt[-1, k * n:(k + 1) * n]
                                           - plant.rest_state(goal, P[k]))))
-                       for k, G in zip(range(first, Ks), rows)])
+                       for k, G in zip(range(nlp.first, Ks), nlp.rows)])
     options = dict(beta=0.0, gamma=0.0, u_max=u_max, smooth=False, sway=sway,
                    cost_form="squared")
     plan = PlanResult(bool(stats["success"]), status, plant.name,
@@ -242,9 +285,8 @@ def solve_ensemble(plant: Plant, samples, tolerances, *, start: float, goal: flo
         plan.status = TIME_LIMIT if "Time" in status else \
             INFEASIBLE if "Infeasible" in status else NOT_CONVERGED
     plan.newton_iterations = int(stats["iter_count"])
-    out = EnsembleSolution(plan, wopt, linear, int(stats["iter_count"]), status, build, solve)
     if not plan.success:
-        return out
+        return plan, linear
     Xn = Xopt[:, :n]
     fn = plant.function()
     Fn = np.asarray(fn.map(Kp)(Xn.T, v[None, :], ca.DM(P[0]))).T
@@ -255,4 +297,4 @@ def solve_ensemble(plant: Plant, samples, tolerances, *, start: float, goal: flo
     plan.effort = plan.cost = float(np.sum(h / 6 * 0.5 * (v[0:-1:2]**2 + 4 * v[1::2]**2
                                                           + v[2::2]**2)))
     plan.mesh_nodes = N + 1
-    return out
+    return plan, linear

@@ -87,7 +87,15 @@ class OptimalControlProblem:
         rt = {name: ca.SX.sym(name) for name in names}
         self.P = ca.vertcat(plant.p, *rt.values())
         self.n_plant_params = plant.p.shape[0]
-        if smooth:
+        self._running_problem(rt)
+        self._boundary_value_problem(rt)
+
+    def _running_problem(self, rt):
+        """The state X (the augmented plant's, and the reference z when smooth), the
+        control u, the dynamics X' = F and the running cost
+        L = 1/2 vref^2 + beta exp(gamma s^2) (+ 1/2 eps w^2, + eps_v B(x'/speed_max))."""
+        plant, bounded = self.plant, self.bounded
+        if self.smooth:
             z, u = ca.SX.sym("z"), ca.SX.sym("w")
             vref = smooth_saturation(z, rt["u_max"], rt["nu"]) if bounded else z
             X = ca.vertcat(self.aug.x, z)
@@ -97,8 +105,8 @@ class OptimalControlProblem:
             u = plant.v
             vref = u
             X, F, extra = self.aug.x, self.aug.f, 0
-        s = plant.sways[sway].expr
-        arg = rt["gamma"] * s**2 if cost_form == "squared" else (rt["gamma"] * s) ** 2
+        s = plant.sways[self.sway].expr
+        arg = rt["gamma"] * s**2 if self.cost_form == "squared" else (rt["gamma"] * s) ** 2
         effort = 0.5 * vref**2
         L = effort + rt["beta"] * ca.exp(arg) + extra
         if self.velocity_bounded:
@@ -108,7 +116,13 @@ class OptimalControlProblem:
         self.nX = X.shape[0]
         self.dynamics = ca.Function("dynamics", [X, u, self.P], [F])
         self.running_cost = ca.Function("running_cost", [X, u, self.P], [L, effort, vref])
+        self._effort = effort
 
+    def _boundary_value_problem(self, rt):
+        """Pontryagin's conditions: H = L + lambda . F, u* from dH/du = 0 (saturated when
+        bounded and not smooth), lambda' = -dH/dX; the TPBVP right-hand side
+        tf [F; lambda'] at u* in y = [X; lambda] and the pointwise outputs there."""
+        X, u, F, L, vref = self.X, self.u, self.F, self.L, self.vref
         lam = ca.SX.sym("lam", self.nX)
         H = L + ca.dot(lam, F)
         Hu = ca.gradient(H, u)
@@ -116,15 +130,15 @@ class OptimalControlProblem:
         if ca.depends_on(Huu, u):
             raise ValueError("the Hamiltonian is not quadratic in the control")
         u_unc = -ca.substitute(Hu, u, 0) / Huu
-        u_star = smooth_saturation(u_unc, rt["u_max"], rt["nu"]) if bounded and not smooth \
-            else u_unc
+        u_star = smooth_saturation(u_unc, rt["u_max"], rt["nu"]) \
+            if self.bounded and not self.smooth else u_unc
         lam_dot = -ca.gradient(H, X)  # partial derivative at fixed u, then u = u*
         y = ca.vertcat(X, lam)
         rhs = rt["tf"] * ca.substitute(ca.vertcat(F, lam_dot), u, u_star)
         self.y = y
         self.m = 2 * self.nX
         self.rhs = ca.Function("rhs", [y, self.P], [rhs])
-        on_star = ca.substitute(ca.vertcat(vref, L, effort, u), u, u_star)
+        on_star = ca.substitute(ca.vertcat(vref, L, self._effort, u), u, u_star)
         self.pointwise = ca.Function("pointwise", [y, self.P], [on_star])
 
     # ------------------------------------------------------------------ helpers
