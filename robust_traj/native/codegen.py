@@ -210,6 +210,36 @@ def load_keyed(stem: str, key: str, enabled: bool = True):
     return funcs, data.get("meta", {}), info
 
 
+def _prepare(functions, stem, meta, compiler, lib: Path, manifest: Path):
+    """Write the manifest of ``lib``; then link the library an earlier version compiled
+    from the same code (named by its source) under the key and load it, else write the C
+    source to compile.  (loaded functions, None) or (None, the source's path); OSError
+    when the cache cannot be written."""
+    lib.parent.mkdir(parents=True, exist_ok=True)
+    gen = ca.CodeGenerator(f"{stem}.c", {"with_header": False})
+    for f in functions:
+        gen.add(f)
+    source = gen.dump()
+    tmp = manifest.with_suffix(f".{os.getpid()}.tmp")
+    tmp.write_text(json.dumps({"functions": [f.name() for f in functions],
+                               "meta": meta or {}}))
+    os.replace(tmp, manifest)
+    legacy = hashlib.sha256("\n".join([source, ca.__version__, compiler, *casadi_flags()])
+                            .encode()).hexdigest()[:20]
+    legacy = cache_dir() / f"{stem}_{legacy}.so"
+    if legacy.exists():
+        link = lib.with_suffix(f".{os.getpid()}.link")
+        os.link(legacy, link)
+        os.replace(link, lib)
+        try:
+            return [_external(f.name(), lib) for f in functions], None
+        except RuntimeError:
+            pass
+    src = lib.with_suffix(f".{os.getpid()}.{threading.get_ident()}.c")
+    src.write_text(source)
+    return None, src
+
+
 def compile_keyed(functions: list[ca.Function], stem: str, key: str, meta=None,
                   enabled: bool = True, background: bool = False, on_done=None):
     """Compile ``functions`` to the library of ``key`` (its manifest written first, the
@@ -225,36 +255,13 @@ def compile_keyed(functions: list[ca.Function], stem: str, key: str, meta=None,
         return list(functions), info
     lib, manifest = keyed_paths(stem, key)
     try:
-        lib.parent.mkdir(parents=True, exist_ok=True)
-        gen = ca.CodeGenerator(f"{stem}.c", {"with_header": False})
-        for f in functions:
-            gen.add(f)
-        source = gen.dump()
-        tmp = manifest.with_suffix(f".{os.getpid()}.tmp")
-        tmp.write_text(json.dumps({"functions": [f.name() for f in functions],
-                                   "meta": meta or {}}))
-        os.replace(tmp, manifest)
-        # the library an earlier version compiled from the same code (named by its
-        # source): linked under the key instead of compiled again
-        legacy = hashlib.sha256("\n".join([source, ca.__version__, compiler,
-                                            *casadi_flags()])
-                                .encode()).hexdigest()[:20]
-        legacy = cache_dir() / f"{stem}_{legacy}.so"
-        if legacy.exists():
-            link = lib.with_suffix(f".{os.getpid()}.link")
-            os.link(legacy, link)
-            os.replace(link, lib)
-            try:
-                compiled = [_external(f.name(), lib) for f in functions]
-                info.update(compiled=True, library=str(lib), cached=True)
-                return compiled, info
-            except RuntimeError:
-                pass
-        src = lib.with_suffix(f".{os.getpid()}.{threading.get_ident()}.c")
-        src.write_text(source)
+        compiled, src = _prepare(functions, stem, meta, compiler, lib, manifest)
     except OSError as exc:
         info["reason"] = f"cannot write the library: {exc}"
         return list(functions), info
+    if compiled is not None:
+        info.update(compiled=True, library=str(lib), cached=True)
+        return compiled, info
     out = src.with_suffix(".so")
     # one compile per library on the machine: a process that finds another's lock (less
     # than LOCK_AGE s old) does not start a second one and keeps the interpreted functions

@@ -24,15 +24,23 @@ def comparison_figures(cmp, out_dir) -> list[str]:
     plt = pyplot()
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
-    case, plant = cmp.case, cmp.eval_plant
-    paths = []
     groups = [("input shaping", [e for e in cmp.results if e.kind == "shaper"]),
               ("TPBVP", [e for e in cmp.results if e.kind == "tpbvp"])]
     groups = [g for g in groups if g[1]]
+    paths = [_profiles_figure(cmp, groups, out, plt)]
+    paths += [_sway_figure(cmp, groups, name, out, plt) for name in cmp.measures()]
+    for name in cmp.measures():
+        paths.append(_sensitivity_figure(cmp, name, out, plt))
+        paths.append(_perturbations_figure(cmp, name, out, plt))
+    if cmp.case == "joint":
+        paths.append(_energy_figure(cmp, out, plt))
+    return paths
+
+
+def _profiles_figure(cmp, groups, out, plt) -> str:
+    """Planned speed and reference of each group (Figs. 2-3, 8-9)."""
     pos_unit = cmp.plant.position_unit
     vunit, vname = cmp.plant.input_unit, cmp.plant.input_name
-
-    # planned speed and reference (Figs. 2-3, 8-9)
     fig, axes = plt.subplots(len(groups), 2, figsize=(11, 3.6 * len(groups)), squeeze=False)
     for row, (title, evs) in enumerate(groups):
         for ev in evs:
@@ -46,84 +54,95 @@ def comparison_figures(cmp, out_dir) -> list[str]:
             ax.set_title(title)
             ax.grid(alpha=0.3)
             ax.legend(fontsize=8)
-    fig.suptitle(f"{case}: planned profiles")
+    fig.suptitle(f"{cmp.case}: planned profiles")
     fig.tight_layout()
-    paths.append(_save(fig, out / f"{case}_profiles.png", plt))
+    return _save(fig, out / f"{cmp.case}_profiles.png", plt)
 
-    # sway time histories on the nominal and the perturbed plant (Figs. 4, 10)
+
+def _sway_figure(cmp, groups, name, out, plt) -> str:
+    """Sway ``name`` against time on the nominal and the perturbed plant (Figs. 4, 10)."""
+    plant = cmp.eval_plant
     pert = ", ".join(f"{k} x {v:g}" for k, v in cmp.sc.perturbation.items())
-    for name in cmp.measures():
-        scale, unit = _scale(plant.sways[name].unit)
-        fig, axes = plt.subplots(len(groups), 2, figsize=(11, 3.6 * len(groups)),
-                                 squeeze=False, sharey=True)
-        for row, (title, evs) in enumerate(groups):
-            for ev in evs:
-                for col in (0, 1):
-                    axes[row, col].plot(ev.t, ev.outputs[name][col] * scale, label=ev.label,
-                                        lw=1)
-            for col, what in enumerate(("nominal plant", f"perturbed plant ({pert})")):
-                ax = axes[row, col]
-                ax.axvline(evs[0].ref.duration, color="k", lw=0.6, ls=":")
-                ax.set_title(f"{title}, {what}")
-                ax.set_xlabel("time [s]")
-                ax.set_ylabel(f"sway '{name}' [{unit}]")
-                ax.grid(alpha=0.3)
-                ax.legend(fontsize=8)
-        fig.suptitle(f"{case}: {plant.sways[name].label}", fontsize=10)
-        fig.tight_layout()
-        paths.append(_save(fig, out / f"{case}_sway_{name}.png", plt))
-
-    # sensitivity curves (Figs. 5, 11) and -/+ perturbation bars (Figs. 6, 12)
-    param = cmp.plant.parameter(cmp.sens_param)
-    for name in cmp.measures():
-        scale, unit = _scale(plant.sways[name].unit)
-        fig, axes = plt.subplots(1, 2, figsize=(11, 4))
-        for ev in cmp.results:
-            x, tr, res, _ = cmp.sensitivity(ev, name)
-            axes[0].semilogy(x, np.maximum(res * scale, 1e-12), marker=".", label=ev.label)
-            axes[1].plot(x, tr * scale, marker=".", label=ev.label)
-        for ax, what in zip(axes, ("peak residual", "peak transient")):
-            ax.axvline(cmp.p0[cmp.plant.parameter_names.index(param.name)], color="k",
-                       lw=0.6, ls=":")
-            ax.set_xlabel(f"{param.name} ({param.description}) [{param.unit}]")
-            ax.set_ylabel(f"{what} sway '{name}' [{unit}]")
-            ax.grid(alpha=0.3, which="both")
+    scale, unit = _scale(plant.sways[name].unit)
+    fig, axes = plt.subplots(len(groups), 2, figsize=(11, 3.6 * len(groups)),
+                             squeeze=False, sharey=True)
+    for row, (title, evs) in enumerate(groups):
+        for ev in evs:
+            for col in (0, 1):
+                axes[row, col].plot(ev.t, ev.outputs[name][col] * scale, label=ev.label,
+                                    lw=1)
+        for col, what in enumerate(("nominal plant", f"perturbed plant ({pert})")):
+            ax = axes[row, col]
+            ax.axvline(evs[0].ref.duration, color="k", lw=0.6, ls=":")
+            ax.set_title(f"{title}, {what}")
+            ax.set_xlabel("time [s]")
+            ax.set_ylabel(f"sway '{name}' [{unit}]")
+            ax.grid(alpha=0.3)
             ax.legend(fontsize=8)
-        fig.suptitle(f"{case}: sensitivity to {param.name}")
-        fig.tight_layout()
-        paths.append(_save(fig, out / f"{case}_sensitivity_{name}.png", plt))
+    fig.suptitle(f"{cmp.case}: {plant.sways[name].label}", fontsize=10)
+    fig.tight_layout()
+    return _save(fig, out / f"{cmp.case}_sway_{name}.png", plt)
 
-        fig, axes = plt.subplots(1, 2, figsize=(12, 4.2))
-        n = len(cmp.results)
-        width = 0.8 / n
-        for k, ev in enumerate(cmp.results):
-            labels, tr, res = cmp.bars(ev, name)
-            xs = np.arange(len(labels)) + (k - (n - 1) / 2) * width
-            axes[0].bar(xs, tr * scale, width, label=ev.label)
-            axes[1].bar(xs, res * scale, width, label=ev.label)
-        for ax, what in zip(axes, ("peak transient", "peak residual")):
-            ax.set_xticks(np.arange(len(cmp.bar_labels)))
-            ax.set_xticklabels(cmp.bar_labels, rotation=45, ha="right", fontsize=8)
-            ax.set_ylabel(f"{what} sway '{name}' [{unit}]")
-            ax.grid(alpha=0.3, axis="y")
-        axes[1].legend(fontsize=7)
-        fig.suptitle(f"{case}: one parameter perturbed at a time")
-        fig.tight_layout()
-        paths.append(_save(fig, out / f"{case}_perturbations_{name}.png", plt))
 
-    if case == "joint":  # residual energy against k (2016 paper, Figs. 12 and 17)
-        fig, ax = plt.subplots(figsize=(7, 4.2))
-        for ev in cmp.results:
-            x, _, _, energy = cmp.sensitivity(ev, "deflection")
-            ax.semilogy(x, np.maximum(energy, 1e-16), marker=".", label=ev.label)
-        ax.set_xlabel(f"k ({param.description}) [{param.unit}]")
-        ax.set_ylabel("residual energy T + U at tf [J]")
+def _sensitivity_figure(cmp, name, out, plt) -> str:
+    """Peak residual and transient sway ``name`` against the sensitivity parameter
+    (Figs. 5, 11)."""
+    param = cmp.plant.parameter(cmp.sens_param)
+    scale, unit = _scale(cmp.eval_plant.sways[name].unit)
+    fig, axes = plt.subplots(1, 2, figsize=(11, 4))
+    for ev in cmp.results:
+        x, tr, res, _ = cmp.sensitivity(ev, name)
+        axes[0].semilogy(x, np.maximum(res * scale, 1e-12), marker=".", label=ev.label)
+        axes[1].plot(x, tr * scale, marker=".", label=ev.label)
+    for ax, what in zip(axes, ("peak residual", "peak transient")):
+        ax.axvline(cmp.p0[cmp.plant.parameter_names.index(param.name)], color="k",
+                   lw=0.6, ls=":")
+        ax.set_xlabel(f"{param.name} ({param.description}) [{param.unit}]")
+        ax.set_ylabel(f"{what} sway '{name}' [{unit}]")
         ax.grid(alpha=0.3, which="both")
         ax.legend(fontsize=8)
-        ax.set_title("joint: residual energy against the stiffness")
-        fig.tight_layout()
-        paths.append(_save(fig, out / "joint_residual_energy.png", plt))
-    return paths
+    fig.suptitle(f"{cmp.case}: sensitivity to {param.name}")
+    fig.tight_layout()
+    return _save(fig, out / f"{cmp.case}_sensitivity_{name}.png", plt)
+
+
+def _perturbations_figure(cmp, name, out, plt) -> str:
+    """Peak transient and residual sway ``name`` with one parameter perturbed at a time,
+    -/+ (Figs. 6, 12)."""
+    scale, unit = _scale(cmp.eval_plant.sways[name].unit)
+    fig, axes = plt.subplots(1, 2, figsize=(12, 4.2))
+    n = len(cmp.results)
+    width = 0.8 / n
+    for k, ev in enumerate(cmp.results):
+        labels, tr, res = cmp.bars(ev, name)
+        xs = np.arange(len(labels)) + (k - (n - 1) / 2) * width
+        axes[0].bar(xs, tr * scale, width, label=ev.label)
+        axes[1].bar(xs, res * scale, width, label=ev.label)
+    for ax, what in zip(axes, ("peak transient", "peak residual")):
+        ax.set_xticks(np.arange(len(cmp.bar_labels)))
+        ax.set_xticklabels(cmp.bar_labels, rotation=45, ha="right", fontsize=8)
+        ax.set_ylabel(f"{what} sway '{name}' [{unit}]")
+        ax.grid(alpha=0.3, axis="y")
+    axes[1].legend(fontsize=7)
+    fig.suptitle(f"{cmp.case}: one parameter perturbed at a time")
+    fig.tight_layout()
+    return _save(fig, out / f"{cmp.case}_perturbations_{name}.png", plt)
+
+
+def _energy_figure(cmp, out, plt) -> str:
+    """The joint's residual energy against k (2016 paper, Figs. 12 and 17)."""
+    param = cmp.plant.parameter(cmp.sens_param)
+    fig, ax = plt.subplots(figsize=(7, 4.2))
+    for ev in cmp.results:
+        x, _, _, energy = cmp.sensitivity(ev, "deflection")
+        ax.semilogy(x, np.maximum(energy, 1e-16), marker=".", label=ev.label)
+    ax.set_xlabel(f"k ({param.description}) [{param.unit}]")
+    ax.set_ylabel("residual energy T + U at tf [J]")
+    ax.grid(alpha=0.3, which="both")
+    ax.legend(fontsize=8)
+    ax.set_title("joint: residual energy against the stiffness")
+    fig.tight_layout()
+    return _save(fig, out / "joint_residual_energy.png", plt)
 
 
 def sweep_figure(result, path) -> str:

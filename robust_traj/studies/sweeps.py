@@ -174,23 +174,7 @@ def run_sweep(scenario, profile=None, grid=(), montecarlo=0, spread=(), sway=Non
     if sway not in plant.sways:
         raise InputError("--sway", f"unknown sway {sway!r}; known: {', '.join(plant.sways)}")
     base = plant.parameter_dict(cmp.p0)
-    if bool(grid) == bool(montecarlo):
-        raise InputError("sweep", "give either --grid NAME=LO:HI:N ... or --monte-carlo N")
-    if grid:
-        names, axes = parse_grid(grid, plant)
-        samples = np.array(list(itertools.product(*axes)))
-        mode = "grid"
-    else:
-        n = check_number("--monte-carlo", montecarlo, positive=True)
-        if n != int(n):
-            raise InputError("--monte-carlo", f"must be a whole number, got {montecarlo}")
-        rel = parse_spread(spread, plant)
-        names = list(rel)
-        rng = np.random.default_rng(seed)
-        u = rng.uniform(-1.0, 1.0, size=(int(n), len(names)))
-        samples = np.array([[base[k] * (1 + rel[k] * u[i, j]) for j, k in enumerate(names)]
-                            for i in range(int(n))])
-        mode = "montecarlo"
+    names, samples, mode = _samples(plant, base, grid, montecarlo, spread, seed)
     P = np.array([plant.parameter_vector({**base, **dict(zip(names, row))})
                   for row in samples])
     workers = int(workers or os.cpu_count() or 1)
@@ -202,28 +186,54 @@ def run_sweep(scenario, profile=None, grid=(), montecarlo=0, spread=(), sway=Non
     tasks = [(spec, P[i:i + chunk], ref, x0, cmp.p0, sway, cmp.window, dt, rtol)
              for i in range(0, len(P), chunk)]
     bar = Progress(len(P), f"{scenario}, {label}") if progress else None
+    values = np.vstack(_run_chunks(tasks, workers, bar))
+    return SweepResult(scenario, label, sway, plant.sways[sway].unit, mode, names,
+                       [plant.parameter(k).unit for k in names], samples,
+                       {f: values[:, j] for j, f in enumerate(FIELDS)},
+                       time.perf_counter() - t0, workers)
+
+
+def _samples(plant, base, grid, montecarlo, spread, seed):
+    """(names, samples (S, len(names)), mode): every combination of ``grid``'s axes, or
+    ``montecarlo`` draws uniform within ``spread`` (relative) around ``base``."""
+    if bool(grid) == bool(montecarlo):
+        raise InputError("sweep", "give either --grid NAME=LO:HI:N ... or --monte-carlo N")
+    if grid:
+        names, axes = parse_grid(grid, plant)
+        return names, np.array(list(itertools.product(*axes))), "grid"
+    n = check_number("--monte-carlo", montecarlo, positive=True)
+    if n != int(n):
+        raise InputError("--monte-carlo", f"must be a whole number, got {montecarlo}")
+    rel = parse_spread(spread, plant)
+    names = list(rel)
+    rng = np.random.default_rng(seed)
+    u = rng.uniform(-1.0, 1.0, size=(int(n), len(names)))
+    samples = np.array([[base[k] * (1 + rel[k] * u[i, j]) for j, k in enumerate(names)]
+                        for i in range(int(n))])
+    return names, samples, "montecarlo"
+
+
+def _run_chunks(tasks, workers, bar) -> list:
+    """``_chunk`` of every task, in order: in this process with one worker (or one task),
+    else in a spawned pool of ``workers``; ``bar`` (or None) counts the samples done."""
     results = [None] * len(tasks)
     if workers == 1 or len(tasks) == 1:
         for i, task in enumerate(tasks):
             results[i] = _chunk(task)
             if bar:
                 bar.update(len(task[1]))
-    else:
-        ctx = mp.get_context("spawn")
-        with ctx.Pool(min(workers, len(tasks))) as pool:
-            pending = {i: pool.apply_async(_chunk, (task,)) for i, task in enumerate(tasks)}
-            while pending:
-                for i in list(pending):
-                    if pending[i].ready():
-                        results[i] = pending.pop(i).get()
-                        if bar:
-                            bar.update(len(tasks[i][1]))
-                time.sleep(0.05)
-    values = np.vstack(results)
-    return SweepResult(scenario, label, sway, plant.sways[sway].unit, mode, names,
-                       [plant.parameter(k).unit for k in names], samples,
-                       {f: values[:, j] for j, f in enumerate(FIELDS)},
-                       time.perf_counter() - t0, workers)
+        return results
+    ctx = mp.get_context("spawn")
+    with ctx.Pool(min(workers, len(tasks))) as pool:
+        pending = {i: pool.apply_async(_chunk, (task,)) for i, task in enumerate(tasks)}
+        while pending:
+            for i in list(pending):
+                if pending[i].ready():
+                    results[i] = pending.pop(i).get()
+                    if bar:
+                        bar.update(len(tasks[i][1]))
+            time.sleep(0.05)
+    return results
 
 
 def _range_profile(cmp, ranges, tolerance):
