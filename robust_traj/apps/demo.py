@@ -46,6 +46,8 @@ def _share_config() -> Path:
 
 
 def run(out: Path, rate_factor: float, timeout: float) -> dict:
+    """Start the nodes, plan and execute MOVES, stop the nodes; the metrics (and
+    ``OUT/sway.png``)."""
     import rclpy
     from rclpy.node import Node
     from trajectory_msgs.msg import JointTrajectory
@@ -53,29 +55,10 @@ def run(out: Path, rate_factor: float, timeout: float) -> dict:
     from robust_traj_interfaces.msg import MoveSummary, Sway
     from robust_traj_interfaces.srv import PlanMotion
 
-    from ..measures.metrics import sway_metrics
-    from ..simulation.simulate import simulate
-    from ..trajectory.rebuild import SampledReference
-    from ..models.scenarios import load_scenario
-    from ..ros.convert import samples_from_msg, seconds
     from ..ros.qos import LATCHED_QOS, SERVICE_QOS, STREAM_QOS
 
-    cfg = _share_config()
-    env = dict(os.environ)
-    env["PYTHONUNBUFFERED"] = "1"
-    children = {  # by module name: the keys of the exit codes and of the logs
-        "planner_node": NodeProcess("planner_node", ["--params-file",
-                                                     str(cfg / "planner.yaml"),
-                                                     "-p", f"range_time_limit:={timeout}"], env,
-                                    out / "planner_node.log", module="planner_node"),
-        "plant_node": NodeProcess("plant_node", ["--params-file", str(cfg / "plant.yaml"),
-                                                 "-p", f"rate_factor:={rate_factor}"], env,
-                                  out / "plant_node.log", module="plant_node")}
     bag = out / "bag"
-    shutil.rmtree(bag, ignore_errors=True)
-    children["recorder_node"] = NodeProcess(
-        "bag_recorder", ["-p", f"output:={bag}", "-p", "storage:=mcap"], env,
-        out / "recorder_node.log", module="recorder_node")
+    children = _start_children(out, bag, rate_factor, timeout)
     rclpy.init()
     node = Node("demo_client")
     summaries, sway = [], []
@@ -83,61 +66,11 @@ def run(out: Path, rate_factor: float, timeout: float) -> dict:
     node.create_subscription(Sway, "sway", sway.append, STREAM_QOS)  # for the plot
     client = node.create_client(PlanMotion, "plan_motion", qos_profile=SERVICE_QOS)
     pub = node.create_publisher(JointTrajectory, "trajectory", 10)
-    moves = {}
     codes = {}
     try:
-        if not client.wait_for_service(timeout_sec=30):
-            raise RuntimeError("the planning service did not appear")
-        deadline = time.monotonic() + 30
-        while pub.get_subscription_count() == 0:
-            if time.monotonic() > deadline:
-                raise RuntimeError("the plant node did not subscribe to the trajectory topic")
-            rclpy.spin_once(node, timeout_sec=0.1)
-        from std_srvs.srv import Trigger
-        reset = node.create_client(Trigger, "reset")
-        if not reset.wait_for_service(timeout_sec=30):
-            raise RuntimeError("the plant's reset service did not appear")
-        deadline = time.monotonic() + 30
-        while not all(any(i.node_name == "bag_recorder"
-                          for i in node.get_subscriptions_info_by_topic(t))
-                      for t in ("/sway", "/joint_states", "/plans", "/move_summary")):
-            if time.monotonic() > deadline:
-                raise RuntimeError("the recorder did not subscribe to every topic")
-            rclpy.spin_once(node, timeout_sec=0.1)
-        for label, fields in MOVES:
-            req = PlanMotion.Request()
-            req.plant = "crane"
-            for name, value in fields.items():
-                setattr(req, name, value)
-            t0 = time.monotonic()
-            fut = client.call_async(req)
-            rclpy.spin_until_future_complete(node, fut, timeout_sec=timeout)
-            res = fut.result()
-            if res is None or not res.success:
-                raise RuntimeError(f"{label} plan failed: {res.message if res else 'timeout'}")
-            print(f"[demo] {label} plan {res.plan_id}: {res.message} "
-                  f"(round trip {time.monotonic() - t0:.2f} s)")
-            # each move from rest: the undamped crane keeps the last move's residual sway
-            fut = reset.call_async(Trigger.Request())
-            rclpy.spin_until_future_complete(node, fut, timeout_sec=timeout)
-            pub.publish(res.trajectory)
-            moves[label] = res
-            end = time.monotonic() + timeout
-            while not any(s.plan_id == res.plan_id for s in summaries):
-                if time.monotonic() > end:
-                    raise RuntimeError(f"the plant did not report the {label} move")
-                rclpy.spin_once(node, timeout_sec=0.05)
-            done = next(s for s in summaries if s.plan_id == res.plan_id)
-            if done.status != "done":
-                raise RuntimeError(f"the plant {done.status} the {label} move: "
-                                   f"{done.message}")
-        # the plot's stream: take the samples up to the last move's end (best effort, at
-        # rest the plant publishes too, so a backlog may still be queued behind them)
-        last = seconds(done.header.stamp)
-        end = time.monotonic() + 15
-        while time.monotonic() < end and not (
-                sway and seconds(sway[-1].header.stamp) >= last - 1e-6):
-            rclpy.spin_once(node, timeout_sec=0.05)
+        reset = _wait_until_ready(node, client, pub)
+        moves, done = _execute_moves(node, client, reset, pub, summaries, timeout)
+        _drain_sway(node, sway, done)
     finally:
         node.destroy_node()
         rclpy.shutdown()
@@ -145,60 +78,189 @@ def run(out: Path, rate_factor: float, timeout: float) -> dict:
             codes[name] = child.stop()
 
     by_id = {s.plan_id: s for s in summaries if s.status == "done"}
-    sc = load_scenario("crane")
-    plant = sc.plant()
+    metrics, curves = _metrics(moves, by_id)
+    metrics["process_exit_codes"] = codes
+    metrics["sway_samples_received"] = len(sway)
+    _bag_figures(metrics, bag)
+    _plot(out / "sway.png", curves, sway, moves, by_id)
+    return metrics
+
+
+def _start_children(out: Path, bag: Path, rate_factor: float, timeout: float) -> dict:
+    """The planner, plant and recorder nodes started (by module name: the keys of the
+    exit codes and of the logs), the recorder into a fresh ``bag``."""
+    cfg = _share_config()
+    env = dict(os.environ)
+    env["PYTHONUNBUFFERED"] = "1"
+    children = {
+        "planner_node": NodeProcess("planner_node", ["--params-file",
+                                                     str(cfg / "planner.yaml"),
+                                                     "-p", f"range_time_limit:={timeout}"], env,
+                                    out / "planner_node.log", module="planner_node"),
+        "plant_node": NodeProcess("plant_node", ["--params-file", str(cfg / "plant.yaml"),
+                                                 "-p", f"rate_factor:={rate_factor}"], env,
+                                  out / "plant_node.log", module="plant_node")}
+    shutil.rmtree(bag, ignore_errors=True)
+    children["recorder_node"] = NodeProcess(
+        "bag_recorder", ["-p", f"output:={bag}", "-p", "storage:=mcap"], env,
+        out / "recorder_node.log", module="recorder_node")
+    return children
+
+
+def _wait_until_ready(node, client, pub):
+    """Wait (30 s each) for the planning service, the plant's trajectory subscription,
+    its reset service and the recorder's subscriptions; the reset client."""
+    import rclpy
+    from std_srvs.srv import Trigger
+
+    if not client.wait_for_service(timeout_sec=30):
+        raise RuntimeError("the planning service did not appear")
+    deadline = time.monotonic() + 30
+    while pub.get_subscription_count() == 0:
+        if time.monotonic() > deadline:
+            raise RuntimeError("the plant node did not subscribe to the trajectory topic")
+        rclpy.spin_once(node, timeout_sec=0.1)
+    reset = node.create_client(Trigger, "reset")
+    if not reset.wait_for_service(timeout_sec=30):
+        raise RuntimeError("the plant's reset service did not appear")
+    deadline = time.monotonic() + 30
+    while not all(any(i.node_name == "bag_recorder"
+                      for i in node.get_subscriptions_info_by_topic(t))
+                  for t in ("/sway", "/joint_states", "/plans", "/move_summary")):
+        if time.monotonic() > deadline:
+            raise RuntimeError("the recorder did not subscribe to every topic")
+        rclpy.spin_once(node, timeout_sec=0.1)
+    return reset
+
+
+def _execute_moves(node, client, reset, pub, summaries, timeout):
+    """Plan each of MOVES, reset the plant to rest, publish the plan and wait for the
+    plant's summary; ({label: PlanMotion response}, the last move's summary)."""
+    import rclpy
+    from std_srvs.srv import Trigger
+
+    from robust_traj_interfaces.srv import PlanMotion
+
+    moves = {}
+    for label, fields in MOVES:
+        req = PlanMotion.Request()
+        req.plant = "crane"
+        for name, value in fields.items():
+            setattr(req, name, value)
+        t0 = time.monotonic()
+        fut = client.call_async(req)
+        rclpy.spin_until_future_complete(node, fut, timeout_sec=timeout)
+        res = fut.result()
+        if res is None or not res.success:
+            raise RuntimeError(f"{label} plan failed: {res.message if res else 'timeout'}")
+        print(f"[demo] {label} plan {res.plan_id}: {res.message} "
+              f"(round trip {time.monotonic() - t0:.2f} s)")
+        # each move from rest: the undamped crane keeps the last move's residual sway
+        fut = reset.call_async(Trigger.Request())
+        rclpy.spin_until_future_complete(node, fut, timeout_sec=timeout)
+        pub.publish(res.trajectory)
+        moves[label] = res
+        end = time.monotonic() + timeout
+        while not any(s.plan_id == res.plan_id for s in summaries):
+            if time.monotonic() > end:
+                raise RuntimeError(f"the plant did not report the {label} move")
+            rclpy.spin_once(node, timeout_sec=0.05)
+        done = next(s for s in summaries if s.plan_id == res.plan_id)
+        if done.status != "done":
+            raise RuntimeError(f"the plant {done.status} the {label} move: "
+                               f"{done.message}")
+    return moves, done
+
+
+def _drain_sway(node, sway, done):
+    """The plot's stream: take the samples up to the last move's end (best effort, at
+    rest the plant publishes too, so a backlog may still be queued behind them)."""
+    import rclpy
+
+    from ..ros.convert import seconds
+
+    last = seconds(done.header.stamp)
+    end = time.monotonic() + 15
+    while time.monotonic() < end and not (
+            sway and seconds(sway[-1].header.stamp) >= last - 1e-6):
+        rclpy.spin_once(node, timeout_sec=0.05)
+
+
+def _metrics(moves, by_id):
+    """(metrics, curves): each move's measured, predicted and offline re-simulated
+    figures, the robust move's at the top; the offline sway curves for the plot."""
+    from ..models.scenarios import load_scenario
+
+    plant = load_scenario("crane").plant()
     metrics = {"scenario": "crane", "sway_measure": None, "unit": "mm", "moves": {}}
     curves = {}
     for label, res in moves.items():
-        fields = dict(MOVES)[label]
         s = by_id[res.plan_id]
         params = dict(zip(s.parameter_names, s.parameter_values))
-        pv = plant.parameter_vector(params)
-        samples = samples_from_msg(res.trajectory)
-        ref = SampledReference(samples, use_effort=False)
-        sim = simulate(plant, pv, lambda t: float(ref(t)), samples.duration,
-                       t_end=samples.duration + s.residual_window,
-                       x0=plant.rest_state(samples.positions[0], pv), dt=1e-3,
-                       breakpoints=list(samples.t))
-        offline = plant.sway_numeric(sim.x.T, s.sway_name, pv)
-        figures = sway_metrics(sim.t, offline, samples.duration, s.residual_window)
-        labels = list(res.perturbation_labels)
         metrics["sway_measure"] = s.sway_name
         metrics["plant_parameters"] = params
-        metrics["moves"][label] = {
-            "plan_id": res.plan_id,
-            "method": fields.get("method") or "tpbvp",
-            "robust_to": list(fields.get("uncertain_parameters", []))
-            if label == "robust" else [],
-            "range": {"parameters": fields["range_parameters"],
-                      "half_widths": fields["range_half_widths"],
-                      "residual_tolerance_mm": fields["residual_tolerance"] * MM,
-                      "worst_residual_mm": res.range_worst_residual_sway * MM}
-            if "range_parameters" in fields else None,
-            "measured": {"transient_peak_mm": s.transient_peak_sway * MM,
-                         "transient_rms_mm": s.transient_rms_sway * MM,
-                         "residual_peak_mm": s.residual_peak_sway * MM},
-            "predicted": {"transient_peak_mm": res.predicted_peak_sway * MM,
-                          "residual_peak_mm": res.predicted_residual_sway * MM,
-                          "worst_residual_peak_mm": res.predicted_worst_residual_sway * MM,
-                          "perturbed_residual_peak_mm": {
-                              k: v * MM for k, v in zip(labels, res.perturbed_residual_sway)},
-                          "model": "the planner's model (nominal L1)"},
-            "offline_on_plant": {"transient_peak_mm": figures["transient_peak"] * MM,
-                                 "residual_peak_mm": figures["residual_peak"] * MM,
-                                 "model": "solve_ivp (rtol 1e-10) of the same trajectory on "
-                                          "the plant's parameters"},
-            "solve_time_s": res.solve_time,
-        }
-        curves[label] = (sim.t, offline, s)
+        metrics["moves"][label], curves[label] = _move_metrics(plant, label, res, s, params)
     rob = metrics["moves"]["robust"]
     metrics.update(transient_peak_mm=rob["measured"]["transient_peak_mm"],
                    residual_peak_mm=rob["measured"]["residual_peak_mm"],
                    predicted_transient_peak_mm=rob["predicted"]["transient_peak_mm"],
-                   predicted_residual_peak_mm=rob["predicted"]["residual_peak_mm"],
-                   process_exit_codes=codes)
-    metrics["sway_samples_received"] = len(sway)
+                   predicted_residual_peak_mm=rob["predicted"]["residual_peak_mm"])
+    return metrics, curves
+
+
+def _move_metrics(plant, label, res, s, params):
+    """(the figures of one move, (t, offline sway, summary)): ``res`` the planner's
+    answer, ``s`` the plant's summary, the trajectory re-simulated offline on the plant's
+    ``params``."""
+    from ..measures.metrics import sway_metrics
+    from ..ros.convert import samples_from_msg
+    from ..simulation.simulate import simulate
+    from ..trajectory.rebuild import SampledReference
+
+    fields = dict(MOVES)[label]
+    pv = plant.parameter_vector(params)
+    samples = samples_from_msg(res.trajectory)
+    ref = SampledReference(samples, use_effort=False)
+    sim = simulate(plant, pv, lambda t: float(ref(t)), samples.duration,
+                   t_end=samples.duration + s.residual_window,
+                   x0=plant.rest_state(samples.positions[0], pv), dt=1e-3,
+                   breakpoints=list(samples.t))
+    offline = plant.sway_numeric(sim.x.T, s.sway_name, pv)
+    figures = sway_metrics(sim.t, offline, samples.duration, s.residual_window)
+    labels = list(res.perturbation_labels)
+    entry = {
+        "plan_id": res.plan_id,
+        "method": fields.get("method") or "tpbvp",
+        "robust_to": list(fields.get("uncertain_parameters", []))
+        if label == "robust" else [],
+        "range": {"parameters": fields["range_parameters"],
+                  "half_widths": fields["range_half_widths"],
+                  "residual_tolerance_mm": fields["residual_tolerance"] * MM,
+                  "worst_residual_mm": res.range_worst_residual_sway * MM}
+        if "range_parameters" in fields else None,
+        "measured": {"transient_peak_mm": s.transient_peak_sway * MM,
+                     "transient_rms_mm": s.transient_rms_sway * MM,
+                     "residual_peak_mm": s.residual_peak_sway * MM},
+        "predicted": {"transient_peak_mm": res.predicted_peak_sway * MM,
+                      "residual_peak_mm": res.predicted_residual_sway * MM,
+                      "worst_residual_peak_mm": res.predicted_worst_residual_sway * MM,
+                      "perturbed_residual_peak_mm": {
+                          k: v * MM for k, v in zip(labels, res.perturbed_residual_sway)},
+                      "model": "the planner's model (nominal L1)"},
+        "offline_on_plant": {"transient_peak_mm": figures["transient_peak"] * MM,
+                             "residual_peak_mm": figures["residual_peak"] * MM,
+                             "model": "solve_ivp (rtol 1e-10) of the same trajectory on "
+                                      "the plant's parameters"},
+        "solve_time_s": res.solve_time,
+    }
+    return entry, (sim.t, offline, s)
+
+
+def _bag_figures(metrics, bag: Path):
+    """``analyze_bag``'s figures of each move added to ``metrics``; a warning when the
+    bag misses sway samples of a move."""
     from ..bags.analysis import analyze_bag
+
     analysed = {m["plan_id"]: m for m in analyze_bag(bag)["moves"]}
     metrics["bag"] = str(bag)
     for label, m in metrics["moves"].items():
@@ -212,8 +274,6 @@ def run(out: Path, rate_factor: float, timeout: float) -> dict:
             print(f"[demo] warning: the bag misses sway samples of the {label} move (largest "
                   f"gap {a['max_gap_s'] * 1e3:.1f} ms, residual window covered "
                   f"{a['covered_residual_s']:.3f} of {a['residual_window_s']:.3f} s)")
-    _plot(out / "sway.png", curves, sway, moves, by_id)
-    return metrics
 
 
 def _plot(path, curves, sway, moves, by_id):

@@ -52,6 +52,19 @@ def choose_plan(plans, plan_id: str = "", plant: str = ""):
     return top[-1], ""
 
 
+def _parser() -> argparse.ArgumentParser:
+    ap = argparse.ArgumentParser(prog="execute_plan", description=__doc__.splitlines()[0])
+    ap.add_argument("plan_id", nargs="?", default="", help="default: the newest plan")
+    ap.add_argument("--plant", default="", help="the newest plan of this plant (crane, "
+                                                "beam, joint, ...)")
+    ap.add_argument("--wait", action="store_true", help="wait for the move's summary")
+    ap.add_argument("--timeout", type=float, default=60.0, help="s to find the plan and "
+                                                                "the plant")
+    ap.add_argument("--settle", type=float, default=0.5,
+                    help="s without a new plan after which the latched history is in")
+    return ap
+
+
 def main(argv=None) -> int:
     import rclpy
     from rclpy.node import Node
@@ -63,16 +76,7 @@ def main(argv=None) -> int:
     from .qos import LATCHED_QOS
 
     argv = sys.argv[1:] if argv is None else argv
-    ap = argparse.ArgumentParser(prog="execute_plan", description=__doc__.splitlines()[0])
-    ap.add_argument("plan_id", nargs="?", default="", help="default: the newest plan")
-    ap.add_argument("--plant", default="", help="the newest plan of this plant (crane, "
-                                                "beam, joint, ...)")
-    ap.add_argument("--wait", action="store_true", help="wait for the move's summary")
-    ap.add_argument("--timeout", type=float, default=60.0, help="s to find the plan and "
-                                                                "the plant")
-    ap.add_argument("--settle", type=float, default=0.5,
-                    help="s without a new plan after which the latched history is in")
-    args = ap.parse_args(remove_ros_args(["execute_plan", *argv])[1:])
+    args = _parser().parse_args(remove_ros_args(["execute_plan", *argv])[1:])
     if not (args.timeout > 0 and args.settle > 0):
         print("execute_plan: --timeout and --settle must be > 0", file=sys.stderr)
         return 2
@@ -83,49 +87,7 @@ def main(argv=None) -> int:
     pub = node.create_publisher(JointTrajectory, "trajectory", 10)
     code = 1
     try:
-        end = time.monotonic() + args.timeout
-        if args.plan_id or args.plant:
-            chosen, why = _from_service(node, args, end)
-        else:
-            chosen, why = _from_topic(node, args, end)
-        if chosen is None:
-            print(why, file=sys.stderr)
-            return 1
-        while pub.get_subscription_count() == 0 and time.monotonic() < end:
-            rclpy.spin_once(node, timeout_sec=0.05)
-        if pub.get_subscription_count() == 0:
-            print(f"no plant subscribes to {pub.topic_name}", file=sys.stderr)
-            return 1
-        traj = chosen.trajectory
-        traj.header.stamp = node.get_clock().now().to_msg()  # this execution's identity
-        sent = _stamp_key(traj.header.stamp)
-        pub.publish(traj)
-        print(f"sent plan {chosen.plan_id} ({chosen.resolved.plant}, "
-              f"{len(traj.points)} points, {chosen.resolved.duration:g} s) to "
-              f"{pub.topic_name}", flush=True)
-        wait = (chosen.resolved.duration + chosen.residual_window + args.timeout
-                if args.wait else REFUSAL_WAIT)
-        deadline = time.monotonic() + wait
-        mine = None
-        while time.monotonic() < deadline and mine is None:
-            rclpy.spin_once(node, timeout_sec=0.05)
-            mine = next((s for s in summaries if s.plan_id == chosen.plan_id
-                         and _stamp_key(s.trajectory_stamp) == sent), None)
-        if mine is not None and mine.status != "done":
-            print(f"the plant {mine.status} plan {chosen.plan_id}: {mine.message}",
-                  file=sys.stderr)
-            return 1
-        if not args.wait:
-            return 0
-        if mine is None:
-            print(f"no summary of plan {chosen.plan_id} within {wait:g} s", file=sys.stderr)
-            return 1
-        print(f"{mine.execution_id}: {mine.sway_name} sway ({mine.sway_unit}): transient "
-              f"peak {mine.transient_peak_sway:.4g}, residual peak "
-              f"{mine.residual_peak_sway:.4g}; predicted residual "
-              f"{chosen.predicted_residual_sway:.3g}, worst at +-20 % "
-              f"{chosen.predicted_worst_residual_sway:.3g}")
-        code = 0
+        code = _execute(node, pub, summaries, args)
     except KeyboardInterrupt:
         pass
     finally:
@@ -133,6 +95,65 @@ def main(argv=None) -> int:
         if rclpy.ok():
             rclpy.shutdown()
     return code
+
+
+def _execute(node, pub, summaries, args) -> int:
+    """Find the plan, send it to the plant once one subscribes, and wait for its summary
+    (``--wait``) or briefly for a refusal; the exit code."""
+    import rclpy
+
+    end = time.monotonic() + args.timeout
+    if args.plan_id or args.plant:
+        chosen, why = _from_service(node, args, end)
+    else:
+        chosen, why = _from_topic(node, args, end)
+    if chosen is None:
+        print(why, file=sys.stderr)
+        return 1
+    while pub.get_subscription_count() == 0 and time.monotonic() < end:
+        rclpy.spin_once(node, timeout_sec=0.05)
+    if pub.get_subscription_count() == 0:
+        print(f"no plant subscribes to {pub.topic_name}", file=sys.stderr)
+        return 1
+    traj = chosen.trajectory
+    traj.header.stamp = node.get_clock().now().to_msg()  # this execution's identity
+    sent = _stamp_key(traj.header.stamp)
+    pub.publish(traj)
+    print(f"sent plan {chosen.plan_id} ({chosen.resolved.plant}, "
+          f"{len(traj.points)} points, {chosen.resolved.duration:g} s) to "
+          f"{pub.topic_name}", flush=True)
+    wait = (chosen.resolved.duration + chosen.residual_window + args.timeout
+            if args.wait else REFUSAL_WAIT)
+    mine = _summary_of(node, summaries, chosen.plan_id, sent, wait)
+    if mine is not None and mine.status != "done":
+        print(f"the plant {mine.status} plan {chosen.plan_id}: {mine.message}",
+              file=sys.stderr)
+        return 1
+    if not args.wait:
+        return 0
+    if mine is None:
+        print(f"no summary of plan {chosen.plan_id} within {wait:g} s", file=sys.stderr)
+        return 1
+    print(f"{mine.execution_id}: {mine.sway_name} sway ({mine.sway_unit}): transient "
+          f"peak {mine.transient_peak_sway:.4g}, residual peak "
+          f"{mine.residual_peak_sway:.4g}; predicted residual "
+          f"{chosen.predicted_residual_sway:.3g}, worst at +-20 % "
+          f"{chosen.predicted_worst_residual_sway:.3g}")
+    return 0
+
+
+def _summary_of(node, summaries, plan_id, sent, wait):
+    """The plant's summary of this execution (plan ``plan_id``, trajectory stamped
+    ``sent``), or None after ``wait`` s."""
+    import rclpy
+
+    deadline = time.monotonic() + wait
+    mine = None
+    while time.monotonic() < deadline and mine is None:
+        rclpy.spin_once(node, timeout_sec=0.05)
+        mine = next((s for s in summaries if s.plan_id == plan_id
+                     and _stamp_key(s.trajectory_stamp) == sent), None)
+    return mine
 
 
 def _from_service(node, args, end):

@@ -90,50 +90,64 @@ def run_node(make_node, args=None, threads=None, name=None, executor=None, drain
         return 0
     label = node_label(args, name or entry.NODE_NAME or getattr(make_node, "__name__",
                                                                  "node"))
-    node = ex = None
+    run = _Built()
     status = 0
-    logger = None
     abandoned = False  # a callback still runs: leave without joining its thread
     try:
         try:
-            rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
-            logger = rclpy.logging.get_logger(label)
-            try:
-                node = make_node()
-                logger = node.get_logger()
-                if executor is not None:
-                    ex = executor(node)
-                else:
-                    n = max(2, int(threads(node))) if threads else 2
-                    ex = MultiThreadedExecutor(num_threads=n)
-            except (ValueError, ParameterException) as exc:
-                logger.error(f"cannot start: {exc}")
-                status = BAD_PARAMETERS
-            else:
-                ex.add_node(node)
-                while not stop_event.is_set() and rclpy.ok():
-                    ex.spin_once(timeout_sec=SPIN_STEP)
-                if drain is not None and rclpy.ok():
-                    drain(node, ex)
+            status = _build_and_spin(run, make_node, args, label, threads, executor, drain,
+                                     stop_event)
         except (KeyboardInterrupt, ExternalShutdownException):
             pass
         except Exception as exc:  # noqa: BLE001 - one line, the cleanup below, status 1
-            _report(logger, label, f"stopped by an error: {exc!r}{_where(exc)}")
+            _report(run.logger, label, f"stopped by an error: {exc!r}{_where(exc)}")
             status = FAILED
         finally:
-            if ex is not None and not _work_done(ex, CALLBACK_GRACE):
+            if run.ex is not None and not _work_done(run.ex, CALLBACK_GRACE):
                 abandoned = True
-            status = _cleanup(node, ex, stop, logger, label) or status
+            status = _cleanup(run.node, run.ex, stop, run.logger, label) or status
     except KeyboardInterrupt:  # only if a handler other than ours was installed meanwhile
         pass
     finally:
         entry.ignore_stop_signals()
-    if abandoned and ex is not None and not _work_done(ex, 0.0):
+    if abandoned and run.ex is not None and not _work_done(run.ex, 0.0):
         sys.stdout.flush()
         sys.stderr.flush()
         os._exit(status)
     if status:
         sys.exit(status)
+    return 0
+
+
+class _Built:
+    """What ``run_node`` has built so far, for its cleanup: the node, its executor and
+    the logger of its lines."""
+    node = ex = logger = None
+
+
+def _build_and_spin(run: _Built, make_node, args, label, threads, executor, drain,
+                    stop_event) -> int:
+    """``rclpy.init``, the node and its executor (into ``run``; BAD_PARAMETERS when the
+    node cannot be built from its parameters), spin until ``stop_event``, then
+    ``drain``; the status."""
+    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    run.logger = rclpy.logging.get_logger(label)
+    try:
+        run.node = make_node()
+        run.logger = run.node.get_logger()
+        if executor is not None:
+            run.ex = executor(run.node)
+        else:
+            n = max(2, int(threads(run.node))) if threads else 2
+            run.ex = MultiThreadedExecutor(num_threads=n)
+    except (ValueError, ParameterException) as exc:
+        run.logger.error(f"cannot start: {exc}")
+        return BAD_PARAMETERS
+    run.ex.add_node(run.node)
+    while not stop_event.is_set() and rclpy.ok():
+        run.ex.spin_once(timeout_sec=SPIN_STEP)
+    if drain is not None and rclpy.ok():
+        drain(run.node, run.ex)
     return 0
 
 
