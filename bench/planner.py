@@ -216,6 +216,8 @@ def time_plans(pl, plant, kw, tol, repeats=REPEATS):
 
 
 def run_problem(pl, pl_hs, name, make_plant, robust, start, goal, tf, beta, u_max):
+    """The row of one problem: its build, ours cold and warm per Newton configuration, at
+    the default tolerance and with Hermite-Simpson, and solve_bvp."""
     plant = make_plant()
     bounded = u_max is not None
     row = dict(name=name)
@@ -237,70 +239,85 @@ def run_problem(pl, pl_hs, name, make_plant, robust, start, goal, tf, beta, u_ma
     row["ours_ok"] = first.success
     row["ours_msg"] = first.message
     if first.success:
-        for config in CONFIGS:  # the mapped functions exist now; each config once untimed
-            configure(solver, config)
-            pl.plan(plant, None, tol=TOL, **kw)
-        cold = {c: [] for c in CONFIGS}
-        warm = {c: [] for c in CONFIGS}
-        last, last_warm, status = {}, {}, {c: set() for c in CONFIGS}
-        for _ in range(REPEATS):
-            for config in CONFIGS:
-                configure(solver, config)
-                t0 = time.perf_counter()
-                res = pl.plan(plant, None, tol=TOL, **kw)
-                cold[config].append(time.perf_counter() - t0)
-                last[config] = res
-                if not res.success:
-                    row["ours_ok"] = False
-                    row["ours_msg"] = f"a repeat ({CONFIG_LABELS[config]}) failed: {res.message}"
-        for _ in range(REPEATS):
-            for config in CONFIGS:
-                configure(solver, config)
-                t0 = time.perf_counter()
-                w = pl.plan(plant, None, tol=TOL, warm_start=first, **kw)
-                warm[config].append(time.perf_counter() - t0)
-                last_warm[config] = w
-                # "direct": the warm-started solve itself converged; "continuation": it
-                # failed and plan() recovered by continuation from the default guess
-                status[config].add("failed" if not w.success else
-                                   "direct" if len(w.continuation) == 1 else "continuation")
-        configure(solver, CONFIGS[0])
-        ref = last[CONFIGS[0]]
-        row["configs"] = {}
-        for config in CONFIGS:
-            r, w, st = last[config], last_warm[config], status[config]
-            row["configs"][config] = dict(
-                cold_ms=median_ms(cold[config]), warm_ms=median_ms(warm[config]),
-                its=r.newton_iterations, nodes=r.mesh_nodes, warm_its=w.newton_iterations,
-                warm_status="failed" if "failed" in st else
-                "continuation" if "continuation" in st else "direct",
-                cost_rel=abs(r.cost - ref.cost) / abs(ref.cost),
-                effort_rel=abs(r.effort - ref.effort) / abs(ref.effort))
-        d = row["configs"][CONFIGS[0]]
-        w = last_warm[CONFIGS[0]]
-        row.update(ours_ms=d["cold_ms"], ours_min_ms=1e3 * min(cold[CONFIGS[0]]),
-                   warm_ms=d["warm_ms"], warm_status=d["warm_status"],
-                   warm_msg=w.continuation[0][2], warm_its=w.newton_iterations,
-                   nodes=first.mesh_nodes, its=first.newton_iterations,
-                   refinements=first.refinements, effort=first.effort,
-                   steps=len(first.continuation))
+        time_configs(pl, solver, plant, kw, first, row)
         row["linear"] = time_linear_solvers(prob, plant, first, tf, beta, u_max, start, goal)
-        # the planner's default tolerance, for reference
-        pl.plan(plant, None, tol=DEFAULT_TOL, **kw)
-        dflt = []
-        for _ in range(REPEATS):
-            t0 = time.perf_counter()
-            r = pl.plan(plant, None, tol=DEFAULT_TOL, **kw)
-            dflt.append(time.perf_counter() - t0)
-        row.update(default_ms=median_ms(dflt), default_ok=r.success, default_nodes=r.mesh_nodes)
-        # the previous default scheme (Hermite-Simpson), same planner code and options
-        pl_hs.problem(plant, robust, bounded, smooth=False)  # build/compile: not timed
-        for tol, key in ((TOL, "hs"), (DEFAULT_TOL, "hs_default")):
-            ms, r = time_plans(pl_hs, plant, kw, tol)
-            row.update({f"{key}_ms": ms, f"{key}_ok": r.success, f"{key}_nodes": r.mesh_nodes,
-                        f"{key}_effort": r.effort})
+        time_other_tolerances(pl, pl_hs, plant, robust, bounded, kw, row)
+    time_solve_bvp(pl, prob, plant, start, goal, tf, beta, u_max, row)
+    return row
 
-    # solve_bvp on the same TPBVP from the same initial guess
+
+def time_configs(pl, solver, plant, kw, first, row):
+    """Cold and warm medians of every Newton configuration (CONFIGS), interleaved run by
+    run, into ``row``; the default's figures also as ours."""
+    for config in CONFIGS:  # the mapped functions exist now; each config once untimed
+        configure(solver, config)
+        pl.plan(plant, None, tol=TOL, **kw)
+    cold = {c: [] for c in CONFIGS}
+    warm = {c: [] for c in CONFIGS}
+    last, last_warm, status = {}, {}, {c: set() for c in CONFIGS}
+    for _ in range(REPEATS):
+        for config in CONFIGS:
+            configure(solver, config)
+            t0 = time.perf_counter()
+            res = pl.plan(plant, None, tol=TOL, **kw)
+            cold[config].append(time.perf_counter() - t0)
+            last[config] = res
+            if not res.success:
+                row["ours_ok"] = False
+                row["ours_msg"] = f"a repeat ({CONFIG_LABELS[config]}) failed: {res.message}"
+    for _ in range(REPEATS):
+        for config in CONFIGS:
+            configure(solver, config)
+            t0 = time.perf_counter()
+            w = pl.plan(plant, None, tol=TOL, warm_start=first, **kw)
+            warm[config].append(time.perf_counter() - t0)
+            last_warm[config] = w
+            # "direct": the warm-started solve itself converged; "continuation": it
+            # failed and plan() recovered by continuation from the default guess
+            status[config].add("failed" if not w.success else
+                               "direct" if len(w.continuation) == 1 else "continuation")
+    configure(solver, CONFIGS[0])
+    ref = last[CONFIGS[0]]
+    row["configs"] = {}
+    for config in CONFIGS:
+        r, w, st = last[config], last_warm[config], status[config]
+        row["configs"][config] = dict(
+            cold_ms=median_ms(cold[config]), warm_ms=median_ms(warm[config]),
+            its=r.newton_iterations, nodes=r.mesh_nodes, warm_its=w.newton_iterations,
+            warm_status="failed" if "failed" in st else
+            "continuation" if "continuation" in st else "direct",
+            cost_rel=abs(r.cost - ref.cost) / abs(ref.cost),
+            effort_rel=abs(r.effort - ref.effort) / abs(ref.effort))
+    d = row["configs"][CONFIGS[0]]
+    w = last_warm[CONFIGS[0]]
+    row.update(ours_ms=d["cold_ms"], ours_min_ms=1e3 * min(cold[CONFIGS[0]]),
+               warm_ms=d["warm_ms"], warm_status=d["warm_status"],
+               warm_msg=w.continuation[0][2], warm_its=w.newton_iterations,
+               nodes=first.mesh_nodes, its=first.newton_iterations,
+               refinements=first.refinements, effort=first.effort,
+               steps=len(first.continuation))
+
+
+def time_other_tolerances(pl, pl_hs, plant, robust, bounded, kw, row):
+    """Into ``row``: ours at the planner's default tolerance, and the previous default
+    scheme (Hermite-Simpson, same planner code and options) at TOL and at that."""
+    pl.plan(plant, None, tol=DEFAULT_TOL, **kw)
+    dflt = []
+    for _ in range(REPEATS):
+        t0 = time.perf_counter()
+        r = pl.plan(plant, None, tol=DEFAULT_TOL, **kw)
+        dflt.append(time.perf_counter() - t0)
+    row.update(default_ms=median_ms(dflt), default_ok=r.success, default_nodes=r.mesh_nodes)
+    pl_hs.problem(plant, robust, bounded, smooth=False)  # build/compile: not timed
+    for tol, key in ((TOL, "hs"), (DEFAULT_TOL, "hs_default")):
+        ms, r = time_plans(pl_hs, plant, kw, tol)
+        row.update({f"{key}_ms": ms, f"{key}_ok": r.success, f"{key}_nodes": r.mesh_nodes,
+                    f"{key}_effort": r.effort})
+
+
+def time_solve_bvp(pl, prob, plant, start, goal, tf, beta, u_max, row):
+    """Into ``row``: solve_bvp on the same TPBVP from the same initial guess, and its
+    effort's difference from ours and the speedup when both solved it."""
     ocp = prob.ocp
     pvals = plant.parameter_vector()
     P = ocp.runtime_vector(pvals, tf, beta, 500.0, 1e-9, u_max or 1.0, 1.0)
@@ -323,7 +340,6 @@ def run_problem(pl, pl_hs, name, make_plant, robust, start, goal, tf, beta, u_ma
         if row["ours_ok"]:
             row["rel"] = abs(row["effort"] - row["bvp_effort"]) / abs(row["bvp_effort"])
             row["speedup"] = row["bvp_ms"] / row["ours_ms"]
-    return row
 
 
 def fmt(x, spec):
@@ -332,6 +348,23 @@ def fmt(x, spec):
 
 def main():
     t_all = time.perf_counter()
+    print_header()
+    pl = Planner()  # the default scheme
+    pl_hs = Planner(scheme="hermite-simpson")
+    print(f"ours: scheme {pl.scheme}; for comparison also scheme {pl_hs.scheme}")
+    print()
+    rows = []
+    for spec in PROBLEMS:
+        row = run_problem(pl, pl_hs, *spec)
+        rows.append(row)
+        print_problem(row, pl_hs)
+    speedups = print_speedup_table(rows)
+    print_scheme_table(rows, pl, pl_hs)
+    print_config_table(rows)
+    print_footer(rows, speedups, t_all)
+
+
+def print_header():
     print(f"# robust_traj planner vs scipy.integrate.solve_bvp  "
           f"({time.strftime('%Y-%m-%d')}, Python {platform.python_version()}, "
           f"numpy {np.__version__}, scipy {scipy.__version__}, casadi {ca.__version__})")
@@ -341,73 +374,82 @@ def main():
     cache_env = "set" if os.environ.get("ROBUST_TRAJ_CACHE") else "unset, default"
     print(f"compiled-function cache: {cache_dir()} (ROBUST_TRAJ_CACHE={cache_env})")
     print()
-    pl = Planner()  # the default scheme
-    pl_hs = Planner(scheme="hermite-simpson")
-    print(f"ours: scheme {pl.scheme}; for comparison also scheme {pl_hs.scheme}")
-    print()
-    rows = []
-    for spec in PROBLEMS:
-        row = run_problem(pl, pl_hs, *spec)
-        rows.append(row)
-        cg = row["codegen"]
-        if row["reused"]:
-            how = "problem structure reused from the earlier problem (same Planner)"
-        elif cg.get("compiled") and cg.get("cached"):
-            how = f"loaded from the cache ({cg.get('library')})"
-        elif cg.get("compiled"):
-            how = f"compiled now in {cg.get('compile_time_s', 0.0):.1f} s ({cg.get('library')})"
-        else:
-            how = f"NOT compiled ({cg.get('reason', '?')}): interpreted CasADi functions"
-        print(f"## {row['name']}  (m = {row['m']} ODEs, guess mesh {row['guess_nodes']} nodes)")
-        print(f"  build: {row['build_s']:.2f} s (not timed), compiled functions: {how}")
-        if row["ours_ok"]:
-            print(f"  ours: first call {row['first_ms']:.1f} ms, "
-                  f"cold median {row['ours_ms']:.1f} ms (min {row['ours_min_ms']:.1f}), "
-                  f"{row['nodes']} nodes, {row['its']} Newton its,"
-                  f" {row['refinements']} refinements, {row['steps'] - 1} continuation steps")
-            ws = row["warm_status"]
-            print(f"  ours, warm start from that result: median {row['warm_ms']:.1f} ms, "
-                  f"{row['warm_its']} Newton its, " + (
-                      "converged directly" if ws == "direct" else
-                      f"the warm-started solve FAILED ({row['warm_msg']}); plan() recovered by "
-                      f"continuation from the default guess" if ws == "continuation" else
-                      f"FAILED ({row['warm_msg']})"))
-            print(f"  Newton configurations, interleaved in this run (medians of {REPEATS}):")
-            base = row["configs"][CONFIGS[0]]
-            for config in CONFIGS:
-                c = row["configs"][config]
-                ratio = "" if config == CONFIGS[0] else (
-                    f"; vs the default: cold x{c['cold_ms'] / base['cold_ms']:.2f}, "
-                    f"warm x{c['warm_ms'] / base['warm_ms']:.2f}")
-                print(f"    {CONFIG_LABELS[config]}: cold {c['cold_ms']:.2f} ms ({c['its']} its), "
-                      f"warm {c['warm_ms']:.2f} ms ({c['warm_its']} its"
-                      + ("" if c["warm_status"] == "direct" else f", {c['warm_status']}")
-                      + f"), cost rel diff {c['cost_rel']:.1e}{ratio}")
-            lin = row["linear"]
-            print(f"  one Newton system ({lin['nodes']} nodes), factor + solve: block "
-                  f"{lin['block_ms']:.2f} ms, banded {lin['banded_ms']:.2f} ms "
-                  f"(x{lin['banded_ms'] / lin['block_ms']:.2f}); solutions agree to "
-                  f"{lin['rel']:.1e} (relative)" + (f"  [{lin['note']}]" if lin["note"] else ""))
-            print(f"  ours at the default tol {DEFAULT_TOL:g}: median {row['default_ms']:.1f} ms, "
-                  f"{row['default_nodes']} nodes" + ("" if row["default_ok"] else " (FAILED)"))
-            for key, tol in (("hs", TOL), ("hs_default", DEFAULT_TOL)):
-                print(f"  {pl_hs.scheme} at tol {tol:g}: median {row[key + '_ms']:.1f} ms, "
-                      f"{row[key + '_nodes']} nodes, effort {row[key + '_effort']:.9g}"
-                      + ("" if row[key + "_ok"] else " (FAILED)"))
-        else:
-            print(f"  ours: FAILED ({row['ours_msg']})")
-        if row["bvp_ok"]:
-            print(f"  solve_bvp: median {row['bvp_ms']:.1f} ms over {row['bvp_runs']} run(s), "
-                  f"{row['bvp_nodes']} nodes, max rms residual {row['bvp_rms']:.2e}")
-        else:
-            print(f"  solve_bvp: FAILED after {row['bvp_ms'] / 1e3:.1f} s ({row['bvp_msg']}; "
-                  f"{row['bvp_nodes']} nodes)")
-        if "rel" in row:
-            flag = "  MISMATCH" if row["rel"] > MISMATCH else ""
-            print(f"  effort: ours {row['effort']:.9g}, solve_bvp {row['bvp_effort']:.9g}, "
-                  f"rel diff {row['rel']:.1e}{flag}")
-        print(flush=True)
 
+
+def compiled_how(row) -> str:
+    """Where the problem's compiled functions came from."""
+    cg = row["codegen"]
+    if row["reused"]:
+        return "problem structure reused from the earlier problem (same Planner)"
+    if cg.get("compiled") and cg.get("cached"):
+        return f"loaded from the cache ({cg.get('library')})"
+    if cg.get("compiled"):
+        return f"compiled now in {cg.get('compile_time_s', 0.0):.1f} s ({cg.get('library')})"
+    return f"NOT compiled ({cg.get('reason', '?')}): interpreted CasADi functions"
+
+
+def print_problem(row, pl_hs):
+    """One problem's section."""
+    print(f"## {row['name']}  (m = {row['m']} ODEs, guess mesh {row['guess_nodes']} nodes)")
+    print(f"  build: {row['build_s']:.2f} s (not timed), compiled functions: "
+          f"{compiled_how(row)}")
+    if row["ours_ok"]:
+        print_ours(row, pl_hs)
+    else:
+        print(f"  ours: FAILED ({row['ours_msg']})")
+    if row["bvp_ok"]:
+        print(f"  solve_bvp: median {row['bvp_ms']:.1f} ms over {row['bvp_runs']} run(s), "
+              f"{row['bvp_nodes']} nodes, max rms residual {row['bvp_rms']:.2e}")
+    else:
+        print(f"  solve_bvp: FAILED after {row['bvp_ms'] / 1e3:.1f} s ({row['bvp_msg']}; "
+              f"{row['bvp_nodes']} nodes)")
+    if "rel" in row:
+        flag = "  MISMATCH" if row["rel"] > MISMATCH else ""
+        print(f"  effort: ours {row['effort']:.9g}, solve_bvp {row['bvp_effort']:.9g}, "
+              f"rel diff {row['rel']:.1e}{flag}")
+    print(flush=True)
+
+
+def print_ours(row, pl_hs):
+    """Ours in one problem's section: cold, warm, per configuration, the linear solvers,
+    the other tolerance and scheme."""
+    print(f"  ours: first call {row['first_ms']:.1f} ms, "
+          f"cold median {row['ours_ms']:.1f} ms (min {row['ours_min_ms']:.1f}), "
+          f"{row['nodes']} nodes, {row['its']} Newton its,"
+          f" {row['refinements']} refinements, {row['steps'] - 1} continuation steps")
+    ws = row["warm_status"]
+    print(f"  ours, warm start from that result: median {row['warm_ms']:.1f} ms, "
+          f"{row['warm_its']} Newton its, " + (
+              "converged directly" if ws == "direct" else
+              f"the warm-started solve FAILED ({row['warm_msg']}); plan() recovered by "
+              f"continuation from the default guess" if ws == "continuation" else
+              f"FAILED ({row['warm_msg']})"))
+    print(f"  Newton configurations, interleaved in this run (medians of {REPEATS}):")
+    base = row["configs"][CONFIGS[0]]
+    for config in CONFIGS:
+        c = row["configs"][config]
+        ratio = "" if config == CONFIGS[0] else (
+            f"; vs the default: cold x{c['cold_ms'] / base['cold_ms']:.2f}, "
+            f"warm x{c['warm_ms'] / base['warm_ms']:.2f}")
+        print(f"    {CONFIG_LABELS[config]}: cold {c['cold_ms']:.2f} ms ({c['its']} its), "
+              f"warm {c['warm_ms']:.2f} ms ({c['warm_its']} its"
+              + ("" if c["warm_status"] == "direct" else f", {c['warm_status']}")
+              + f"), cost rel diff {c['cost_rel']:.1e}{ratio}")
+    lin = row["linear"]
+    print(f"  one Newton system ({lin['nodes']} nodes), factor + solve: block "
+          f"{lin['block_ms']:.2f} ms, banded {lin['banded_ms']:.2f} ms "
+          f"(x{lin['banded_ms'] / lin['block_ms']:.2f}); solutions agree to "
+          f"{lin['rel']:.1e} (relative)" + (f"  [{lin['note']}]" if lin["note"] else ""))
+    print(f"  ours at the default tol {DEFAULT_TOL:g}: median {row['default_ms']:.1f} ms, "
+          f"{row['default_nodes']} nodes" + ("" if row["default_ok"] else " (FAILED)"))
+    for key, tol in (("hs", TOL), ("hs_default", DEFAULT_TOL)):
+        print(f"  {pl_hs.scheme} at tol {tol:g}: median {row[key + '_ms']:.1f} ms, "
+              f"{row[key + '_nodes']} nodes, effort {row[key + '_effort']:.9g}"
+              + ("" if row[key + "_ok"] else " (FAILED)"))
+
+
+def print_speedup_table(rows) -> list:
+    """The table ours against solve_bvp; the speedups of the problems both solved."""
     print("| problem | ours ms (cold guess) | warm ms | nodes | solve_bvp ms | solve_bvp nodes "
           "| effort ours | effort solve_bvp | rel diff | speedup |")
     print("|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|")
@@ -433,6 +475,11 @@ def main():
         print("| " + " | ".join([r["name"], *ours, *bvp, fmt(r.get("effort"), ".6g"),
                                  fmt(r.get("bvp_effort"), ".6g"), rel, sp]) + " |")
     print()
+    return speedups
+
+
+def print_scheme_table(rows, pl, pl_hs):
+    """The table of both schemes at both tolerances."""
     print(f"| problem | {pl.scheme} ms, tol {TOL:g} | nodes | {pl.scheme} ms, tol {DEFAULT_TOL:g} "
           f"| nodes | {pl_hs.scheme} ms, tol {TOL:g} | nodes | {pl_hs.scheme} ms, tol "
           f"{DEFAULT_TOL:g} | nodes |")
@@ -445,6 +492,10 @@ def main():
                                      fmt(r["hs_default_ms"], ".1f"),
                                      str(r["hs_default_nodes"])]) + " |")
     print()
+
+
+def print_config_table(rows):
+    """The table of the Newton configurations against the default."""
     print("| problem | block cold ms | block warm ms | banded cold ms | banded warm ms "
           "| banded/block cold | banded/block warm | previous Newton cold ms | warm ms "
           "| previous/block cold | warm | exact refined cold ms | exact refined/block cold "
@@ -466,6 +517,11 @@ def main():
                  fmt(max(x["cost_rel"] for x in c), ".1e")]
         print("| " + " | ".join(cells) + " |")
     print()
+
+
+def print_footer(rows, speedups, t_all):
+    """The largest effort difference, the kernel, the failures, the machine and the
+    speedups (the last line: ``speedup_vs_solve_bvp``)."""
     rels = [r["rel"] for r in rows if "rel" in r]
     if rels:
         print(f"largest effort difference from solve_bvp: {max(rels):.1e} (relative)")

@@ -32,7 +32,7 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
-sys.path.insert(0, str(ROOT / "test"))
+sys.path.insert(0, str(ROOT / "test" / "ros"))  # ros_support
 os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
 
 REPEATS = 20
@@ -130,6 +130,13 @@ def main() -> int:
         node.destroy_node()
         rclpy.shutdown()
         code = proc.stop()
+    print_report(cases, local, served, code)
+    return 0 if code == 0 else 1
+
+
+def print_report(cases, local, served, code):
+    """The figures of each case: in process, in the node, the round trip and what it
+    adds (the last lines: the ratio, the node's exit code, ``service_adds_ms``)."""
     med = statistics.median
     ms = lambda x: f"{x * 1e3:8.1f}"
     print(f"CPU: {cpu_model()} ({os.cpu_count()} cores); python {platform.python_version()}")
@@ -156,7 +163,6 @@ def main() -> int:
     print(f"planner_node exit code: {code}")
     print(f"service_adds_ms: {adds[main_case] * 1e3:.1f} (target {TARGET_MS:g}; "
           f"{adds[cases[1][0]] * 1e3:.1f} with 1 ms points)")
-    return 0 if code == 0 else 1
 
 
 if __name__ == "__main__":

@@ -118,12 +118,20 @@ def main(argv=None) -> int:
     if args.json:
         print(json.dumps(out, indent=2))
         return 0
+    print_report(args, out)
+    return 0
+
+
+def print_report(args, out):
+    """The text report of ``main``'s figures ``out``."""
+    build, T_single, single = out["build_s"], out["single_duration_s"], out["single_plan_s"]
+    search, estimate = out["search_s"], out["estimate_s"]
     print(f"crane 0 -> 0.3 m robust to L1, |v| <= {args.u_max:g} m/s^2 "
           f"(problems built in {build:.2f} s, untimed)")
     print(f"  single bounded plan at {T_single:g} s: {single * 1e3:.0f} ms (median of "
           f"{args.repeats})")
     print(f"  search: {search:.2f} s (median of {args.repeats}); found "
-          f"{out['durations_found_s']} s, estimate {found.estimate:g} s; plans "
+          f"{out['durations_found_s']} s, estimate {estimate:g} s; plans "
           f"{out['evaluations']}, estimates {out['estimates']}; time in failed plans "
           f"{out['failed_plans_s']} s")
     print(f"  of which: estimates {out['estimate_time_s']} s, trial plans (tol "
@@ -142,7 +150,6 @@ def main(argv=None) -> int:
         for line in others(args.repeats):
             print(line)
     print(f"ratio_search_to_single: {out['ratio_search_to_single']:.1f}")
-    return 0
 
 
 OTHERS = (("crane", (), 0.5), ("joint", ("k",), 3.0), ("beam", ("m_p",), 3.0))
