@@ -6,7 +6,11 @@ every import statement, those inside functions too):
 - rclpy and the ROS message packages are imported only by the ROS adapters and the demo,
   the application that starts nodes;
 - the nodes' whole import closure holds neither the offline studies nor matplotlib;
+- no function is longer or more complex than ruff.toml's limits (ruff's C901, PLR0912,
+  PLR0915).
 """
+import subprocess
+import sys
 from pathlib import Path
 
 import pytest
@@ -23,7 +27,7 @@ ROS = ("rclpy", "rcl_interfaces", "builtin_interfaces", "std_msgs", "std_srvs",
        "launch", "launch_ros")
 ROS_USERS = (f"{PKG}.ros", f"{PKG}.apps.demo")
 NODES = [f"{PKG}.ros.planner_node", f"{PKG}.ros.plant_node", f"{PKG}.ros.recorder_node"]
-MAX_LINES = 420  # "about 400"
+SIZE_RULES = "C901,PLR0912,PLR0915"  # complexity, branches, statements (ruff.toml)
 
 
 @pytest.fixture(scope="module")
@@ -146,7 +150,10 @@ def test_no_two_modules_share_a_file_name():
     assert not {k: v for k, v in seen.items() if len(v) > 1}
 
 
-def test_no_module_is_over_about_400_lines():
-    long = {str(p.relative_to(ROOT)): n for p in (ROOT / PKG).rglob("*.py")
-            if (n := len(p.read_text().splitlines())) > MAX_LINES}
-    assert not long, long
+def test_no_function_is_too_long_or_too_complex():
+    """ruff's complexity, branch and statement counts (thresholds in ruff.toml) find no
+    function of the package over its limit."""
+    run = subprocess.run([sys.executable, "-m", "ruff", "check", "--no-cache",
+                          "--select", SIZE_RULES, "--output-format", "concise", PKG],
+                         capture_output=True, text=True, cwd=ROOT, timeout=120)
+    assert run.returncode == 0, run.stdout + run.stderr
