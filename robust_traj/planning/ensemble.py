@@ -42,7 +42,8 @@ from ..bvp.hermite import hermite_ppoly
 from ..bvp.mesh import graded_mesh
 from .direct import hermite_simpson_defects, simpson
 from .guesses import poly5
-from .result import INFEASIBLE, NOT_CONVERGED, TIME_LIMIT, PlanResult
+from ..status import INFEASIBLE, NOT_CONVERGED, TIME_LIMIT
+from .result import PlanResult
 
 OMEGA_STEP = 0.2   # omega_max * (W / M): the residual rows' time step
 MAX_ROWS = 4000    # residual rows per sample at most

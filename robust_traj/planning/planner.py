@@ -1,7 +1,7 @@
 """The planner: builds each problem structure once, solves it with the collocation
 solver, with warm starts and continuation in beta and nu when a direct solve fails.
 
-Limits (documented in the README): ``max_iter`` Newton iterations per mesh (30),
+Limits (docs/method.md, section 8): ``max_iter`` Newton iterations per mesh (30),
 ``max_refinements`` mesh refinements (12), ``max_nodes`` mesh nodes (20000) and a
 wall-clock ``time_limit`` (60 s; None: none) over the whole solve, continuation included
 (not the one-off build and compilation of a new problem structure).  A solve that fails
@@ -18,11 +18,11 @@ import time
 
 import numpy as np
 
-from ..errors import InputError, check_number as _finite
+from ..errors import InfeasibleError, InputError, check_number as _finite
 from ..models.base import Plant
 from .pmp import COST_FORMS, OptimalControlProblem
-from .result import (NOT_CONVERGED, TIME_LIMIT, PlanDiagnostics, PlanResult,
-                     fill_from_solution, time_limit_message)
+from ..status import NOT_CONVERGED, TIME_LIMIT
+from .result import PlanDiagnostics, PlanResult, fill_from_solution, time_limit_message
 from .end_conditions import RobustEnds, robust_end_conditions
 from .plan_job import PlanJob
 from ..bvp.collocation import DEFAULT_SCHEME
@@ -155,7 +155,7 @@ class Planner:
             The reference becomes a state driven by its rate, so it starts and ends at
             zero; the rate is weighted by ``smooth_time^2`` (s; default 2 % of tf).
         cost_form : {"squared", "paper"}
-            The sway term's form (DESIGN.md section 3).
+            The sway term's form (docs/method.md, section 2).
         sway : str, optional
             The sway measure in the cost (``plant.sways``; default ``plant.cost_sway``).
         nu : float
@@ -209,11 +209,12 @@ class Planner:
         need = self.bound_needed(plant, job.ends, job.start, job.goal, job.tf, job.pvals)
         if u_max < need:
             what = f" robust to {', '.join(job.ends.requested)}" if job.ends.requested else ""
-            raise InputError("u_max", f"a bound of {u_max:g} {plant.input_unit} cannot "
-                             f"move {abs(job.goal - job.start):g} {plant.position_unit} in "
-                             f"{job.tf:g} s from rest to rest{what}: at least {need:.4g} is "
-                             f"needed (the smallest peak of an input that meets the move's "
-                             f"end conditions, on the linearised model)")
+            raise InfeasibleError(
+                "u_max", f"a bound of {u_max:g} {plant.input_unit} cannot "
+                f"move {abs(job.goal - job.start):g} {plant.position_unit} in "
+                f"{job.tf:g} s from rest to rest{what}: at least {need:.4g} is "
+                f"needed (the smallest peak of an input that meets the move's "
+                f"end conditions, on the linearised model)")
         return self._bounded(job, u_max, need)
 
     def _job(self, plant, params, start, goal, duration, robust, beta, gamma, smooth,

@@ -63,7 +63,7 @@ from dataclasses import dataclass, field
 
 from ..errors import InputError, check_number
 from .pmp import COST_FORMS
-from .result import CONVERGED, NOT_CONVERGED, TIME_LIMIT
+from ..status import NOT_CONVERGED, SUCCESS, TIME_LIMIT
 from .shortest_estimate import estimate_bracket, on_grid
 
 # peak |v| allowed above u_max, relative: the sampled quartic reference of a saturated
@@ -104,7 +104,7 @@ class ShortestResult:
     duration the linear-programme bound allows; ``evaluations`` the real plans solved,
     ``estimates`` the bound estimates; ``trials`` (duration, feasible, peak, message,
     wall time in s, tolerance, outcome) of every real plan in the order solved, outcome
-    "feasible", BY_PEAK, BY_WORK or TIME_LIMIT.  ``status`` CONVERGED (found, the
+    "feasible", BY_PEAK, BY_WORK or TIME_LIMIT.  ``status`` SUCCESS (found, the
     duration below refused: ``refused_by`` says how), NOT_CONVERGED (no duration up to
     ``t_max`` feasible) or TIME_LIMIT (the search's ``time_limit`` ran out: unknown,
     ``message`` says what was known); ``solver`` "compiled" or "interpreted"."""
@@ -416,7 +416,7 @@ class ShortestSearch:
         refused, best = self.descend(refused, best, True)
         out = self.out
         out.plan, out.duration, out.refused = self.full_ok[best], best, refused
-        out.status, out.refused_by = CONVERGED, self.how(refused)
+        out.status, out.refused_by = SUCCESS, self.how(refused)
         out.message = self.refusal(refused)
         out.time_s = time.perf_counter() - self.t0
         return out
