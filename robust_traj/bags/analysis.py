@@ -18,8 +18,8 @@ Moves.  With MoveSummary messages, one move per summary of an executed move (sta
 first sway sample (``[t0, t0 + T]``, residual window ``W`` from the summary): the latched
 summary topic hands a new bag the last summary of a move made before it started, and that
 move is not in the bag (counted as ``earlier_summaries``).  Without them, moves are found
-from the motion of the actuated
-coordinate: a move starts at the last sample at rest before ``|x - x_rest| > motion_tol``
+from the motion of the actuated coordinate: a move starts at the last sample at rest before
+``|x - x_rest| > motion_tol``
 and its motion ends at the last sample that moved by more than ``motion_tol`` before the
 coordinate stays within ``motion_tol`` for ``hold`` seconds; segments shorter than
 ``MIN_MOVE`` are jumps (a reset), not moves.  Each such motion is matched to the most

@@ -20,9 +20,8 @@ is not wanted anyway), closes the bag (the mcap summary/footer or the sqlite3 me
 and exits 0, within ``STOP_LIMIT`` = 5 s of the signal (the close takes tens of
 milliseconds).  The drain's bound leaves a loaded recorder time to take the backlog it
 received before the signal: at 2 s a recorder behind a 10x plant on a loaded machine
-lost the last move's sway samples.  While the bag is open its directory holds
-``.recording`` with the
-recorder's process id (``bags.reader.RECORDING_MARKER``), removed once the bag is
+lost the last move's sway samples.  While the bag is open its directory holds ``.recording``
+with the recorder's process id (``bags.reader.RECORDING_MARKER``), removed once the bag is
 closed: ``robust-traj analyze-bag`` on a bag still being written or closed says so.
 
 Parameters: ``output`` (bag directory, must not exist; default ``rosbag2_<date>``),

@@ -14,8 +14,8 @@ NZV is Singhose's unity-magnitude negative ZV shaper (Singhose, Seering & Singer
 the 2023 paper's ref. [28]).  With damping, EI and NZV have no closed form: their times
 (NZV) or amplitudes and times (EI) are solved from the defining conditions, starting from
 the undamped values (NZV: zero vibration at omega; EI: vibration Vtol with zero slope at
-omega and zero vibration at two frequencies around it).  The percentage residual vibration
-of a sequence for a mode (omega, zeta) is
+omega and zero vibration at two frequencies around it).  The percentage residual vibration of
+a sequence for a mode (omega, zeta) is
 
     V(omega, zeta) = exp(-zeta omega t_n) |sum_i A_i exp(zeta omega t_i) exp(j omega_d t_i)|
 

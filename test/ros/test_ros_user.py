@@ -489,8 +489,8 @@ def test_execute_plan_wait_reports_this_execution_not_an_earlier_one(own):
 def test_a_fault_in_the_simulation_refuses_everything_after(own):
     """A trajectory whose accelerations (1e250, finite; this plant's limits set out of the
     way, else it is refused) make the simulated state overflow stops the simulation: the
-    move is reported ``failed`` with the reason, and from then
-    on every trajectory is refused and ``reset`` answers false; the node does not keep
+    move is reported ``failed`` with the reason, and from then on every trajectory is
+    refused and ``reset`` answers false; the node does not keep
     serving as if nothing happened (run last: it leaves this plant unusable)."""
     from std_srvs.srv import Trigger
     res = _call(own, own.request(plant="crane"))

@@ -148,9 +148,9 @@ def test_beam_table(planner):
     reference acceleration against Table 3 and the TPBVP rows' residual with m_p + 50 %
     at most half the NZV/harmonic row's.  Runs by default (it was marked slow): 7-9 s
     of CPU with the compiled problems cached (up to 17 s of wall time on a loaded
-    two-core machine); the beam's robust problem is compiled by other beam tests anyway.
-    The shaped v_max depends only on the shapers'
-    delays, i.e. on the model's frequencies, which rho = 3500 kg/m^3 was fitted to
+    two-core machine); the beam's robust problem is compiled by other beam tests anyway. The
+    shaped v_max depends only on the shapers' delays, i.e. on the model's frequencies, which
+    rho = 3500 kg/m^3 was fitted to
     (calibration: see test_beam_frequencies_calibrated_by_rho_3500)."""
     cmp = Comparison("beam", planner=planner, points=2).run()
     r = {row["profile"]: row for row in cmp.rows()}
