@@ -78,7 +78,7 @@ def main(argv=None) -> int:
         planner = fresh()
         t0 = time.perf_counter()
         plan = planner.plan(plant, params, duration=T_single, u_max=args.u_max, **move)
-        assert plan.success and plan.options.get("bound_active"), plan.message
+        assert plan.success and plan.diagnostics.bound_active, plan.message
         return time.perf_counter() - t0
 
     # interleaved, so that a change of the machine's load hits both alike
@@ -118,12 +118,20 @@ def main(argv=None) -> int:
     if args.json:
         print(json.dumps(out, indent=2))
         return 0
+    print_report(args, out)
+    return 0
+
+
+def print_report(args, out):
+    """The text report of ``main``'s figures ``out``."""
+    build, T_single, single = out["build_s"], out["single_duration_s"], out["single_plan_s"]
+    search, estimate = out["search_s"], out["estimate_s"]
     print(f"crane 0 -> 0.3 m robust to L1, |v| <= {args.u_max:g} m/s^2 "
           f"(problems built in {build:.2f} s, untimed)")
     print(f"  single bounded plan at {T_single:g} s: {single * 1e3:.0f} ms (median of "
           f"{args.repeats})")
     print(f"  search: {search:.2f} s (median of {args.repeats}); found "
-          f"{out['durations_found_s']} s, estimate {found.estimate:g} s; plans "
+          f"{out['durations_found_s']} s, estimate {estimate:g} s; plans "
           f"{out['evaluations']}, estimates {out['estimates']}; time in failed plans "
           f"{out['failed_plans_s']} s")
     print(f"  of which: estimates {out['estimate_time_s']} s, trial plans (tol "
@@ -135,13 +143,13 @@ def main(argv=None) -> int:
             for T, ok, w, tol in trials))
     if args.speed_max is not None:
         print(f"  search under |x'| <= {args.speed_max:g} m/s too: "
-              f"{out['speed_search_s']:.2f} s (median of {args.repeats}); found {out['speed_durations_found_s']} s, "
+              f"{out['speed_search_s']:.2f} s (median of {args.repeats}); "
+              f"found {out['speed_durations_found_s']} s, "
               f"estimate {out['speed_estimate_s']:g} s; plans {out['speed_evaluations']}")
     if args.others:
         for line in others(args.repeats):
             print(line)
     print(f"ratio_search_to_single: {out['ratio_search_to_single']:.1f}")
-    return 0
 
 
 OTHERS = (("crane", (), 0.5), ("joint", ("k",), 3.0), ("beam", ("m_p",), 3.0))

@@ -53,7 +53,7 @@ def test_speed_bound_request_keeps_the_speed_within_it(planner):
     out = plan_motion(planner, MotionRequest("crane", uncertain_parameters=["L1"],
                                              max_speed=0.15), SCENARIOS)
     assert out.success, out.message
-    assert out.plan.options["speed_bound_active"] is True
+    assert out.plan.diagnostics.speed_bound_active is True
     plant, plan, samples = out.resolved.plant, out.plan, out.samples
     pvals = plant.parameter_vector(plan.parameters)
     x0 = plant.rest_state(out.resolved.start, pvals)
