@@ -33,8 +33,12 @@ LINT_PATHS := robust_traj test bench tools launch
 lint: $(STAMP)
 	$(PY) -m ruff check $(LINT_PATHS)
 
+# two worker processes (pytest-xdist), a test module's tests on one of them (its
+# module-scoped set-ups computed once)
+PARALLEL := -n 2 --dist loadscope
+
 test: venv
-	$(PY) -m pytest -q
+	$(PY) -m pytest -q $(PARALLEL)
 
 test-slow: venv
 	$(PY) -m pytest -q -m slow
@@ -54,7 +58,7 @@ $(COMPAT_STAMP): requirements-ubuntu2404.txt setup.py setup.cfg
 	touch $(COMPAT_STAMP)
 
 test-compat: $(COMPAT_STAMP)
-	$(COMPAT_VENV)/bin/python -m pytest -q -m "not slow and not ros"
+	$(COMPAT_VENV)/bin/python -m pytest -q $(PARALLEL) -m "not slow and not ros"
 
 bench: venv
 	$(PY) bench/planner.py

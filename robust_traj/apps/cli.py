@@ -221,10 +221,11 @@ def cmd_compare(args) -> int:
         return compare_range(args)
     if args.out:
         require("matplotlib", "compare --out (its figures)")
+    from .shortest_command import check_shortest_comparison, shortest_comparison_of
+    check_shortest_comparison(args)
     from ..studies.compare import Comparison
     cmp = Comparison(args.case, points=args.points).run()
     rows = cmp.rows()
-    from .shortest_command import shortest_comparison_of
     shortest = shortest_comparison_of(args)
     if args.out:
         from pathlib import Path

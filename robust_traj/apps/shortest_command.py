@@ -25,15 +25,22 @@ def shortest_search(planner, plant, params, args, kw):
     return search
 
 
-def shortest_comparison_of(args):
-    """({"shortest": ...}, its markdown) of ``compare --shortest U``, or ({}, "")."""
+def check_shortest_comparison(args) -> None:
+    """InputError for ``compare``'s ``--shortest``/``--speed-max`` that cannot run: raised
+    before the comparison's work starts."""
     if args.shortest is None:
         if args.speed_max is not None:
             raise InputError("--speed-max", "compare takes a speed bound with --shortest U")
-        return {}, ""
-    if args.case not in ("crane", "beam"):
+    elif args.case not in ("crane", "beam"):
         raise InputError("--shortest", "the shortest moves are compared for crane and "
                          "beam (the shapers shape an acceleration)")
+
+
+def shortest_comparison_of(args):
+    """({"shortest": ...}, its markdown) of ``compare --shortest U``, or ({}, "")."""
+    check_shortest_comparison(args)
+    if args.shortest is None:
+        return {}, ""
     from ..studies.shortest_study import shortest_comparison, shortest_markdown
     result = shortest_comparison(args.case, args.shortest, speed_max=args.speed_max)
     return {"shortest": result}, "\n" + shortest_markdown(result)

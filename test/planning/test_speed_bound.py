@@ -19,7 +19,6 @@ from robust_traj.planning.pmp import BARRIER_DELTA, velocity_barrier
 from robust_traj.planning.shortest_move import PEAK_TOLERANCE, shortest_plan
 from robust_traj.simulation.simulate import simulate
 from robust_traj.simulation.verify import plan_reference
-from test_shortest import _cli
 
 PARAMS = {"L1": 0.47, "L2": 0.391, "m1": 0.192, "m2": 0.203, "g": 9.81, "tau": 0.002}
 GOAL, TF = 0.3, 3.0
@@ -190,22 +189,27 @@ def test_shortest_under_both_bounds(planner):
 
 
 
-def test_cli_speed_bound_json_and_refusals():
+def test_cli_speed_bound_json_and_refusals(capsys):
+    """``plan --speed-max`` (the command's own code, in this process): the JSON reports the
+    bound and a re-simulated rest-to-rest move; a bound too low for the move, a speed bound
+    on a range plan and on ``compare`` without ``--shortest`` exit 2 naming the option."""
     import json
-    proc = _cli("plan", "crane", "--speed-max", "0.15", "--json")
-    assert proc.returncode == 0, proc.stderr
-    out = json.loads(proc.stdout)
+
+    from robust_traj.apps.cli import main
+    assert main(["plan", "crane", "--speed-max", "0.15", "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
     assert out["success"] and out["speed_max"] == 0.15 and out["speed_bound_active"]
     assert out["peak_speed"] <= 0.15 * (1 + VELOCITY_TOLERANCE)
     assert out["residual_sway"] < 1e-6  # re-simulated: still rest-to-rest
     # too slow for the move, and no speed bound on a range plan: exit code 2, named
-    proc = _cli("plan", "crane", "--speed-max", "0.09")
-    assert proc.returncode == 2 and "speed_max" in proc.stderr and "3.333 s" in proc.stderr
-    proc = _cli("plan", "crane", "--speed-max", "0.2", "--robust-range", "L1=0.2",
-                "--residual-tol", "0.001")
-    assert proc.returncode == 2 and "--speed-max" in proc.stderr, proc.stderr
-    proc = _cli("compare", "crane", "--speed-max", "0.2")
-    assert proc.returncode == 2 and "--shortest" in proc.stderr, proc.stderr
+    assert main(["plan", "crane", "--speed-max", "0.09"]) == 2
+    err = capsys.readouterr().err
+    assert "speed_max" in err and "3.333 s" in err
+    assert main(["plan", "crane", "--speed-max", "0.2", "--robust-range", "L1=0.2",
+                 "--residual-tol", "0.001"]) == 2
+    assert "--speed-max" in capsys.readouterr().err
+    assert main(["compare", "crane", "--speed-max", "0.2"]) == 2
+    assert "--shortest" in capsys.readouterr().err
 
 
 def _shaped_peak_speed(plant, shaper, T, D=GOAL):

@@ -45,12 +45,15 @@ def foreign_nodes(domain_id: int, seconds: float = PROBE_SECONDS, keep: bool = F
     ctx = Context()
     rclpy.init(context=ctx, domain_id=domain_id)
     name = f"domain_guard_{os.getpid()}_{domain_id}"
+    # this process's probes, the one here and any released before (the graph may still
+    # list a released probe for a moment), are not another participant
+    own = f"domain_guard_{os.getpid()}_"
     node = Node(name, context=ctx, start_parameter_services=False)
     seen = set()
     end = time.monotonic() + seconds
     while time.monotonic() < end and not seen:
         seen = {f"{ns.rstrip('/')}/{n}" for n, ns in node.get_node_names_and_namespaces()
-                if n != name}
+                if not n.startswith(own)}
         time.sleep(0.05)
     if keep and not seen:
         HELD[domain_id] = (ctx, node)

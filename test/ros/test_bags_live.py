@@ -1,5 +1,6 @@
-"""Bags: the recorder on live nodes (both storage formats), analyze-bag on synthetic signals
-with figures known by hand, every bad input, a long bag with bounded memory, the demo."""
+"""Bags recorded from live nodes (both storage formats) against the move summaries and the
+demo's report.  Slow (a module set-up of about 20 s): run by make test-slow and .ci/run;
+the default run records live bags in test_ros_user."""
 import json
 import re
 import subprocess
@@ -13,6 +14,8 @@ from rosbags.rosbag2 import StoragePlugin
 
 from robust_traj.bags.analysis import analyze_bag
 from robust_traj.bags.typestore import make_typestore
+
+pytestmark = pytest.mark.slow
 
 ROOT = Path(__file__).resolve().parents[2]
 BIN = Path(sys.executable).parent

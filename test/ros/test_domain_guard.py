@@ -35,6 +35,7 @@ def _free_domain() -> int:
     return domain
 
 
+@pytest.mark.slow
 def test_a_domain_with_a_foreign_node_is_skipped():
     """A node of another process (as another user's running system) on the first
     candidate domain: the guard sees it there and chooses the next candidate, on which

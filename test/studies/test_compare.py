@@ -143,15 +143,14 @@ def test_monte_carlo_is_seeded():
     assert np.all(np.abs(a.samples / [1, 1, 1] - 1) <= 0.1)
 
 
+@pytest.mark.slow
 def test_beam_table(planner):
     """The default (consistent-forcing) beam comparison: the shaped rows' peak
     reference acceleration against Table 3 and the TPBVP rows' residual with m_p + 50 %
-    at most half the NZV/harmonic row's.  Runs by default (it was marked slow): 7-9 s
-    of CPU with the compiled problems cached (up to 17 s of wall time on a loaded
-    two-core machine); the beam's robust problem is compiled by other beam tests anyway. The
-    shaped v_max depends only on the shapers' delays, i.e. on the model's frequencies, which
-    rho = 3500 kg/m^3 was fitted to
-    (calibration: see test_beam_frequencies_calibrated_by_rho_3500)."""
+    at most half the NZV/harmonic row's (slow: 7-17 s; the crane's table runs by
+    default). The shaped v_max depends only on the shapers' delays, i.e. on the model's
+    frequencies, which rho = 3500 kg/m^3 was fitted to (calibration: see
+    test_beam_frequencies_calibrated_by_rho_3500)."""
     cmp = Comparison("beam", planner=planner, points=2).run()
     r = {row["profile"]: row for row in cmp.rows()}
     assert len(r) == 7
@@ -201,6 +200,7 @@ def test_shaped_rms_over_tf_plus_tc_is_the_papers(crane):
     assert rows["TPBVP, beta=0"]["v_rms_conv"] is None
 
 
+@pytest.mark.slow
 def test_calibration_smooth_time_0_28_fitted_to_crane_tpbvp_rows(planner):
     """Calibration, not validation: case crane-paper solves the TPBVP rows smooth with
     smooth_time = 0.28 s (jerk weight 0.28^2), a value fitted to these very rows of the

@@ -129,6 +129,7 @@ def test_a_bound_holds_everywhere_and_costs_effort(crane_range):
     assert out.worst <= TOL and out.effort > crane_range.effort
 
 
+@pytest.mark.slow
 def test_an_impossible_tolerance_is_refused():
     """1 mm over L1 +-20 % in 3 s needs a peak reference above 0.3 m/s^2; with |v| <=
     0.14 (the rigid move alone needs 0.133) it cannot be met, and the plan says so."""
