@@ -63,13 +63,27 @@ def foreign_nodes(domain_id: int, seconds: float = PROBE_SECONDS, keep: bool = F
     return sorted(seen)
 
 
+def worker_domains() -> range:
+    """This test process's share of DOMAIN_RANGE: the whole range, or under pytest-xdist
+    the N-th of W equal slices (worker gwN of W), so that the workers of one run never
+    pick the same domain, even when a loaded machine announces a probe late."""
+    lo, hi = DOMAIN_RANGE
+    worker = os.environ.get("PYTEST_XDIST_WORKER", "")
+    count = int(os.environ.get("PYTEST_XDIST_WORKER_COUNT", "1") or 1)
+    if not worker.startswith("gw") or count <= 1:
+        return range(lo, hi + 1)
+    size = (hi - lo + 1) // count
+    start = lo + int(worker[2:]) % count * size
+    return range(start, start + size)
+
+
 def pick_domain_id(candidates=None, seconds: float = PROBE_SECONDS) -> int:
     """A ROS domain id on which no other participant is seen (``foreign_nodes``), held
-    for the rest of the process: from ``candidates`` in order, else random ids in
-    DOMAIN_RANGE; RuntimeError when every candidate is in use."""
+    for the rest of the process: from ``candidates`` in order, else random ids of
+    ``worker_domains()``; RuntimeError when every candidate is in use."""
     rng = random.Random(os.getpid() ^ time.time_ns())
     order = list(candidates) if candidates is not None else \
-        [rng.randint(*DOMAIN_RANGE) for _ in range(PICK_TRIES)]
+        [rng.choice(worker_domains()) for _ in range(PICK_TRIES)]
     busy = {}
     for domain in order:
         if domain in HELD or domain in busy:

@@ -9,7 +9,8 @@ from pathlib import Path
 
 import pytest
 
-from ros_support import HELD, foreign_nodes, pick_domain_id, release_domain, ros_env
+from ros_support import (HELD, foreign_nodes, pick_domain_id, release_domain, ros_env,
+                         worker_domains)
 
 pytestmark = pytest.mark.ros
 
@@ -26,6 +27,17 @@ try:
 except BaseException:
     pass
 '''
+
+
+def _stop(proc) -> None:
+    """End the foreign process: SIGTERM, and SIGKILL if it has not gone in 10 s (a loaded
+    machine may still be starting it; its exit is not what these tests judge)."""
+    proc.terminate()
+    try:
+        proc.wait(10)
+    except subprocess.TimeoutExpired:
+        proc.kill()
+        proc.wait(10)
 
 
 def _free_domain() -> int:
@@ -46,15 +58,15 @@ def test_a_domain_with_a_foreign_node_is_skipped():
     try:
         assert proc.stdout.readline().strip() == "up"
         assert "/someone_elses_planner" in foreign_nodes(taken, seconds=10.0)
-        others = [d for d in range(1, 101) if d != taken and d not in HELD]
+        others = [d for d in worker_domains() if d != taken and d not in HELD]
         chosen = pick_domain_id([taken] + others, seconds=10.0)
         assert chosen != taken and chosen in others
         assert chosen in HELD and taken not in HELD
     finally:
-        proc.terminate()
-        proc.wait(10)
+        _stop(proc)
 
 
+@pytest.mark.slow
 def test_every_candidate_taken_is_an_error():
     """With a foreign node on the only candidate, no domain is chosen: RuntimeError naming
     the domain and the node seen (a test never falls back to a used domain)."""
@@ -66,8 +78,7 @@ def test_every_candidate_taken_is_an_error():
         with pytest.raises(RuntimeError, match="someone_elses_planner"):
             pick_domain_id([taken], seconds=10.0)
     finally:
-        proc.terminate()
-        proc.wait(10)
+        _stop(proc)
 
 
 def test_a_chosen_domain_is_seen_as_taken_by_another_session():
@@ -80,3 +91,18 @@ def test_a_chosen_domain_is_seen_as_taken_by_another_session():
                          text=True, timeout=60)
     assert out.returncode == 0, out.stderr
     assert "domain_guard_" in out.stdout and f"_{domain}" in out.stdout, out.stdout
+
+
+def test_the_workers_of_one_run_pick_from_disjoint_domains(monkeypatch):
+    """Under pytest-xdist each worker draws from its own slice of the candidates (two
+    workers: 1-50 and 51-100), so no two workers' systems share a domain; without xdist
+    the whole range."""
+    slices = []
+    for worker in ("gw0", "gw1"):
+        monkeypatch.setenv("PYTEST_XDIST_WORKER", worker)
+        monkeypatch.setenv("PYTEST_XDIST_WORKER_COUNT", "2")
+        slices.append(set(worker_domains()))
+    assert slices[0] == set(range(1, 51)) and slices[1] == set(range(51, 101))
+    monkeypatch.delenv("PYTEST_XDIST_WORKER")
+    monkeypatch.delenv("PYTEST_XDIST_WORKER_COUNT")
+    assert set(worker_domains()) == set(range(1, 101))
