@@ -251,3 +251,21 @@ def describe(system, node_name, *names):
     client = _param_client(system, node_name, DescribeParameters, "describe_parameters")
     return call(system.node, client, DescribeParameters.Request(names=list(names)),
                 timeout=20).descriptors
+
+
+def paced_move(system, rate_factor: float = 4.0, timeout: float = 60.0):
+    """A robust crane plan executed on ``system``'s plant (reset first) paced at
+    ``rate_factor`` (``ros2 param set /plant rate_factor``; back to 0 after): (the plan
+    response, its MoveSummary or None, the Sway and JointState counts before it)."""
+    res = call(system.node, system.client, system.request(plant="crane"))
+    assert res.success, res.message
+    system.reset_plant()
+    assert set_params(system, "plant", rate_factor=rate_factor)[0].successful
+    try:
+        before = len(system.sway), len(system.joint_states)
+        system.trajectory_pub.publish(res.trajectory)
+        summary = spin_until(system.node, lambda: next(
+            (m for m in system.summaries if m.plan_id == res.plan_id), None), timeout)
+    finally:
+        assert set_params(system, "plant", rate_factor=0.0)[0].successful
+    return res, summary, before

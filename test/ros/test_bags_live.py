@@ -13,35 +13,12 @@ import pytest
 from rosbags.rosbag2 import StoragePlugin
 
 from robust_traj.bags.analysis import analyze_bag
-from robust_traj.bags.typestore import make_typestore
 
 pytestmark = pytest.mark.slow
 
 ROOT = Path(__file__).resolve().parents[2]
 BIN = Path(sys.executable).parent
-TS = make_typestore()
-SWAY_T, PLAN_T, SUMMARY_T = ("robust_traj_interfaces/msg/Sway",
-                             "robust_traj_interfaces/msg/Plan",
-                             "robust_traj_interfaces/msg/MoveSummary")
 STORAGES = {"mcap": StoragePlugin.MCAP, "sqlite3": StoragePlugin.SQLITE3}
-BASE_NS = 1_700_000_000 * 10**9   # stamps of the synthetic bags
-
-
-# ------------------------------------------------------------------ synthetic signal
-# At 1 kHz: rest for 1 s; a move of T = 2 s (t0 = 1 s, t1 = 3 s) with sway
-# s = A sin(2 pi f (t - t0)), f = 1.125 Hz (2.25 periods, so s(t1) = A); then
-# s = A exp(-(t - t1) / TAU) for the residual window W = 3 s.  By hand:
-#   transient peak = A (at t1: sin(4.5 pi) = 1; the other crests fall between samples);
-#   transient RMS: the N = 2001 samples k = 0..2000 of the move have
-#     sum sin^2 = N/2 - 1/2 sum_k cos(a k), a = 4.5 pi / 1000, and the Dirichlet sum
-#     sum_{k=0}^{N-1} cos(a k) = sin(N a / 2) cos((N - 1) a / 2) / sin(a / 2) = 0
-#     because cos(2000 a / 2) = cos(4.5 pi) = 0; so RMS = A / sqrt(2);
-#   residual peak = A (at t1);
-#   settling to THR: A exp(-x / TAU) <= THR from x = TAU ln(A / THR) = 0.5 ln 20
-#     = 1.49787 s, the first sample after it is x = 1.498 s: settling time 1.498 s
-#     (THR = 5 mm: 0.5 ln 4 = 0.69315 -> 0.694 s).
-A, F, TAU, T_MOVE, W = 0.020, 1.125, 0.5, 2.0, 3.0
-STROKE = 0.3
 
 
 # ------------------------------------------------------------------ live nodes

@@ -3,7 +3,7 @@ node's ROS time at start (the system clock, the one ``time.time()`` reads here),
 from a monotonic clock (seconds since boot) or from zero."""
 import time
 
-from ros_support import call, set_params, spin_until
+from ros_support import paced_move
 
 from robust_traj.ros.convert import seconds
 
@@ -20,19 +20,9 @@ def test_summary_sway_and_joint_state_stamps_are_on_the_callers_clock(ros_system
     JointState message that came between the trajectory's publication and its summary
     is stamped within the move (from its start to the end of its window) on that same
     clock, within the slack."""
-    res = call(ros_system.node, ros_system.client, ros_system.request(plant="crane"))
-    assert res.success, res.message
-    ros_system.reset_plant()
-    assert set_params(ros_system, "plant", rate_factor=4.0)[0].successful
-    try:
-        n_sway, n_js = len(ros_system.sway), len(ros_system.joint_states)
-        ros_system.trajectory_pub.publish(res.trajectory)
-        summary = spin_until(ros_system.node, lambda: next(
-            (m for m in ros_system.summaries if m.plan_id == res.plan_id), None), 60)
-        sway = ros_system.sway[n_sway:]
-        joint_states = ros_system.joint_states[n_js:]
-    finally:
-        assert set_params(ros_system, "plant", rate_factor=0.0)[0].successful
+    _, summary, (n_sway, n_js) = paced_move(ros_system)
+    sway = ros_system.sway[n_sway:]
+    joint_states = ros_system.joint_states[n_js:]
     now = time.time()
     assert summary is not None and summary.duration > 0
     end_of_window = summary.start_time + summary.duration + summary.residual_window

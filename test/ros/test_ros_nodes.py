@@ -5,7 +5,7 @@ import time
 import numpy as np
 import pytest
 
-from ros_support import call, execute_and_wait, set_params, spin_until
+from ros_support import call, execute_and_wait, paced_move, spin_until
 
 from robust_traj.simulation.verify import sway_peaks
 from robust_traj.planning.planner import Planner
@@ -236,17 +236,7 @@ def test_plant_streams_sway_and_joint_states(ros_system):
     leave in a burst and a loaded machine drops most of them, as a real network may. The
     move here is paced (``ros2 param set /plant rate_factor 4``) so that the count and the
     peak are the stream's, not the luck of a burst."""
-    res = call(ros_system.node, ros_system.client, ros_system.request(plant="crane"))
-    assert res.success, res.message
-    ros_system.reset_plant()
-    assert set_params(ros_system, "plant", rate_factor=4.0)[0].successful
-    try:
-        n_sway, n_js = len(ros_system.sway), len(ros_system.joint_states)
-        ros_system.trajectory_pub.publish(res.trajectory)
-        summary = spin_until(ros_system.node, lambda: next(
-            (m for m in ros_system.summaries if m.plan_id == res.plan_id), None), 60)
-    finally:
-        assert set_params(ros_system, "plant", rate_factor=0.0)[0].successful
+    _, summary, (n_sway, n_js) = paced_move(ros_system)
     assert summary is not None and summary.status == "done"
     # the stream's samples may still be queued behind the summary: take them too
     count = [-1]
