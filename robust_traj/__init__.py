@@ -8,11 +8,13 @@ The public names (``plan``, ``Plan``, ``Samples``, ``Status`` and the statuses, 
 errors, ``__version__``) load on first use, so ``import robust_traj`` (and with it every
 ROS node) imports nothing else.  docs/library.md is the reference.
 
-Packages, in the order the data flows (each imports only those before it): ``measures``
-(the yardstick), ``models``, ``planning`` and ``shaping``, ``trajectory``, ``simulation``,
-``service``; beside them ``bags`` and ``studies`` (offline); on top the ROS adapters
-(``ros``, the only ones importing rclpy), the applications (``apps``) and the library's
-front door (``api``).
+Packages, from the bottom up (each imports only those below it; test/package/
+test_layering.py holds it): ``native`` (compiling and loading C), ``measures`` (the
+yardstick), ``models``, ``bvp`` (the collocation engine), ``planning`` (the optimal
+control formulation and its planners), ``shaping``, ``trajectory``, ``simulation``,
+``verified`` (planners that verify by re-simulation: the range plan), ``service``; beside
+them ``bags`` and ``studies`` (offline); on top the ROS adapters (``ros``, the only ones
+importing rclpy), the applications (``apps``) and the library's front door (``api``).
 """
 
 _PUBLIC = {
