@@ -44,6 +44,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.linalg import lapack
 
+from ..native.codegen import LOAD_LOCK
 from . import abd
 
 try:  # optional: without it BLAS keeps its own thread count
@@ -68,7 +69,13 @@ def single_threaded_blas():
     if ThreadpoolController is None:
         return contextlib.nullcontext()
     if _blas_controller is None:
-        _blas_controller = ThreadpoolController()
+        # the controller walks the loaded libraries (dl_iterate_phdr, dlsym in its
+        # callback); a dlopen of ours in another thread meanwhile deadlocks the loader
+        # (seen: a planner's prebuild thread and a request loading a compiled library),
+        # so it is built once, under the lock that serialises our library loads
+        with LOAD_LOCK:
+            if _blas_controller is None:
+                _blas_controller = ThreadpoolController()
     return _blas_controller.limit(limits=1, user_api="blas")
 
 
