@@ -46,13 +46,17 @@ def fd_sensitivities(plant, plan, names=None, h=H, dt=1e-3):
 def end_ratios(plant, plan, names=None, **kw) -> dict:
     """{name: max_i |D_i(tf)| / max_t |D_i(t)|} over the components i that the parameter
     moves (max_t |D_i| above 1e-8 of the largest); also asserts that the difference is
-    not vacuous (the sensitivity is of order one somewhere during the move)."""
+    not vacuous: the relative sensitivity mu D (the state's change per relative change
+    of mu, in the state's units) is of order one somewhere during the move, whatever
+    mu's unit (the beam's E in Pa gives D of order 1e-10)."""
     t, D = fd_sensitivities(plant, plan, names, **kw)
     assert abs(t[-1] - plan.duration) < 1e-12
+    pvals = plant.parameter_vector(plan.parameters)
     out = {}
     for name, d in D.items():
         peak = np.max(np.abs(d), axis=0)
         moved = peak > 1e-8 * peak.max()
-        assert peak.max() > 1e-3, (name, peak.max())
+        mu = abs(pvals[plant.parameter_names.index(name)])
+        assert mu * peak.max() > 1e-3, (name, mu * peak.max())
         out[name] = float(np.max(np.abs(d[-1, moved]) / peak[moved]))
     return out
