@@ -457,7 +457,9 @@ def test_execute_plan_names_a_plans_publisher_whose_qos_does_not_match(own):
         Plan, "plans_volatile", QoSProfile(depth=1, durability=DurabilityPolicy.VOLATILE,
                                            reliability=ReliabilityPolicy.RELIABLE))
     try:
-        out = execute_plan(own, "--timeout", "3", "--ros-args", "-r",
+        # 10 s: within 3 s a loaded machine (two test workers) had not yet shown
+        # execute_plan's node the publisher in the graph ("no planner publishes")
+        out = execute_plan(own, "--timeout", "10", "--ros-args", "-r",
                            "plans:=plans_volatile")
     finally:
         own.node.destroy_publisher(volatile)
