@@ -133,7 +133,10 @@ def test_long_solves_leave_ordinary_requests_answered_and_are_limited(tmp_path, 
             lambda: f"long-solve worker: {limit} in it" in s.planner.output(), 60), \
             s.planner.output()
         beyond = s.call(PlanMotion, "plan_motion", plan_request(**LONG))
-        ordinary = threading.Thread(target=ask, args=("ordinary", dict(plant="beam")))
+        # the plant planned above: its problem is built in this process, so the race
+        # is the queue's, not a first build's (a fresh beam problem, built while the
+        # worker's IPOPT took the other core, once came after the first range plan)
+        ordinary = threading.Thread(target=ask, args=("ordinary", dict(plant="crane")))
         ordinary.start()
         for t in threads + [ordinary]:
             t.join(320)
