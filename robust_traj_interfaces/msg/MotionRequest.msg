@@ -18,3 +18,11 @@ string[] range_parameters
 float64[] range_half_widths
 float64 residual_tolerance
 float64 max_speed
+string from_plan_id             # re-plan from a running plan: the plan_id of a plan this
+                                # planner answered; "" = a move from rest (or from
+                                # start_state_*); the new move starts where that plan is at
+                                # from_time, with its sensitivities carried
+float64 from_time               # s after that plan's start, 0 <= from_time <= its duration
+string[] start_state_names      # re-plan from a measured state: every state of the plant by
+float64[] start_state_values    # name (crane: th1 th2 dth1 dth2 y dy a), sensitivities zero;
+                                # empty = none; not with from_plan_id
