@@ -31,12 +31,16 @@ class RobustEnds:
     linear: Linearised
     distance_state: np.ndarray
     _peaks: dict = field(default_factory=dict, repr=False)
+    # a moving start: the augmented start state (of ``linear.aug``) minus the rest state
+    # at the start position, true units (None: from rest)
+    initial: np.ndarray | None = None
 
     def min_peak(self, tf: float):
         """``Linearised.min_peak`` of this move in ``tf`` (memoised)."""
         key = float(tf)
         if key not in self._peaks:
-            self._peaks[key] = self.linear.min_peak(self.distance_state, key)
+            self._peaks[key] = self.linear.min_peak(self.distance_state, key,
+                                                    initial=self.initial)
         return self._peaks[key]
 
     def min_peak_within_speed(self, tf: float, speed_max: float) -> float:
@@ -51,7 +55,8 @@ class RobustEnds:
         """``Linearised.min_energy_peak`` of this move in ``tf`` (memoised)."""
         key = ("energy", float(tf))
         if key not in self._peaks:
-            self._peaks[key] = self.linear.min_energy_peak(self.distance_state, float(tf))
+            self._peaks[key] = self.linear.min_energy_peak(self.distance_state, float(tf),
+                                                           initial=self.initial)
         return self._peaks[key]
 
     def note(self) -> str:
@@ -85,7 +90,7 @@ def _combination(w, value, lin: Linearised) -> str:
 
 
 def robust_end_conditions(plant: Plant, robust, pvals, start: float = 0.0,
-                          goal: float = 1.0) -> RobustEnds:
+                          goal: float = 1.0, start_state=None) -> RobustEnds:
     """Decide, before any solve, what robustness to ``robust`` asks at the end of the
     move ``start -> goal``, on the augmented system linearised at rest at the request's
     parameter values ``pvals`` (``Linearised``).
@@ -102,6 +107,10 @@ def robust_end_conditions(plant: Plant, robust, pvals, start: float = 0.0,
       crane's L2 after L1: a frequency error needs the same correction whichever
       parameter causes it; m2 after m1, which enter only through m2 / (m1 + m2));
     * otherwise it is kept, with as many independent conditions as the subspace grew.
+
+    From a moving ``start_state`` (``start_state.StartState`` at ``start``) the same
+    decisions hold (the reachable subspace does not depend on the start), and ``initial``
+    holds its augmented state for the bound estimates.
     """
     robust = tuple(robust or ())
     if len(set(robust)) != len(robust):
@@ -133,4 +142,9 @@ def robust_end_conditions(plant: Plant, robust, pvals, start: float = 0.0,
             kept.append(name)
             current = lin
     planned = tuple(sorted(kept, key=order))
-    return RobustEnds(robust, planned, tuple(redundant), conditions, current, distance)
+    initial = None
+    if start_state is not None:
+        initial = start_state.augmented(current.aug)
+        initial[:plant.n_states] -= plant.rest_state(start, pvals)
+    return RobustEnds(robust, planned, tuple(redundant), conditions, current, distance,
+                      initial=initial)

@@ -32,6 +32,41 @@ def cruise(s, peak):
     return peak * pos, peak * (up + dn - 1.0), peak * (dup - ddn) / r
 
 
+def hermite5(s, p0, w0, a0, p1):
+    """The quintic on [0, 1] from value p0, slope w0 and curvature a0 at 0 to rest at p1
+    at 1: value, first and second derivative (in s)."""
+    A, B, C = p1 - p0 - w0 - a0 / 2, -w0 - a0, -a0
+    c3, c4, c5 = (20 * A - 8 * B + C) / 2, (-30 * A + 14 * B - 2 * C) / 2, \
+        (12 * A - 6 * B + C) / 2
+    p = p0 + w0 * s + a0 * s**2 / 2 + c3 * s**3 + c4 * s**4 + c5 * s**5
+    dp = w0 + a0 * s + 3 * c3 * s**2 + 4 * c4 * s**3 + 5 * c5 * s**4
+    ddp = a0 + 6 * c3 * s + 12 * c4 * s**2 + 20 * c5 * s**3
+    return p, dp, ddp
+
+
+def moving_guess(ocp, mesh, plant, pvals, goal, tf, X0, acc0, n_mid=None):
+    """(s, Y) of a re-plan from ``X0`` (``ocp.initial_state``): the actuated coordinate
+    on the quintic from its position, speed and acceleration ``acc0`` to rest at
+    ``goal``; every other entry of X (the unactuated coordinates, the sensitivities, the
+    reference) from its start value to zero as (1 - s)^3."""
+    layer = pvals[plant.parameter_names.index("tau")] if plant.lag else 0.0
+    if ocp.smooth:
+        layer = min(layer, 0.02 * tf) if layer > 0 else 0.02 * tf
+    if n_mid:
+        mesh = dict(mesh, n_mid=n_mid)
+    s = graded_mesh(tf, layer, **mesh)
+    pi, vi = plant.position_index, plant.velocity_index
+    p, dp, ddp = hermite5(s, X0[pi], X0[vi] * tf, acc0 * tf**2, goal)
+    Y = np.zeros((len(s), ocp.m))
+    Y[:, :ocp.nX] = np.outer((1.0 - s) ** 3, X0)
+    rigid = plant.guess_states(p, dp / tf, ddp / tf**2, pvals)
+    for i in range(plant.n_states):
+        if np.any(rigid[:, i]):
+            Y[:, i] = rigid[:, i]
+    Y[0, :ocp.nX] = X0
+    return s, Y
+
+
 def default_guess(ocp, mesh, plant, pvals, start, goal, tf, smooth, n_mid=None,
                   speed_max=None):
     """(s, Y): the graded mesh (``mesh`` its options, ``n_mid`` overriding) and a rigid

@@ -92,12 +92,20 @@ class Linearised:
     def rank(self) -> int:
         return self.basis.shape[1]
 
-    def target(self, distance_state: np.ndarray) -> np.ndarray:
+    def target(self, distance_state: np.ndarray, tf: float | None = None,
+               initial: np.ndarray | None = None) -> np.ndarray:
         """``z`` of the end point wanted: the plant state moved by ``distance_state``
-        (goal rest state minus start rest state), every sensitivity zero."""
+        (goal rest state minus start rest state), every sensitivity zero; from a moving
+        start ``initial`` (the augmented state minus the rest state at the start, true
+        units) what the input must add to its free response, ``z_1 - e^(A tf) z_0``."""
         out = np.zeros(self.aug.n)
         out[:len(distance_state)] = distance_state
-        return out * self.T
+        z = out * self.T
+        if initial is not None:
+            from scipy.linalg import expm
+
+            z = z - expm(self.A * float(tf)) @ (np.asarray(initial, float) * self.T)
+        return z
 
     def _reachable_scaled(self) -> np.ndarray:
         n = self.aug.plant.n_states
@@ -174,19 +182,22 @@ class Linearised:
             cache[key] = out
         return out
 
-    def min_energy_peak(self, distance_state: np.ndarray, tf: float, pieces: int = 400):
+    def min_energy_peak(self, distance_state: np.ndarray, tf: float, pieces: int = 400,
+                        initial=None):
         """max |v| of the input of least energy int v^2 dt that takes the linearised
         plant from rest to rest (``distance_state`` apart) in ``tf`` with every reachable
         end condition met: the minimum-norm solution of M w = b on ``pieces`` constant
         pieces (``_end_response``).  The unbounded beta = 0 plan of the nonlinear model
-        has about this peak (within 0.4-7 % on the crane, beam and joint scenarios)."""
-        b = self.basis.T @ self.target(distance_state)
+        has about this peak (within 0.4-7 % on the crane, beam and joint scenarios).
+        ``initial``: a moving start (``target``)."""
+        b = self.basis.T @ self.target(distance_state, tf, initial)
         if not np.any(b):
             return 0.0
         w = np.linalg.lstsq(self._end_response(tf, pieces), b, rcond=None)[0]
         return float(np.max(np.abs(w)))
 
-    def min_peak(self, distance_state: np.ndarray, tf: float, pieces: int = 400):
+    def min_peak(self, distance_state: np.ndarray, tf: float, pieces: int = 400,
+                 initial=None):
         """(lower, upper) bounds on the smallest ``max |v|`` of an input that takes the
         linearised plant from rest to rest (``distance_state`` apart) in ``tf`` with every
         reachable end condition met (the robust ones included).
@@ -195,12 +206,14 @@ class Linearised:
         discretisation), min t subject to |v_k| <= t and the end conditions.  lower: its
         dual multipliers y give, for every input, y.b = int (y.g(t)) v dt <= max|v|
         int |y.g(t)| dt, with g(t) the end conditions' response to v at t, integrated on
-        a grid fine enough for the fastest mode: max|v| >= y.b / int |y.g|."""
+        a grid fine enough for the fastest mode: max|v| >= y.b / int |y.g|.
+        ``initial``: a moving start (``target``), b its input's share of the end point."""
         from scipy.linalg import expm
         from scipy.optimize import linprog
 
         m = self.aug.n
-        b = self.basis.T @ self.target(distance_state)
+        wanted = self.target(distance_state, tf, initial)
+        b = self.basis.T @ wanted
         if not np.any(b):
             return 0.0, 0.0
         M = self._end_response(tf, pieces)
@@ -236,7 +249,7 @@ class Linearised:
             p = jump @ p
         g = g[:fine + 1]
         integral = float(np.sum(np.abs(g[1:]) + np.abs(g[:-1])) * hf / 2)
-        lower = abs(float(y @ self.target(distance_state))) / integral if integral > 0 \
+        lower = abs(float(y @ wanted)) / integral if integral > 0 \
             else math.nan
         return min(lower, upper), upper
 

@@ -17,8 +17,8 @@ class PlanJob:
     parameter vector ``pvals``, the robust end conditions ``ends``, the cost's weights
     (``beta``, ``gamma``, the saturation's ``nu``, the rate weight ``eps`` of a ``smooth``
     plan), the solver's ``limits`` (tol, max_nodes, max_iter, max_refinements and the
-    wall-clock ``deadline``), the settings a result reports (``options``) and what is
-    known before solving (``diagnostics``)."""
+    wall-clock ``deadline``), the settings a result reports (``options``), what is
+    known before solving (``diagnostics``) and a re-plan's ``start_state``."""
 
     plant: Plant
     pvals: np.ndarray
@@ -43,6 +43,12 @@ class PlanJob:
     speed_max: float | None
     check_speed: bool
     time_limit: float | None
+    start_state: object = None  # a re-plan's ``start_state.StartState`` (None: at rest)
+
+    @property
+    def moving(self) -> bool:
+        """True for a re-plan from a moving (or measured) state."""
+        return self.start_state is not None
 
     def bounded(self, u_max, **found) -> PlanJob:
         """The job with the bound ``u_max`` among its options and ``found`` among its

@@ -29,7 +29,7 @@ from ..bvp.collocation import DEFAULT_SCHEME
 from ..bvp.solver import CollocationSolver
 from ..bvp.built import SolverFunctions
 from . import speed_bound
-from .guesses import default_guess, poly5  # noqa: F401 (poly5: planner.poly5)
+from .guesses import default_guess, moving_guess, poly5  # noqa: F401 (planner.poly5)
 
 # A bounded beta = 0 request is solved unbounded first (kept if its peak stays inside the
 # bound) unless the linearised move of least energy peaks above BINDS_MARGIN times the
@@ -112,7 +112,7 @@ class Planner:
              cost_form="squared", sway=None, nu=1e-9, tol=1e-6, max_nodes=20000,
              max_iter=30, max_refinements=12, time_limit=60.0, warm_start=None,
              n_mid=None, bound_check=True, continuation=True, speed_max=None,
-             speed_barrier=None) -> PlanResult:
+             speed_barrier=None, start_state=None) -> PlanResult:
         """Plan the move ``start -> goal`` of the actuated coordinate in ``duration`` s.
 
         Minimises ``int_0^tf 1/2 v^2 + beta exp(gamma s^2) dt`` (``s`` the sway; the
@@ -129,6 +129,14 @@ class Planner:
             units (m, kg, s, N m/rad, ...).
         start, goal : float
             Actuated coordinate at t = 0 and t = tf, in m (cart) or rad (motor).
+        start_state : start_state.StartState, optional
+            A re-plan: the move starts from this state (where a running plan is at its
+            switch time, its sensitivities carried; or a measured state, S = 0) instead of
+            at rest at ``start`` (then ignored: the state's position), and ends at rest at
+            ``goal`` with S(tf) = 0, so that a running plan's executed part and this one
+            are one robust move.  Refused (InfeasibleError) when the start already
+            violates ``u_max`` (the drive's acceleration, a smooth plan's reference) or
+            ``speed_max``.
         duration : float
             The move time tf, in s.
         robust : sequence of str
@@ -198,35 +206,65 @@ class Planner:
         job = self._job(plant, params, start, goal, duration, robust, beta, gamma, smooth,
                         smooth_time, cost_form, sway, nu, tol, max_nodes, max_iter,
                         max_refinements, time_limit, warm_start, n_mid, bound_check,
-                        continuation, speed_max, speed_barrier, u_max)
+                        continuation, speed_max, speed_barrier, u_max, start_state)
         if u_max is None:
             return self._solve(job, None)
         u_max = _finite("u_max", u_max, positive=True)
+        self._check_start_within(job, u_max)
         if not bound_check:
             result = self._solve(job.bounded(u_max, u_max_needed=None), u_max)
             result.record(bound_active=True)
             return result
-        need = self.bound_needed(plant, job.ends, job.start, job.goal, job.tf, job.pvals)
+        need = self.bound_needed(plant, job.ends, job.start, job.goal, job.tf, job.pvals,
+                                 moving=job.moving)
         if u_max < need:
             what = f" robust to {', '.join(job.ends.requested)}" if job.ends.requested else ""
+            route = "from the start state to rest" if job.moving else "from rest to rest"
             raise InfeasibleError(
                 "u_max", f"a bound of {u_max:g} {plant.input_unit} cannot "
                 f"move {abs(job.goal - job.start):g} {plant.position_unit} in "
-                f"{job.tf:g} s from rest to rest{what}: at least {need:.4g} is "
+                f"{job.tf:g} s {route}{what}: at least {need:.4g} is "
                 f"needed (the smallest peak of an input that meets the move's "
                 f"end conditions, on the linearised model)")
         return self._bounded(job, u_max, need)
 
+    @staticmethod
+    def _check_start_within(job: PlanJob, u_max):
+        """InfeasibleError when a re-plan's start already violates the bound ``u_max``:
+        the drive's acceleration (the lag's state) or a smooth plan's reference."""
+        st, plant = job.start_state, job.plant
+        if st is None:
+            return
+        values = []
+        if plant.input_index is not None:
+            values.append((f"the drive's {plant.state_names[plant.input_index]}",
+                           float(st.x[plant.input_index])))
+        if job.smooth and st.reference is not None:
+            values.append(("the reference", st.reference))
+        for what, value in values:
+            if abs(value) >= u_max:
+                raise InfeasibleError(
+                    "u_max", f"the start already violates the bound: {what} is "
+                    f"{value:.6g} {plant.input_unit}, not below {u_max:g}; a bound above "
+                    f"{abs(value):.6g} is needed")
+
     def _job(self, plant, params, start, goal, duration, robust, beta, gamma, smooth,
              smooth_time, cost_form, sway, nu, tol, max_nodes, max_iter, max_refinements,
              time_limit, warm_start, n_mid, bound_check, continuation, speed_max,
-             speed_barrier, u_max) -> PlanJob:
+             speed_barrier, u_max, start_state=None) -> PlanJob:
         """``plan``'s arguments checked (InputError naming the field) into a PlanJob,
         with the end conditions robustness asks (refused when no input can meet them;
         redundant parameters dropped): before any problem is built or solved."""
         t_start = time.perf_counter()
         pvals = plant.parameter_vector(params)
         tf = _finite("duration", duration, positive=True)
+        if start_state is not None:
+            if start_state.plant.name != plant.name or \
+                    len(start_state.x) != plant.n_states:
+                raise InputError("start_state", f"is a state of the "
+                                                f"{start_state.plant.name}, not of the "
+                                                f"{plant.name}")
+            start = start_state.position
         start = _finite("start", start)
         goal = _finite("goal", goal)
         beta = _finite("beta", beta, nonnegative=True)
@@ -240,7 +278,8 @@ class Planner:
                 _finite("smooth_time", smooth_time, positive=True)
         deadline = t_start + (math.inf if time_limit is None else
                               _finite("time_limit", time_limit, positive=True))
-        ends = self.end_conditions(plant, tuple(robust or ()), pvals, start, goal)
+        ends = self.end_conditions(plant, tuple(robust or ()), pvals, start, goal,
+                                   start_state)
         options = dict(beta=beta, gamma=gamma, u_max=None, smooth=bool(smooth),
                        smooth_time=smooth_time, cost_form=cost_form,
                        sway=sway or plant.cost_sway, nu=nu, tol=tol)
@@ -248,8 +287,9 @@ class Planner:
                                       end_conditions=dict(ends.conditions),
                                       notes=(ends.note(),) if ends.redundant else ())
         if speed_max is not None:
-            speed_max, weight = speed_bound.check_request(plant, pvals, start, goal, tf,
-                                                          speed_max, speed_barrier, u_max)
+            speed_max, weight = speed_bound.check_request(
+                plant, pvals, start, goal, tf, speed_max, speed_barrier, u_max,
+                None if start_state is None else start_state.x[plant.velocity_index])
             options.update(speed_max=speed_max, speed_barrier=weight)
         limits = dict(tol=tol, max_nodes=int(max_nodes), max_iter=int(max_iter),
                       max_refinements=int(max_refinements), deadline=deadline)
@@ -259,7 +299,8 @@ class Planner:
                        warm_start=warm_start, limits=limits, options=options,
                        diagnostics=diagnostics, t_start=t_start,
                        continuation=bool(continuation), speed_max=speed_max,
-                       check_speed=bound_check, time_limit=time_limit)
+                       check_speed=bound_check, time_limit=time_limit,
+                       start_state=start_state)
 
     def _bounded(self, job: PlanJob, u_max, need) -> PlanResult:
         """The plan under the bound ``u_max`` (at least ``need``): the unbounded plan when
@@ -290,9 +331,13 @@ class Planner:
                                f"a slightly larger bound or more time)")
         return result
 
-    def end_conditions(self, plant, robust, pvals, start, goal) -> RobustEnds:
+    def end_conditions(self, plant, robust, pvals, start, goal,
+                       start_state=None) -> RobustEnds:
         """``end_conditions.robust_end_conditions`` of a request, memoised (a few ms per
-        parameter; InputError when no plan can be robust to the set)."""
+        parameter; InputError when no plan can be robust to the set); a re-plan's
+        (``start_state``) is not memoised."""
+        if start_state is not None:
+            return robust_end_conditions(plant, robust, pvals, start, goal, start_state)
         key = (plant.structure, tuple(robust), tuple(np.asarray(pvals, float).tolist()),
                float(start), float(goal))
         out = self._ends.get(key)
@@ -305,11 +350,12 @@ class Planner:
         return out
 
     @staticmethod
-    def bound_needed(plant, ends: RobustEnds, start, goal, tf, pvals) -> float:
+    def bound_needed(plant, ends: RobustEnds, start, goal, tf, pvals, moving=False) -> float:
         """The smallest |v| bound a move can have: the larger of the plant's rigid-body
-        bound (``min_input_bound``) and the dual lower bound of the minimum-peak input of
-        the linearised move with all its end conditions (``Linearised.min_peak``)."""
-        need = plant.min_input_bound(goal - start, tf, pvals)
+        bound (``min_input_bound``, of a move from rest: not for a ``moving`` start) and
+        the dual lower bound of the minimum-peak input of the linearised move with all
+        its end conditions (``Linearised.min_peak``, from the moving start if any)."""
+        need = 0.0 if moving else plant.min_input_bound(goal - start, tf, pvals)
         lower = ends.min_peak(tf)[0]
         return max(need, lower) if math.isfinite(lower) else need
 
@@ -343,7 +389,8 @@ class Planner:
         eps_v = weight * plant.min_input_bound(goal - start, tf, pvals) ** 2
         P = ocp.runtime_vector(pvals, tf, beta, job.gamma, nu, u_max or 1.0, job.eps,
                                speed_max or 1.0, eps_v)
-        bc = ocp.boundary_conditions(start, goal, pvals)
+        moving = self._moving(job, ocp)
+        bc = ocp.boundary_conditions(start, goal, pvals, None if moving is None else moving[0])
         warm_start = job.warm_start
         warm = warm_start is not None and getattr(warm_start, "key", None) == ocp.key \
             and warm_start.solution is not None
@@ -352,7 +399,7 @@ class Planner:
             Y = Y.copy()
         else:
             s, Y = self.initial_guess(prob, plant, pvals, start, goal, tf, smooth, n_mid,
-                                      speed_max)
+                                      speed_max, moving)
         steps = []
 
         def solve(P):  # from the guess, with continuation in beta and nu on failure
@@ -362,7 +409,7 @@ class Planner:
             if not sol.success and (beta > 0 or bounded) and job.continuation:
                 sol = self._continuation(prob, plant, pvals, start, goal, tf, smooth,
                                          n_mid, P, bc, beta, nu, bounded, kw, steps,
-                                         speed_max)
+                                         speed_max, moving)
             return sol
 
         P_final = P
@@ -376,7 +423,8 @@ class Planner:
                             ends.requested, dict(job.options), start, goal, tf,
                             solve_time_s=solve_time, continuation=steps,
                             state_names=plant.state_names, input_unit=plant.input_unit,
-                            key=ocp.key, diagnostics=job.diagnostics)
+                            key=ocp.key, diagnostics=job.diagnostics,
+                            start_state=job.start_state)
         result.newton_iterations = sol.newton_iterations
         result.refinements = sol.refinements
         result.max_error = sol.max_error
@@ -394,18 +442,36 @@ class Planner:
         return result
 
     # ------------------------------------------------------------------ helpers
+    @staticmethod
+    def _moving(job: PlanJob, ocp):
+        """A re-plan's (X(0), actuated acceleration there) in the layout of ``ocp``
+        (None from rest): the start state's plant state and the planned set's carried
+        sensitivities, a smooth plan's reference from the state's (or the drive's)."""
+        st = job.start_state
+        if st is None:
+            return None
+        plant = job.plant
+        z0 = st.reference
+        if z0 is None:
+            z0 = float(st.x[plant.input_index]) if plant.input_index is not None else 0.0
+        return ocp.initial_state(st, z0), st.actuated_acceleration(job.pvals)
+
     def initial_guess(self, prob, plant, pvals, start, goal, tf, smooth, n_mid=None,
-                      speed_max=None):
-        """``guesses.default_guess`` on the problem's initial mesh."""
+                      speed_max=None, moving=None):
+        """``guesses.default_guess`` on the problem's initial mesh (``moving_guess`` from
+        a re-plan's ``moving`` = (X(0), acceleration))."""
+        if moving is not None:
+            return moving_guess(prob.ocp, dict(prob.solver.initial_mesh), plant, pvals,
+                                goal, tf, moving[0], moving[1], n_mid)
         return default_guess(prob.ocp, dict(prob.solver.initial_mesh), plant, pvals, start,
                              goal, tf, smooth, n_mid, speed_max)
 
     def _continuation(self, prob, plant, pvals, start, goal, tf, smooth, n_mid, P, bc,
-                      beta, nu, bounded, kw, steps, speed_max=None):
+                      beta, nu, bounded, kw, steps, speed_max=None, moving=None):
         """Reach the target from an easy problem: beta = 0 and a soft saturation (nu =
         1e-2) first, then beta up and nu down, halving a step whenever a solve fails."""
         s, Y = self.initial_guess(prob, plant, pvals, start, goal, tf, smooth, n_mid,
-                                  speed_max)
+                                  speed_max, moving)
         ib, inu = prob.ocp.n_plant_params + 1, prob.ocp.n_plant_params + 3
         # the path: (beta, nu) from (0, nu0) to (beta, nu), nu moving in log10
         nu0 = max(nu, 1e-2) if bounded else nu

@@ -148,10 +148,11 @@ class OptimalControlProblem:
         return np.concatenate([np.asarray(pvals, float),
                                [tf, beta, gamma, nu, u_max, eps] + extra])
 
-    def boundary_conditions(self, start, goal, pvals):
+    def boundary_conditions(self, start, goal, pvals, initial=None):
         """((A_l, b_l), (A_r, b_r)) for the TPBVP y = [X; lambda].
 
-        X(0) is fixed.  At tf the plant state (and z) is fixed, and of the stacked
+        X(0) is fixed: at rest at ``start``, or ``initial`` (a re-plan's [x; S; z]).
+        At tf the plant state (and z) is fixed, and of the stacked
         sensitivities S(tf) the independent conditions ``K S(tf) = 0``; the directions
         that the others fix to first order (a conserved combination, a condition another
         parameter's already imposes: ``linearised.Linearised.end_rows``, at these
@@ -159,7 +160,8 @@ class OptimalControlProblem:
         """
         nX, m = self.nX, self.m
         Al = np.hstack([np.eye(nX), np.zeros((nX, nX))])
-        bl = self.boundary_state(start, pvals)
+        bl = self.boundary_state(start, pvals) if initial is None else \
+            np.asarray(initial, float).copy()
         x1 = self.boundary_state(goal, pvals)
         n = self.plant.n_states
         offset = n + sum(len(self.aug.rows[name]) for name in self.robust)
@@ -191,6 +193,16 @@ class OptimalControlProblem:
             if len(memo) > 256:
                 memo.clear()
             out = memo[key] = linearise(self.aug, pvals, position).end_rows()
+        return out
+
+    def initial_state(self, start_state, reference=None) -> np.ndarray:
+        """X(0) of a re-plan from ``start_state`` (``start_state.StartState``): its plant
+        state and the sensitivities of the planned set, and a smooth plan's reference
+        ``reference``."""
+        out = np.zeros(self.nX)
+        out[:self.aug.n] = start_state.augmented(self.aug)
+        if self.smooth:
+            out[self.nX - 1] = 0.0 if reference is None else reference
         return out
 
     def boundary_state(self, position, pvals) -> np.ndarray:

@@ -122,6 +122,12 @@ class PlanResult:
     solution: object = field(default=None, repr=False)  # (s, Y) for warm starts
     key: tuple = field(default=(), repr=False)  # the problem structure
     diagnostics: PlanDiagnostics = field(default_factory=PlanDiagnostics)
+    # a re-plan's start (``start_state.StartState``; None: at rest at ``start``)
+    start_state: object = field(default=None, repr=False)
+    # the augmented states [x; S] at the nodes: (t, X, X', X''), X'' None for a cubic
+    # interpolant; and the rows of x each planned parameter's block of S holds
+    augmented_nodes: tuple | None = field(default=None, repr=False)
+    sensitivity_rows: dict = field(default_factory=dict, repr=False)
 
     def __post_init__(self):
         if not self.status:
@@ -153,6 +159,25 @@ class PlanResult:
         tt = np.clip(np.asarray(t, float), 0.0, self.duration)
         return {"v": self.v_poly(tt), "x": self.state_spline(tt)}
 
+    def augmented_at(self, t: float):
+        """(t, [x; S]) at time ``t`` (clipped to [0, duration]): the Hermite interpolant of
+        the augmented solution, states and carried sensitivities alike."""
+        self.require()
+        from ..bvp.hermite import hermite_at
+
+        tn, X, D1, D2 = self.augmented_nodes
+        t = float(min(max(t, 0.0), self.duration))
+        cell = int(min(max(np.searchsorted(tn, t, side="right") - 1, 0), len(tn) - 2))
+        theta = (t - tn[cell]) / (tn[cell + 1] - tn[cell])
+        out = hermite_at(tn, X, D1, D2, np.array([cell]), np.array([theta]))
+        return t, np.asarray(out).reshape(-1)
+
+    @property
+    def switch_time(self):
+        """s after the running plan's start at which this re-plan takes over (None: a
+        plan from rest or from a measured state)."""
+        return None if self.start_state is None else self.start_state.switch_time
+
     def reference(self, t):
         """The reference v(t): the plan inside [0, duration], zero outside."""
         self.require()
@@ -182,6 +207,8 @@ class PlanResult:
             "refinements": self.refinements, "max_error": self.max_error,
             "v_max": self.v_max if self.success else math.nan,
             "input_unit": self.input_unit, **self.options, **self.diagnostics.summary(),
+            "switch_time_s": self.switch_time,
+            "start_state": None if self.start_state is None else self.start_state.as_dict(),
         }
 
 
@@ -235,6 +262,10 @@ def fill_from_solution(result, prob, plant, sol, P, tf):
     result.cost, result.effort = cost, effort
     result.mesh_nodes = len(s)
     result.state_nodes = (t, Y[:, :n], F[:, :n] / tf, G[:, :n] / tf**2 if quintic else None)
+    na = ocp.aug.n
+    result.augmented_nodes = (t, Y[:, :na].copy(), F[:, :na] / tf,
+                              G[:, :na] / tf**2 if quintic else None)
+    result.sensitivity_rows = {name: list(ocp.aug.rows[name]) for name in ocp.robust}
     result.v_poly = build_v_poly(t, samples)
     result.solution = (s, Y)
     return result

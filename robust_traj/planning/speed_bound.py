@@ -32,14 +32,23 @@ BARRIER_MIN_RATIO = 0.7
 VELOCITY_TOLERANCE = 1e-6
 
 
-def check_request(plant, pvals, start, goal, tf, speed_max, speed_barrier, u_max):
+def check_request(plant, pvals, start, goal, tf, speed_max, speed_barrier, u_max,
+                  start_speed=None):
     """(speed_max, relative barrier weight) of a request, checked: InputError for a bad
     number, or for a duration no rigid move within the bounds reaches
-    (``Plant.min_duration``)."""
+    (``Plant.min_duration``); from a moving start (``start_speed``, the actuated speed
+    there) InfeasibleError when that speed is above the bound already."""
     speed_max = check_number("speed_max", speed_max, positive=True)
     weight = VELOCITY_BARRIER_WEIGHT if speed_barrier is None else \
         check_number("speed_barrier", speed_barrier, positive=True)
     bound = None if u_max is None else check_number("u_max", u_max, positive=True)
+    if start_speed is not None:
+        if abs(start_speed) > speed_max:
+            raise InfeasibleError(
+                "speed_max", f"the start already violates the speed bound: its speed is "
+                f"{start_speed:.6g} {plant.position_unit}/s, above {speed_max:g}; a bound "
+                f"of at least {abs(start_speed):.6g} is needed")
+        return speed_max, weight
     t_min = plant.min_duration(goal - start, speed_max, bound, pvals)
     if not tf > t_min:
         raise InfeasibleError(

@@ -2,7 +2,9 @@
 
 Sampling (``sample_plan``), for a plant driven by an acceleration reference v(t):
 accelerations are v(t), with one-sided limits at the ends where v jumps; velocities and
-positions are its exact integrals, ``w(t) = int_0^t v``, ``p(t) = start + int_0^t w``,
+positions are its exact integrals, ``w(t) = w_0 + int_0^t v``, ``p(t) = p_0 + int_0^t w``
+(``p_0 = start``, ``w_0 = 0`` from rest; a re-plan's from its start state,
+``reference_start``),
 so the last point is at the goal with zero velocity (for the lagged plant ``int v = y' +
 tau a`` and ``int int v = y + tau y'``, both at rest at tf).  For a torque-driven plant
 (the joint) positions, velocities and accelerations are those of the actuated coordinate
@@ -40,6 +42,21 @@ class TrajectorySamples:
         return float(self.t[-1])
 
 
+def reference_start(plant: Plant, plan) -> tuple[float, float]:
+    """The reference's position and velocity at t = 0 of an acceleration-driven plan:
+    ``(y + tau y', y' + tau a)`` of its start state (``(start, 0)`` at rest), whose second
+    derivative is v (``(y + tau y')'' = y'' + tau a' = v``)."""
+    st = getattr(plan, "start_state", None)
+    if st is None:
+        return plan.start, 0.0
+    x = st.x
+    y, w = float(x[plant.position_index]), float(x[plant.velocity_index])
+    if not plant.lag:
+        return y, w
+    tau = float(plant.parameter_vector(plan.parameters)[plant.parameter_names.index("tau")])
+    return y + tau * w, w + tau * float(x[plant.input_index])
+
+
 def sample_plan(plant: Plant, plan: PlanResult | ShapedPlan, dt: float) -> TrajectorySamples:
     """Points of ``plan`` every ``dt`` from 0 to its duration (module docstring); for a
     shaped move, exact from its profile's closed forms (its v is one-sided at the ends,
@@ -54,7 +71,8 @@ def sample_plan(plant: Plant, plan: PlanResult | ShapedPlan, dt: float) -> Traje
         v = plan.v_poly
         vel = v.antiderivative(1)
         pos = v.antiderivative(2)
-        return TrajectorySamples(t, plan.start + pos(t), vel(t), v(t))
+        p0, w0 = reference_start(plant, plan)
+        return TrajectorySamples(t, p0 + w0 * t + pos(t), w0 + vel(t), v(t))
     pvals = plant.parameter_vector(plan.parameters)
     x = at["x"]
     u = at["v"]
