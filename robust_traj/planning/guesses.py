@@ -44,11 +44,33 @@ def hermite5(s, p0, w0, a0, p1):
     return p, dp, ddp
 
 
-def moving_guess(ocp, mesh, plant, pvals, goal, tf, X0, acc0, n_mid=None):
+def moving_cruise(s, p0, w0, p1, peak):
+    """A move on [0, 1] from p0 at slope w0 to rest at p1 whose slope stays near ``peak``
+    times the rest of the distance: the start's slope fading, w0 (1 - P(s / r)), while a
+    ``cruise`` of the distance left, D' = p1 - p0 - w0 r / 2, ramps up over the same r =
+    1 - 1/peak.  Value, first and second derivative; None when D' is not of the sign of
+    the move (the start runs away from the goal, or overshoots it)."""
+    r = 1.0 - 1.0 / peak
+    rest = p1 - p0 - w0 * r / 2
+    if rest * (p1 - p0) <= 0:
+        return None
+    a = np.clip(s / r, 0.0, 1.0)
+    P, dP, _ = poly5(a)
+    ramp = 2.5 * a**4 - 3 * a**5 + a**6  # the integral of P from 0
+    c, dc, ddc = cruise(s, peak)
+    p = p0 + w0 * (np.minimum(s, r) - r * ramp) + rest * c
+    dp = w0 * (1.0 - P) + rest * dc
+    ddp = -w0 * np.where(s < r, dP, 0.0) / r + rest * ddc
+    return p, dp, ddp
+
+
+def moving_guess(ocp, mesh, plant, pvals, goal, tf, X0, acc0, n_mid=None, speed_max=None):
     """(s, Y) of a re-plan from ``X0`` (``ocp.initial_state``): the actuated coordinate
     on the quintic from its position, speed and acceleration ``acc0`` to rest at
-    ``goal``; every other entry of X (the unactuated coordinates, the sensitivities, the
-    reference) from its start value to zero as (1 - s)^3."""
+    ``goal`` (under a speed bound its peak exceeds GUESS_SPEED of, the
+    ``moving_cruise`` at that speed); every other entry of X (the unactuated
+    coordinates, the sensitivities, the reference) from its start value to zero as
+    (1 - s)^3."""
     layer = pvals[plant.parameter_names.index("tau")] if plant.lag else 0.0
     if ocp.smooth:
         layer = min(layer, 0.02 * tf) if layer > 0 else 0.02 * tf
@@ -57,6 +79,13 @@ def moving_guess(ocp, mesh, plant, pvals, goal, tf, X0, acc0, n_mid=None):
     s = graded_mesh(tf, layer, **mesh)
     pi, vi = plant.position_index, plant.velocity_index
     p, dp, ddp = hermite5(s, X0[pi], X0[vi] * tf, acc0 * tf**2, goal)
+    if speed_max is not None and np.max(np.abs(dp)) / tf > GUESS_SPEED * speed_max:
+        left = abs(goal - X0[pi] - X0[vi] * tf * 0.25)  # about D' at r = 1/2
+        peak = GUESS_SPEED * speed_max * tf / max(left, 1e-300)
+        if 1.0 < peak <= 1.875:
+            found = moving_cruise(s, X0[pi], X0[vi] * tf, goal, peak)
+            if found is not None:
+                p, dp, ddp = found
     Y = np.zeros((len(s), ocp.m))
     Y[:, :ocp.nX] = np.outer((1.0 - s) ** 3, X0)
     rigid = plant.guess_states(p, dp / tf, ddp / tf**2, pvals)

@@ -462,7 +462,7 @@ class Planner:
         a re-plan's ``moving`` = (X(0), acceleration))."""
         if moving is not None:
             return moving_guess(prob.ocp, dict(prob.solver.initial_mesh), plant, pvals,
-                                goal, tf, moving[0], moving[1], n_mid)
+                                goal, tf, moving[0], moving[1], n_mid, speed_max)
         return default_guess(prob.ocp, dict(prob.solver.initial_mesh), plant, pvals, start,
                              goal, tf, smooth, n_mid, speed_max)
 

@@ -186,8 +186,11 @@ def shortest_plan(planner, plant, params=None, *, u_max, start=0.0, goal=1.0, ro
         raise InputError("duration", "the shortest move searches the duration: give none")
     u_max = check_number("u_max", u_max, positive=True)
     res = check_number("resolution", resolution, positive=True)
+    moving = plan_kw.get("start_state")
+    if moving is not None:
+        start = moving.position
     start, goal = check_number("start", start), check_number("goal", goal)
-    if goal == start:
+    if goal == start and moving is None:
         raise InputError("goal", "a move of zero distance has no shortest duration")
     limit = None if time_limit is None else \
         check_number("time_limit", time_limit, positive=True)
@@ -196,6 +199,23 @@ def shortest_plan(planner, plant, params=None, *, u_max, start=0.0, goal=1.0, ro
     search = ShortestSearch(planner, plant, params, start, goal, tuple(robust or ()), u_max,
                             res, limit, plan_kw, t0)
     return search.run(t_max)
+
+
+def moving_floor(plant, start_state, goal, u_max, res) -> float:
+    """A duration no re-plan from ``start_state`` reaches rest at ``goal`` within, for an
+    acceleration-driven plant: the double integrator's minimum time from the position
+    error e = y - goal and speed w under |y''| <= u_max (the lag only slows it),
+
+        T = (sgn(s) w + 2 sqrt(sgn(s) u e + w^2 / 2)) / u,   s = e + w |w| / (2 u);
+
+    ``res`` for a torque-driven plant (the estimate's bracket then walks up from it)."""
+    if not plant.input_name.startswith("acceleration"):
+        return res
+    e = start_state.position - goal
+    w = float(start_state.x[plant.velocity_index])
+    sgn = 1.0 if e + w * abs(w) / (2 * u_max) >= 0 else -1.0
+    T = (sgn * w + 2.0 * math.sqrt(max(sgn * u_max * e + w * w / 2, 0.0))) / u_max
+    return max(T, res)
 
 
 class ShortestSearch:
@@ -208,7 +228,9 @@ class ShortestSearch:
         self.start, self.goal, self.robust = start, goal, robust
         self.u_max, self.res, self.limit, self.t0 = u_max, res, limit, t0
         self.pvals = plant.parameter_vector(params)
-        self.ends = planner.end_conditions(plant, robust, self.pvals, start, goal)
+        self.start_state = plan_kw.get("start_state")  # a re-plan's (None: from rest)
+        self.ends = planner.end_conditions(plant, robust, self.pvals, start, goal,
+                                           self.start_state)
         self.out = ShortestResult(None, math.nan, math.nan, math.nan, u_max, res)
         speed_max = plan_kw.get("speed_max")
         if speed_max is not None:
@@ -226,9 +248,10 @@ class ShortestSearch:
     def log_excess(self, T) -> float:
         """log(bound needed in T / u_max): > 0 when the estimate refuses T."""
         self.out.estimates += 1
+        moving = self.start_state is not None
         need = self.planner.bound_needed(self.plant, self.ends, self.start, self.goal, T,
-                                         self.pvals)
-        if self.speed_max is not None and need <= self.u_max:
+                                         self.pvals, moving=moving)
+        if self.speed_max is not None and need <= self.u_max and not moving:
             need = max(need, self.ends.min_peak_within_speed(T, self.speed_max))
         return math.log(need / self.u_max)
 
@@ -237,7 +260,10 @@ class ShortestSearch:
         floor 2 sqrt(|D| / u_max) (a lower bound of the bound needed 4 |D| / T^2; with a
         speed bound the rigid bang-coast-bang time)."""
         floor = 2.0 * math.sqrt(abs(self.goal - self.start) / self.u_max)
-        if self.speed_max is not None:
+        if self.start_state is not None:
+            floor = moving_floor(self.plant, self.start_state, self.goal, self.u_max,
+                                 self.res)
+        elif self.speed_max is not None:
             floor = max(floor, self.plant.min_duration(self.goal - self.start,
                                                        self.speed_max, self.u_max,
                                                        self.pvals))

@@ -10,9 +10,11 @@ from scipy.integrate import solve_ivp
 RTOL, ATOL = 1e-11, 1e-13
 
 
-def simulate_spliced(plant, pvals_list, first, t_s, second, window, samples=2000):
+def simulate_spliced(plant, pvals_list, first, t_s, second, window, samples=2000,
+                     rtol=RTOL):
     """(t, X (len(pvals_list), len(t), n)) of the spliced move and ``window`` s at rest
-    after it, for each parameter vector, from rest at ``first.start``."""
+    after it, for each parameter vector, from rest at ``first.start`` (``rtol`` 1e-11 for
+    finite differences; 1e-9 is plenty for a residual of 1e-5 m and 3 times faster)."""
     n = plant.n_states
     P = [np.asarray(p, float) for p in pvals_list]
     x0 = np.concatenate([plant.rest_state(first.start, p) for p in P])
@@ -28,7 +30,7 @@ def simulate_spliced(plant, pvals_list, first, t_s, second, window, samples=2000
             return np.concatenate([plant.rhs_numeric(y[k * n:(k + 1) * n], vt, p)
                                    for k, p in enumerate(P)])
         grid = np.linspace(a, b, max(3, int(samples * (b - a) / 5.0)))
-        sol = solve_ivp(rhs, (a, b), x0, method="DOP853", rtol=RTOL, atol=ATOL,
+        sol = solve_ivp(rhs, (a, b), x0, method="DOP853", rtol=rtol, atol=ATOL,
                         t_eval=grid)
         assert sol.success, sol.message
         ts.append(sol.t)
