@@ -109,6 +109,7 @@ def test_finite_differences_confirm_S_of_the_whole_motion_vanishes(crane):
     assert other > 1e-2, other  # the check can fail: a nominal re-plan leaves S(tf)
 
 
+@pytest.mark.slow
 def test_the_carried_sensitivity_is_the_running_plans(crane):
     sc, plant, _, first, st, _, _ = crane
     pv = plant.parameter_vector(sc.parameters)
@@ -124,6 +125,7 @@ def test_the_carried_sensitivity_is_the_running_plans(crane):
     assert np.max(np.abs(X1[0, k] - st.x)) < 1e-7
 
 
+@pytest.mark.slow
 def test_an_uncarried_sensitivity_is_integrated_along_the_plan(crane):
     """m2 was not planned: its S(t_s) is integrated, and matches finite differences."""
     sc, plant, _, first, st, _, _ = crane
@@ -160,7 +162,9 @@ def test_a_measured_state_starts_with_zero_sensitivity(crane):
     assert np.allclose(X0[:plant.n_states], st.x, atol=1e-12)
 
 
-@pytest.mark.parametrize("option", ["u_max", "smooth", "speed_max", "beta"])
+@pytest.mark.parametrize("option", ["u_max", "smooth",
+                                    pytest.param("speed_max", marks=pytest.mark.slow),
+                                    pytest.param("beta", marks=pytest.mark.slow)])
 def test_replans_take_the_rest_to_rest_options(crane, option):
     sc, plant, planner, first, st, _, _ = crane
     kw = {"u_max": dict(u_max=0.7), "smooth": dict(smooth=True),
