@@ -1,0 +1,125 @@
+"""The demo's fifth move: a new goal mid-move.  The robust crane move 0 -> 0.3 m in 3 s
+runs; at 1.2 s the goal becomes 0.5 m, to be reached 2.5 s later.  Three ways, each
+executed on the demo's plant (L1 + 20 %), its summary measuring the whole motion:
+
+- ``replan``: a robust re-plan from the running plan's state at 1.2 s (``from_plan_id``,
+  ``from_time``), its sensitivities carried; the plant takes it over at the switch;
+- ``nominal replan``: the same re-plan without robustness;
+- ``finish then move``: the first move to its end, then a robust move from rest
+  0.3 -> 0.5 m in 2.5 s (queued: it starts when the first move's residual window ends,
+  from the sway the first one left).
+
+The re-plans are requested before the first move is sent (the demo knows when the goal
+changes), so that at 10x real time they reach the plant before their switch time; the
+plant knows from the plan (``resolved.from_plan_id``, ``from_time``) which move each
+replaces and when.
+"""
+from __future__ import annotations
+
+import time
+
+MM = 1e3
+T_S, GOAL, TF2 = 1.2, 0.5, 2.5
+FIRST = {"uncertain_parameters": ["L1"], "start_position": 0.0, "goal_position": 0.3,
+         "duration": 3.0}
+PLANS_SETTLE_S = 1.0  # wall time for the plant to take the plans' digests
+
+
+def _plan(node, client, fields, timeout):
+    import rclpy
+
+    from robust_traj_interfaces.srv import PlanMotion
+
+    req = PlanMotion.Request()
+    req.plant = "crane"
+    for name, value in fields.items():
+        setattr(req, name, value)
+    fut = client.call_async(req)
+    rclpy.spin_until_future_complete(node, fut, timeout_sec=timeout)
+    res = fut.result()
+    if res is None or not res.success:
+        raise RuntimeError(f"re-plan demo: {fields} failed: "
+                           f"{res.message if res else 'timeout'}")
+    return res
+
+
+def _wait_for(node, summaries, plan_id, status, timeout):
+    import rclpy
+
+    end = time.monotonic() + timeout
+    while True:
+        found = [s for s in summaries if s.plan_id == plan_id and s.status != "replaced"]
+        if found:
+            s = found[-1]
+            if s.status != status:
+                raise RuntimeError(f"re-plan demo: the plant {s.status} plan {plan_id}: "
+                                   f"{s.message}")
+            return s
+        if time.monotonic() > end:
+            raise RuntimeError(f"re-plan demo: the plant did not report plan {plan_id}")
+        rclpy.spin_once(node, timeout_sec=0.05)
+
+
+def _settle(node, seconds):
+    import rclpy
+
+    end = time.monotonic() + seconds
+    while time.monotonic() < end:
+        rclpy.spin_once(node, timeout_sec=0.05)
+
+
+def run_replans(node, client, reset, pub, summaries, timeout) -> dict:
+    """Plan and execute the three ways (module docstring); their figures."""
+    import rclpy
+    from std_srvs.srv import Trigger
+
+    first = _plan(node, client, FIRST, timeout)
+    common = {"from_plan_id": first.plan_id, "from_time": T_S, "goal_position": GOAL,
+              "duration": TF2}
+    replans = {"replan": _plan(node, client, dict(common, uncertain_parameters=["L1"]),
+                               timeout),
+               "nominal replan": _plan(node, client, common, timeout)}
+    second = _plan(node, client, {"uncertain_parameters": ["L1"], "start_position": 0.3,
+                                  "goal_position": GOAL, "duration": TF2}, timeout)
+    _settle(node, PLANS_SETTLE_S)
+    out = {}
+    for label, res in replans.items():
+        fut = reset.call_async(Trigger.Request())
+        rclpy.spin_until_future_complete(node, fut, timeout_sec=timeout)
+        pub.publish(first.trajectory)
+        pub.publish(res.trajectory)
+        s = _wait_for(node, summaries, res.plan_id, "done", timeout)
+        out[label] = {
+            "plan_id": res.plan_id, "total_time_s": T_S + TF2,
+            "measured": {"transient_peak_mm": s.transient_peak_sway * MM,
+                         "residual_peak_mm": s.residual_peak_sway * MM},
+            "predicted_residual_peak_mm": res.predicted_residual_sway * MM,
+            "predicted_worst_residual_peak_mm": res.predicted_worst_residual_sway * MM,
+            "summary_duration_s": s.duration}
+    fut = reset.call_async(Trigger.Request())
+    rclpy.spin_until_future_complete(node, fut, timeout_sec=timeout)
+    pub.publish(first.trajectory)
+    pub.publish(second.trajectory)
+    s1 = _wait_for(node, summaries, first.plan_id, "done", timeout)
+    s2 = _wait_for(node, summaries, second.plan_id, "done", timeout)
+    out["finish then move"] = {
+        "plan_id": second.plan_id, "total_time_s": first.trajectory.points[-1]
+        .time_from_start.sec + TF2,
+        "measured": {"transient_peak_mm": max(s1.transient_peak_sway,
+                                              s2.transient_peak_sway) * MM,
+                     "residual_peak_mm": s2.residual_peak_sway * MM},
+        "predicted_residual_peak_mm": second.predicted_residual_sway * MM,
+        "predicted_worst_residual_peak_mm": second.predicted_worst_residual_sway * MM,
+        "summary_duration_s": s1.duration + s2.duration}
+    return {"switch_time_s": T_S, "goal": GOAL, "duration_after_switch_s": TF2,
+            "first_plan_id": first.plan_id, "ways": out}
+
+
+def print_replans(replan: dict):
+    print(f"\n[demo] new goal mid-move: 0 -> 0.3 m in 3 s, at {replan['switch_time_s']:g} s "
+          f"the goal becomes {replan['goal']:g} m ({replan['duration_after_switch_s']:g} s "
+          f"later); measured on the plant with L1 + 20 %")
+    print(f"{'way':18} {'total time':>10} {'transient peak':>15} {'residual peak':>14}")
+    for label, m in replan["ways"].items():
+        print(f"{label:18} {m['total_time_s']:9.2f}s {m['measured']['transient_peak_mm']:15.3f}"
+              f" {m['measured']['residual_peak_mm']:14.4f}")
