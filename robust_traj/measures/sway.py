@@ -69,6 +69,15 @@ class SwayAccumulator:
     def window_end(self) -> float:
         return self.end + self.window
 
+    def extend(self, duration: float):
+        """The move's duration becomes ``duration`` (a replacement moved its end), its data
+        kept: the transient figures then cover the whole spliced move and the residual
+        window follows the new end.  ValueError once a residual sample was taken."""
+        if self._n_res:
+            raise ValueError("the residual window has begun: the move's end is fixed")
+        self.duration = float(duration)
+        self._settled = self.end
+
     def add(self, t: float, sway: float):
         t = float(t)
         if t < self.start - EDGE or t > self.window_end + EDGE:

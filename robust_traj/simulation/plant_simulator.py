@@ -14,9 +14,48 @@ running is queued (at most ``queue_size``) and starts when the window ends, so e
 starts from the state the previous one left and every summary covers one whole move.  A
 move's figures (``measures.sway``) are reported when its residual window ends.  ``reset``
 puts the plant back at rest (an undamped crane never settles by itself).
+
+Every refusal (``check``, ``submit``, ``replace``) is a ``trajectory.refusals.Refusal``
+whose ``code`` says why: ``INVALID`` (too many points, missing or non-finite values,
+times not strictly increasing from 0), ``START_MISMATCH`` (the first point not at rest
+where the plant will be), ``NOT_AT_REST``, ``INCONSISTENT``, ``LIMIT``, ``QUEUE_FULL``,
+and for a replacement ``LATE`` and ``NOT_JOINING``.
+
+Replacement (``replace``, as ros2_control's joint_trajectory_controller does with a
+trajectory that arrives mid-move): the running move is executed up to ``switch_time``
+(simulation time, ``t``); from there the new trajectory's points, their time_from_start
+counted from the switch, drive the plant, and the running move's tail is dropped.  The
+segment iterator is cut exactly at the switch (the piece containing it ends there) and
+continues with the new reference's pieces, so the state carries over unchanged and no
+piece is stepped twice.  It is refused ``NOT_JOINING`` when no move runs, when
+``replaces`` names another plan than the running one, when moves are queued behind the
+running one, when the switch is not inside the running move (at or after its end: send
+a new move instead; before a switch already accepted), or when the new first point's
+position or velocity differs from the running reference's at the switch by more than
+``start_tolerance``; ``LATE`` when the plant has passed ``switch_time``.  The new points
+get the checks of ``submit`` (end at rest, consistency, limits, count, finite values)
+except the first point's rest at ``next_start``.
+
+Continuity: for the acceleration-driven plants (crane, beam) the points' positions and
+velocities are the reference ``p_ref = y + tau y'``, ``w_ref = y' + tau a`` of the lagged
+drive (``trajectory.sampling``), so matching ``w_ref`` within ``start_tolerance`` also
+matches the drive's acceleration ``a`` within ``start_tolerance / tau``; the reference
+acceleration (the points' accelerations) may step at the switch, as it does at the start
+of every move from rest, while the drive's acceleration stays continuous through its lag.
+For the torque-driven joint the positions and velocities compared are the motor
+coordinate's (the points'); the torque may step.
+
+One move, spliced: the move's sway monitors keep their data and their end becomes
+``switch_time`` + the new duration, so the figures measure the whole spliced move (the
+transient over both parts, the residual window after the new end); the move ends at the
+new trajectory's last position.  ``replace`` returns a ``ReplacedMove`` for the execution
+it cut (the node publishes its "replaced" summary at once); the replacing execution's
+``FinishedMove`` lists what it replaced (``replaced``) and its figures start where the
+spliced move started.  ``execute_spliced`` is the same offline.
 """
 from __future__ import annotations
 
+import itertools
 from collections import deque
 from dataclasses import dataclass, field
 
@@ -24,11 +63,13 @@ import numpy as np
 
 from ..errors import InputError
 from ..models.base import Plant
-from ..measures.sway import SwayAccumulator
+from ..measures.sway import EDGE, SwayAccumulator
 from .stepper import FixedStepPlant, blocks
 from ..trajectory.checks import (Limits, check_consistency, check_count, check_end_at_rest,
                                  check_limits)
 from ..trajectory.rebuild import SampledReference
+from ..trajectory.refusals import (INVALID, LATE, NOT_JOINING, QUEUE_FULL, START_MISMATCH,
+                                   Refusal)
 from ..trajectory.sampling import TrajectorySamples, acceleration_driven
 
 
@@ -45,6 +86,25 @@ class Move:
     monitors: dict = field(default_factory=dict)  # sway name -> SwayAccumulator
     segments: object = None  # iterator over the move's segments (``segments``)
     remaining: int = 0  # segments not stepped yet
+    offset: float = float("nan")  # simulation time of ``reference``'s time 0 (a switch)
+    replaced: list = field(default_factory=list)  # ReplacedMove, the executions it cut
+
+    @property
+    def end(self) -> float:
+        """Simulation time the move's trajectory ends (its residual window starts)."""
+        return self.offset + self.reference.end
+
+
+@dataclass
+class ReplacedMove:
+    """An execution cut at ``switch_time`` by a replacement (``PlantSimulator.replace``)."""
+
+    plan_id: str
+    tag: object  # the cut execution's (``submit``'s or ``replace``'s)
+    start: float  # simulation time its trajectory started
+    switch_time: float  # where it was cut: it ran for switch_time - start
+    by_plan_id: str  # the replacing trajectory's
+    by_tag: object
 
 
 @dataclass
@@ -54,7 +114,8 @@ class FinishedMove:
     plan_id: str
     figures: dict  # sway name -> MoveFigures
     end_state: np.ndarray | None = None  # the plant's state when the residual window ended
-    tag: object = None  # ``submit``'s
+    tag: object = None  # ``submit``'s (or the last ``replace``'s)
+    replaced: tuple = ()  # ReplacedMove: the executions this spliced move cut, in order
 
 
 def segments(ref: SampledReference, start: float, step: float):
@@ -133,23 +194,40 @@ class PlantSimulator:
         return self.position if last is None else last.end_position
 
     def check(self, samples: TrajectorySamples) -> SampledReference:
-        """The reference rebuilt from ``samples``; InputError unless they can be executed
+        """The reference rebuilt from ``samples``; a Refusal unless they can be executed
         from where the plant will be: at most ``limits.max_points``, finite values,
-        times from 0, the first point within ``start_tolerance`` of the plant's position
-        at rest (|p0 - next_start| and |w0|: a drive asked to start elsewhere would
-        jump), the last at rest (|w_N| within ``start_tolerance``, |a_N| within
-        ``limits.end_tolerance``) and points that agree with each other
-        (``checks.check_consistency``) unless not ``strict``, and, with ``limits``, the
-        points and the reference between them within them."""
+        times from 0 (INVALID), the first point within ``start_tolerance`` of the plant's
+        position at rest (|p0 - next_start| and |w0|: a drive asked to start elsewhere
+        would jump; START_MISMATCH), the last at rest (|w_N| within ``start_tolerance``,
+        |a_N| within ``limits.end_tolerance``; NOT_AT_REST) and points that agree with
+        each other (``checks.check_consistency``; INCONSISTENT) unless not ``strict``,
+        and, with ``limits``, the points and the reference between them within them
+        (LIMIT)."""
+        self._check_form(samples)
+        tol = self.start_tolerance
+        if samples.positions is not None:
+            start = self.next_start
+            if abs(samples.positions[0] - start) > tol:
+                raise Refusal(START_MISMATCH, f"starts at {samples.positions[0]:g}, the "
+                                              f"plant will be at {start:g} (more than "
+                                              f"{tol:g} apart): a drive would jump")
+        if samples.velocities is not None and abs(samples.velocities[0]) > tol:
+            raise Refusal(START_MISMATCH, f"starts with velocity "
+                                          f"{samples.velocities[0]:g}, the plant is at "
+                                          f"rest (tolerance {tol:g})")
+        return self._check_rest(samples)
+
+    def _check_form(self, samples: TrajectorySamples):
+        """INVALID: too many points, missing values, non-finite values, times not strictly
+        increasing from 0."""
         limits = self.limits
         if limits is not None:
             check_count(len(samples.t), limits.max_points)
         if self.use_effort and samples.effort is None:
-            raise InputError("trajectory", f"{self.plant.name} is torque-driven: every "
-                                           f"point needs an effort")
+            raise Refusal(INVALID, f"{self.plant.name} is torque-driven: every point needs "
+                                   f"an effort")
         if not self.use_effort and samples.accelerations is None:
-            raise InputError("trajectory", "every point needs position, velocity and "
-                                           "acceleration")
+            raise Refusal(INVALID, "every point needs position, velocity and acceleration")
         for name in ("t", "positions", "velocities", "accelerations", "effort"):
             values = getattr(samples, name)
             if values is None:
@@ -157,26 +235,20 @@ class PlantSimulator:
             bad = np.flatnonzero(~np.isfinite(np.asarray(values, float)))
             if bad.size:
                 what = "time_from_start" if name == "t" else name
-                raise InputError("trajectory", f"non-finite {what} at point {bad[0]}")
+                raise Refusal(INVALID, f"non-finite {what} at point {bad[0]}")
         if abs(samples.t[0]) > 1e-9:
-            raise InputError("trajectory", f"must start at time_from_start 0, "
-                                           f"not {samples.t[0]}")
+            raise Refusal(INVALID, f"must start at time_from_start 0, not {samples.t[0]}")
         if len(samples.t) > 1 and not np.all(np.diff(samples.t) > 0):
             k = int(np.flatnonzero(np.diff(samples.t) <= 0)[0]) + 1
-            raise InputError("trajectory", f"time_from_start must increase strictly "
-                                           f"(point {k} at {samples.t[k]:g} s)")
-        tol = self.start_tolerance
-        if samples.positions is not None:
-            start = self.next_start
-            if abs(samples.positions[0] - start) > tol:
-                raise InputError("trajectory", f"starts at {samples.positions[0]:g}, the "
-                                               f"plant will be at {start:g} (more than "
-                                               f"{tol:g} apart): a drive would jump")
-        if samples.velocities is not None and abs(samples.velocities[0]) > tol:
-            raise InputError("trajectory", f"starts with velocity {samples.velocities[0]:g},"
-                                           f" the plant is at rest (tolerance {tol:g})")
+            raise Refusal(INVALID, f"time_from_start must increase strictly (point {k} at "
+                                   f"{samples.t[k]:g} s)")
+
+    def _check_rest(self, samples: TrajectorySamples) -> SampledReference:
+        """The end at rest, the points' agreement (when ``strict``) and the limits; the
+        reference."""
+        limits = self.limits
         if self.strict:
-            check_end_at_rest(samples, tol,
+            check_end_at_rest(samples, self.start_tolerance,
                               np.inf if limits is None else limits.end_tolerance)
         if self.strict and all(getattr(samples, n) is not None
                                for n in ("positions", "velocities", "accelerations")):
@@ -190,12 +262,12 @@ class PlantSimulator:
         return reference
 
     def submit(self, samples: TrajectorySamples, plan_id: str = "", tag=None) -> str:
-        """Queue a trajectory; returns "started" or "queued (n ahead)".  InputError when the
-        points cannot be executed (``check``) or the queue is full.  ``tag`` (anything)
+        """Queue a trajectory; returns "started" or "queued (n ahead)".  A Refusal when the
+        points cannot be executed (``check``) or the queue is full (QUEUE_FULL).  ``tag`` (anything)
         comes back in the move's FinishedMove."""
         reference = self.check(samples)
         if len(self.queue) >= self.queue_size:
-            raise InputError("trajectory", f"queue full ({self.queue_size} waiting)")
+            raise Refusal(QUEUE_FULL, f"queue full ({self.queue_size} waiting)")
         move = Move(reference, plan_id,
                     float(samples.positions[-1]) if samples.positions is not None
                     else self.next_start, tag)
@@ -205,6 +277,92 @@ class PlantSimulator:
             self._start_next()
             return "started"
         return f"queued ({ahead} ahead)"
+
+    def running_since(self, plan_id: str) -> float | None:
+        """The simulation time the running move began executing plan ``plan_id``'s
+        trajectory (its start, or the switch that spliced it in); None when the running
+        move is not that plan's."""
+        move = self.active
+        return move.offset if move is not None and move.plan_id == plan_id else None
+
+    def replace(self, samples: TrajectorySamples, switch_time: float, plan_id: str = "",
+                tag=None, replaces: str | None = None) -> ReplacedMove:
+        """Splice ``samples`` into the running move at simulation time ``switch_time``
+        (module docstring): the running trajectory up to it, then ``samples`` (their time
+        counted from the switch).  Returns the cut execution; a Refusal (NOT_JOINING,
+        LATE, or a check of the points) leaves the running move as it was."""
+        move = self._joinable(float(switch_time), replaces)
+        s = float(switch_time)
+        self._check_form(samples)
+        if samples.positions is None or samples.velocities is None:
+            raise Refusal(INVALID, "a replacement needs positions and velocities, to join "
+                                   "the running move")
+        reference = self._check_rest(samples)
+        if not move.reference.has_state:
+            raise Refusal(NOT_JOINING, f"the running move ({_name(move)}) has no positions "
+                                       f"and velocities to join")
+        p_ref, w_ref, _ = move.reference.state(s - move.offset)
+        p0, w0 = float(samples.positions[0]), float(samples.velocities[0])
+        tol = self.start_tolerance
+        if abs(p0 - p_ref) > tol or abs(w0 - w_ref) > tol:
+            raise Refusal(NOT_JOINING, f"starts at position {p0:.6g}, velocity {w0:.6g}; "
+                                       f"the running move's reference at the switch "
+                                       f"({s:.6g} s) is at {p_ref:.6g}, {w_ref:.6g} "
+                                       f"(tolerance {tol:g}): a drive would jump")
+        cut = self._pieces_until(move, s)
+        count, new = segments(reference, s, self.step_length)
+        move.segments = itertools.chain(cut, new)
+        move.remaining = len(cut) + count
+        record = ReplacedMove(move.plan_id, move.tag, move.offset, s, plan_id, tag)
+        move.replaced.append(record)
+        move.reference, move.plan_id, move.tag, move.offset = reference, plan_id, tag, s
+        move.end_position = float(samples.positions[-1])
+        for monitor in move.monitors.values():
+            monitor.extend(move.end - monitor.start)
+        return record
+
+    def _joinable(self, s: float, replaces: str | None) -> Move:
+        """The running move, if a replacement switching at ``s`` can join it."""
+        move = self.active
+        if move is None:
+            raise Refusal(NOT_JOINING, "no move is running to replace")
+        if replaces is not None and move.plan_id != replaces:
+            raise Refusal(NOT_JOINING, f"replaces plan {replaces or '(no id)'}, but the "
+                                       f"running move is {_name(move)}")
+        if self.queue:
+            raise Refusal(NOT_JOINING, f"{len(self.queue)} move(s) are queued behind the "
+                                       f"running move ({_name(move)}): a replacement "
+                                       f"would run into them")
+        if not s > self.t:
+            raise Refusal(LATE, f"switch time {s:.6g} s has passed: the plant is at "
+                                f"{self.t:.6g} s")
+        if s > move.end - EDGE:
+            raise Refusal(NOT_JOINING, f"switch time {s:.6g} s is not inside the running "
+                                       f"move ({_name(move)}, ending at {move.end:.6g} s): "
+                                       f"send it as a new move")
+        if s <= move.offset:
+            raise Refusal(NOT_JOINING, f"switch time {s:.6g} s is before the running move's "
+                                       f"accepted switch to {_name(move)} at "
+                                       f"{move.offset:.6g} s")
+        return move
+
+    def _pieces_until(self, move: Move, s: float) -> list:
+        """The running move's pieces from now to ``s``, the one containing ``s`` cut to end
+        there; the rest of its iterator dropped."""
+        pieces, before = [], self.t
+        while move.remaining:
+            c, h, s0, t_after = next(move.segments)
+            move.remaining -= 1
+            if t_after < s - 1e-9:
+                pieces.append((c, h, s0, t_after))
+                before = t_after
+                continue
+            if t_after <= s + 1e-9:
+                pieces.append((c, h, s0, s))
+            else:
+                pieces.append((c, s - before, s0, s))
+            break
+        return pieces
 
     def reset(self, position: float) -> int:
         """Put the plant at rest at ``position``, dropping the running move and the queue
@@ -217,7 +375,7 @@ class PlantSimulator:
 
     def _start_next(self):
         move = self.queue.popleft()
-        move.start = self.t
+        move.start = move.offset = self.t
         move.remaining, move.segments = segments(move.reference, move.start,
                                                  self.step_length)
         move.monitors = {n: SwayAccumulator(self.t, move.reference.end, self.window)
@@ -252,7 +410,7 @@ class PlantSimulator:
 
     def _finish(self, move: Move) -> FinishedMove:
         done = FinishedMove(move.plan_id, {n: m.figures() for n, m in move.monitors.items()},
-                            self.x.copy(), move.tag)
+                            self.x.copy(), move.tag, tuple(move.replaced))
         self.active = None
         if self.queue:
             self._start_next()
@@ -297,6 +455,10 @@ class PlantSimulator:
 _REST = np.zeros(4)  # the reference's cubic at rest
 
 
+def _name(move: Move) -> str:
+    return f"plan {move.plan_id}" if move.plan_id else "a move without plan id"
+
+
 def execute(plant: Plant, pvals, samples: TrajectorySamples, window: float,
             start=None) -> FinishedMove:
     """The figures of every sway measure (``figures``: name -> MoveFigures) and the end
@@ -309,4 +471,21 @@ def execute(plant: Plant, pvals, samples: TrajectorySamples, window: float,
         (start or 0.0)
     sim = PlantSimulator(plant, pvals, window, initial_position=x0, strict=False)
     sim.submit(samples)
+    return sim.finish_move()
+
+
+def execute_spliced(plant: Plant, pvals, first_samples: TrajectorySamples,
+                    switch_after: float, second_samples: TrajectorySamples, window: float,
+                    start=None) -> FinishedMove:
+    """What the plant node measures when ``first_samples`` (from rest at ``start``,
+    default its first position) are replaced ``switch_after`` s after their start by
+    ``second_samples`` (``PlantSimulator.replace``): the figures of the whole spliced
+    move (from the first move's start to ``window`` s after the second's end) and the end
+    state.  As ``execute``, the points are not checked for an end at rest or agreement;
+    the replacement must join the first trajectory (a Refusal otherwise)."""
+    x0 = first_samples.positions[0] if start is None and first_samples.positions is not None \
+        else (start or 0.0)
+    sim = PlantSimulator(plant, pvals, window, initial_position=x0, strict=False)
+    sim.submit(first_samples, "first")
+    sim.replace(second_samples, sim.t + float(switch_after), "second")
     return sim.finish_move()

@@ -1,7 +1,8 @@
 """What a drive checks before it runs trajectory points: the move ends at rest, the points
 agree with each other, and neither the points nor the reference rebuilt between them
-leave the machine's limits.  Each check raises ``InputError`` naming the first offending
-point (its index, from 0) and the reason.
+leave the machine's limits.  Each check raises ``refusals.Refusal`` (an ``InputError``)
+naming the first offending point (its index, from 0) and the reason, with its code:
+``INVALID`` (too many points), ``NOT_AT_REST``, ``INCONSISTENT``, ``LIMIT``.
 
 Consistency (``consistency``): per interval ``[t_k, t_k+1]`` of length h,
 
@@ -26,6 +27,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..errors import InputError
+from .refusals import INCONSISTENT, INVALID, LIMIT, NOT_AT_REST, Refusal
 from .sampling import TrajectorySamples
 
 VELOCITY_CONSISTENCY = 4.0  # |e_w| <= this * h * A (module docstring)
@@ -93,8 +95,7 @@ def scenario_limits(scenario, **overrides) -> Limits:
 def check_count(n: int, max_points: int):
     """InputError when a trajectory has more than ``max_points`` points."""
     if n > max_points:
-        raise InputError("trajectory", f"has {n} points, more than max_points = "
-                                       f"{max_points}")
+        raise Refusal(INVALID, f"has {n} points, more than max_points = {max_points}")
 
 
 def _at(samples, k: int) -> str:
@@ -111,10 +112,9 @@ def check_end_at_rest(samples: TrajectorySamples, velocity_tolerance: float,
             ("velocity", samples.velocities, velocity_tolerance, "; it would run away"),
             ("acceleration", samples.accelerations, acceleration_tolerance, "")):
         if values is not None and abs(float(values[-1])) > tolerance:
-            raise InputError("trajectory", f"does not end at rest: {name} "
-                                           f"{float(values[-1]):.6g} at the last "
-                                           f"{_at(samples, k)} (tolerance {tolerance:g})"
-                                           f"{why}")
+            raise Refusal(NOT_AT_REST, f"does not end at rest: {name} "
+                                       f"{float(values[-1]):.6g} at the last "
+                                       f"{_at(samples, k)} (tolerance {tolerance:g}){why}")
 
 
 def consistency(samples: TrajectorySamples):
@@ -147,14 +147,14 @@ def check_consistency(samples: TrajectorySamples):
         integral = dp - (dp - h * (samples.velocities[k] + samples.velocities[k + 1]) / 2
                          - h**2 * (samples.accelerations[k] - samples.accelerations[k + 1])
                          / 12)
-        raise InputError("trajectory", f"inconsistent points: the position changes by "
+        raise Refusal(INCONSISTENT, f"inconsistent points: the position changes by "
                                        f"{dp:.6g} from point {k} to {_at(samples, k + 1)}, "
                                        f"its velocities and accelerations integrate to "
                                        f"{float(integral):.6g} ({rp[k]:.3g} times the "
                                        f"tolerance)")
     dw = float(samples.velocities[k + 1] - samples.velocities[k])
     integral = h * float(samples.accelerations[k] + samples.accelerations[k + 1]) / 2
-    raise InputError("trajectory", f"inconsistent points: the velocity changes by "
+    raise Refusal(INCONSISTENT, f"inconsistent points: the velocity changes by "
                                    f"{dw:.6g} from point {k} to {_at(samples, k + 1)}, its "
                                    f"accelerations integrate to {integral:.6g} "
                                    f"({rw[k]:.3g} times the tolerance)")
@@ -190,7 +190,7 @@ def _limit(values, low, high, what, unit, samples, between=None):
         bound = f"{what}_max {high:g} (|{what}|)"
     where = f"at {_at(samples, k)}" if between is None else \
         f"between point {k} and {k + 1} (rebuilt reference)"
-    raise InputError("trajectory", f"{what} {v:.6g} {unit} {where} beyond {bound}")
+    raise Refusal(LIMIT, f"{what} {v:.6g} {unit} {where} beyond {bound}")
 
 
 def check_limits(samples: TrajectorySamples, limits: Limits, reference=None, units=("",) * 4):
