@@ -34,6 +34,9 @@ class Answer:
     perturbed: dict = field(default_factory=dict)
     residual_window: float = math.nan
     redundant: tuple = ()
+    start_state_names: list = field(default_factory=list)  # a re-plan's start (empty: rest)
+    start_state_values: list = field(default_factory=list)
+    switch_time: float = math.nan  # s into the source plan a re-plan takes over (NaN: none)
 
 
 def answer_of(result: MotionPlan) -> Answer:
@@ -53,4 +56,9 @@ def answer_of(result: MotionPlan) -> Answer:
     out.perturbed = {str(k): float(v) for k, v in result.perturbed.items()}
     out.residual_window = float(result.residual_window)
     out.redundant = tuple(result.redundant)
+    if result.start_state is not None:
+        state = result.start_state.as_dict()
+        out.start_state_names = list(state)
+        out.start_state_values = [float(v) for v in state.values()]
+    out.switch_time = float(result.switch_time)
     return out

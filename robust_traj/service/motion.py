@@ -8,6 +8,13 @@ window; the gate's end and residual checks) and with each uncertain parameter (t
 scenario's for a nominal plan) at ``1 - PERTURBATION`` and ``1 + PERTURBATION`` times its
 value (the worst residual); for a range plan, with each of its parameters at both ends
 of its range.
+
+A re-plan (``request``'s from_plan_id, or a measured start state) is verified as the
+whole move the plant executes: from a plan, the source's trajectory (and the ones it
+replaced, ``MotionPlan.history``) up to the switch, then the new one, through the plant
+node's own splice (``plant_simulator.execute_spliced``), nominal and perturbed; from a
+measured state, from that state (``execute_from_state``).  The gate judges the end of
+that whole move, the figures (peak, RMS, residual) are of the whole move.
 """
 from __future__ import annotations
 
@@ -24,10 +31,14 @@ from ..planning.result import PlanResult
 from ..planning.shortest_move import shortest_plan
 from ..shaping.shaped_plan import ShapedPlan, shaped_plan
 from ..verified.range_planner import RangePlan, plan_over_range
-from ..simulation.plant_simulator import execute
+from ..simulation.plant_simulator import (FinishedMove, PlantSimulator, execute,
+                                          execute_spliced)
+from ..simulation.simulate import simulate_compiled
+from ..measures.sway import sway_figures
+from ..trajectory.rebuild import SampledReference
 from ..status import (INFEASIBLE, INVALID_REQUEST, NOT_CONVERGED, NOT_VERIFIED, SUCCESS,
                       TIME_LIMIT)
-from ..trajectory.sampling import TrajectorySamples, sample_plan
+from ..trajectory.sampling import TrajectorySamples, acceleration_driven, sample_plan
 from .gate import Gate
 from .limits import MAX_POINTS, check_points
 from .request import MotionRequest, ResolvedRequest, resolve_request
@@ -40,6 +51,15 @@ RANGE_TIME_LIMIT = 300.0
 # the planner's argument names as the request calls them
 _REQUEST_FIELD = {"u_max": "max_input", "start": "start_position", "goal": "goal_position",
                   "robust": "uncertain_parameters", "speed_max": "max_speed"}
+
+
+@dataclass(frozen=True)
+class Piece:
+    """One trajectory of a whole move: ``samples`` executed for ``until`` s after their
+    start, then replaced (None: to their end)."""
+
+    samples: TrajectorySamples
+    until: float | None = None
 
 
 @dataclass
@@ -65,10 +85,41 @@ class MotionPlan:
     ranged: RangePlan | None = None  # a range plan's fine grid, samples and rounds
     status: str = ""
     field: str = ""  # INVALID_REQUEST, INFEASIBLE: the request's field at fault
+    # a re-plan from a plan: the trajectories executed before this one, each cut at its
+    # switch (the whole move is ``history`` then ``samples``)
+    history: tuple = ()
+    # where the whole move starts: None at rest (the first trajectory's first position),
+    # else a measured state (``plant.state_names``)
+    origin: np.ndarray | None = None
 
     def __post_init__(self):
         if not self.status:
             self.status = SUCCESS if self.success else NOT_CONVERGED
+
+    @property
+    def start_state(self):
+        """A re-plan's StartState (None: a move from rest)."""
+        return None if self.resolved is None else self.resolved.start_state
+
+    @property
+    def switch_time(self) -> float:
+        """s after the source plan's start that a re-plan from a plan takes over (NaN)."""
+        return math.nan if self.resolved is None else self.resolved.switch_time
+
+    @property
+    def points(self) -> int:
+        """Trajectory points held, the history's included (what a store counts)."""
+        return sum(len(p.samples.t) for p in self.history) + \
+            (0 if self.samples is None else len(self.samples.t))
+
+    def pieces(self) -> tuple:
+        """The whole move: ``history`` then this plan's samples (to their end)."""
+        return tuple(self.history) + (Piece(self.samples),)
+
+    def continued_at(self, from_time: float) -> tuple:
+        """(history, origin) of a re-plan that replaces this plan ``from_time`` s after its
+        start."""
+        return tuple(self.history) + (Piece(self.samples, float(from_time)),), self.origin
 
     @property
     def range_worst_residual(self) -> float:
@@ -82,24 +133,83 @@ class MotionPlan:
         return float(max(values)) if self.success else math.nan
 
 
+def execute_move(plant: Plant, pvals, pieces, window: float, start=None,
+                 origin=None) -> FinishedMove:
+    """What the plant node measures executing the whole move ``pieces`` (``Piece``s, each
+    replaced by the next after its ``until`` s): from rest at ``start`` (default the first
+    point's position; ``plant_simulator.execute``, ``execute_spliced``, or its
+    ``PlantSimulator.replace`` for longer chains), or from the measured state ``origin``
+    (``execute_from_state``)."""
+    if origin is not None:
+        return execute_from_state(plant, pvals, pieces, window, origin)
+    if len(pieces) == 1:
+        return execute(plant, pvals, pieces[0].samples, window, start)
+    if len(pieces) == 2:
+        return execute_spliced(plant, pvals, pieces[0].samples, pieces[0].until,
+                               pieces[1].samples, window, start)
+    first = pieces[0].samples
+    sim = PlantSimulator(plant, pvals, window, initial_position=first.positions[0]
+                         if start is None else start, strict=False)
+    sim.submit(first)
+    switch = sim.t
+    for before, piece in zip(pieces, pieces[1:]):
+        switch += before.until
+        sim.replace(piece.samples, switch)
+    return sim.finish_move()
+
+
+def execute_from_state(plant: Plant, pvals, pieces, window: float, x0,
+                       dt: float = 1e-3) -> FinishedMove:
+    """The whole move ``pieces`` from the state ``x0``: the plant simulator starts only
+    from rest, so this integrates the same rebuilt reference (``SampledReference``: the
+    points' quintic, or the torque's spline) from ``x0`` with ``simulate_compiled`` (fixed
+    DOP853 steps, output every ``dt``, the points' times as breakpoints) and measures
+    the sway as the plant does (``measures.sway``)."""
+    use_effort = not acceleration_driven(plant)
+    parts, offset = [], 0.0
+    for piece in pieces:
+        ref = SampledReference(piece.samples, use_effort)
+        length = ref.end if piece.until is None else float(piece.until)
+        parts.append((offset, offset + length, ref))
+        offset += length
+
+    def reference(t):
+        t = np.asarray(t, float)
+        out = np.zeros(t.shape)
+        for a, b, ref in parts:
+            inside = (t >= a) & (t < b) if b < offset else (t >= a) & (t <= b)
+            out[inside] = ref(t[inside] - a)
+        return out
+    breaks = np.unique(np.concatenate([a + ref.t[ref.t <= b - a] for a, b, ref in parts]))
+    sim = simulate_compiled(plant, pvals, reference, offset, offset + window, x0, dt, breaks)
+    figures = {name: sway_figures(sim.t, plant.sway_numeric(sim.x.T, name, pvals), offset,
+                                  window) for name in plant.sways}
+    return FinishedMove("", figures, np.array(sim.x[-1], float))
+
+
 def predict(plant: Plant, parameters: dict, start: float, samples: TrajectorySamples,
-            sway: str, window: float, perturb=(), perturbation: float = PERTURBATION) -> dict:
+            sway: str, window: float, perturb=(), perturbation: float = PERTURBATION,
+            history=(), origin=None) -> dict:
     """Figures of executing the sampled plan, re-simulated through the nonlinear model
     with the actuator lag as the plant node does (``plant_simulator.execute``: the quintic
     rebuild of the points, compiled RK4 steps; it agrees with solve_ivp at rtol 1e-10 to
     about 1e-6 of the sway): on the planning model (``parameters``; ``end_state`` at the
     end of the residual window), and with each parameter named in ``perturb`` scaled by
-    1 -+ ``perturbation`` (labels like ``"L1*1.2"``)."""
+    1 -+ ``perturbation`` (labels like ``"L1*1.2"``).  A re-plan's ``history`` (the
+    trajectories it replaced, ``Piece``s) and ``origin`` (a measured start state) make
+    it the whole move (``execute_move``)."""
     pvals = plant.parameter_vector(parameters)
-    run = execute(plant, pvals, samples, window, start)
+    pieces = tuple(history) + (Piece(samples),)
+    start = None if history else start
+    run = execute_move(plant, pvals, pieces, window, start, origin)
     nominal = run.figures[sway]
     perturbed = {}
     for name in perturb:
         for factor in (1.0 - perturbation, 1.0 + perturbation):
             changed = dict(parameters)
             changed[name] *= factor
-            figures = execute(plant, plant.parameter_vector(changed, bounded=False),
-                              samples, window, start).figures
+            figures = execute_move(plant, plant.parameter_vector(changed, bounded=False),
+                                   pieces, window, start, origin).figures
             perturbed[f"{name}*{factor:g}"] = figures[sway].residual_peak
     return {"peak": nominal.transient_peak, "rms": nominal.transient_rms,
             "residual": nominal.residual_peak, "perturbed": perturbed,
@@ -109,7 +219,7 @@ def predict(plant: Plant, parameters: dict, start: float, samples: TrajectorySam
 def plan_motion(planner: Planner, req: MotionRequest, scenarios: dict,
                 tol: float = 1e-6, time_limit: float = 60.0, gate: Gate = Gate(),
                 range_time_limit: float = RANGE_TIME_LIMIT,
-                max_points: int = MAX_POINTS) -> MotionPlan:
+                max_points: int = MAX_POINTS, plans=None) -> MotionPlan:
     """Resolve, plan, sample and verify ``req``.  Bad input, failed solves and plans that
     fail the ``gate`` when re-simulated give ``success=False`` with a message naming the
     problem, never samples.  The perturbed predictions are those of the uncertain
@@ -121,10 +231,13 @@ def plan_motion(planner: Planner, req: MotionRequest, scenarios: dict,
     over its whole exchange loop), whose perturbed predictions are those of the range's
     parameters and whose gate bounds the nominal residual by the request's
     ``residual_tolerance``.  A plan of more than ``max_points`` points is refused: before
-    solving, or for ``shortest`` once the duration is found."""
+    solving, or for ``shortest`` once the duration is found.  ``plans`` finds the
+    answered plans (plan_id -> MotionPlan: a ``PlanStore``, a mapping or a callable) that
+    a re-plan's ``from_plan_id`` names; the answer of a re-plan is verified as the whole
+    spliced move (module docstring)."""
     t0 = time.perf_counter()
     try:
-        r = resolve_request(req, scenarios, max_points=max_points)
+        r = resolve_request(req, scenarios, max_points=max_points, plans=plans)
         r, plan, search, ranged = _solve(planner, r, tol, time_limit, range_time_limit,
                                          max_points)
     except InputError as exc:
@@ -161,7 +274,8 @@ def _solve(planner, r, tol, time_limit, range_time_limit, max_points):
                                start=r.start, goal=r.goal, robust=r.robust,
                                beta=r.beta, gamma=r.gamma, smooth=r.smooth,
                                cost_form=r.scenario.cost_form, sway=r.sway, tol=tol,
-                               time_limit=time_limit, speed_max=r.speed_max)
+                               time_limit=time_limit, speed_max=r.speed_max,
+                               start_state=r.start_state)
         if search.plan is None:
             return r, None, search, None
         plan, r = search.plan, replace(r, duration=search.duration)
@@ -178,7 +292,8 @@ def _solve(planner, r, tol, time_limit, range_time_limit, max_points):
                             duration=r.duration, robust=r.robust, beta=r.beta,
                             gamma=r.gamma, u_max=r.u_max, smooth=r.smooth,
                             cost_form=r.scenario.cost_form, sway=r.sway, tol=tol,
-                            time_limit=time_limit, speed_max=r.speed_max)
+                            time_limit=time_limit, speed_max=r.speed_max,
+                            start_state=r.start_state)
     else:
         plan = shaped_plan(r.plant, r.parameters, r.start, r.goal, r.duration, r.method,
                            r.robust, r.scenario.sample_period, r.u_max)
@@ -194,8 +309,10 @@ def _verified(r, plan, gate, t0, search, ranged) -> MotionPlan:
     if not np.all(np.isfinite(samples.accelerations)):
         return MotionPlan(False, "the plan did not verify: non-finite accelerations", r,
                           solve_time=time.perf_counter() - t0, status=NOT_VERIFIED)
+    history, origin = _whole_move(r)
     pred = predict(r.plant, plan.parameters, r.start, samples, r.sway, window,
-                   () if r.ranges else r.robust or r.scenario.robust)
+                   () if r.ranges else r.robust or r.scenario.robust, history=history,
+                   origin=origin)
     for name, width in r.ranges.items():  # a range plan: at the ends of its range
         pred["perturbed"].update(predict(r.plant, plan.parameters, r.start, samples,
                                          r.sway, window, (name,), width)["perturbed"])
@@ -206,10 +323,32 @@ def _verified(r, plan, gate, t0, search, ranged) -> MotionPlan:
         return MotionPlan(False, f"the plan did not verify: {why}", r,
                           solve_time=time.perf_counter() - t0, status=NOT_VERIFIED)
     out = MotionPlan(True, "", r, plan, samples, pred["peak"], pred["rms"], pred["residual"],
-                     pred["perturbed"], window, time.perf_counter() - t0, ranged=ranged)
+                     pred["perturbed"], window, time.perf_counter() - t0, ranged=ranged,
+                     history=history, origin=origin)
     out.redundant = tuple(plan.diagnostics.redundant) if r.method is None else ()
     out.message = _message(r, plan, pred, unit, search, ranged, out.predicted_worst_residual)
     return out
+
+
+def _whole_move(r) -> tuple:
+    """(history, origin) of the whole move the plan ``r`` asks for ends: nothing before it
+    from rest; the source's trajectories up to the switch for a re-plan from a plan; the
+    measured state for one from a measured state."""
+    if r.source is not None:
+        return r.source.continued_at(r.start_state.switch_time)
+    if r.start_state is not None:
+        return (), np.array(r.start_state.x, float)
+    return (), None
+
+
+def _replan_note(r) -> str:
+    """What a re-plan starts from, for its message ("" for a move from rest)."""
+    if r.source is not None:
+        return (f" re-planned from plan {r.from_plan_id} at {r.switch_time:g} s (the "
+                f"figures are of the whole move)")
+    if r.start_state is not None:
+        return " from a measured state (the figures are from it)"
+    return ""
 
 
 def _message(r, plan, pred, unit, search, ranged, worst) -> str:
@@ -233,7 +372,8 @@ def _message(r, plan, pred, unit, search, ranged, worst) -> str:
                  f"(residual_tolerance {r.residual_tolerance:g}; {len(ranged.grid)} grid "
                  f"points, {len(ranged.samples)} sampled plants, effort {plan.effort:.4g})"]
     return (f"{r.scenario.name}: {kind}"
-            f" plan of {r.start:g} -> {r.goal:g} in {r.duration:g} s; predicted "
+            f" plan of {r.start:g} -> {r.goal:g} in {r.duration:g} s{_replan_note(r)}; "
+            f"predicted "
             f"{r.sway} sway: peak {pred['peak']:.4g} {unit}, residual "
             f"{pred['residual']:.3g} {unit}, worst residual at "
             f"{'the range ends' if r.ranges else '+-20 %'} "

@@ -20,9 +20,11 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 
-from ..errors import InputError, check_number as _finite
+from ..errors import InputError, check_number as _finite, clip
 from ..models.base import Plant
 from ..models.scenarios import Scenario
+from ..planning.result import PlanResult
+from ..planning.start_state import StartState
 from ..shaping.shaped_plan import method_name, parse_method
 from ..trajectory.sampling import acceleration_driven
 from .limits import MAX_POINTS, check_points, check_range_validity
@@ -54,6 +56,10 @@ class MotionRequest:
     range_half_widths: list = field(default_factory=list)
     residual_tolerance: float = 0.0
     max_speed: float = 0.0
+    from_plan_id: str = ""     # a re-plan from this answered plan, ``from_time`` s after its start
+    from_time: float = 0.0
+    start_state_names: list = field(default_factory=list)   # a re-plan from a measured state
+    start_state_values: list = field(default_factory=list)
 
 
 @dataclass
@@ -78,6 +84,15 @@ class ResolvedRequest:
     ranges: dict = field(default_factory=dict)  # range plan: {name: relative half-width}
     residual_tolerance: float = 0.0  # of the range plan, in the sway's unit
     speed_max: float | None = None  # bound on the actuated speed (None: none)
+    start_state: StartState | None = None  # a re-plan's start (None: at rest at ``start``)
+    from_plan_id: str = ""  # a re-plan from that plan (``start_state.switch_time`` s in)
+    source: object = None  # that plan (``motion.MotionPlan``), for the spliced re-simulation
+
+    @property
+    def switch_time(self) -> float:
+        """s after the source plan's start that this re-plan takes over (NaN: none)."""
+        st = self.start_state
+        return math.nan if st is None or st.switch_time is None else st.switch_time
 
     def as_request(self) -> MotionRequest:
         """The resolved values in the request's own form (for the Plan message)."""
@@ -90,24 +105,44 @@ class ResolvedRequest:
             smooth=self.smooth, sway_measure=self.sway, method=method_name(self.method),
             shortest=self.shortest, range_parameters=list(self.ranges),
             range_half_widths=[float(v) for v in self.ranges.values()],
-            residual_tolerance=self.residual_tolerance, max_speed=self.speed_max or 0.0)
+            residual_tolerance=self.residual_tolerance, max_speed=self.speed_max or 0.0,
+            from_plan_id=self.from_plan_id,
+            from_time=0.0 if math.isnan(self.switch_time) else self.switch_time,
+            **_start_state_fields(self.start_state))
+
+
+def _start_state_fields(st) -> dict:
+    """start_state_names/values of a re-plan's start (empty lists at rest)."""
+    if st is None:
+        return {"start_state_names": [], "start_state_values": []}
+    d = st.as_dict()
+    return {"start_state_names": list(d), "start_state_values": list(d.values())}
 
 
 def resolve_request(req: MotionRequest, scenarios: dict,
-                    max_points: int = MAX_POINTS) -> ResolvedRequest:
+                    max_points: int = MAX_POINTS, plans=None) -> ResolvedRequest:
     """Check ``req`` and fill its defaults from ``scenarios[req.plant]``; InputError names
     the offending field.  A plan of more than ``max_points`` trajectory points is refused
     (with ``shortest`` the duration is not known yet: ``service.motion`` checks the one
-    found); so is a range plan that ``limits.check_range_validity`` refuses."""
-    if req.plant not in scenarios:
-        raise InputError("plant", f"unknown plant {req.plant!r}; available: "
+    found); so is a range plan that ``limits.check_range_validity`` refuses.  ``plans``
+    finds the answered plans a re-plan starts from (``from_plan_id``): a ``PlanStore``,
+    a mapping or a callable, plan_id -> ``motion.MotionPlan`` or None (``_replan``)."""
+    source = _source(req, plans)
+    name = req.plant or (source.resolved.scenario.name if source is not None else "")
+    if name not in scenarios:
+        raise InputError("plant", f"unknown plant {clip(name)!r}; available: "
                                   f"{', '.join(sorted(scenarios))}")
-    sc = scenarios[req.plant]
+    sc = scenarios[name]
+    if source is not None and source.resolved.scenario.name != sc.name:
+        raise InputError("from_plan_id", f"plan {clip(req.from_plan_id)} is of the "
+                                         f"{source.resolved.scenario.name}, not of the "
+                                         f"{sc.name}: a re-plan continues the same plant")
     plant = sc.plant()
-    params = _parameters(req, sc, plant)
+    params = _parameters(req, sc, plant, source)
     pvals = plant.parameter_vector(params, field="parameter_values[{}]")  # physical ranges
     robust = _uncertain(req, plant)
-    start, goal = _move(req, sc)
+    start_state = _start_state(req, plant, source)
+    start, goal = _move(req, sc, start_state)
     ranges, tol = _ranges(req, plant, robust)
     shortest = bool(req.shortest)
     duration = _duration(req, sc, plant, pvals, tuple(ranges) or robust, shortest)
@@ -128,30 +163,118 @@ def resolve_request(req: MotionRequest, scenarios: dict,
         raise InputError("sway_measure", f"unknown sway measure {sway!r} of {plant.name}; "
                                          f"known: {', '.join(plant.sways)}")
     method, speed_max = _method_and_speed(req, plant, pvals, shortest, goal - start, u_max)
+    if start_state is not None:
+        _check_replan(req, method, ranges)
     if ranges:
         _check_range_request(req, method, shortest, speed_max, beta)
         check_range_validity(plant, params, ranges, tol, start, goal,
                              plant.sways[sway].unit, duration, u_max)
     return ResolvedRequest(sc, plant, params, robust, start, goal, duration, beta, gamma,
                            u_max, dt, bool(req.smooth), sway, method, shortest, ranges, tol,
-                           speed_max)
+                           speed_max, start_state, req.from_plan_id if source else "",
+                           source)
 
 
-def _parameters(req: MotionRequest, sc: Scenario, plant: Plant) -> dict:
-    """The scenario's parameter values with the request's named ones."""
+# ---------------------------------------------------------------------------- re-plans
+# A re-plan starts from a moving state instead of at rest: where an answered plan
+# (``from_plan_id``) is ``from_time`` s after its start, with the sensitivities it
+# carried there, or a measured state (``start_state_names``/``_values``; S = 0).  Then:
+# start_position must be 0 (the start is the state's position) and goal_position is
+# taken as given (0 is a goal, not "the scenario's move"); from a plan, the parameters
+# are the source plan's resolved values (request overrides must equal them: the carried
+# sensitivities are of those values) and the source must be a planner plan (a shaped
+# baseline or a range plan carries no solution to start from); uncertain_parameters are
+# the request's as ever (empty: a nominal re-plan); shapers and range plans start from
+# rest and are refused.
+
+def _lookup(plans, plan_id: str):
+    """The plan ``plan_id`` of ``plans`` (a PlanStore, a mapping or a callable), or None."""
+    if plans is None:
+        return None
+    return plans.get(plan_id) if hasattr(plans, "get") else plans(plan_id)
+
+
+def _source(req: MotionRequest, plans):
+    """The answered plan a re-plan starts from (None: not a re-plan from a plan)."""
+    pid = str(req.from_plan_id)
+    if pid and (list(req.start_state_names) or list(req.start_state_values)):
+        raise InputError("from_plan_id", "give either from_plan_id (a re-plan from a "
+                                         "running plan) or start_state_names/"
+                                         "start_state_values (from a measured state), "
+                                         "not both")
+    if not pid:
+        if _finite("from_time", req.from_time) != 0.0:
+            raise InputError("from_time", "applies to a re-plan from a plan: give "
+                                          "from_plan_id")
+        return None
+    source = _lookup(plans, pid)
+    if source is None:
+        kept = getattr(plans, "describe", None)
+        raise InputError("from_plan_id", f"unknown plan_id {clip(pid)!r}: "
+                         + (kept() if kept else "the planner keeps the last plans it "
+                                                "answered"))
+    if isinstance(source.plan, PlanResult) and source.ranged is None:
+        return source
+    what = "a range plan" if getattr(source, "ranged", None) is not None else \
+        "a shaped baseline"
+    raise InputError("from_plan_id", f"plan {clip(pid)} is {what}: it carries no "
+                                     f"planner solution (states and sensitivities) to "
+                                     f"start from; re-plan from a measured state "
+                                     f"(start_state_names/start_state_values) instead")
+
+
+def _start_state(req: MotionRequest, plant: Plant, source) -> StartState | None:
+    """Where a re-plan starts (None: at rest at start_position)."""
+    if source is not None:
+        return StartState.from_plan(plant, source.plan, _finite("from_time", req.from_time))
+    names, values = list(req.start_state_names), list(req.start_state_values)
+    if not names and not values:
+        return None
+    if len(names) != len(values):
+        raise InputError("start_state_values", f"{len(names)} start_state_names but "
+                                               f"{len(values)} start_state_values")
+    try:
+        return StartState.measured(plant, names, values)
+    except InputError as exc:
+        field_name = "start_state_values" if exc.field.startswith("start_state.") else \
+            "start_state_names"
+        raise InputError(field_name, exc.message) from None
+
+
+def _check_replan(req: MotionRequest, method, ranges):
+    """A re-plan is the planner's (with or without shortest): no shaper, no range plan."""
+    which = "from_plan_id" if req.from_plan_id else "start_state_names"
+    if ranges:
+        raise InputError(which, "a range plan starts from rest: a re-plan from a moving "
+                                "state is the planner's (leave range_parameters empty)")
+    if method is not None:
+        raise InputError("method", "a shaper assumes a start at rest: a re-plan from a "
+                                   "moving state is the planner's (leave method empty)")
+
+
+def _parameters(req: MotionRequest, sc: Scenario, plant: Plant, source=None) -> dict:
+    """The scenario's parameter values with the request's named ones; a re-plan from a
+    plan (``source``) takes its resolved values and refuses others."""
     names, values = list(req.parameter_names), list(req.parameter_values)
     if len(names) != len(values):
         raise InputError("parameter_values", f"{len(names)} parameter_names but "
                                              f"{len(values)} parameter_values")
     if len(set(names)) != len(names):
         raise InputError("parameter_names", f"repeated names in {names}")
-    params = dict(sc.parameters)
+    params = dict(sc.parameters if source is None else source.resolved.parameters)
     known = plant.parameter_names
     for n, v in zip(names, values):
         if n not in known:
             raise InputError("parameter_names", f"unknown parameter {n!r} of {plant.name}; "
                                                 f"known: {', '.join(known)}")
-        params[n] = _finite(f"parameter_values[{n}]", v)
+        v = _finite(f"parameter_values[{n}]", v)
+        if source is not None and v != params[n]:
+            raise InputError("parameter_values", f"{n} = {v:g}, but the running plan "
+                                                 f"{clip(req.from_plan_id)} was planned "
+                                                 f"with {n} = {params[n]:g}: a re-plan "
+                                                 f"continues its model (the sensitivities "
+                                                 f"it carries are of its values)")
+        params[n] = v
     return params
 
 
@@ -168,10 +291,17 @@ def _uncertain(req: MotionRequest, plant: Plant) -> tuple:
     return robust
 
 
-def _move(req: MotionRequest, sc: Scenario):
-    """(start, goal): the request's, or the scenario's when both are 0."""
+def _move(req: MotionRequest, sc: Scenario, start_state: StartState | None = None):
+    """(start, goal): the request's, or the scenario's when both are 0; a re-plan's from
+    its start state, to the goal as given."""
     start = _finite("start_position", req.start_position)
     goal = _finite("goal_position", req.goal_position)
+    if start_state is not None:
+        if start != 0.0:
+            raise InputError("start_position", f"a re-plan starts where its start state "
+                                               f"is ({start_state.position:.6g}): leave "
+                                               f"start_position 0")
+        return start_state.position, goal
     if start == 0.0 and goal == 0.0:
         start, goal = sc.start, sc.goal
     if start == goal:
