@@ -36,6 +36,7 @@ from ..simulation.plant_simulator import (FinishedMove, PlantSimulator, execute,
 from ..simulation.simulate import simulate_compiled
 from ..measures.sway import sway_figures
 from ..trajectory.rebuild import SampledReference
+from ..trajectory.refusals import Refusal
 from ..status import (INFEASIBLE, INVALID_REQUEST, NOT_CONVERGED, NOT_VERIFIED, SUCCESS,
                       TIME_LIMIT)
 from ..trajectory.sampling import TrajectorySamples, acceleration_driven, sample_plan
@@ -310,9 +311,14 @@ def _verified(r, plan, gate, t0, search, ranged) -> MotionPlan:
         return MotionPlan(False, "the plan did not verify: non-finite accelerations", r,
                           solve_time=time.perf_counter() - t0, status=NOT_VERIFIED)
     history, origin = _whole_move(r)
-    pred = predict(r.plant, plan.parameters, r.start, samples, r.sway, window,
-                   () if r.ranges else r.robust or r.scenario.robust, history=history,
-                   origin=origin)
+    try:
+        pred = predict(r.plant, plan.parameters, r.start, samples, r.sway, window,
+                       () if r.ranges else r.robust or r.scenario.robust, history=history,
+                       origin=origin)
+    except Refusal as exc:  # a re-plan whose points the plant's splice would not take
+        return MotionPlan(False, f"the plan did not verify: the plant would refuse it: "
+                                 f"{exc.message}", r, solve_time=time.perf_counter() - t0,
+                          status=NOT_VERIFIED)
     for name, width in r.ranges.items():  # a range plan: at the ends of its range
         pred["perturbed"].update(predict(r.plant, plan.parameters, r.start, samples,
                                          r.sway, window, (name,), width)["perturbed"])

@@ -31,6 +31,9 @@ from .limits import MAX_POINTS, check_points, check_range_validity
 
 MAX_DURATION = 600.0  # s: the longest move (its re-simulations' cost grows with it)
 MAX_RATE_TIME = 3e5  # the fastest rate at rest (rad/s) times the simulated time (s)
+# s: a re-plan's switch must be this far inside the running plan (the plant's splice,
+# ``PlantSimulator.replace``, takes a switch strictly inside the running move)
+SWITCH_EDGE = 1e-6
 
 
 @dataclass
@@ -165,6 +168,7 @@ def resolve_request(req: MotionRequest, scenarios: dict,
     method, speed_max = _method_and_speed(req, plant, pvals, shortest, goal - start, u_max)
     if start_state is not None:
         _check_replan(req, method, ranges)
+        _check_whole_move(req, sc, plant, pvals, source, duration)
     if ranges:
         _check_range_request(req, method, shortest, speed_max, beta)
         check_range_validity(plant, params, ranges, tol, start, goal,
@@ -226,7 +230,13 @@ def _source(req: MotionRequest, plans):
 def _start_state(req: MotionRequest, plant: Plant, source) -> StartState | None:
     """Where a re-plan starts (None: at rest at start_position)."""
     if source is not None:
-        return StartState.from_plan(plant, source.plan, _finite("from_time", req.from_time))
+        t_s, length = _finite("from_time", req.from_time), source.plan.duration
+        if not SWITCH_EDGE < t_s < length - SWITCH_EDGE:
+            raise InputError("from_time", f"{t_s:g} s: the switch must fall inside the "
+                                          f"running plan {clip(req.from_plan_id)}, 0 < "
+                                          f"from_time < {length:g} (at its ends it is at "
+                                          f"rest: plan from rest there)")
+        return StartState.from_plan(plant, source.plan, t_s)
     names, values = list(req.start_state_names), list(req.start_state_values)
     if not names and not values:
         return None
@@ -239,6 +249,23 @@ def _start_state(req: MotionRequest, plant: Plant, source) -> StartState | None:
         field_name = "start_state_values" if exc.field.startswith("start_state.") else \
             "start_state_names"
         raise InputError(field_name, exc.message) from None
+
+
+def _check_whole_move(req: MotionRequest, sc: Scenario, plant: Plant, pvals, source,
+                      duration: float):
+    """A re-plan from a plan is re-simulated as the whole move (the chain of re-plans it
+    ends): that is bounded as one move is (MAX_DURATION, MAX_RATE_TIME)."""
+    if source is None:
+        return
+    whole = sum(p.until for p in source.history) + float(req.from_time) + duration
+    rate = plant.rest_rate(pvals)
+    if whole > MAX_DURATION or rate * (whole + sc.residual_window) > MAX_RATE_TIME:
+        raise InputError("from_plan_id", f"the whole move (the re-plans of plan "
+                                         f"{clip(req.from_plan_id)} back to its first "
+                                         f"start) would last {whole:g} s, more than can be "
+                                         f"re-simulated (at most {MAX_DURATION:g} s and "
+                                         f"{MAX_RATE_TIME:g} / rate): re-plan from the "
+                                         f"measured state instead")
 
 
 def _check_replan(req: MotionRequest, method, ranges):

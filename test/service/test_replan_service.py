@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from robust_traj.models.scenarios import load_scenario
-from robust_traj.service.motion import plan_motion
+from robust_traj.service.motion import Piece, plan_motion
 from robust_traj.service.plan_store import PlanStore
 from robust_traj.service.request import MotionRequest
 from robust_traj.status import INVALID_REQUEST
@@ -119,8 +119,9 @@ def _state(first, **changes):
 @pytest.mark.parametrize("fields, named, says", [
     (dict(start_state_names=["x"], start_state_values=[0.0]), "from_plan_id", "not both"),
     (dict(from_plan_id="nope"), "from_plan_id", "unknown plan_id 'nope'"),
-    (dict(from_time=3.5), "from_time", "0 <= from_time <= 3"),
-    (dict(from_time=-0.1), "from_time", "outside the running plan"),
+    (dict(from_time=3.5), "from_time", "0 < from_time < 3"),
+    (dict(from_time=0.0), "from_time", "0 < from_time < 3"),
+    (dict(from_time=3.0), "from_time", "at its ends it is at rest"),
     (dict(start_position=0.1), "start_position", "leave start_position 0"),
     (dict(parameter_names=["L1"], parameter_values=[0.5]), "parameter_values",
      "continues its model"),
@@ -142,6 +143,14 @@ def test_replan_refuses_another_plant_and_a_stray_from_time(planner, plans):
     assert "not of the beam" in out.message
     out = plan_motion(planner, MotionRequest("crane", from_time=1.0), SCENARIOS, plans=plans)
     assert out.status == INVALID_REQUEST and out.field == "from_time"
+
+
+def test_replan_refuses_a_whole_move_too_long_to_re_simulate(planner, first):
+    """A chain of re-plans is re-simulated whole: beyond MAX_DURATION it is refused."""
+    long = dataclasses.replace(first, history=(Piece(first.samples, 599.0),))
+    out = _replan(planner, {"first": long})
+    assert out.status == INVALID_REQUEST and out.field == "from_plan_id"
+    assert "the whole move" in out.message and "measured state" in out.message
 
 
 def test_replan_refuses_a_shaped_or_range_source(planner, first):
