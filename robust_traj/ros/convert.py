@@ -14,10 +14,11 @@ from ..service.request import MotionRequest
 REQUEST_FIELDS = ("plant", "parameter_names", "parameter_values", "uncertain_parameters",
                   "start_position", "goal_position", "duration", "beta", "gamma",
                   "max_input", "sample_period", "smooth", "sway_measure", "method", "shortest",
-                  "range_parameters", "range_half_widths", "residual_tolerance", "max_speed")
+                  "range_parameters", "range_half_widths", "residual_tolerance", "max_speed",
+                  "from_plan_id", "from_time", "start_state_names", "start_state_values")
 _LISTS = ("parameter_names", "parameter_values", "uncertain_parameters", "range_parameters",
-          "range_half_widths")
-_FLOAT_LISTS = ("parameter_values", "range_half_widths")
+          "range_half_widths", "start_state_names", "start_state_values")
+_FLOAT_LISTS = ("parameter_values", "range_half_widths", "start_state_values")
 # the trajectory's joint per model (a scenario's ``model``: beam5 is a beam; planner_node's
 # joint_names, per scenario name, and plant_node's joint_name override it): distinct, so
 # that a plant refuses another machine's plan

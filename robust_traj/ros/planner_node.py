@@ -25,6 +25,9 @@ more than ``max_points`` trajectory points is refused before solving
 residual beyond the gate's tolerances.  Every response carries ``error_code``, the
 answer's status (``robust_traj.status``) as the srv's constant of the same name: bad
 requests, refusals before solving and a full long-solve queue (BUSY) included.
+A request with ``from_plan_id`` re-plans from a plan this node answered (kept with the
+same bounds as the store, ``sources``), ``from_time`` s after its start; one with
+``start_state_names``/``_values`` from a measured state (``service.request``).
 """
 from __future__ import annotations
 
@@ -47,7 +50,7 @@ from robust_traj_interfaces.srv import GetPlan, PlanMotion
 
 from ..errors import InputError, clip
 from ..planning.planner import Planner
-from ..service.answer import Answer, answer_of
+from ..service.answer import answer_of
 from ..service.gate import Gate
 from ..service.limits import MAX_POINTS
 from ..service.long_solves import LongSolves
@@ -162,6 +165,9 @@ class PlannerNode(Node):
         self.max_points = p["max_points"]
         self.planner = Planner()
         self.store = PlanStore(p["plan_store_points"], p["plan_store_size"])
+        # the answered plans themselves (service.motion.MotionPlan: the solution, the
+        # points, what they replaced), for re-plans by from_plan_id; the same bounds
+        self.sources = PlanStore(p["plan_store_points"], p["plan_store_size"])
         self.long_solves = LongSolves(p["long_solve_queue"],
                                       [f for f in p["scenario_files"] if f])
         # first, so that it is done (or well on its way) when the service appears
@@ -261,24 +267,29 @@ class PlannerNode(Node):
 
     def _plan(self, req: MotionRequest):
         """``plan_motion`` with the node's current (live) tolerance, limits and gate."""
-        return plan_motion(self.planner, req, self.scenarios, **self._limits())
+        return plan_motion(self.planner, req, self.scenarios, plans=self.sources,
+                           **self._limits())
 
     def _limits(self) -> dict:
         """``plan_motion``'s keyword arguments from the node's current parameters."""
         return dict(tol=self.tolerance, time_limit=self.time_limit, gate=self.gate,
                     range_time_limit=self.range_time_limit, max_points=self.max_points)
 
-    def _solve(self, req: MotionRequest) -> Answer:
-        """A range plan in the long-solve worker, unless refused before solving; the
-        others here."""
+    def _solve(self, req: MotionRequest):
+        """(answer, MotionPlan or None): a range plan in the long-solve worker (no
+        MotionPlan here: a range plan is no start for a re-plan), unless refused before
+        solving; the others here."""
         if req.range_parameters:
             try:
-                resolve_request(req, self.scenarios, max_points=self.max_points)
+                resolve_request(req, self.scenarios, max_points=self.max_points,
+                                plans=self.sources)
             except InputError:
                 pass  # plan_motion refuses it here at once, with the same message
             else:
-                return self.long_solves.run(req, on_queued=self._queued, **self._limits())
-        return answer_of(self._plan(req))
+                return self.long_solves.run(req, on_queued=self._queued,
+                                            **self._limits()), None
+        motion = self._plan(req)
+        return answer_of(motion), motion
 
     def _queued(self, n):
         """Log that a range plan went to the worker (``n`` requests in it now)."""
@@ -287,12 +298,13 @@ class PlannerNode(Node):
 
     def _answer(self, request, response):
         req = request_from_msg(request)
-        result = self._solve(req)
+        result, motion = self._solve(req)
         response.success = result.success
         response.error_code = error_code(result.status)
         response.message = result.message
         response.solve_time = float(result.solve_time)
         response.range_worst_residual_sway = float(result.range_worst_residual)  # NaN: none
+        response.switch_time = float(result.switch_time)  # NaN: not a re-plan of a plan
         if not result.success:
             self.get_logger().warn(f"plan refused: {result.message}")
             return response
@@ -314,6 +326,8 @@ class PlannerNode(Node):
         response.residual_window = float(result.residual_window)
         response.plan_id = plan_id
         response.redundant_parameters = list(result.redundant)
+        response.start_state_names = list(result.start_state_names)
+        response.start_state_values = [float(v) for v in result.start_state_values]
         msg = Plan()
         msg.header.stamp = stamp
         msg.plan_id = plan_id
@@ -327,6 +341,8 @@ class PlannerNode(Node):
             setattr(msg, f, getattr(response, f))
         msg.predicted_rms_sway = float(result.predicted_rms)
         self.store.add(plan_id, result.plant, len(traj.points), msg)
+        if motion is not None:  # kept for a re-plan from it (from_plan_id)
+            self.sources.add(plan_id, result.plant, motion.points, motion)
         # published after the response is sent (off the caller's critical path)
         self._plans.put(msg)
         self.get_logger().info(f"plan {plan_id}: {result.message} "

@@ -333,6 +333,9 @@ def _verified(r, plan, gate, t0, search, ranged) -> MotionPlan:
                      history=history, origin=origin)
     out.redundant = tuple(plan.diagnostics.redundant) if r.method is None else ()
     out.message = _message(r, plan, pred, unit, search, ranged, out.predicted_worst_residual)
+    # the source plan is no longer needed (``history`` holds what it executed): a kept
+    # answer must not keep the chain of the plans before it alive
+    out.resolved = replace(r, source=None)
     return out
 
 

@@ -34,6 +34,7 @@ MAX_RATE_TIME = 3e5  # the fastest rate at rest (rad/s) times the simulated time
 # s: a re-plan's switch must be this far inside the running plan (the plant's splice,
 # ``PlantSimulator.replace``, takes a switch strictly inside the running move)
 SWITCH_EDGE = 1e-6
+MAX_CHAIN = 20  # trajectories in one whole move (a re-plan of a re-plan of ...)
 
 
 @dataclass
@@ -257,6 +258,11 @@ def _check_whole_move(req: MotionRequest, sc: Scenario, plant: Plant, pvals, sou
     ends): that is bounded as one move is (MAX_DURATION, MAX_RATE_TIME)."""
     if source is None:
         return
+    if len(source.history) + 2 > MAX_CHAIN:
+        raise InputError("from_plan_id", f"plan {clip(req.from_plan_id)} ends a chain of "
+                                         f"{len(source.history) + 1} re-planned "
+                                         f"trajectories, at most {MAX_CHAIN} in one move: "
+                                         f"re-plan from the measured state instead")
     whole = sum(p.until for p in source.history) + float(req.from_time) + duration
     rate = plant.rest_rate(pvals)
     if whole > MAX_DURATION or rate * (whole + sc.residual_window) > MAX_RATE_TIME:
