@@ -1,0 +1,77 @@
+"""Re-plans through a real planner_node: from a plan it answered, by its id (the new
+trajectory starts where the first one's reference is at the switch), from a measured
+state, and an unknown id refused."""
+from __future__ import annotations
+
+import math
+
+import pytest
+
+from ros_support import call, spin_until
+
+from robust_traj.ros.convert import samples_from_msg
+from robust_traj.trajectory.rebuild import SampledReference
+
+pytestmark = pytest.mark.ros
+T_S = 1.2
+
+
+def ask(system, **fields):
+    return call(system.node, system.client, system.request(**fields))
+
+
+@pytest.fixture(scope="module")
+def first(ros_system):
+    res = ask(ros_system, plant="crane", uncertain_parameters=["L1"], goal_position=0.3,
+              duration=3.0)
+    assert res.success, res.message
+    assert math.isnan(res.switch_time) and list(res.start_state_names) == []
+    return res
+
+
+def test_replan_from_an_answered_plan(ros_system, first):
+    """PlanMotion with from_plan_id of an answered plan: success; its first point is the
+    first trajectory's reference at from_time (position and velocity within 1e-6); the
+    response and the Plan message's resolved request carry the re-plan."""
+    res = ask(ros_system, plant="crane", uncertain_parameters=["L1"], goal_position=0.5,
+              duration=2.5, from_plan_id=first.plan_id, from_time=T_S)
+    assert res.success, res.message
+    p, w, _ = SampledReference(samples_from_msg(first.trajectory), False).state(T_S)
+    point = res.trajectory.points[0]
+    assert point.positions[0] == pytest.approx(p, abs=1e-6)
+    assert point.velocities[0] == pytest.approx(w, abs=1e-6)
+    assert res.switch_time == pytest.approx(T_S)
+    assert len(res.start_state_names) == len(res.start_state_values) > 0
+    assert res.predicted_residual_sway < 1e-5
+    plan = spin_until(ros_system.node, lambda: next(
+        (m for m in ros_system.plans if m.plan_id == res.plan_id), None), 10.0)
+    assert plan is not None
+    assert plan.resolved.from_plan_id == first.plan_id
+    assert plan.resolved.from_time == pytest.approx(T_S)
+    assert plan.request.from_plan_id == first.plan_id
+    assert list(plan.resolved.start_state_names) == list(res.start_state_names)
+
+
+def test_replan_from_an_unknown_id_is_refused(ros_system):
+    from robust_traj_interfaces.srv import PlanMotion
+    res = ask(ros_system, plant="crane", goal_position=0.5, from_plan_id="no-such-plan",
+              from_time=1.0)
+    assert not res.success and res.error_code == PlanMotion.Response.INVALID_REQUEST
+    assert "from_plan_id" in res.message and "unknown plan_id" in res.message
+    assert len(res.trajectory.points) == 0
+
+
+def test_replan_from_a_measured_state(ros_system, first):
+    """A measured moving state (the re-plan's start above, by name): success, starting
+    there; no switch time."""
+    replan = ask(ros_system, plant="crane", uncertain_parameters=["L1"], goal_position=0.5,
+                 duration=2.5, from_plan_id=first.plan_id, from_time=T_S)
+    assert replan.success, replan.message
+    res = ask(ros_system, plant="crane", uncertain_parameters=["L1"], goal_position=0.5,
+              duration=2.5, start_state_names=list(replan.start_state_names),
+              start_state_values=list(replan.start_state_values))
+    assert res.success, res.message
+    assert math.isnan(res.switch_time)
+    assert list(res.start_state_values) == pytest.approx(list(replan.start_state_values))
+    assert res.trajectory.points[0].positions[0] == pytest.approx(
+        replan.trajectory.points[0].positions[0], abs=1e-9)
