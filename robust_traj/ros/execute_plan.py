@@ -15,6 +15,15 @@ earlier executions of the same plan, and publishes it on ``trajectory``.  With
 ``--wait`` it waits for that summary and prints it; without, it waits briefly for a
 refusal.  This is the command-line path from ``ros2 service call`` to a move, since a
 service response cannot be piped into a topic.
+
+With ``--replan GOAL --at T_S [--tf T]`` it re-plans the plan found that way (the move
+running on the plant) instead of sending it: it asks the planner's ``plan_motion`` for a
+move from where that plan is ``T_S`` s after its start to ``GOAL`` in ``T`` s
+(``from_plan_id``, ``from_time``; robust to what the running plan was, or ``--robust``),
+and sends the answered trajectory, its ``frame_id`` the new plan id and its stamp left
+zero: the plant splices it into the running move at that move's start + ``T_S``, since
+the new plan's resolved ``from_plan_id`` names it.  Send it before the plant reaches the
+switch (a late one is refused, LATE).
 Exit code 0 on success; 1 when no such plan, no planner (no ``get_plan`` service; on the
 topic no matching publisher, one whose QoS does not match named as such), the plant
 refused the trajectory (the reason is printed) or no summary arrived in time; 2 for bad
@@ -62,6 +71,18 @@ def _parser() -> argparse.ArgumentParser:
                                                                 "the plant")
     ap.add_argument("--settle", type=float, default=0.5,
                     help="s without a new plan after which the latched history is in")
+    ap.add_argument("--replan", type=float, default=None, metavar="GOAL",
+                    help="re-plan the running plan (the one chosen as above) to GOAL and "
+                         "send that instead: the plant switches to it --at s into the "
+                         "running plan")
+    ap.add_argument("--at", type=float, default=None, metavar="T_S",
+                    help="with --replan: s after the running plan's start to switch at "
+                         "(inside it, still ahead of the plant)")
+    ap.add_argument("--tf", type=float, default=0.0, metavar="T",
+                    help="with --replan: the new move's duration in s (0: the scenario's)")
+    ap.add_argument("--robust", default=None, metavar="P1,P2",
+                    help="with --replan: the uncertain parameters (default: the running "
+                         "plan's; '' for a nominal re-plan)")
     return ap
 
 
@@ -79,6 +100,9 @@ def main(argv=None) -> int:
     args = _parser().parse_args(remove_ros_args(["execute_plan", *argv])[1:])
     if not (args.timeout > 0 and args.settle > 0):
         print("execute_plan: --timeout and --settle must be > 0", file=sys.stderr)
+        return 2
+    if (args.replan is None) != (args.at is None):
+        print("execute_plan: --replan GOAL and --at T_S go together", file=sys.stderr)
         return 2
     rclpy.init(args=["execute_plan", *argv])
     node = Node("execute_plan")
@@ -110,13 +134,20 @@ def _execute(node, pub, summaries, args) -> int:
     if chosen is None:
         print(why, file=sys.stderr)
         return 1
+    if args.replan is not None:
+        chosen, why = _replanned(node, chosen, args, end)
+        if chosen is None:
+            print(why, file=sys.stderr)
+            return 1
     while pub.get_subscription_count() == 0 and time.monotonic() < end:
         rclpy.spin_once(node, timeout_sec=0.05)
     if pub.get_subscription_count() == 0:
         print(f"no plant subscribes to {pub.topic_name}", file=sys.stderr)
         return 1
     traj = chosen.trajectory
-    traj.header.stamp = node.get_clock().now().to_msg()  # this execution's identity
+    if args.replan is None:
+        traj.header.stamp = node.get_clock().now().to_msg()  # this execution's identity
+    # (a re-plan's stamp stays zero: the plant splices it by its from_plan_id)
     sent = _stamp_key(traj.header.stamp)
     pub.publish(traj)
     print(f"sent plan {chosen.plan_id} ({chosen.resolved.plant}, "
@@ -140,6 +171,48 @@ def _execute(node, pub, summaries, args) -> int:
           f"{chosen.predicted_residual_sway:.3g}, worst at +-20 % "
           f"{chosen.predicted_worst_residual_sway:.3g}")
     return 0
+
+
+def _replanned(node, running, args, end):
+    """(the answered re-plan of ``running`` as a Plan-like object, or None, why not):
+    PlanMotion from ``running`` at ``args.at`` to ``args.replan`` in ``args.tf``."""
+    import types
+
+    import rclpy
+
+    from robust_traj_interfaces.srv import PlanMotion
+
+    from ..errors import clip
+    from .qos import SERVICE_QOS
+    client = node.create_client(PlanMotion, "plan_motion", qos_profile=SERVICE_QOS)
+    if not client.wait_for_service(timeout_sec=max(0.0, end - time.monotonic())):
+        return None, f"no planner serves {client.srv_name} (waited {args.timeout:g} s)"
+    robust = list(running.resolved.uncertain_parameters) if args.robust is None else \
+        [n.strip() for n in args.robust.split(",") if n.strip()]
+    req = PlanMotion.Request(plant=running.resolved.plant, uncertain_parameters=robust,
+                             goal_position=float(args.replan), duration=float(args.tf),
+                             from_plan_id=running.plan_id, from_time=float(args.at))
+    fut = client.call_async(req)
+    rclpy.spin_until_future_complete(node, fut,
+                                     timeout_sec=max(0.0, end - time.monotonic()))
+    if not fut.done():
+        return None, f"the planner did not answer {client.srv_name} in time"
+    res = fut.result()
+    if not res.success:
+        return None, f"re-plan of {running.plan_id} refused: {clip(res.message, 400)}"
+    res.trajectory.header.stamp.sec, res.trajectory.header.stamp.nanosec = 0, 0
+    resolved = types.SimpleNamespace(plant=running.resolved.plant,
+                                     duration=float(res.trajectory.points[-1]
+                                                    .time_from_start.sec
+                                                    + 1e-9 * res.trajectory.points[-1]
+                                                    .time_from_start.nanosec))
+    print(f"re-planned {running.plan_id} at {args.at:g} s: plan {res.plan_id}: "
+          f"{res.message}", flush=True)
+    return types.SimpleNamespace(plan_id=res.plan_id, trajectory=res.trajectory,
+                                 resolved=resolved, residual_window=res.residual_window,
+                                 predicted_residual_sway=res.predicted_residual_sway,
+                                 predicted_worst_residual_sway=(
+                                     res.predicted_worst_residual_sway)), ""
 
 
 def _summary_of(node, summaries, plan_id, sent, wait):

@@ -75,3 +75,35 @@ def test_replan_from_a_measured_state(ros_system, first):
     assert list(res.start_state_values) == pytest.approx(list(replan.start_state_values))
     assert res.trajectory.points[0].positions[0] == pytest.approx(
         replan.trajectory.points[0].positions[0], abs=1e-9)
+
+
+def test_execute_plan_sends_a_replan_of_the_running_plan(ros_system, first):
+    """``execute_plan ID --replan 0.5 --at 1.2 --tf 2.5`` asks the planner for the re-plan
+    of plan ID and sends its trajectory: frame_id the new plan id, stamp zero (the plant
+    splices it by the Plan's resolved from_plan_id), the first point at the running
+    reference at 1.2 s."""
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    from trajectory_msgs.msg import JointTrajectory
+
+    from ros_support import ros_env
+    got = []
+    sub = ros_system.node.create_subscription(JointTrajectory, "trajectory", got.append, 10)
+    try:
+        proc = subprocess.Popen([str(Path(sys.executable).parent / "execute_plan"),
+                                 first.plan_id, "--replan", "0.5", "--at", str(T_S), "--tf",
+                                 "2.5", "--timeout", "30"], env=ros_env(ros_system.domain_id),
+                                stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        sent = spin_until(ros_system.node, lambda: next(
+            (m for m in got if m.header.frame_id != first.plan_id), None), 60.0)
+        out, err = proc.communicate(timeout=60)
+    finally:
+        ros_system.node.destroy_subscription(sub)
+    assert sent is not None, (out, err)
+    assert f"re-planned {first.plan_id} at 1.2 s: plan {sent.header.frame_id}" in out, out
+    assert (sent.header.stamp.sec, sent.header.stamp.nanosec) == (0, 0)
+    p, w, _ = SampledReference(samples_from_msg(first.trajectory), False).state(T_S)
+    assert sent.points[0].positions[0] == pytest.approx(p, abs=1e-6)
+    assert sent.points[0].velocities[0] == pytest.approx(w, abs=1e-6)
