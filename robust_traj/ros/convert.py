@@ -126,7 +126,9 @@ def trajectory_msg(samples: TrajectorySamples, joint_name: str, stamp=None,
 
 
 def samples_from_msg(msg: JointTrajectory) -> TrajectorySamples:
-    """The points of a one-joint trajectory; ValueError says what is missing."""
+    """The points of a one-joint trajectory; ValueError says what is missing or of the
+    wrong size (as ros2_control's controllers, positions, velocities, accelerations and
+    effort each have one value a point, the joints' number, or, where optional, none)."""
     pts = msg.points
     if len(msg.joint_names) != 1:
         raise ValueError(f"expected one joint, got {clip(list(msg.joint_names))}")
@@ -136,11 +138,14 @@ def samples_from_msg(msg: JointTrajectory) -> TrajectorySamples:
 
     def column(name, required):
         rows = [getattr(p, name) for p in pts]
-        if all(len(r) == 1 for r in rows):
+        sizes = [len(r) for r in rows]
+        if all(n == 1 for n in sizes):
             return np.array([r[0] for r in rows], float)
-        if required:
-            raise ValueError(f"every point needs one value in {name!r}")
-        return None
+        if not required and not any(sizes):
+            return None
+        k = next(k for k, n in enumerate(sizes) if n != 1)
+        raise ValueError(f"every point needs one value in {name!r} (one joint): point {k} "
+                         f"has {sizes[k]}")
     eff = column("effort", False)
     acc = column("accelerations", eff is None)
     pos = column("positions", eff is None)

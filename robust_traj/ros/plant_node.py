@@ -64,11 +64,12 @@ from trajectory_msgs.msg import JointTrajectory
 from robust_traj_interfaces.msg import MoveSummary, Plan, Sway
 
 from ..errors import InputError, clip
-from ..simulation.plant_simulator import FinishedMove, PlantSimulator
+from ..simulation.plant_simulator import FinishedMove, PlantSimulator, ReplacedMove
 from ..models import make_plant
 from ..models.scenarios import load_scenario
 from ..trajectory.checks import check_count, scenario_limits
-from .convert import default_joint, samples_from_msg
+from ..trajectory.refusals import FAILED, INVALID, WRONG_PLANT, Refusal, code_of
+from .convert import default_joint, samples_from_msg, seconds
 from .parameters import declare_all
 from .plant_parameters import PARAMETERS
 from .qos import LAST_ONE_QOS
@@ -81,6 +82,7 @@ MAX_PLANS = 200  # plans remembered (their digests), the oldest forgotten first
 PLAN_QOS = QoSProfile(depth=5, durability=DurabilityPolicy.TRANSIENT_LOCAL,
                       reliability=ReliabilityPolicy.RELIABLE)
 MAX_ID = 256  # characters: a plan with a longer plan_id is not remembered
+STATUS_CODES = {"done": MoveSummary.DONE, "replaced": MoveSummary.REPLACED}
 
 
 @dataclass(frozen=True)
@@ -93,12 +95,15 @@ class PlanDigest:
     predicted_peak_sway: float
     predicted_residual_sway: float
     predicted_worst_residual_sway: float
+    from_plan_id: str = ""  # a re-plan: the plan whose running move it replaces
+    from_time: float = 0.0  # s after that plan's start: the switch
 
     @classmethod
     def of(cls, msg: Plan) -> "PlanDigest":
         return cls(str(msg.resolved.plant)[:MAX_ID], str(msg.sway_name)[:MAX_ID],
                    float(msg.predicted_peak_sway), float(msg.predicted_residual_sway),
-                   float(msg.predicted_worst_residual_sway))
+                   float(msg.predicted_worst_residual_sway),
+                   str(msg.resolved.from_plan_id)[:MAX_ID], float(msg.resolved.from_time))
 
 
 class PlantNode(Node):
@@ -204,30 +209,60 @@ class PlantNode(Node):
         execution = f"{self._id_prefix}{next(self._executions)}"
         try:
             if self.fault:
-                raise InputError("plant", f"the simulation stopped ({self.fault}); "
-                                          f"nothing is executed until the node restarts")
+                raise Refusal(FAILED, f"the simulation stopped ({self.fault}); nothing is "
+                                      f"executed until the node restarts")
             # the count before anything is converted (a long message costs seconds)
             check_count(len(msg.points), self.max_points)
             if list(msg.joint_names) != [self.joint_name]:
-                raise InputError("trajectory", f"is for joint(s) "
-                                               f"{clip(list(msg.joint_names))}, "
-                                               f"this plant's actuated joint is "
-                                               f"{self.joint_name!r}")
+                raise Refusal(WRONG_PLANT, f"is for joint(s) {clip(list(msg.joint_names))}, "
+                                           f"this plant's actuated joint is "
+                                           f"{self.joint_name!r}")
             with self.lock:
                 plan = self.plans.get(plan_id)
             if plan is not None and plan.plant != self.scenario.name:
-                raise InputError("trajectory", f"plan {plan_id} was made for "
-                                               f"{plan.plant!r}, this plant is "
-                                               f"{self.scenario.name!r}")
-            samples = samples_from_msg(msg)
+                raise Refusal(WRONG_PLANT, f"plan {plan_id} was made for {plan.plant!r}, "
+                                           f"this plant is {self.scenario.name!r}")
+            try:
+                samples = samples_from_msg(msg)
+            except ValueError as exc:
+                raise Refusal(INVALID, str(exc)) from None
+            tag = (execution, msg.header.stamp)
             with self.lock:
-                status = self.sim.submit(samples, plan_id, (execution, msg.header.stamp))
+                status = self._execute(samples, plan_id, tag, msg.header.stamp, plan)
         except (ValueError, InputError) as exc:
             self.get_logger().error(f"trajectory {plan_id or '(no id)'} refused: {exc}")
-            self.publish_refusal(msg, execution, "refused", str(exc))
+            self.publish_refusal(msg, execution, "refused", str(exc), code=code_of(exc))
             return
+        if isinstance(status, ReplacedMove):
+            self.publish_replaced(status)
+            status = (f"replaces {status.tag[0]} (plan {status.plan_id or '(no id)'}) at "
+                      f"t = {status.switch_time:.6g} s")
         self.get_logger().info(f"trajectory {plan_id or '(no id)'} ({execution}) of "
                                f"{samples.duration:g} s: {status}")
+
+    def _execute(self, samples, plan_id, tag, stamp, plan):
+        """Start, queue or splice in the trajectory (the module docstring's rules; under
+        the lock): ``submit``'s text, or the ReplacedMove of a replacement."""
+        sim = self.sim
+        replaces = plan.from_plan_id if plan is not None and plan.from_plan_id else None
+        t_s = self.sim_time(stamp)
+        if t_s is not None:
+            move = sim.active
+            if replaces is not None or (move is not None and move.start <= t_s < move.end):
+                return sim.replace(samples, t_s, plan_id, tag, replaces)
+            return sim.submit(samples, plan_id, tag)
+        if replaces is not None:
+            since = sim.running_since(replaces)
+            switch = (sim.t if since is None else since) + plan.from_time
+            return sim.replace(samples, switch, plan_id, tag, replaces)
+        return sim.submit(samples, plan_id, tag)
+
+    def sim_time(self, stamp) -> float | None:
+        """A header stamp in simulation seconds (``stamp``'s inverse); None for a zero
+        stamp."""
+        if stamp.sec == 0 and stamp.nanosec == 0:
+            return None
+        return seconds(stamp) - self.epoch.nanoseconds * 1e-9
 
     def on_reset(self, request, response):
         if self.fault:
@@ -297,7 +332,8 @@ class PlantNode(Node):
             for move in lost:
                 try:
                     self.publish_refusal(None, move.tag[0], "failed", self.fault,
-                                         plan_id=move.plan_id, stamp=move.tag[1])
+                                         plan_id=move.plan_id, stamp=move.tag[1],
+                                         code=FAILED)
                 except Exception:  # noqa: BLE001 - the fault is logged already
                     pass
 
@@ -318,8 +354,13 @@ class PlantNode(Node):
         js.velocity = [float(x[j]) for _, _, j in self.coordinates]
         self.state_pub.publish(js)
 
-    def _summary(self, plan_id, execution, trajectory_stamp, status, message=""):
+    def _summary(self, plan_id, execution, trajectory_stamp, status, message="",
+                 code=INVALID):
+        """A MoveSummary; ``status_code`` from ``status`` ("done", "replaced") or, for a
+        refusal or failure, the refusal ``code``'s MoveSummary constant."""
         msg = MoveSummary()
+        msg.status_code = STATUS_CODES.get(status, getattr(MoveSummary, code,
+                                                            MoveSummary.INVALID))
         msg.header.stamp = self.stamp(self.sim.t)
         msg.plan_id = plan_id
         msg.execution_id = execution
@@ -331,15 +372,33 @@ class PlantNode(Node):
         msg.parameter_values = [float(v) for v in self.params.values()]
         return msg
 
-    def publish_refusal(self, traj, execution, status, why, plan_id=None, stamp=None):
+    def publish_refusal(self, traj, execution, status, why, plan_id=None, stamp=None,
+                        code=INVALID):
         """A summary saying the trajectory was not executed (``refused``) or its move was
-        lost (``failed``), and why: the sender sees it on the summary topic."""
+        lost (``failed``), and why (``code``: a refusal code): the sender sees it on the
+        summary topic."""
         if traj is not None:
             plan_id, stamp = traj.header.frame_id, traj.header.stamp
-        msg = self._summary(plan_id, execution, stamp, status, why)
+        msg = self._summary(plan_id, execution, stamp, status, why, code)
         msg.transient_peak_sway = msg.transient_rms_sway = msg.residual_peak_sway = \
             float("nan")
         self.summary_pub.publish(msg)
+
+    def publish_replaced(self, cut: ReplacedMove):
+        """The "replaced" summary of an execution cut by a replacement, published when the
+        replacement is accepted: it ran from ``start_time`` for ``duration`` s; its
+        figures are the replacing execution's (NaN here)."""
+        execution, trajectory_stamp = cut.tag
+        by = cut.by_tag[0]
+        why = (f"replaced at t = {cut.switch_time:.6g} s (simulation time) by execution "
+               f"{by} (plan {cut.by_plan_id or '(no id)'}), whose summary measures the "
+               f"spliced move")
+        msg = self._summary(cut.plan_id, execution, trajectory_stamp, "replaced", why)
+        msg.start_time, msg.duration = cut.start, cut.switch_time - cut.start
+        msg.transient_peak_sway = msg.transient_rms_sway = msg.residual_peak_sway = \
+            float("nan")
+        self.summary_pub.publish(msg)
+        self.get_logger().info(f"move {cut.plan_id or '(no id)'} ({execution}) {why}")
 
     def publish_summary(self, done: FinishedMove):
         with self.lock:
@@ -350,7 +409,11 @@ class PlantNode(Node):
         f = done.figures[sway]
         unit = self.plant.sways[sway].unit
         execution, trajectory_stamp = done.tag
-        msg = self._summary(done.plan_id, execution, trajectory_stamp, "done")
+        spliced = "; ".join(f"replaced execution {r.tag[0]} (plan {r.plan_id or '(no id)'}"
+                            f") at t = {r.switch_time:.6g} s" for r in done.replaced)
+        if spliced:
+            spliced += ": the figures measure the spliced move"
+        msg = self._summary(done.plan_id, execution, trajectory_stamp, "done", spliced)
         msg.header.stamp = self.stamp(f.start + f.duration + f.window)
         msg.sway_name, msg.sway_unit = sway, unit
         msg.start_time, msg.duration, msg.residual_window = f.start, f.duration, f.window
