@@ -17,7 +17,27 @@ Topics (relative to the node's namespace; names are parameters):
   other); a point, or the reference rebuilt between points, beyond the limits
   (``position_min``/``position_max``, ``velocity_max``, ``acceleration_max``, the
   joint's ``effort_max``; defaults: the scenario's ``limits`` section); a full queue;
-  and everything after the simulation stopped on an error.
+  and everything after the simulation stopped on an error.  The ros2_control conventions
+  it applies: the joint names are its one joint; positions, velocities, accelerations
+  (and effort) have one value a point, the joints' number (else INVALID); time_from_start
+  strictly increasing; the final velocity zero; the first point where the joint stands.
+- Replacement (the joint_trajectory_controller's convention): a trajectory whose
+  ``header.stamp`` is non-zero and falls inside the running move (its start to its end,
+  on this node's clock: ``epoch`` + simulation seconds, the stamps of ``joint_states``)
+  replaces it from that time on (``PlantSimulator.replace``); a stamp already passed is
+  refused LATE.  A non-zero stamp outside the running move is handled as a zero one:
+  started at once when nothing runs (whatever the stamp: at ``rate_factor`` 0 the
+  simulation clock stands still at rest, and ``execute_plan`` stamps with its send
+  time), else queued.  A trajectory naming a plan whose ``resolved.from_plan_id`` is
+  non-empty (a re-plan) replaces the running move of that plan at the time it began
+  executing that plan + ``resolved.from_time`` (with a zero stamp; a non-zero stamp is the
+  switch), and is refused NOT_JOINING while another plan's move runs.  A replacement
+  must join (its first position and velocity within ``start_tolerance`` of the running
+  reference's at the switch, nothing queued, the switch inside the running move), else
+  NOT_JOINING.  The replaced execution gets a "replaced" summary (REPLACED) when the
+  replacement is accepted, with its start and its duration up to the switch; the
+  replacing execution's "done" summary measures the whole spliced move (from the
+  replaced move's start) and names what it replaced.
 - ``plans`` (in, robust_traj_interfaces/msg/Plan, transient local, a history of 5): the
   planner's plans; a trajectory whose ``header.frame_id`` is a plan's ``plan_id`` gets
   that plan's sway measure and predictions in its summary.  Only a digest of each plan
@@ -30,7 +50,11 @@ Topics (relative to the node's namespace; names are parameters):
   local with a history of one: a late joiner gets the last summary only): one per
   received trajectory, with its own ``execution_id`` and the trajectory's stamp:
   ``status`` "done" when the move's residual window ends (its figures), "refused" at
-  once with the reason, "failed" when the simulation stopped during it; also logged.
+  once with the reason, "replaced" when a replacement cut it, "failed" when the
+  simulation stopped during it; also logged.  ``status_code`` is MoveSummary's constant:
+  DONE, REPLACED, FAILED, or the refusal's code (``trajectory.refusals``: INVALID,
+  WRONG_PLANT, START_MISMATCH, NOT_AT_REST, INCONSISTENT, LIMIT, LATE, NOT_JOINING,
+  QUEUE_FULL).
 - ``reset`` (service, std_srvs/srv/Trigger): the plant back at rest at
   ``initial_position``, the running move and the queue dropped without summaries.
 

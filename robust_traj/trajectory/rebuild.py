@@ -4,7 +4,9 @@ Between two points with position, velocity and acceleration the position is the 
 that matches all six values (as ros2_control's joint trajectory controller does), so the
 applied acceleration is its cubic second derivative; a torque reference (``effort``) is
 the not-a-knot cubic spline through the points (linear with fewer than four).  Outside
-[t_0, t_N] the reference is zero.
+[t_0, t_N] the reference is zero.  ``state(t)`` gives the quintic's position, velocity and
+acceleration at any time (also for a torque-driven plant, whose points describe the
+motor coordinate): where a replacement must join the running move.
 """
 from __future__ import annotations
 
