@@ -239,3 +239,27 @@ def test_no_running_move_and_the_points_checks():
     with pytest.raises(InputError) as info:
         sim.replace(spike, SWITCH)
     assert refusals.code_of(info.value) == refusals.INCONSISTENT
+
+
+def test_a_torque_driven_plant_joins_on_the_motor_coordinate():
+    """The joint (torque-driven): a replacement whose first position is 10
+    start_tolerance off the running points' quintic (the motor coordinate) at the switch
+    is refused NOT_JOINING; one on it is spliced in (the torque may step)."""
+    sc = load_scenario("joint")
+    joint = sc.plant()
+    sim = PlantSimulator(joint, joint.parameter_vector(sc.parameters), 1.0,
+                         initial_position=0.0, strict=False)
+    first = poly5(span=0.2, duration=2.0)
+    first.effort = np.zeros_like(first.t)
+    sim.submit(first, "first")
+    p, w, a = sim.active.reference.state(1.0)
+    for dp, ok in ((10 * TOL, False), (0.0, True)):
+        second = sample_quintic(joining_quintic(p + dp, w, a, 0.3, 1.5), 1.5)
+        second.effort = np.full_like(second.t, 0.1)
+        if ok:
+            assert sim.replace(second, 1.0, "second").switch_time == 1.0
+        else:
+            with pytest.raises(refusals.Refusal, match="a drive would jump") as info:
+                sim.replace(second, 1.0, "second")
+            assert info.value.code == refusals.NOT_JOINING
+    assert sim.finish_move().plan_id == "second"
