@@ -77,7 +77,8 @@ def start_move(plant, plan_id):
         for js in plant.states[seen:]:
             i = js.name.index("cart")
             p = js.position[i] + TAU * js.velocity[i]
-            if p > 2e-3:
+            # (a joint state at rest from before the reset may arrive after it)
+            if js.velocity[i] > 1e-4 and 2e-3 < p < SPAN - 2e-3:
                 return seconds(js.header.stamp) - brentq(
                     lambda s: poly5_state(s)[0] - p, 0.0, DURATION, xtol=1e-12)
         return None
@@ -126,8 +127,10 @@ def test_a_move_replaced_at_its_stamp_ends_at_the_new_goal_without_a_jump(plant)
     rate = np.diff(p) / np.diff(t)
     change = np.abs(np.diff(rate)) / np.diff(t)[1:]
     mid = t[1:-1]
-    near = np.abs(mid - switch) < 0.03
-    assert near.any() and (~near).sum() > 100, (near.sum(), len(mid))
+    # the three joint states nearest the switch (sensor-data QoS may lose some: the
+    # rates are per second of their own stamps)
+    near = np.isin(np.arange(len(mid)), np.argsort(np.abs(mid - switch))[:3])
+    assert np.abs(mid[near] - switch).max() < 0.1 and (~near).sum() > 100, mid[near]
     assert change[near].max() <= 1.5 * change[~near].max(), \
         (change[near].max(), change[~near].max())
 
