@@ -73,27 +73,41 @@ def write_profile_csv(path, plant, plan, dt):
             w.writerow([f"{value:.10g}" for value in row])
 
 
-def cmd_plan(args) -> int:
-    from ..simulation.verify import check_plan
-    from ..planning.planner import Planner
-    from ..planning.result import PlanResult
+def _plan_inputs(args):
+    """(scenario, plant, parameters, robust, duration, plan keywords, start state, source
+    plan) of ``plan``'s flags; a re-plan's (``--from``, ``--start-state``) checked first."""
     from ..models.scenarios import load_scenario
+    from .replan_command import check_replan_flags, start_state_of
 
+    check_replan_flags(args)
     sc = load_scenario(args.scenario)
     plant = sc.plant()
-    params = dict(sc.parameters)
-    params.update(_parse_set(args.set))
+    args.overrides = _parse_set(args.set)
+    params = {**sc.parameters, **args.overrides}
+    st = source = None
+    if args.from_file is not None or args.start_state is not None:
+        st, source, params = start_state_of(args, plant, params)
     robust = () if args.nominal else tuple(args.robust if args.robust is not None
                                            else sc.robust)
     duration = args.tf if args.tf is not None else sc.duration_for(robust)
     u_max = sc.u_max if args.u_max is None else args.u_max
-    kw = dict(start=sc.start if args.start is None else args.start,
-              goal=sc.goal if args.goal is None else args.goal, robust=robust,
+    start = st.position if st is not None else sc.start if args.start is None else args.start
+    kw = dict(start=start, goal=sc.goal if args.goal is None else args.goal, robust=robust,
               beta=sc.beta if args.beta is None else args.beta,
               gamma=sc.gamma if args.gamma is None else args.gamma, u_max=u_max,
               smooth=args.smooth or sc.smooth, cost_form=args.cost_form or sc.cost_form)
     if args.speed_max is not None:
         kw["speed_max"] = args.speed_max
+    if st is not None:
+        kw["start_state"] = st
+    return sc, plant, params, robust, duration, kw, st, source
+
+
+def _solve(args, sc, plant, params, robust, duration, kw):
+    """(plan, duration, robust, shortest search or None, range plan or None)."""
+    from ..planning.planner import Planner
+    from ..planning.result import PlanResult
+
     search = rng = None
     if (args.robust_range or args.residual_tol is not None) and args.speed_max is not None:
         raise InputError("--speed-max", "a range plan has no speed bound: leave out "
@@ -107,10 +121,50 @@ def cmd_plan(args) -> int:
             kw["goal"], duration, status=rng.status)
     elif args.shortest:
         from .shortest_command import shortest_search
+        if "start_state" in kw:
+            from .replan_command import shortest_start_state
+            shortest_start_state(kw, kw.pop("start_state"))
         search = shortest_search(Planner(), plant, params, args, kw)
         plan, duration = search.plan, search.duration
     else:
         plan = Planner().plan(plant, params, duration=duration, **kw)
+    return plan, duration, robust, search, rng
+
+
+def _checks(sc, plant, plan, source, out):
+    """The re-simulated figures into ``out``: of the plan, or of a re-plan's whole move
+    (apps.replan_command)."""
+    from ..simulation.verify import check_plan
+
+    if plan.start_state is not None:
+        from .replan_command import whole_move_check
+        check = whole_move_check(plant, plan, source, sc.residual_window, sc.perturbation,
+                                 labels=plan.robust or sc.robust)
+        out["whole_move"] = check["whole_move"]
+    else:
+        check = check_plan(plant, plan, sc.residual_window, sc.perturbation)
+    out.update(v_max=plan.v_max, residual_sway=check["residual_sway"],
+               sway_unit=check["sway_unit"], sway_measure=check["sway_measure"],
+               residual_window_s=sc.residual_window,
+               sensitivity_norm_tf=check["sensitivity_norm_tf"],
+               sensitivity_ratio_tf=check["sensitivity_ratio_tf"],
+               residual_sway_perturbed=check.get("residual_sway_perturbed"),
+               perturbation=check.get("perturbation"), sways=check["sways"])
+    if sc.evaluation_options is not None and plan.start_state is None:
+        # the scenario judges plans on another model (a re-plan: on the planning model)
+        ev = check_plan(sc.evaluation_plant(), plan, sc.residual_window,
+                        sc.perturbation, sensitivities=False)
+        out["evaluation"] = {
+            "model_options": {**sc.model_options, **sc.evaluation_options},
+            "residual_sway": ev["residual_sway"],
+            "residual_sway_perturbed": ev.get("residual_sway_perturbed"),
+            "sways": ev["sways"]}
+
+
+def cmd_plan(args) -> int:
+    sc, plant, params, robust, duration, kw, st, source = _plan_inputs(args)
+    plan, duration, robust, search, rng = _solve(args, sc, plant, params, robust,
+                                                 duration, kw)
     found = plan.diagnostics
     out = {"success": plan.success, "status": plan.status, "message": plan.message,
            "scenario": sc.name, "robust": list(robust), "duration_s": duration,
@@ -127,6 +181,8 @@ def cmd_plan(args) -> int:
            "speed_max": plan.options.get("speed_max"),
            "speed_bound_active": found.speed_bound_active,
            "peak_speed": math.nan if found.peak_speed is None else found.peak_speed}
+    if st is not None:
+        out.update(switch_time_s=st.switch_time, start_state=st.as_dict())
     if plan.success and found.peak_speed is None:
         from ..planning.speed_bound import peak_speed
         out["peak_speed"] = peak_speed(plan, plant)
@@ -135,25 +191,14 @@ def cmd_plan(args) -> int:
     if rng is not None:
         out["range"] = rng.summary()
     if plan.success:
-        check = check_plan(plant, plan, sc.residual_window, sc.perturbation)
-        out.update(v_max=plan.v_max, residual_sway=check["residual_sway"],
-                   sway_unit=check["sway_unit"], sway_measure=check["sway_measure"],
-                   residual_window_s=sc.residual_window,
-                   sensitivity_norm_tf=check["sensitivity_norm_tf"],
-                   sensitivity_ratio_tf=check["sensitivity_ratio_tf"],
-                   residual_sway_perturbed=check.get("residual_sway_perturbed"),
-                   perturbation=check.get("perturbation"), sways=check["sways"])
-        if sc.evaluation_options is not None:  # the scenario judges plans on another model
-            ev = check_plan(sc.evaluation_plant(), plan, sc.residual_window,
-                            sc.perturbation, sensitivities=False)
-            out["evaluation"] = {
-                "model_options": {**sc.model_options, **sc.evaluation_options},
-                "residual_sway": ev["residual_sway"],
-                "residual_sway_perturbed": ev.get("residual_sway_perturbed"),
-                "sways": ev["sways"]}
+        _checks(sc, plant, plan, source, out)
         if args.out:
             write_profile_csv(args.out, plant, plan, args.dt)
             out["profile_csv"] = args.out
+        if args.save:
+            from ..planning.plan_file import save_plan
+            save_plan(plan, args.save)
+            out["plan_file"] = args.save
     if args.json:
         print(json.dumps(_json_safe(out), indent=2))
     else:
@@ -210,7 +255,14 @@ def _print_summary(out):
     if out["redundant"]:
         print(f"  redundant: {', '.join(out['redundant'])} (end conditions implied by "
               f"{', '.join(out['robust_planned']) or 'the rest-to-rest ones'})")
-    if out["robust"]:
+    if "whole_move" in out:
+        wm = out["whole_move"]
+        since = (f"{out['switch_time_s']:g} s into the plan it re-plans"
+                 if wm["start"] == "plan" else "a measured state")
+        pert = ", ".join(f"{k} {v * scale:.4g} {unit}" for k, v in wm["perturbed"].items())
+        print(f"  the whole move (from {since}; {wm['duration_s']:g} s), re-simulated: "
+              f"the figures above" + (f"; residual with {pert}" if pert else ""))
+    if out["robust"] and out["sensitivity_norm_tf"] is not None:
         print(f"  |S(tf)| = {out['sensitivity_norm_tf']:.3g} "
               f"({out['sensitivity_ratio_tf']:.2g} of max |S|)")
 
@@ -267,6 +319,18 @@ def cmd_sweep(args) -> int:
     return 0
 
 
+def _add_replan_arguments(p):
+    p.add_argument("--save", metavar="FILE.json", help="write the plan to a plan file "
+                   "(a later --from re-plans from it)")
+    p.add_argument("--from", dest="from_file", metavar="FILE.json", help="re-plan from "
+                   "the state of the plan in FILE (--save) at --at T_S; parameters "
+                   "default to the file's")
+    p.add_argument("--at", type=float, metavar="T_S", help="with --from: the time in that "
+                   "plan (s after its start) the re-plan takes over")
+    p.add_argument("--start-state", metavar="NAME=VALUE,...", help="plan from a measured "
+                   "state: every state of the plant by name (not with --from)")
+
+
 def build_parser() -> argparse.ArgumentParser:
     ap = argparse.ArgumentParser(prog="robust-traj", description="Robust rest-to-rest "
                                  "motion planning for underactuated machines.")
@@ -302,6 +366,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.add_argument("--out", metavar="FILE.csv", help="write the sampled profile")
     p.add_argument("--dt", type=float, default=0.001, help="sample period of --out, s")
+    _add_replan_arguments(p)
     p.set_defaults(func=cmd_plan)
 
     c = sub.add_parser("compare", help="the papers' comparisons: shapers vs TPBVP, tables "
