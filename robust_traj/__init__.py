@@ -4,7 +4,7 @@
     r = rt.plan("crane", robust=["L1"], tf=3.0)
     r.success, r.status, r.effort, r.at_time(1.2).position
 
-The public names (``plan``, ``Plan``, ``Samples``, ``Status`` and the statuses, the
+The public names (``plan``, ``Plan``, ``Samples``, ``load_plan``, ``Status`` and the statuses, the
 errors, ``__version__``) load on first use, so ``import robust_traj`` (and with it every
 ROS node) imports nothing else.  docs/library.md is the reference.
 
@@ -19,7 +19,7 @@ importing rclpy), the applications (``apps``) and the library's front door (``ap
 
 _PUBLIC = {
     "plan": "robust_traj.api.library", "Plan": "robust_traj.api.library",
-    "Samples": "robust_traj.api.library",
+    "Samples": "robust_traj.api.library", "load_plan": "robust_traj.api.library",
     "Status": "robust_traj.status", "SUCCESS": "robust_traj.status",
     "INVALID_REQUEST": "robust_traj.status", "INFEASIBLE": "robust_traj.status",
     "NOT_CONVERGED": "robust_traj.status", "NOT_VERIFIED": "robust_traj.status",

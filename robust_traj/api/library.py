@@ -29,7 +29,8 @@ from ..service.motion import RANGE_TIME_LIMIT, MotionPlan, plan_motion
 from ..service.request import MotionRequest
 from ..shaping.shaped_plan import ShapedPlan
 from ..status import INVALID_REQUEST, SUCCESS, Status
-from ..trajectory.sampling import acceleration_driven
+from ..trajectory.sampling import acceleration_driven, reference_start
+from .replan import load_plan  # noqa: F401 (robust_traj.load_plan)
 
 # the service's field names as this module's keywords
 _KEYWORD = {"parameter_names": "params", "parameter_values": "params",
@@ -147,9 +148,10 @@ class Plan:
             ref = plan.reference
             return (lambda t: start + ref.position(t), ref.velocity, ref.accel, ref.accel)
         v = plan.v_poly
-        if acceleration_driven(plant):
+        if acceleration_driven(plant):  # as trajectory.sampling.sample_plan
             w, p = v.antiderivative(1), v.antiderivative(2)
-            return (lambda t: start + p(t), w, v, v)
+            p0, w0 = reference_start(plant, plan)
+            return (lambda t: p0 + w0 * t + p(t), lambda t: w0 + w(t), v, v)
         pvals, x = plant.parameter_vector(plan.parameters), plan.state_spline
         ip, iv = plant.position_index, plant.velocity_index
 
@@ -158,6 +160,16 @@ class Plan:
             out = [plant.rhs_numeric(xi, ui, pvals)[iv] for xi, ui in zip(xs, us)]
             return np.reshape(out, np.shape(t))
         return (lambda t: x(t)[..., ip], lambda t: x(t)[..., iv], acc, v)
+
+    def save(self, path) -> None:
+        """Write the plan to ``path`` (a JSON plan file, ``planning.plan_file``): a later
+        ``load_plan(path)`` gives it back bit-identical, to re-plan from
+        (``plan(..., from_plan=..., at=T_S)``).  InputError for a failed plan or a
+        shaped baseline."""
+        from ..planning.plan_file import save_plan
+        if not self.success:
+            raise InputError("plan", f"a failed plan ({self.status}) is not saved")
+        save_plan(self.result, path)
 
     def at_time(self, t):
         """The plan at time(s) ``t`` in [0, duration] (s; a number or an array): a
@@ -276,7 +288,8 @@ def plan(plant, *, robust=None, nominal=False, tf=None, start=None, goal=None, b
          gamma=None, u_max=None, speed_max=None, smooth=False, shortest=False,
          robust_range=None, residual_tol=None, params=None, method=None, sway=None,
          sample_period=None, tol=1e-6, time_limit=60.0,
-         range_time_limit=RANGE_TIME_LIMIT, gate=None, max_points=MAX_POINTS) -> Plan:
+         range_time_limit=RANGE_TIME_LIMIT, gate=None, max_points=MAX_POINTS,
+         from_plan=None, at=None, start_state=None) -> Plan:
     """A rest-to-rest move of ``plant`` (``"crane"``, ``"beam"``, ``"joint"`` or a
     scenario YAML path) planned, sampled every ``sample_period`` s, re-simulated and
     verified: a ``Plan`` (docs/library.md).  None takes the scenario's value: ``robust``
@@ -289,8 +302,20 @@ def plan(plant, *, robust=None, nominal=False, tf=None, start=None, goal=None, b
     ``tol`` the collocation tolerance, ``time_limit`` (s) per solve (a shortest search's
     whole), ``range_time_limit`` a range plan's, ``gate`` the verification
     ``service.gate.Gate``.  InputError (a ValueError) naming the keyword for a bad
-    argument; a move no plan meets is a failed Plan (status INFEASIBLE), not an error."""
+    argument; a move no plan meets is a failed Plan (status INFEASIBLE), not an error.
+
+    Re-planning: ``from_plan`` (a ``Plan`` or ``load_plan``'s result) with ``at`` (s in
+    it) starts where that plan is at ``at``, its parameters the defaults;
+    ``start_state={name: value}`` (every state of the plant) from a measured state
+    (``api.replan``)."""
     planner, builtin = shared_planner()
+    if from_plan is not None or start_state is not None or at is not None:
+        return _replan(planner, builtin, plant, dict(
+            robust=robust, nominal=nominal, tf=tf, start=start, goal=goal, beta=beta,
+            gamma=gamma, u_max=u_max, speed_max=speed_max, smooth=smooth,
+            shortest=shortest, robust_range=robust_range, residual_tol=residual_tol,
+            params=params, method=method, sway=sway, sample_period=sample_period),
+            from_plan, at, start_state, tol, time_limit)
     req, scenarios = request_of(plant, robust, nominal, tf, start, goal, beta, gamma, u_max,
                                 speed_max, smooth, shortest, robust_range, residual_tol,
                                 params, method, sway, sample_period, builtin)
@@ -302,6 +327,24 @@ def plan(plant, *, robust=None, nominal=False, tf=None, start=None, goal=None, b
     out = plan_motion(planner, req, scenarios, tol=tol, time_limit=time_limit,
                       gate=gate or Gate(), range_time_limit=range_time_limit,
                       max_points=max_points)
+    return plan_of(out, req, scenarios[req.plant])
+
+
+def _replan(planner, builtin, plant, kw, from_plan, at, start_state, tol, time_limit):
+    """``plan``'s re-plan (``api.replan``)."""
+    from .replan import refuse_other_kinds, replan_motion, start_of
+    refuse_other_kinds(kw)
+    if from_plan is None and start_state is None:
+        raise InputError("at", "at is the time in from_plan: give from_plan")
+    scenarios, name = _scenarios(plant, builtin)
+    st, source = start_of(scenarios[name].plant(), from_plan, at, start_state)
+    if source is not None:
+        kw["params"] = {**source.parameters, **_mapping("params", kw["params"] or {})}
+    kw["start"] = st.position
+    req, scenarios = request_of(plant, scenarios=builtin, **kw)
+    tol = check_number("tol", tol, positive=True)
+    time_limit = check_number("time_limit", time_limit, positive=True)
+    out = replan_motion(planner, req, scenarios, st, source, tol, time_limit)
     return plan_of(out, req, scenarios[req.plant])
 
 
