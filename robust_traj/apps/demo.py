@@ -2,7 +2,9 @@
 robust crane plan, the ZVD-shaped move users run today (``method: zvd``), a nominal plan
 and a plan robust over L1 +- 20 % with a residual tolerance of 1 mm (``range_parameters``),
 executed one after another on a plant whose upper cable is 20 % longer than the
-planner's model, the measured sway printed beside the predictions.
+planner's model, the measured sway printed beside the predictions; then a new goal
+mid-move, re-planned robustly, beside a nominal re-plan and finishing the first move
+before a second (``demo_replan``).
 
 Writes ``OUT/metrics.json`` and ``OUT/sway.png``, and records the run (``bag_recorder``, a
 third child process) to the bag ``OUT/bag/``, whose ``robust-traj analyze-bag`` figures are
@@ -24,6 +26,7 @@ import time
 from pathlib import Path
 
 from ..ros.processes import NodeProcess
+from .demo_replan import print_replans, run_replans
 
 ROOT = Path(__file__).resolve().parents[2]
 MM = 1e3
@@ -71,6 +74,7 @@ def run(out: Path, rate_factor: float, timeout: float) -> dict:
         reset = _wait_until_ready(node, client, pub)
         moves, done = _execute_moves(node, client, reset, pub, summaries, timeout)
         _drain_sway(node, sway, done)
+        replan = run_replans(node, client, reset, pub, summaries, timeout)
     finally:
         node.destroy_node()
         rclpy.shutdown()
@@ -81,6 +85,7 @@ def run(out: Path, rate_factor: float, timeout: float) -> dict:
     metrics, curves = _metrics(moves, by_id)
     metrics["process_exit_codes"] = codes
     metrics["sway_samples_received"] = len(sway)
+    metrics["replan"] = replan
     _bag_figures(metrics, bag)
     _plot(out / "sway.png", curves, sway, moves, by_id)
     return metrics
@@ -349,6 +354,7 @@ def main(argv=None) -> int:
                   f"{m[kind]['residual_peak_mm']:14.4f}")
         worst = m["predicted"]["worst_residual_peak_mm"]
         print(f"{label:8} {'predicted worst +-20%':22} {'':15} {worst:14.4f}")
+    print_replans(metrics["replan"])
     print(f"[demo] wrote {out / 'metrics.json'}, {out / 'sway.png'} and {metrics['bag']}; "
           f"exit codes {metrics['process_exit_codes']}")
     bad = {k: v for k, v in metrics["process_exit_codes"].items() if v != 0}

@@ -4,7 +4,6 @@ figures of the whole move are ``verified.replan_check``'s.
 """
 from __future__ import annotations
 
-import inspect
 
 
 from ..errors import InputError
@@ -75,9 +74,5 @@ def start_state_of(args, plant, params):
 
 
 def shortest_start_state(kw, start_state) -> None:
-    """Pass ``start_state`` to the shortest search if it takes one; else refuse."""
-    from ..planning.shortest_move import shortest_plan
-    if "start_state" not in inspect.signature(shortest_plan).parameters:
-        raise InputError("--shortest", "the shortest move from a moving state is not "
-                         "supported yet: leave out --shortest with --from or --start-state")
+    """Pass ``start_state`` to the shortest search (``shortest_plan(start_state=)``)."""
     kw["start_state"] = start_state

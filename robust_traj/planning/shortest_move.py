@@ -169,7 +169,8 @@ def _wait_compiled(prob) -> str:
 
 
 def shortest_plan(planner, plant, params=None, *, u_max, start=0.0, goal=1.0, robust=(),
-                  resolution=1e-3, t_max=None, time_limit=None, **plan_kw) -> ShortestResult:
+                  resolution=1e-3, t_max=None, time_limit=None, start_state=None,
+                  **plan_kw) -> ShortestResult:
     """The shortest duration (a multiple of ``resolution`` s) for which ``planner.plan``
     finds a plan ``start -> goal`` robust to ``robust`` with peak |v| <= ``u_max``, and
     that plan.  ``plan_kw`` go to every ``plan`` call (beta, gamma, smooth, tol,
@@ -177,7 +178,9 @@ def shortest_plan(planner, plant, params=None, *, u_max, start=0.0, goal=1.0, ro
     tried: the search ends with no plan when nothing up to it is feasible.
     ``time_limit`` (s; None: none) bounds the whole search but the build and compile of
     its problem structure: running out of it ends the search with status TIME_LIMIT and
-    no plan (module docstring).
+    no plan (module docstring).  ``start_state``: a re-plan from a moving state
+    (``Planner.plan``'s), its floor the double integrator's minimum time
+    (``moving_floor``).
 
     Raises InputError for bad input (as ``plan``), ``duration`` among ``plan_kw``, or a
     move of zero distance (no shortest duration)."""
@@ -186,8 +189,9 @@ def shortest_plan(planner, plant, params=None, *, u_max, start=0.0, goal=1.0, ro
         raise InputError("duration", "the shortest move searches the duration: give none")
     u_max = check_number("u_max", u_max, positive=True)
     res = check_number("resolution", resolution, positive=True)
-    moving = plan_kw.get("start_state")
+    moving = start_state
     if moving is not None:
+        plan_kw["start_state"] = moving
         start = moving.position
     start, goal = check_number("start", start), check_number("goal", goal)
     if goal == start and moving is None:

@@ -9,9 +9,10 @@ store keeps (the planner answers within ``GET_PLAN_WAIT`` s).  Otherwise it subs
 to the latched ``plans`` topic, waits until a publisher is matched and its kept history
 has arrived (no new plan for ``--settle`` s; while nothing has arrived, for
 ``EMPTY_SETTLE`` s at least, since a loaded machine delivers the history late), and takes
-the newest plan by stamp.  It stamps the trajectory with the time it sends it, so the plant's
-``move_summary`` of this very execution (which echoes the stamp) is told apart from
-earlier executions of the same plan, and publishes it on ``trajectory``.  With
+the newest plan by stamp.  It publishes the trajectory on ``trajectory`` with a zero
+stamp (start on receipt: a stamp inside a running move would be a replacement), and
+tells the plant's ``move_summary`` of this very execution from earlier ones of the same
+plan by its ``execution_id``, one not seen before it sent.  With
 ``--wait`` it waits for that summary and prints it; without, it waits briefly for a
 refusal.  This is the command-line path from ``ros2 service call`` to a move, since a
 service response cannot be piped into a topic.
@@ -145,10 +146,10 @@ def _execute(node, pub, summaries, args) -> int:
         print(f"no plant subscribes to {pub.topic_name}", file=sys.stderr)
         return 1
     traj = chosen.trajectory
-    if args.replan is None:
-        traj.header.stamp = node.get_clock().now().to_msg()  # this execution's identity
-    # (a re-plan's stamp stays zero: the plant splices it by its from_plan_id)
-    sent = _stamp_key(traj.header.stamp)
+    # stamp zero: start on receipt (a re-plan: the plant splices it by its from_plan_id)
+    traj.header.stamp.sec, traj.header.stamp.nanosec = 0, 0
+    rclpy.spin_once(node, timeout_sec=0.05)
+    sent = {s.execution_id for s in summaries}  # executions before this one
     pub.publish(traj)
     print(f"sent plan {chosen.plan_id} ({chosen.resolved.plant}, "
           f"{len(traj.points)} points, {chosen.resolved.duration:g} s) to "
@@ -215,9 +216,10 @@ def _replanned(node, running, args, end):
                                      res.predicted_worst_residual_sway)), ""
 
 
-def _summary_of(node, summaries, plan_id, sent, wait):
-    """The plant's summary of this execution (plan ``plan_id``, trajectory stamped
-    ``sent``), or None after ``wait`` s."""
+def _summary_of(node, summaries, plan_id, seen, wait):
+    """The plant's summary of this execution (plan ``plan_id``, an execution not among
+    ``seen``, those summarised before it was sent; a "replaced" summary is not the last
+    word), or None after ``wait`` s."""
     import rclpy
 
     deadline = time.monotonic() + wait
@@ -225,7 +227,7 @@ def _summary_of(node, summaries, plan_id, sent, wait):
     while time.monotonic() < deadline and mine is None:
         rclpy.spin_once(node, timeout_sec=0.05)
         mine = next((s for s in summaries if s.plan_id == plan_id
-                     and _stamp_key(s.trajectory_stamp) == sent), None)
+                     and s.execution_id not in seen and s.status != "replaced"), None)
     return mine
 
 

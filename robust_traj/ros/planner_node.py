@@ -310,9 +310,12 @@ class PlannerNode(Node):
             return response
         plan_id = f"{self._id_prefix}-{next(self._ids)}"
         stamp = self.get_clock().now().to_msg()
+        # the trajectory's stamp stays zero, "start on receipt" (joint_trajectory_controller
+        # takes a non-zero stamp as the start time, and one already past would skip the
+        # start of the move); the Plan message's header says when it was answered
         traj = trajectory_msg(result.samples, self.joint_names.get(result.plant)
                               or default_joint(self.scenarios[result.plant]),
-                              stamp=stamp, frame_id=plan_id)
+                              frame_id=plan_id)
         response.trajectory = traj
         response.effort = result.effort
         response.cost = result.cost
