@@ -76,6 +76,7 @@ def summary_raw(start_ns, plan_id="synthetic-1", status="done", execution="plant
     msg = TS.types[SUMMARY_T](
         header=header(start_ns + int((T_MOVE + W) * 1e9)), plan_id=plan_id,
         execution_id=execution, trajectory_stamp=stamp(0), status=status,
+        status_code=0 if status == "done" else -2,
         message="" if status == "done" else "refused: for another joint", plant="crane",
         parameter_names=[], parameter_values=np.array([], float), sway_name="physical",
         sway_unit="m", start_time=0.0, duration=T_MOVE, residual_window=W,
@@ -92,7 +93,9 @@ def plan_raw(plan_id="synthetic-1"):
         uncertain_parameters=[], start_position=0.0, goal_position=STROKE, duration=T_MOVE,
         beta=0.0, gamma=0.0, max_input=0.0, sample_period=0.01, smooth=False,
         sway_measure="physical", method="", shortest=False, range_parameters=[],
-        range_half_widths=np.array([], float), residual_tolerance=0.0, max_speed=0.0)
+        range_half_widths=np.array([], float), residual_tolerance=0.0, max_speed=0.0,
+        from_plan_id="", from_time=0.0, start_state_names=[],
+        start_state_values=np.array([], float))
     pts = [T["trajectory_msgs/msg/JointTrajectoryPoint"](
         positions=np.array([position(1.0 + k * 0.01)]), velocities=np.array([0.0]),
         accelerations=np.array([0.0]), effort=np.array([], float),
