@@ -1,7 +1,8 @@
 """``plan(..., from_plan=PLAN, at=T_S)`` and ``plan(..., start_state={...})``: a re-plan
 from a running plan's state or from a measured one, through the planner directly
-(``Planner.plan(start_state=...)``; the service's ``plan_motion`` does not take a start
-state yet), sampled with t = 0 at the switch (``trajectory.sampling.sample_plan``) and
+(``Planner.plan(start_state=...)``: the service's ``plan_motion`` re-plans from the
+``MotionPlan``s it answered, kept by id, where the library starts from a ``Plan`` or a
+plan file), sampled with t = 0 at the switch (``trajectory.sampling.sample_plan``) and
 verified on the whole move (``verified.replan_check``: the running plan's reference up
 to T_S, then the re-plan's, re-simulated; a measured start's re-plan from that state).
 The service's verification gate is not applied on this path: a plan whose whole move
@@ -71,8 +72,9 @@ def start_of(plant, from_plan, at, start_state):
 
 def refuse_other_kinds(kw) -> None:
     """InputError for the kinds of plan a re-plan is not."""
-    for name, why in (("shortest", "the shortest move from a moving state is not "
-                                   "supported"),
+    for name, why in (("shortest", "the library's re-plan takes a duration: search the "
+                                   "shortest re-plan with the CLI (plan --from --at "
+                                   "--shortest) or the service"),
                       ("robust_range", "a range plan from a moving state is not supported"),
                       ("residual_tol", "a range plan from a moving state is not supported"),
                       ("method", "a shaped move starts at rest"),

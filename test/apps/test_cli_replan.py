@@ -119,3 +119,15 @@ def test_at_without_from_and_wrong_plant_refused(capsys, saved):
     assert main(["plan", "joint", "--from", str(saved), "--at", "1"]) == 2
     err = capsys.readouterr().err
     assert "--from: " in err and "crane" in err, err
+
+
+def test_shortest_replan_from_a_saved_plan(saved, capsys):
+    """--shortest with --from: the shortest re-plan within --u-max, 1 ms shorter refused,
+    ending at rest on the whole move."""
+    code = main(["plan", "crane", "--from", str(saved), "--at", "1.2", "--goal", "0.5",
+                 "--u-max", "0.5", "--shortest", "--json"])
+    out = json.loads(capsys.readouterr().out)
+    assert code == 0, out["message"]
+    found = out["shortest"]
+    assert found["refused_s"] == pytest.approx(found["duration_s"] - 1e-3)
+    assert out["switch_time_s"] == 1.2 and out["residual_sway"] < 1e-5
