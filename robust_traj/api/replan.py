@@ -75,8 +75,12 @@ def refuse_other_kinds(kw) -> None:
     for name, why in (("shortest", "the library's re-plan takes a duration: search the "
                                    "shortest re-plan with the CLI (plan --from --at "
                                    "--shortest) or the service"),
-                      ("robust_range", "a range plan from a moving state is not supported"),
-                      ("residual_tol", "a range plan from a moving state is not supported"),
+                      ("robust_range", "the library's re-plan is not a range plan: plan "
+                                       "it with the CLI (plan --from FILE --at T_S "
+                                       "--robust-range ...)"),
+                      ("residual_tol", "the library's re-plan is not a range plan: plan "
+                                       "it with the CLI (plan --from FILE --at T_S "
+                                       "--robust-range ...)"),
                       ("method", "a shaped move starts at rest"),
                       ("start", "a re-plan starts where from_plan or start_state says: "
                                 "leave out start")):

@@ -6,13 +6,13 @@ planner's model, the measured sway printed beside the predictions; then a new go
 mid-move, re-planned robustly, beside a nominal re-plan and finishing the first move
 before a second (``demo_replan``).
 
-Writes ``OUT/metrics.json`` and ``OUT/sway.png``, and records the run (``bag_recorder``, a
-third child process) to the bag ``OUT/bag/``, whose ``robust-traj analyze-bag`` figures are
-printed beside the plant's.  The plant runs at 10x real time (``--rate-factor``) and
-publishes at its default 100 Hz of simulation time (its summary uses every 1 ms step).
-As fast as it can, it publishes a move's samples in bursts that overrun the best-effort
-stream's transport queue when the recorder is slow to take them (the demo warns if the
-bag has gaps).  Every
+Writes ``OUT/metrics.json``, ``OUT/sway.png`` and ``OUT/replan.png``, and records the run
+(``bag_recorder``, a third child process) to the bag ``OUT/bag/``, whose ``robust-traj
+analyze-bag`` figures are printed beside the plant's.  The plant runs at 10x real time
+(``--rate-factor``) and publishes at its default 100 Hz of simulation time (its summary
+uses every 1 ms step).  As fast as it can, it publishes a move's samples in bursts that
+overrun the best-effort stream's transport queue when the recorder is slow to take them
+(the demo warns if the bag has gaps).  Every
 process is stopped with SIGINT and must exit cleanly.  Exit code 0 on success, 1 when a step fails.
 """
 from __future__ import annotations
@@ -26,7 +26,7 @@ import time
 from pathlib import Path
 
 from ..ros.processes import NodeProcess
-from .demo_replan import print_replans, run_replans
+from .demo_replan import plot_replans, print_replans, run_replans
 
 ROOT = Path(__file__).resolve().parents[2]
 MM = 1e3
@@ -74,7 +74,8 @@ def run(out: Path, rate_factor: float, timeout: float) -> dict:
         reset = _wait_until_ready(node, client, pub)
         moves, done = _execute_moves(node, client, reset, pub, summaries, timeout)
         _drain_sway(node, sway, done)
-        replan = run_replans(node, client, reset, pub, summaries, timeout)
+        replan, replan_done = run_replans(node, client, reset, pub, summaries, timeout)
+        _drain_sway(node, sway, replan_done["finish then move"][-1])
     finally:
         node.destroy_node()
         rclpy.shutdown()
@@ -88,6 +89,7 @@ def run(out: Path, rate_factor: float, timeout: float) -> dict:
     metrics["replan"] = replan
     _bag_figures(metrics, bag)
     _plot(out / "sway.png", curves, sway, moves, by_id)
+    plot_replans(out / "replan.png", sway, replan_done, replan)
     return metrics
 
 

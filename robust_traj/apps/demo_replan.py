@@ -68,8 +68,9 @@ def _settle(node, seconds):
         rclpy.spin_once(node, timeout_sec=0.05)
 
 
-def run_replans(node, client, reset, pub, summaries, timeout) -> dict:
-    """Plan and execute the three ways (module docstring); their figures."""
+def run_replans(node, client, reset, pub, summaries, timeout):
+    """Plan and execute the three ways (module docstring): (their figures, {way: the
+    plant's summaries of it, in order}) for ``plot_replans``."""
     import rclpy
     from std_srvs.srv import Trigger
 
@@ -82,13 +83,14 @@ def run_replans(node, client, reset, pub, summaries, timeout) -> dict:
     second = _plan(node, client, {"uncertain_parameters": ["L1"], "start_position": 0.3,
                                   "goal_position": GOAL, "duration": TF2}, timeout)
     _settle(node, PLANS_SETTLE_S)
-    out = {}
+    out, done = {}, {}
     for label, res in replans.items():
         fut = reset.call_async(Trigger.Request())
         rclpy.spin_until_future_complete(node, fut, timeout_sec=timeout)
         pub.publish(first.trajectory)
         pub.publish(res.trajectory)
         s = _wait_for(node, summaries, res.plan_id, "done", timeout)
+        done[label] = [s]
         out[label] = {
             "plan_id": res.plan_id, "total_time_s": T_S + TF2,
             "measured": {"transient_peak_mm": s.transient_peak_sway * MM,
@@ -102,6 +104,7 @@ def run_replans(node, client, reset, pub, summaries, timeout) -> dict:
     pub.publish(second.trajectory)
     s1 = _wait_for(node, summaries, first.plan_id, "done", timeout)
     s2 = _wait_for(node, summaries, second.plan_id, "done", timeout)
+    done["finish then move"] = [s1, s2]
     out["finish then move"] = {
         "plan_id": second.plan_id, "total_time_s": first.trajectory.points[-1]
         .time_from_start.sec + TF2,
@@ -112,7 +115,7 @@ def run_replans(node, client, reset, pub, summaries, timeout) -> dict:
         "predicted_worst_residual_peak_mm": second.predicted_worst_residual_sway * MM,
         "summary_duration_s": s1.duration + s2.duration}
     return {"switch_time_s": T_S, "goal": GOAL, "duration_after_switch_s": TF2,
-            "first_plan_id": first.plan_id, "ways": out}
+            "first_plan_id": first.plan_id, "ways": out}, done
 
 
 def print_replans(replan: dict):
@@ -123,3 +126,47 @@ def print_replans(replan: dict):
     for label, m in replan["ways"].items():
         print(f"{label:18} {m['total_time_s']:9.2f}s {m['measured']['transient_peak_mm']:15.3f}"
               f" {m['measured']['residual_peak_mm']:14.4f}")
+
+
+def plot_replans(path, sway, done, replan):
+    """``path`` (PNG): the plant's ``/sway`` stream of each way, on the time since the
+    first move started, the moves shaded, the switch marked."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    import numpy as np
+
+    from ..ros.convert import seconds
+
+    stamps = np.array([seconds(m.header.stamp) for m in sway])
+    fig, axes = plt.subplots(len(done), 1, figsize=(9, 2.9 * len(done)), sharex=True,
+                             sharey=True)
+    colors = {"replan": "tab:blue", "nominal replan": "tab:red",
+              "finish then move": "tab:gray"}
+    for ax, (label, summaries) in zip(axes, done.items()):
+        first, last = summaries[0], summaries[-1]
+        t0 = seconds(first.header.stamp) - (first.duration + first.residual_window)
+        t1 = seconds(last.header.stamp)
+        keep = (stamps > t0 + 1e-9) & (stamps <= t1)
+        values = [m.values[list(m.names).index(last.sway_name)]
+                  for m, k in zip(sway, keep) if k]
+        ax.plot(stamps[keep] - t0, np.array(values) * MM, ".", ms=2, color=colors[label],
+                label="plant_node /sway")
+        for s in summaries:
+            start = seconds(s.header.stamp) - (s.duration + s.residual_window) - t0
+            ax.axvspan(start, start + s.duration, color="0.92", zorder=-1)
+        if label != "finish then move":
+            ax.axvline(replan["switch_time_s"], color="k", lw=0.8, ls="--",
+                       label=f"switch at {replan['switch_time_s']:g} s")
+        m = replan["ways"][label]
+        ax.set_title(f"{label}: arrives after {m['total_time_s']:.2f} s, transient peak "
+                     f"{m['measured']['transient_peak_mm']:.1f} mm, residual peak "
+                     f"{m['measured']['residual_peak_mm']:.2f} mm", fontsize=10)
+        ax.set_ylabel(f"{last.sway_name} sway (mm)")
+        ax.grid(alpha=0.3)
+        ax.legend(loc="upper right", fontsize=8)
+    axes[-1].set_xlabel("time since the first move started (s); shaded: the moves "
+                        "(plant with L1 + 20 %)")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)

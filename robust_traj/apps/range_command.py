@@ -45,7 +45,8 @@ def range_plan(sc, plant, params, args, kw):
                                start=kw["start"], goal=kw["goal"],
                                duration=args.tf if args.tf is not None
                                else sc.duration_for(tuple(ranges)),
-                               window=sc.residual_window, u_max=kw["u_max"])
+                               window=sc.residual_window, u_max=kw["u_max"],
+                               start_state=kw.get("start_state"))
     except InputError as exc:  # the library's names as the command's flags
         flag = {"residual_tolerance": "--residual-tol", "u_max": "--u-max",
                 "duration": "--tf"}.get(exc.field, exc.field)

@@ -44,9 +44,6 @@ def check_replan_flags(args) -> None:
     flag = "--from" if args.from_file is not None else "--start-state"
     if args.start is not None:
         raise InputError("--start", f"a re-plan starts where {flag} says: leave out --start")
-    if args.robust_range or args.residual_tol is not None:
-        raise InputError("--robust-range", f"a range plan from a moving state is not "
-                         f"supported: leave out --robust-range with {flag}")
 
 
 def start_state_of(args, plant, params):

@@ -7,6 +7,8 @@ planning model's), every sample follows the same reference v(t) from rest at ``s
 
     min  E = int_0^tf 1/2 v^2 dt
     s.t. x_k' = f(x_k, v, p_k),   x_k(0) = rest(start)         (k = 0..K, one shared v)
+                                 (a re-plan: x_k(0) = x0_k, where the running plan left
+                                 sample k at the switch)
          y(tf) = goal, y'(tf) = 0, a(tf) = 0 for p_0   (the actuated coordinate at rest)
          |s_k(t_j)| <= tol_k,  t_j = j W / M, j = 0..M          (k = 0..K)
 
@@ -41,7 +43,7 @@ from ..models.base import Plant
 from ..bvp.hermite import hermite_ppoly
 from ..bvp.mesh import graded_mesh
 from .direct import hermite_simpson_defects, simpson
-from .guesses import poly5
+from .guesses import hermite5, poly5
 from ..status import INFEASIBLE, NOT_CONVERGED, TIME_LIMIT
 from .result import PlanResult
 
@@ -104,13 +106,34 @@ def _stacked_dynamics(plant: Plant, P: np.ndarray) -> ca.Function:
     return ca.Function("ensemble", [X, v], [ca.vertcat(*out)])
 
 
-def _guess(plant, pvals, start, goal, tf, s):
-    """Rigid poly5 move (states of every sample, v) at normalised times ``s``."""
-    p, dp, ddp = poly5(s)
-    D = goal - start
-    acc = D * ddp / tf**2
-    X = plant.guess_states(start + D * p, D * dp / tf, acc, pvals)
-    return X, np.asarray(plant.guess_input(acc, pvals), float)
+def _guess(plant, P, x0, goal, tf, s):
+    """(X (len(s), n K) of every sample, v) at normalised times ``s``: the rigid poly5
+    move from rest; from a moving start (``x0`` not at rest) the quintic from the
+    planning model's position, speed and acceleration (``guesses.hermite5``), each
+    sample's other states decaying from its own start as (1 - s)^3."""
+    n = plant.n_states
+    x0 = np.asarray(x0, float).reshape(len(P), n)
+    start = x0[0, plant.position_index]
+    if np.array_equal(x0, np.array([plant.rest_state(start, p) for p in P])):
+        pos, dp, ddp = poly5(s)
+        D = goal - start
+        acc = D * ddp / tf**2
+        X = plant.guess_states(start + D * pos, D * dp / tf, acc, P[0])
+        return np.tile(X, (1, len(P))), np.asarray(plant.guess_input(acc, P[0]), float)
+    w0 = x0[0, plant.velocity_index]
+    a0 = float(plant.rhs_numeric(x0[0], 0.0, P[0])[plant.velocity_index]) if plant.lag \
+        else 0.0
+    pos, dp, ddp = hermite5(s, start, w0 * tf, a0 * tf**2, goal)
+    acc = ddp / tf**2
+    rigid = plant.guess_states(pos, dp / tf, acc, P[0])
+    cols = []
+    for k in range(len(P)):
+        X = np.outer((1.0 - s) ** 3, x0[k])
+        for i in range(n):
+            if np.any(rigid[:, i]):
+                X[:, i] = rigid[:, i]
+        cols.append(X)
+    return np.hstack(cols), np.asarray(plant.guess_input(acc, P[0]), float)
 
 
 def _quadratic_ppoly(t, v_nodes, v_mids) -> PPoly:
@@ -126,7 +149,7 @@ def solve_ensemble(plant: Plant, samples, tolerances, *, start: float, goal: flo
                    duration: float, window: float, sway: str | None = None,
                    u_max: float | None = None, n_intervals: int = 100, warm=None,
                    exact: bool = True, max_iter: int = 1000, time_limit: float = 60.0,
-                   print_level: int = 0) -> EnsembleSolution:
+                   print_level: int = 0, x0=None) -> EnsembleSolution:
     """Solve the problem of the module docstring.
 
     Parameters
@@ -141,6 +164,8 @@ def solve_ensemble(plant: Plant, samples, tolerances, *, start: float, goal: flo
     warm : an earlier solution's ``(samples, w)``: each sample starts from the states of
         the nearest earlier one, the reference from the earlier one.
     max_iter, time_limit : IPOPT's iteration and wall-clock (s) limits.
+    x0 : a re-plan's start state of every sample, (K+1, n_states) (None: each at rest at
+        ``start``); ``start`` is then the planning model's actuated position there.
     """
     t0 = time.perf_counter()
     sway = sway or plant.cost_sway
@@ -153,8 +178,14 @@ def solve_ensemble(plant: Plant, samples, tolerances, *, start: float, goal: flo
     names = plant.parameter_names
     tau = P[0, names.index("tau")] if "tau" in names else 0.0
     s = graded_mesh(tf, float(tau), n_mid=int(n_intervals))
-    nlp = _transcribe(plant, P, tols, tf * s, start, goal, window, sway, u_max, exact)
-    w0 = _initial_point(plant, P, s, start, goal, tf, u_max, warm)
+    x0 = np.concatenate([plant.rest_state(start, p) for p in P]) if x0 is None else \
+        np.asarray(x0, float).reshape(-1)
+    if len(x0) != plant.n_states * len(P) or not np.all(np.isfinite(x0)):
+        raise InputError("x0", f"one finite start state of {plant.n_states} entries per "
+                               f"sample ({len(P)})")
+    start = float(x0[plant.position_index])
+    nlp = _transcribe(plant, P, tols, tf * s, x0, goal, window, sway, u_max, exact)
+    w0 = _initial_point(plant, P, s, x0, goal, tf, u_max, warm)
     opts = {"print_time": False, "ipopt.hessian_approximation": "exact",
             "ipopt.tol": 1e-9, "ipopt.constr_viol_tol": 1e-9,
             "ipopt.max_iter": int(max_iter), "ipopt.max_wall_time": float(time_limit),
@@ -191,7 +222,7 @@ class _Transcription:
     t_nodes: np.ndarray
 
 
-def _transcribe(plant, P, tols, t_nodes, start, goal, window, sway, u_max,
+def _transcribe(plant, P, tols, t_nodes, x0, goal, window, sway, u_max,
                 exact) -> _Transcription:
     """Hermite-Simpson collocation of the stacked plants on ``t_nodes``, their ends, the
     scaled residual rows and the bound (module docstring)."""
@@ -204,7 +235,6 @@ def _transcribe(plant, P, tols, t_nodes, start, goal, window, sway, u_max,
     Xall = ca.reshape(w[:nS * Kp], nS, Kp)
     U = ca.reshape(w[nS * Kp:], 1, Kp)
     F = _stacked_dynamics(plant, P).map(Kp)(Xall, U)
-    x0 = np.concatenate([plant.rest_state(start, p) for p in P])
     x1 = plant.rest_state(goal, P[0])
     xf = Xall[:, Kp - 1]
     ends = list(range(n)) if exact else [i for i in (plant.position_index,
@@ -236,18 +266,17 @@ def _transcribe(plant, P, tols, t_nodes, start, goal, window, sway, u_max,
                           lbx, ubx, rows, first, t_nodes)
 
 
-def _initial_point(plant, P, s, start, goal, tf, u_max, warm) -> np.ndarray:
+def _initial_point(plant, P, s, x0, goal, tf, u_max, warm) -> np.ndarray:
     """The starting decision vector: the rigid poly5 move for every sample (v clipped to
     the bound), or from ``warm`` = (samples, w) on the same mesh each sample the states of
     the nearest earlier one and the earlier reference."""
-    n, Ks = plant.n_states, len(P)
+    n = plant.n_states
     Kp = 2 * (len(s) - 1) + 1
     s_all = np.empty(Kp)
     s_all[0::2], s_all[1::2] = s, (s[:-1] + s[1:]) / 2
-    Xg, ug = _guess(plant, P[0], start, goal, tf, s_all)
+    X0, ug = _guess(plant, P, x0, goal, tf, s_all)  # (Kp, nS), sample-major columns
     if u_max is not None:
         ug = np.clip(ug, -u_max, u_max)
-    X0 = np.tile(Xg, (1, Ks))  # (Kp, nS), sample-major columns
     if warm is not None:
         old_P, old_w = warm
         old_P = np.atleast_2d(old_P)

@@ -278,8 +278,11 @@ def _check_replan(req: MotionRequest, method, ranges):
     """A re-plan is the planner's (with or without shortest): no shaper, no range plan."""
     which = "from_plan_id" if req.from_plan_id else "start_state_names"
     if ranges:
-        raise InputError(which, "a range plan starts from rest: a re-plan from a moving "
-                                "state is the planner's (leave range_parameters empty)")
+        raise InputError(which, "a range re-plan is not served: the planner node solves "
+                                "range plans in a worker process, which does not hold "
+                                "the plans it answered; plan it with the CLI (plan --from "
+                                "FILE --at T_S --robust-range ...), or leave "
+                                "range_parameters empty")
     if method is not None:
         raise InputError("method", "a shaper assumes a start at rest: a re-plan from a "
                                    "moving state is the planner's (leave method empty)")

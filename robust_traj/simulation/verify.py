@@ -37,10 +37,11 @@ def plan_reference(plan: PlanResult):
 
 
 def run_plan(plant: Plant, pvals, plan: PlanResult, window: float, dt: float = 2.5e-4,
-             compiled: bool = True):
-    """Simulate the plan on ``plant`` with ``pvals`` from rest at the plan's start until
-    ``window`` s after the move (``compiled=False``: solve_ivp through numpy)."""
-    x0 = plant.rest_state(plan.start, pvals)
+             compiled: bool = True, x0=None):
+    """Simulate the plan on ``plant`` with ``pvals`` from rest at the plan's start (or
+    from ``x0``) until ``window`` s after the move (``compiled=False``: solve_ivp through
+    numpy)."""
+    x0 = plant.rest_state(plan.start, pvals) if x0 is None else np.asarray(x0, float)
     if compiled:
         return simulate_compiled(plant, pvals, plan.v_poly, plan.duration,
                                  t_end=plan.duration + window, x0=x0, dt=dt,
@@ -50,12 +51,14 @@ def run_plan(plant: Plant, pvals, plan: PlanResult, window: float, dt: float = 2
 
 
 def sway_peaks(plant: Plant, pvals, plan: PlanResult, window: float, sway: str,
-               reference=None, dt: float = 2.5e-4, compiled: bool = True, sim=None) -> dict:
+               reference=None, dt: float = 2.5e-4, compiled: bool = True, sim=None,
+               x0=None) -> dict:
     """Transient peak and RMS (during the move) and residual peak (in the window after)
-    of the sway ``sway``, re-simulated (``measures.sway`` on the ``dt`` grid; ``sim``: an
-    earlier ``run_plan`` of the same plan, parameters and window)."""
+    of the sway ``sway``, re-simulated from rest at the plan's start or from ``x0``
+    (``measures.sway`` on the ``dt`` grid; ``sim``: an earlier ``run_plan`` of the same
+    plan, parameters and window)."""
     if sim is None:
-        sim = run_plan(plant, pvals, plan, window, dt, compiled)
+        sim = run_plan(plant, pvals, plan, window, dt, compiled, x0)
     s = plant.sway_numeric(sim.x.T, sway, pvals, reference)
     f = sway_figures(sim.t, s, plan.duration, window)
     return {"transient_peak": f.transient_peak, "transient_rms": f.transient_rms,

@@ -42,6 +42,7 @@ from ..planning.ensemble import solve_ensemble
 from ..planning.result import PlanResult
 from ..status import INFEASIBLE, NOT_CONVERGED, SUCCESS, TIME_LIMIT
 from ..trajectory.sampling import acceleration_driven
+from ..simulation.simulate import simulate_compiled
 from ..simulation.verify import sway_peaks
 
 MARGIN = 0.01       # the samples' tolerance is (1 - MARGIN) tol
@@ -142,13 +143,42 @@ def _values(plant, parameters, names, factors):
 
 
 def grid_residuals(plant, plan, parameters, names, grid, window, sway,
-                   dt: float = 2.5e-4) -> np.ndarray:
+                   dt: float = 2.5e-4, starts=None) -> np.ndarray:
     """The re-simulated residual peak of ``plan`` at every row of ``grid`` (factors), on
-    the output grid ``dt``."""
+    the output grid ``dt``; a re-plan's from each row's start state (``starts``, rows as
+    ``grid``'s; None: from rest)."""
     p0 = plant.parameter_vector(parameters)
-    return np.array([sway_peaks(plant, p, plan, window, sway, reference=p0,
-                                dt=dt)["residual_peak"]
-                     for p in _values(plant, parameters, names, grid)])
+    P = _values(plant, parameters, names, grid)
+    return np.array([sway_peaks(plant, p, plan, window, sway, reference=p0, dt=dt,
+                                x0=None if starts is None else starts[i])["residual_peak"]
+                     for i, p in enumerate(P)])
+
+
+def sample_starts(plant, start_state, P):
+    """A re-plan's start state of each parameter vector of ``P`` (None: from rest): where
+    the running plan's reference, from rest at its start, leaves that plant at the switch
+    (``simulate_compiled``, 1 ms output grid joined with the plan's nodes); a measured
+    state is every plant's (it carries no model error)."""
+    if start_state is None:
+        return None
+    source = start_state.source
+    if source is None:
+        return np.tile(start_state.x, (len(P), 1))
+    if getattr(source, "start_state", None) is not None:
+        raise InputError("start_state", "a range re-plan starts from a plan that started "
+                                        "at rest (its sampled plants' states at the switch "
+                                        "are not known for a chain of re-plans), or from a "
+                                        "measured state")
+    t_s = start_state.switch_time
+    out = []
+    for p in P:
+        x = plant.rest_state(source.start, p)
+        if t_s > 0:
+            knots = source.v_poly.x[source.v_poly.x < t_s]
+            x = simulate_compiled(plant, p, source.v_poly, t_s, t_end=t_s, x0=x, dt=1e-3,
+                                  breakpoints=knots).x[-1]
+        out.append(np.asarray(x, float))
+    return np.array(out)
 
 
 def _local_maxima(grid, res, over):
@@ -172,11 +202,14 @@ def plan_over_range(plant: Plant, parameters: dict, ranges: dict, tolerance: flo
                     start: float, goal: float, duration: float, window: float,
                     sway: str | None = None, u_max: float | None = None,
                     points: int | None = None, time_limit: float = 120.0,
-                    max_rounds: int = MAX_ROUNDS) -> RangePlan:
+                    max_rounds: int = MAX_ROUNDS, start_state=None) -> RangePlan:
     """The least-effort plan of ``start -> goal`` in ``duration`` s whose re-simulated
     residual ``sway`` (over ``window`` s after the move) is at most ``tolerance`` for every
     value of each parameter in ``ranges`` ({name: relative half-width}) on the fine grid
-    (module docstring).  InputError for bad input; a refusal is ``success`` False."""
+    (module docstring).  InputError for bad input; a refusal is ``success`` False.
+    ``start_state`` (``planning.start_state.StartState``): a re-plan, every sampled plant
+    starting where the running plan left it at the switch (``sample_starts``), ``start``
+    then the state's position."""
     t0 = time.perf_counter()
     names, rels, tol = check_range(plant, ranges, tolerance)
     sway = sway or plant.cost_sway
@@ -188,6 +221,10 @@ def plan_over_range(plant: Plant, parameters: dict, ranges: dict, tolerance: flo
     unit = plant.sways[sway].unit
     out = RangePlan(False, "", None, names, rels, tol, sway, unit, tf)
     out.grid = range_grid(rels, points)
+    if start_state is not None:
+        start = start_state.position
+    grid_starts = sample_starts(plant, start_state,
+                                _values(plant, parameters, names, out.grid))
     factors = _initial_samples(names, rels)
     tols = np.full(len(factors), (1 - MARGIN) * tol)
     deadline = t0 + check_number("time_limit", time_limit, positive=True)
@@ -202,7 +239,8 @@ def plan_over_range(plant: Plant, parameters: dict, ranges: dict, tolerance: flo
                            f"unknown whether one exists")
             break
         P = _values(plant, parameters, names, factors)
-        sol = _solve_samples(plant, P, tols, warm, deadline, solve)
+        sol = _solve_samples(plant, P, tols, warm, deadline,
+                             dict(solve, x0=sample_starts(plant, start_state, P)))
         out.samples = factors.copy()
         if not sol.plan.success:
             out.status, out.message = _refusal(sol, deadline, time_limit, what, tf, u_max,
@@ -210,8 +248,9 @@ def plan_over_range(plant: Plant, parameters: dict, ranges: dict, tolerance: flo
             break
         warm = (P, sol.w)
         plan = sol.plan
+        plan.start_state = start_state
         res = grid_residuals(plant, plan, parameters, names, out.grid, window, sway,
-                             dt=GRID_DT)
+                             dt=GRID_DT, starts=grid_starts)
         worst = float(res.max())
         out.rounds.append({"samples": int(len(P)), "worst_residual": worst,
                            "effort": plan.effort, "time_s": time.perf_counter() - t0})

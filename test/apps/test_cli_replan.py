@@ -104,8 +104,6 @@ def test_start_state_measured(capsys):
     ([], "--at", "--from needs --at"),
     (["--at", "1", "--start", "0.1"], "--start", "leave out --start"),
     (["--at", "1", "--start-state", "th1=0"], "--start-state", "not both"),
-    (["--at", "1", "--robust-range", "L1=0.2", "--residual-tol", "0.001"],
-     "--robust-range", "not supported"),
 ])
 def test_replan_flags_refused(capsys, saved, args, flag, text):
     code = main(["plan", "crane", "--from", str(saved), *args])

@@ -127,7 +127,7 @@ def _state(first, **changes):
      "continues its model"),
     (dict(method="zvd"), "method", "a shaper assumes a start at rest"),
     (dict(range_parameters=["L1"], range_half_widths=[0.2], residual_tolerance=1e-3),
-     "from_plan_id", "a range plan starts from rest"),
+     "from_plan_id", "a range re-plan is not served"),
 ])
 def test_replan_refusals(planner, plans, fields, named, says):
     robust = () if "range_parameters" in fields else ("L1",)
@@ -193,4 +193,4 @@ def test_measured_state_refuses_a_range_plan(planner, first):
         range_parameters=["L1"], range_half_widths=[0.2], residual_tolerance=1e-3),
         SCENARIOS)
     assert out.status == INVALID_REQUEST and out.field == "start_state_names"
-    assert "a range plan starts from rest" in out.message
+    assert "a range re-plan is not served" in out.message
