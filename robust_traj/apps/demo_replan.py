@@ -7,7 +7,8 @@ executed on the demo's plant (L1 + 20 %), its summary measuring the whole motion
 - ``nominal replan``: the same re-plan without robustness;
 - ``finish then move``: the first move to its end, then a robust move from rest
   0.3 -> 0.5 m in 2.5 s (queued: it starts when the first move's residual window ends,
-  from the sway the first one left).
+  from the sway the first one left; its ``total_time_s`` counts the two moves, 5.5 s,
+  not the plant's wait between them).
 
 The re-plans are requested before the first move is sent (the demo knows when the goal
 changes), so that at 10x real time they reach the plant before their switch time; the
@@ -122,7 +123,7 @@ def print_replans(replan: dict):
     print(f"\n[demo] new goal mid-move: 0 -> 0.3 m in 3 s, at {replan['switch_time_s']:g} s "
           f"the goal becomes {replan['goal']:g} m ({replan['duration_after_switch_s']:g} s "
           f"later); measured on the plant with L1 + 20 %")
-    print(f"{'way':18} {'total time':>10} {'transient peak':>15} {'residual peak':>14}")
+    print(f"{'way':18} {'move time':>10} {'transient peak':>15} {'residual peak':>14}")
     for label, m in replan["ways"].items():
         print(f"{label:18} {m['total_time_s']:9.2f}s {m['measured']['transient_peak_mm']:15.3f}"
               f" {m['measured']['residual_peak_mm']:14.4f}")
@@ -159,7 +160,9 @@ def plot_replans(path, sway, done, replan):
             ax.axvline(replan["switch_time_s"], color="k", lw=0.8, ls="--",
                        label=f"switch at {replan['switch_time_s']:g} s")
         m = replan["ways"][label]
-        ax.set_title(f"{label}: arrives after {m['total_time_s']:.2f} s, transient peak "
+        wait = " (+ the plant's wait for the first's residual window)" \
+            if len(summaries) > 1 else ""
+        ax.set_title(f"{label}: moves for {m['total_time_s']:.2f} s{wait}, transient peak "
                      f"{m['measured']['transient_peak_mm']:.1f} mm, residual peak "
                      f"{m['measured']['residual_peak_mm']:.2f} mm", fontsize=10)
         ax.set_ylabel(f"{last.sway_name} sway (mm)")
