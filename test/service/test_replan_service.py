@@ -9,7 +9,8 @@ import numpy as np
 import pytest
 
 from robust_traj.models.scenarios import load_scenario
-from robust_traj.service.motion import Piece, plan_motion
+from robust_traj.service.motion import plan_motion
+from robust_traj.simulation.whole_move import Piece
 from robust_traj.service.plan_store import PlanStore
 from robust_traj.service.request import MotionRequest
 from robust_traj.status import INVALID_REQUEST
