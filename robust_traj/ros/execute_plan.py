@@ -12,7 +12,9 @@ has arrived (no new plan for ``--settle`` s; while nothing has arrived, for
 the newest plan by stamp.  It publishes the trajectory on ``trajectory`` with a zero
 stamp (start on receipt: a stamp inside a running move would be a replacement), and
 tells the plant's ``move_summary`` of this very execution from earlier ones of the same
-plan by its ``execution_id``, one not seen before it sent.  With
+plan: it subscribes to the summaries without their latched history (volatile), waits
+until the plant's summary publisher is matched before it sends, and takes the first
+summary of the plan with an ``execution_id`` it had not seen before sending.  With
 ``--wait`` it waits for that summary and prints it; without, it waits briefly for a
 refusal.  This is the command-line path from ``ros2 service call`` to a move, since a
 service response cannot be piped into a topic.
@@ -95,7 +97,7 @@ def main(argv=None) -> int:
 
     from robust_traj_interfaces.msg import MoveSummary
 
-    from .qos import LATCHED_QOS
+    from .qos import LIVE_QOS
 
     argv = sys.argv[1:] if argv is None else argv
     args = _parser().parse_args(remove_ros_args(["execute_plan", *argv])[1:])
@@ -108,7 +110,10 @@ def main(argv=None) -> int:
     rclpy.init(args=["execute_plan", *argv])
     node = Node("execute_plan")
     summaries = []
-    node.create_subscription(MoveSummary, "move_summary", summaries.append, LATCHED_QOS)
+    # volatile: the plant's summaries from now on, never the latched one of an earlier
+    # execution (which a transient-local subscription may get after this one is sent)
+    node.summary_sub = node.create_subscription(MoveSummary, "move_summary",
+                                                summaries.append, LIVE_QOS)
     pub = node.create_publisher(JointTrajectory, "trajectory", 10)
     code = 1
     try:
@@ -144,6 +149,12 @@ def _execute(node, pub, summaries, args) -> int:
         rclpy.spin_once(node, timeout_sec=0.05)
     if pub.get_subscription_count() == 0:
         print(f"no plant subscribes to {pub.topic_name}", file=sys.stderr)
+        return 1
+    # the summary of this execution must reach us: the plant's summary publisher matched
+    while node.summary_sub.get_publisher_count() == 0 and time.monotonic() < end:
+        rclpy.spin_once(node, timeout_sec=0.05)
+    if node.summary_sub.get_publisher_count() == 0:
+        print(f"no plant publishes {node.summary_sub.topic_name}", file=sys.stderr)
         return 1
     traj = chosen.trajectory
     # stamp zero: start on receipt (a re-plan: the plant splices it by its from_plan_id)
