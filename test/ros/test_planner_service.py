@@ -119,10 +119,19 @@ def test_long_solves_leave_ordinary_requests_answered_and_are_limited(tmp_path, 
     try:
         s.plan(plant="crane")  # the service is up; the worker has started meanwhile
         answers, lock = [], threading.Lock()
+        # every client's participant discovered the service before the long solves start:
+        # the race is the queue's, not a new participant's discovery on a loaded machine
+        clients = {label: ClientNode(int(s.env["ROS_DOMAIN_ID"]), f"c_{label}")
+                   for label in [f"long{k}" for k in range(1, limit + 1)] + ["ordinary"]}
+        ready = {label: c.node.create_client(PlanMotion, "plan_motion")
+                 for label, c in clients.items()}
+        for client in ready.values():
+            assert client.wait_for_service(timeout_sec=60)
 
         def ask(label, fields):
-            with ClientNode(int(s.env["ROS_DOMAIN_ID"]), f"c_{label}") as c:
-                res = c.call(PlanMotion, "plan_motion", plan_request(**fields), timeout=300)
+            future = ready[label].call_async(plan_request(**fields))
+            clients[label].executor.spin_until_future_complete(future, timeout_sec=300)
+            res = future.result()
             with lock:
                 answers.append((label, res))
         longs = [f"long{k}" for k in range(1, limit + 1)]
@@ -141,6 +150,8 @@ def test_long_solves_leave_ordinary_requests_answered_and_are_limited(tmp_path, 
         for t in threads + [ordinary]:
             t.join(320)
     finally:
+        for c in locals().get("clients", {}).values():
+            c.close()
         codes = s.close()
     assert not beyond.success and len(beyond.trajectory.points) == 0
     assert beyond.error_code == PlanMotion.Response.BUSY  # transient: ask again
