@@ -121,9 +121,6 @@ def _solve(args, sc, plant, params, robust, duration, kw):
             kw["goal"], duration, status=rng.status)
     elif args.shortest:
         from .shortest_command import shortest_search
-        if "start_state" in kw:
-            from .replan_command import shortest_start_state
-            shortest_start_state(kw, kw.pop("start_state"))
         search = shortest_search(Planner(), plant, params, args, kw)
         plan, duration = search.plan, search.duration
     else:
@@ -137,7 +134,7 @@ def _checks(sc, plant, plan, source, out):
     from ..simulation.verify import check_plan
 
     if plan.start_state is not None:
-        from .replan_command import whole_move_check
+        from ..verified.replan_check import whole_move_check
         check = whole_move_check(plant, plan, source, sc.residual_window, sc.perturbation,
                                  labels=plan.robust or sc.robust)
         out["whole_move"] = check["whole_move"]

@@ -4,10 +4,7 @@ figures of the whole move are ``verified.replan_check``'s.
 """
 from __future__ import annotations
 
-
-
 from ..errors import InputError
-from ..verified.replan_check import whole_move_check  # noqa: F401 (the command's figures)
 
 
 def parse_start_state(text: str):
@@ -69,7 +66,3 @@ def start_state_of(args, plant, params):
     merged = {**source.parameters, **args.overrides}
     return StartState.from_plan(plant, source, args.at), source, merged
 
-
-def shortest_start_state(kw, start_state) -> None:
-    """Pass ``start_state`` to the shortest search (``shortest_plan(start_state=)``)."""
-    kw["start_state"] = start_state

@@ -19,8 +19,8 @@ from ..measures.sway import sway_figures
 
 
 class Spliced:
-    """The whole move of a re-plan: ``reference`` (vectorised v(t)), its ``duration``,
-    ``breakpoints`` and its start (``x0(pvals)``)."""
+    """The whole move of a re-plan: its switch time ``t_s`` (0 from a measured state),
+    its ``duration`` and its start (``x0(pvals)``)."""
 
     def __init__(self, plant, plan, source=None):
         self.plant, self.plan, self.source = plant, plan, source
@@ -28,14 +28,11 @@ class Spliced:
         if source is None:  # from a measured state: the re-plan alone
             self.t_s = 0.0
             self.duration = plan.duration
-            self.breakpoints = plan.v_poly.x
             self._x0 = np.asarray(st.x, float)
             self.exact_sensitivity = True
         else:
             self.t_s = float(st.switch_time)
             self.duration = self.t_s + plan.duration
-            bx = source.v_poly.x
-            self.breakpoints = np.union1d(bx[bx < self.t_s], self.t_s + plan.v_poly.x)
             self._x0 = None if source.start_state is None else \
                 np.asarray(source.start_state.x, float)
             self.exact_sensitivity = source.start_state is None or \
@@ -45,14 +42,6 @@ class Spliced:
         if self._x0 is not None:
             return self._x0
         return self.plant.rest_state(self.source.start, pvals)
-
-    def reference(self, t):
-        t = np.asarray(t, float)
-        if self.source is None:
-            return self.plan.v_poly(np.clip(t, 0.0, self.duration))
-        first = self.source.v_poly(np.clip(t, 0.0, self.t_s))
-        second = self.plan.v_poly(np.clip(t - self.t_s, 0.0, self.plan.duration))
-        return np.where(t < self.t_s, first, second)
 
 
 def _run(sp: Spliced, plant, pvals, window, dt=2.5e-4):
