@@ -43,7 +43,8 @@ from ..models.base import Plant
 from ..bvp.hermite import hermite_ppoly
 from ..bvp.mesh import graded_mesh
 from .direct import hermite_simpson_defects, simpson
-from .guesses import hermite5, poly5
+from .guesses import hermite5, poly5, start_decay
+from .start_state import actuated_acceleration
 from ..status import INFEASIBLE, NOT_CONVERGED, TIME_LIMIT
 from .result import PlanResult
 
@@ -121,19 +122,12 @@ def _guess(plant, P, x0, goal, tf, s):
         X = plant.guess_states(start + D * pos, D * dp / tf, acc, P[0])
         return np.tile(X, (1, len(P))), np.asarray(plant.guess_input(acc, P[0]), float)
     w0 = x0[0, plant.velocity_index]
-    a0 = float(plant.rhs_numeric(x0[0], 0.0, P[0])[plant.velocity_index]) if plant.lag \
-        else 0.0
+    a0 = actuated_acceleration(plant, x0[0], P[0])
     pos, dp, ddp = hermite5(s, start, w0 * tf, a0 * tf**2, goal)
     acc = ddp / tf**2
     rigid = plant.guess_states(pos, dp / tf, acc, P[0])
-    cols = []
-    for k in range(len(P)):
-        X = np.outer((1.0 - s) ** 3, x0[k])
-        for i in range(n):
-            if np.any(rigid[:, i]):
-                X[:, i] = rigid[:, i]
-        cols.append(X)
-    return np.hstack(cols), np.asarray(plant.guess_input(acc, P[0]), float)
+    return np.hstack([start_decay(s, x, rigid) for x in x0]), \
+        np.asarray(plant.guess_input(acc, P[0]), float)
 
 
 def _quadratic_ppoly(t, v_nodes, v_mids) -> PPoly:

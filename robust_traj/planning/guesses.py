@@ -87,13 +87,20 @@ def moving_guess(ocp, mesh, plant, pvals, goal, tf, X0, acc0, n_mid=None, speed_
             if found is not None:
                 p, dp, ddp = found
     Y = np.zeros((len(s), ocp.m))
-    Y[:, :ocp.nX] = np.outer((1.0 - s) ** 3, X0)
-    rigid = plant.guess_states(p, dp / tf, ddp / tf**2, pvals)
-    for i in range(plant.n_states):
-        if np.any(rigid[:, i]):
-            Y[:, i] = rigid[:, i]
+    Y[:, :ocp.nX] = start_decay(s, X0, plant.guess_states(p, dp / tf, ddp / tf**2, pvals))
     Y[0, :ocp.nX] = X0
     return s, Y
+
+
+def start_decay(s, x0, rigid):
+    """States from a moving start on [0, 1]: every entry of ``x0`` decaying to zero as
+    (1 - s)^3, but the columns the rigid move ``rigid`` (len(s) rows, its first columns
+    those of ``x0``) sets, its nonzero ones."""
+    X = np.outer((1.0 - s) ** 3, x0)
+    for i in range(rigid.shape[1]):
+        if np.any(rigid[:, i]):
+            X[:, i] = rigid[:, i]
+    return X
 
 
 def default_guess(ocp, mesh, plant, pvals, start, goal, tf, smooth, n_mid=None,

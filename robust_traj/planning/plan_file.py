@@ -97,8 +97,7 @@ def _start_state(st: StartState | None):
     kind = "measured" if st.source is None and st.switch_time is None else "from_plan"
     return {"kind": kind, "x": _array(st.x),
             "sensitivities": {k: _array(st.sensitivity(k)) for k in st.carried},
-            "reference": st.reference, "switch_time": st.switch_time,
-            "parameters": None if st._pvals is None else _array(st._pvals)}
+            "reference": st.reference, "switch_time": st.switch_time}
 
 
 class LoadedStartState(StartState):
@@ -106,8 +105,8 @@ class LoadedStartState(StartState):
     reference and switch time.  The plan it came from is not saved, so a sensitivity it
     did not carry cannot be integrated: asking for one raises ``InputError``."""
 
-    def __init__(self, plant, x, sensitivities, reference, switch_time, pvals, kind):
-        super().__init__(plant, x, sensitivities, reference, switch_time, None, pvals)
+    def __init__(self, plant, x, sensitivities, reference, switch_time, kind):
+        super().__init__(plant, x, sensitivities, reference, switch_time, None)
         self.kind = kind
 
     def sensitivity(self, name: str) -> np.ndarray:
@@ -129,8 +128,7 @@ def _unstart_state(plant: Plant, d):
         return None
     return LoadedStartState(plant, _unarray(d["x"]),
                             {k: _unarray(v) for k, v in d["sensitivities"].items()},
-                            d["reference"], d["switch_time"], _unarray(d["parameters"]),
-                            d["kind"])
+                            d["reference"], d["switch_time"], d["kind"])
 
 
 # ---------------------------------------------------------------------- save / load

@@ -36,14 +36,13 @@ class StartState:
     running plan's start) and the plan it came from (``source``)."""
 
     def __init__(self, plant: Plant, x, sensitivities=None, reference=None,
-                 switch_time=None, source=None, pvals=None):
+                 switch_time=None, source=None):
         self.plant = plant
         self.x = np.array(x, float)
         self._sensitivities = {k: np.array(v, float) for k, v in (sensitivities or {}).items()}
         self.reference = None if reference is None else float(reference)
         self.switch_time = None if switch_time is None else float(switch_time)
         self.source = source  # the PlanResult it came from (None: measured or at rest)
-        self._pvals = None if pvals is None else np.asarray(pvals, float)
 
     # ------------------------------------------------------------------ constructors
     @classmethod
@@ -99,8 +98,7 @@ class StartState:
             full[rows] = X[offset:offset + len(rows)]
             sens[name] = full
             offset += len(rows)
-        return cls(plant, X[:n], sens, float(plan.v_poly(t_s)), t_s, plan,
-                   plant.parameter_vector(plan.parameters))
+        return cls(plant, X[:n], sens, float(plan.v_poly(t_s)), t_s, plan)
 
     # ------------------------------------------------------------------ queries
     @property
@@ -136,12 +134,17 @@ class StartState:
         return dict(zip(self.plant.state_names, map(float, self.x)))
 
     def actuated_acceleration(self, pvals) -> float:
-        """The actuated coordinate's acceleration at this state (0 without a lag, whose
-        acceleration is the next reference itself)."""
-        if not self.plant.lag:
-            return 0.0
-        f = self.plant.rhs_numeric(self.x, 0.0, np.asarray(pvals, float))
-        return float(f[self.plant.velocity_index])
+        """``actuated_acceleration`` at this state."""
+        return actuated_acceleration(self.plant, self.x, pvals)
+
+
+def actuated_acceleration(plant: Plant, x, pvals) -> float:
+    """The actuated coordinate's acceleration at the state ``x`` (0 without a lag, whose
+    acceleration is the next reference itself)."""
+    if not plant.lag:
+        return 0.0
+    f = plant.rhs_numeric(np.asarray(x, float), 0.0, np.asarray(pvals, float))
+    return float(f[plant.velocity_index])
 
 
 def integrate_sensitivity(plant: Plant, plan, t_s: float, name: str) -> np.ndarray:
