@@ -109,18 +109,25 @@ def test_finite_differences_confirm_S_of_the_whole_motion_vanishes(crane):
     assert other > 1e-2, other  # the check can fail: a nominal re-plan leaves S(tf)
 
 
+def fd_at_switch(plant, params, first, name):
+    """(D, k, t): the central difference in ``name`` of the running plan's state at T_S
+    (``first`` re-simulated up to its switch), its row ``k`` on the grid ``t``."""
+    pv = plant.parameter_vector(params)
+    j = plant.parameter_names.index(name)
+    Ps = scaled(plant, params, name, (1 + H, 1 - H))
+    t, X = simulate_spliced(plant, Ps, first, T_S, first, 0.0)  # the first part only
+    k = int(np.argmin(np.abs(t - T_S)))
+    return (X[0, k] - X[1, k]) / (2 * H * pv[j]), k, t
+
+
 @pytest.mark.slow
 def test_the_carried_sensitivity_is_the_running_plans(crane):
     sc, plant, _, first, st, _, _ = crane
-    pv = plant.parameter_vector(sc.parameters)
-    j = plant.parameter_names.index("L1")
-    Ps = scaled(plant, sc.parameters, "L1", (1 + H, 1 - H))
-    t, X = simulate_spliced(plant, Ps, first, T_S, first, 0.0)  # the first part only
-    k = int(np.argmin(np.abs(t - T_S)))
+    D, k, t = fd_at_switch(plant, sc.parameters, first, "L1")
     assert abs(t[k] - T_S) < 1e-12
-    D = (X[0, k] - X[1, k]) / (2 * H * pv[j])
     S = st.sensitivity("L1")
     assert np.max(np.abs(D - S)) < 1e-5 * np.max(np.abs(S)), (D, S)
+    pv = plant.parameter_vector(sc.parameters)
     t1, X1 = simulate_spliced(plant, [pv], first, T_S, first, 0.0, rtol=1e-9)
     assert np.max(np.abs(X1[0, k] - st.x)) < 1e-7
 
@@ -129,12 +136,7 @@ def test_the_carried_sensitivity_is_the_running_plans(crane):
 def test_an_uncarried_sensitivity_is_integrated_along_the_plan(crane):
     """m2 was not planned: its S(t_s) is integrated, and matches finite differences."""
     sc, plant, _, first, st, _, _ = crane
-    pv = plant.parameter_vector(sc.parameters)
-    j = plant.parameter_names.index("m2")
-    Ps = scaled(plant, sc.parameters, "m2", (1 + H, 1 - H))
-    t, X = simulate_spliced(plant, Ps, first, T_S, first, 0.0)
-    k = int(np.argmin(np.abs(t - T_S)))
-    D = (X[0, k] - X[1, k]) / (2 * H * pv[j])
+    D, _, _ = fd_at_switch(plant, sc.parameters, first, "m2")
     S = st.sensitivity("m2")
     assert np.max(np.abs(D - S)) < 1e-5 * np.max(np.abs(S))
 
