@@ -26,6 +26,7 @@ import time
 from pathlib import Path
 
 from ..ros.processes import NodeProcess
+from .demo_calls import plan_crane, wait_for_summary
 from .demo_replan import plot_replans, print_replans, run_replans
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -146,20 +147,10 @@ def _execute_moves(node, client, reset, pub, summaries, timeout):
     import rclpy
     from std_srvs.srv import Trigger
 
-    from robust_traj_interfaces.srv import PlanMotion
-
     moves = {}
     for label, fields in MOVES:
-        req = PlanMotion.Request()
-        req.plant = "crane"
-        for name, value in fields.items():
-            setattr(req, name, value)
         t0 = time.monotonic()
-        fut = client.call_async(req)
-        rclpy.spin_until_future_complete(node, fut, timeout_sec=timeout)
-        res = fut.result()
-        if res is None or not res.success:
-            raise RuntimeError(f"{label} plan failed: {res.message if res else 'timeout'}")
+        res = plan_crane(node, client, fields, timeout, f"{label} plan")
         print(f"[demo] {label} plan {res.plan_id}: {res.message} "
               f"(round trip {time.monotonic() - t0:.2f} s)")
         # each move from rest: the undamped crane keeps the last move's residual sway
@@ -167,15 +158,7 @@ def _execute_moves(node, client, reset, pub, summaries, timeout):
         rclpy.spin_until_future_complete(node, fut, timeout_sec=timeout)
         pub.publish(res.trajectory)
         moves[label] = res
-        end = time.monotonic() + timeout
-        while not any(s.plan_id == res.plan_id for s in summaries):
-            if time.monotonic() > end:
-                raise RuntimeError(f"the plant did not report the {label} move")
-            rclpy.spin_once(node, timeout_sec=0.05)
-        done = next(s for s in summaries if s.plan_id == res.plan_id)
-        if done.status != "done":
-            raise RuntimeError(f"the plant {done.status} the {label} move: "
-                               f"{done.message}")
+        done = wait_for_summary(node, summaries, res.plan_id, timeout, f"the {label} move")
     return moves, done
 
 

@@ -19,6 +19,8 @@ from __future__ import annotations
 
 import time
 
+from .demo_calls import plan_crane, wait_for_summary
+
 MM = 1e3
 T_S, GOAL, TF2 = 1.2, 0.5, 2.5
 FIRST = {"uncertain_parameters": ["L1"], "start_position": 0.0, "goal_position": 0.3,
@@ -27,38 +29,12 @@ PLANS_SETTLE_S = 1.0  # wall time for the plant to take the plans' digests
 
 
 def _plan(node, client, fields, timeout):
-    import rclpy
-
-    from robust_traj_interfaces.srv import PlanMotion
-
-    req = PlanMotion.Request()
-    req.plant = "crane"
-    for name, value in fields.items():
-        setattr(req, name, value)
-    fut = client.call_async(req)
-    rclpy.spin_until_future_complete(node, fut, timeout_sec=timeout)
-    res = fut.result()
-    if res is None or not res.success:
-        raise RuntimeError(f"re-plan demo: {fields} failed: "
-                           f"{res.message if res else 'timeout'}")
-    return res
+    return plan_crane(node, client, fields, timeout, f"re-plan demo: {fields}")
 
 
-def _wait_for(node, summaries, plan_id, status, timeout):
-    import rclpy
-
-    end = time.monotonic() + timeout
-    while True:
-        found = [s for s in summaries if s.plan_id == plan_id and s.status != "replaced"]
-        if found:
-            s = found[-1]
-            if s.status != status:
-                raise RuntimeError(f"re-plan demo: the plant {s.status} plan {plan_id}: "
-                                   f"{s.message}")
-            return s
-        if time.monotonic() > end:
-            raise RuntimeError(f"re-plan demo: the plant did not report plan {plan_id}")
-        rclpy.spin_once(node, timeout_sec=0.05)
+def _done(node, summaries, plan_id, timeout):
+    return wait_for_summary(node, summaries, plan_id, timeout,
+                            f"plan {plan_id} (re-plan demo)")
 
 
 def _settle(node, seconds):
@@ -90,7 +66,7 @@ def run_replans(node, client, reset, pub, summaries, timeout):
         rclpy.spin_until_future_complete(node, fut, timeout_sec=timeout)
         pub.publish(first.trajectory)
         pub.publish(res.trajectory)
-        s = _wait_for(node, summaries, res.plan_id, "done", timeout)
+        s = _done(node, summaries, res.plan_id, timeout)
         done[label] = [s]
         out[label] = {
             "plan_id": res.plan_id, "total_time_s": T_S + TF2,
@@ -103,8 +79,8 @@ def run_replans(node, client, reset, pub, summaries, timeout):
     rclpy.spin_until_future_complete(node, fut, timeout_sec=timeout)
     pub.publish(first.trajectory)
     pub.publish(second.trajectory)
-    s1 = _wait_for(node, summaries, first.plan_id, "done", timeout)
-    s2 = _wait_for(node, summaries, second.plan_id, "done", timeout)
+    s1 = _done(node, summaries, first.plan_id, timeout)
+    s2 = _done(node, summaries, second.plan_id, timeout)
     done["finish then move"] = [s1, s2]
     out["finish then move"] = {
         "plan_id": second.plan_id, "total_time_s": first.trajectory.points[-1]
