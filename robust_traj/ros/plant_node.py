@@ -27,8 +27,8 @@ Topics (relative to the node's namespace; names are parameters):
   replaces it from that time on (``PlantSimulator.replace``); a stamp already passed is
   refused LATE.  A non-zero stamp outside the running move is handled as a zero one:
   started at once when nothing runs (whatever the stamp: at ``rate_factor`` 0 the
-  simulation clock stands still at rest, and ``execute_plan`` stamps with its send
-  time), else queued.  A trajectory naming a plan whose ``resolved.from_plan_id`` is
+  simulation clock stands still at rest, so a caller's "now" is often in its future),
+  else queued.  A trajectory naming a plan whose ``resolved.from_plan_id`` is
   non-empty (a re-plan) replaces the running move of that plan at the time it began
   executing that plan + ``resolved.from_time`` (with a zero stamp; a non-zero stamp is the
   switch), and is refused NOT_JOINING while another plan's move runs.  A replacement
