@@ -12,9 +12,10 @@ of its range.
 A re-plan (``request``'s from_plan_id, or a measured start state) is verified as the
 whole move the plant executes: from a plan, the source's trajectory (and the ones it
 replaced, ``MotionPlan.history``) up to the switch, then the new one, through the plant
-node's own splice (``plant_simulator.execute_spliced``), nominal and perturbed; from a
-measured state, from that state (``execute_from_state``).  The gate judges the end of
-that whole move, the figures (peak, RMS, residual) are of the whole move.
+node's own splice (``PlantSimulator.replace``, by ``simulation.whole_move.execute_move``),
+nominal and perturbed; from a measured state, from that state (``execute_from_state``).
+The gate judges the end of that whole move, the figures (peak, RMS, residual) are of the
+whole move.
 """
 from __future__ import annotations
 

@@ -11,7 +11,7 @@ from ..measures.sway import sway_figures
 from ..models.base import Plant
 from ..trajectory.rebuild import SampledReference
 from ..trajectory.sampling import TrajectorySamples, acceleration_driven
-from .plant_simulator import FinishedMove, PlantSimulator, execute, execute_spliced
+from .plant_simulator import FinishedMove, PlantSimulator, execute
 from .simulate import simulate_compiled
 
 
@@ -28,16 +28,14 @@ def execute_move(plant: Plant, pvals, pieces, window: float, start=None,
                  origin=None) -> FinishedMove:
     """What the plant node measures executing the whole move ``pieces`` (``Piece``s, each
     replaced by the next after its ``until`` s): from rest at ``start`` (default the first
-    point's position; ``plant_simulator.execute``, ``execute_spliced``, or its
-    ``PlantSimulator.replace`` for longer chains), or from the measured state ``origin``
+    point's position; ``plant_simulator.execute`` for one piece, else the first piece
+    submitted and each next one spliced in by ``PlantSimulator.replace``, as
+    ``execute_spliced`` does for two), or from the measured state ``origin``
     (``execute_from_state``)."""
     if origin is not None:
         return execute_from_state(plant, pvals, pieces, window, origin)
     if len(pieces) == 1:
         return execute(plant, pvals, pieces[0].samples, window, start)
-    if len(pieces) == 2:
-        return execute_spliced(plant, pvals, pieces[0].samples, pieces[0].until,
-                               pieces[1].samples, window, start)
     first = pieces[0].samples
     sim = PlantSimulator(plant, pvals, window, initial_position=first.positions[0]
                          if start is None else start, strict=False)
