@@ -73,6 +73,15 @@ class RobustEnds:
         return head + f"the rest-to-rest ones, so every rest-to-rest plan is robust to {it}"
 
 
+def position_text(position) -> str:
+    """A rest position in words: ``0.3``, or ``(0.3, 0.47)`` for one value per actuated
+    coordinate."""
+    values = np.atleast_1d(np.asarray(position, float))
+    if values.size == 1:
+        return f"{float(values[0]):g}"
+    return "(" + ", ".join(f"{float(x):g}" for x in values) + ")"
+
+
 def _combination(w, value, lin: Linearised) -> str:
     """``w . S(tf) = value`` in words, e.g. "dq1/dJ1 + dq2/dJ1 = 0.1"."""
     labels = lin.aug.labels()[lin.aug.plant.n_states:]
@@ -132,7 +141,8 @@ def robust_end_conditions(plant: Plant, robust, pvals, start: float = 0.0,
                 raise InfeasibleError(
                     "robust", f"no plan can be robust to {name}{others}: to "
                     f"first order every rest-to-rest move of the {plant.name} "
-                    f"from {start:g} to {goal:g}, whatever its input and "
+                    f"from {position_text(start)} to {position_text(goal)}, whatever its "
+                    f"input and "
                     f"duration, ends with {_combination(*miss, lin)}, not 0")
         conditions[name] = lin.rank - current.rank
         if conditions[name] <= 0:

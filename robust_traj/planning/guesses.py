@@ -103,17 +103,43 @@ def start_decay(s, x0, rigid):
     return X
 
 
+def lag_layer(plant, pvals) -> float:
+    """The boundary layer of the graded mesh: the shortest drive lag (``tau``, and
+    ``tau_*`` of further drives), 0 without lag."""
+    if not plant.lag:
+        return 0.0
+    lags = [pvals[k] for k, name in enumerate(plant.parameter_names)
+            if name == "tau" or name.startswith("tau_")]
+    return float(min(lags))
+
+
+def _several_inputs(ocp, plant, pvals, start, goal, tf, s):
+    """Y of a rigid move of every actuated coordinate on the poly5, the rest zero."""
+    start, goal = np.asarray(start, float), np.asarray(goal, float)
+    D = goal - start
+    p, dp, ddp = poly5(s)
+    Y = np.zeros((len(s), ocp.m))
+    Y[:, :plant.n_states] = plant.guess_states(
+        start[None, :] + np.outer(p, D), np.outer(dp, D) / tf, np.outer(ddp, D) / tf**2,
+        pvals)
+    return Y
+
+
 def default_guess(ocp, mesh, plant, pvals, start, goal, tf, smooth, n_mid=None,
                   speed_max=None):
     """(s, Y): the graded mesh (``mesh`` its options, ``n_mid`` overriding) and a rigid
     move of the actuated coordinate on it, the rest at zero: the poly5, or under a speed
-    bound below its peak 1.875 |D| / tf, the ``cruise`` at GUESS_SPEED of the bound."""
-    layer = pvals[plant.parameter_names.index("tau")] if plant.lag else 0.0
+    bound below its peak 1.875 |D| / tf, the ``cruise`` at GUESS_SPEED of the bound.
+    With several inputs every actuated coordinate moves on the poly5 from its start to
+    its goal (``start``, ``goal``: one value each)."""
+    layer = lag_layer(plant, pvals)
     if smooth:
         layer = min(layer, 0.02 * tf) if layer > 0 else 0.02 * tf
     if n_mid:
         mesh = dict(mesh, n_mid=n_mid)
     s = graded_mesh(tf, layer, **mesh)
+    if getattr(plant, "n_inputs", 1) > 1:
+        return s, _several_inputs(ocp, plant, pvals, start, goal, tf, s)
     D = goal - start
     ratio = np.inf if speed_max is None or D == 0 else speed_max * tf / abs(D)
     if ratio * GUESS_SPEED < 1.875:

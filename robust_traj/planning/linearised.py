@@ -61,14 +61,16 @@ def _frequency_samples(A: np.ndarray, B: np.ndarray, n: int) -> np.ndarray:
     phases = max(4, int(np.ceil(m / (3 * len(centres)))))
     eye = np.eye(m)
     cols = []
+    inputs = B.T if B.ndim == 2 else (B,)  # one column per input
     for centre in centres:
         rho = max(abs(centre), floor)
         for d in (0.05, 0.2, 0.5):
             for k in range(phases):
                 s = centre + d * rho * np.exp(1j * np.pi * (2 * k + 1) / phases)
-                g = np.linalg.solve(s * eye - A, B)
-                g = g / max(np.linalg.norm(g), 1e-300)
-                cols += [g.real, g.imag]
+                for b in inputs:
+                    g = np.linalg.solve(s * eye - A, b)
+                    g = g / max(np.linalg.norm(g), 1e-300)
+                    cols += [g.real, g.imag]
     return np.array(cols).T
 
 
@@ -308,9 +310,12 @@ class Linearised:
         return out
 
 
-def linearise(aug_or_plant, pvals, position: float = 0.0, robust=()) -> Linearised:
+def linearise(aug_or_plant, pvals, position=0.0, robust=()) -> Linearised:
     """The augmented system of ``aug_or_plant`` (an Augmented, or a Plant with ``robust``)
-    linearised at rest at ``position`` with parameter values ``pvals``."""
+    linearised at rest at ``position`` (a number, or one per actuated coordinate) with
+    parameter values ``pvals``.  ``B`` has one column per input; the bound estimates
+    (``min_peak``, ``min_energy_peak``, ``min_peak_within_speed``) are of single-input
+    plants."""
     if isinstance(aug_or_plant, Augmented):
         aug, fun = _augmented(aug_or_plant.plant, aug_or_plant.robust)
     else:
@@ -320,15 +325,17 @@ def linearise(aug_or_plant, pvals, position: float = 0.0, robust=()) -> Linearis
     pvals = np.asarray(pvals, float)
     x0 = np.zeros(m)
     x0[:n] = plant.rest_state(position, pvals)
-    Aj, Bj = fun(x0, 0.0, pvals)
-    A, B = np.array(Aj), np.array(Bj).ravel()
+    n_inputs = int(getattr(plant, "n_inputs", 1))
+    Aj, Bj = fun(x0, np.zeros(n_inputs) if n_inputs > 1 else 0.0, pvals)
+    # B: (m,) for one input, (m, n_inputs) for several
+    A, B = np.array(Aj), (np.array(Bj).ravel() if n_inputs == 1 else np.array(Bj))
     D = np.ones(m)
     offset = n
     for name in aug.robust:
         k = len(aug.rows[name])
         D[offset:offset + k] = abs(pvals[plant.parameter_names.index(name)]) or 1.0
         offset += k
-    A, B = A * D[:, None] / D[None, :], B * D
+    A, B = A * D[:, None] / D[None, :], B * (D if B.ndim == 1 else D[:, None])
     G = _frequency_samples(A, B, n)
     rows = np.linalg.norm(G, axis=1)
     rows = np.where(rows > 1e-12 * rows.max(), rows, 1.0)
@@ -337,4 +344,5 @@ def linearise(aug_or_plant, pvals, position: float = 0.0, robust=()) -> Linearis
     U, s, _ = np.linalg.svd(G, full_matrices=False)
     s = s / s[0]
     r = int(np.sum(s > RANK_TOL))
-    return Linearised(aug, A * rows[None, :] / rows[:, None], B / rows, D / rows, U[:, :r], s)
+    B = B / (rows if B.ndim == 1 else rows[:, None])
+    return Linearised(aug, A * rows[None, :] / rows[:, None], B, D / rows, U[:, :r], s)

@@ -28,7 +28,7 @@ from .plan_job import PlanJob
 from ..bvp.collocation import DEFAULT_SCHEME
 from ..bvp.solver import CollocationSolver
 from ..bvp.built import SolverFunctions
-from . import speed_bound
+from . import inputs, speed_bound
 from .guesses import default_guess, moving_guess, poly5  # noqa: F401 (planner.poly5)
 
 # A bounded beta = 0 request is solved unbounded first (kept if its peak stays inside the
@@ -38,6 +38,13 @@ from .guesses import default_guess, moving_guess, poly5  # noqa: F401 (planner.p
 # wrong guess would cost only the label: a bound that does not bind leaves the bounded
 # optimum at the unbounded one, blurred by the saturation's nu.
 BINDS_MARGIN = 1.25
+
+
+def _key(position):
+    """A position as a hashable key: a float, or a tuple of one per coordinate."""
+    if np.ndim(position) == 0:
+        return float(position)
+    return tuple(float(x) for x in position)
 
 
 class Problem:
@@ -65,8 +72,9 @@ class Problem:
         return self.functions.compiled.wait(timeout)
 
     def pointwise(self, Y, P):
-        """Columns vref, L, effort, u at every row of Y (compiled with the solver)."""
-        return self.solver.evaluate("pointwise", Y, P, 4)
+        """Columns vref, L, effort, u at every row of Y (compiled with the solver); with
+        k inputs vref and u have k columns each."""
+        return self.solver.evaluate("pointwise", Y, P, 2 + 2 * self.ocp.n_inputs)
 
 
 class Planner:
@@ -112,7 +120,7 @@ class Planner:
              cost_form="squared", sway=None, nu=1e-9, tol=1e-6, max_nodes=20000,
              max_iter=30, max_refinements=12, time_limit=60.0, warm_start=None,
              n_mid=None, bound_check=True, continuation=True, speed_max=None,
-             speed_barrier=None, start_state=None) -> PlanResult:
+             speed_barrier=None, start_state=None, input_weights=None) -> PlanResult:
         """Plan the move ``start -> goal`` of the actuated coordinate in ``duration`` s.
 
         Minimises ``int_0^tf 1/2 v^2 + beta exp(gamma s^2) dt`` (``s`` the sway; the
@@ -127,8 +135,10 @@ class Planner:
         params : dict, optional
             Parameter values by name (the model's defaults for the rest), in the model's
             units (m, kg, s, N m/rad, ...).
-        start, goal : float
-            Actuated coordinate at t = 0 and t = tf, in m (cart) or rad (motor).
+        start, goal : float or sequence of float
+            Actuated coordinate at t = 0 and t = tf, in m (cart) or rad (motor); one
+            value per actuated coordinate for a plant with several inputs
+            (``plant.n_inputs``; the hoist: cart position and cable length).
         start_state : start_state.StartState, optional
             A re-plan: the move starts from this state (where a running plan is at its
             switch time, its sensitivities carried; or a measured state, S = 0) instead of
@@ -154,7 +164,13 @@ class Planner:
             of the 2016 paper with ``nu``; None: unbounded.  A bound the unbounded plan
             stays within gives that plan (``diagnostics.bound_active`` False); the
             unbounded plan is not tried when the bound surely binds (``BINDS_MARGIN``;
-            ``diagnostics.unbounded_first`` False).
+            ``diagnostics.unbounded_first`` False).  With several inputs one bound per
+            input (a number: the same for every input); each is refused below its own
+            coordinate's rigid bound 4 |D_k| / tf^2 (the linearised estimates are
+            single-input).
+        input_weights : sequence of float, optional
+            With several inputs, the effort weights w_2, ... of the inputs after the
+            first: the cost's effort is 1/2 (v_1^2 + w_2 v_2^2 + ...) (default 1 each).
         speed_max, speed_barrier : float, optional
             Bound on the actuated speed |x'| (``plant.position_unit``/s; None: none) and
             its barrier's relative weight (``speed_bound``, the method and its checks);
@@ -206,9 +222,12 @@ class Planner:
         job = self._job(plant, params, start, goal, duration, robust, beta, gamma, smooth,
                         smooth_time, cost_form, sway, nu, tol, max_nodes, max_iter,
                         max_refinements, time_limit, warm_start, n_mid, bound_check,
-                        continuation, speed_max, speed_barrier, u_max, start_state)
+                        continuation, speed_max, speed_barrier, u_max, start_state,
+                        input_weights)
         if u_max is None:
             return self._solve(job, None)
+        if inputs.count(plant) > 1:
+            return self._bounded_inputs(job, inputs.bounds(plant, u_max))
         u_max = _finite("u_max", u_max, positive=True)
         self._check_start_within(job, u_max)
         if not bound_check:
@@ -227,6 +246,39 @@ class Planner:
                 f"needed (the smallest peak of an input that meets the move's "
                 f"end conditions, on the linearised model)")
         return self._bounded(job, u_max, need)
+
+    def _bounded_inputs(self, job: PlanJob, u_max) -> PlanResult:
+        """The plan of a plant with several inputs under one bound per input (``u_max``,
+        an array): each refused below its coordinate's rigid bound; the unbounded plan
+        when every input stays inside its bound, else the bounded one."""
+        plant = job.plant
+        need = inputs.rigid_bounds(job.start, job.goal, job.tf)
+        labels = inputs._labels(plant)
+        for k, (bound, lower) in enumerate(zip(u_max, need)):
+            if bound < lower:
+                raise InfeasibleError(
+                    "u_max", f"a bound of {bound:g} on the {labels[k]} cannot move "
+                    f"{plant.state_names[plant.actuated[k][0]]} by "
+                    f"{abs(job.goal[k] - job.start[k]):g} in {job.tf:g} s from rest to "
+                    f"rest: at least {lower:.4g} is needed (the rigid bang-bang move)")
+        bound = tuple(float(b) for b in u_max)
+        job = job.bounded(bound, u_max_needed=tuple(float(x) for x in need),
+                          unbounded_first=True)
+        free = self._solve(job, None)
+        if free.status == TIME_LIMIT:
+            return free
+        if free.success:
+            peak = inputs.peaks(free.v_poly(np.linspace(0.0, free.duration,
+                                                        16 * len(free.t))))
+            if np.all(peak <= u_max):
+                note = ("the bounds do not bind (the unbounded plan's peaks are "
+                        + ", ".join(f"{x:.4g}" for x in peak) + ")")
+                free.record(bound_active=False, notes=free.diagnostics.notes + (note,))
+                free.message += f"; {note}"
+                return free
+        result = self._solve(job, u_max)
+        result.record(bound_active=True)
+        return result
 
     @staticmethod
     def _check_start_within(job: PlanJob, u_max):
@@ -251,13 +303,21 @@ class Planner:
     def _job(self, plant, params, start, goal, duration, robust, beta, gamma, smooth,
              smooth_time, cost_form, sway, nu, tol, max_nodes, max_iter, max_refinements,
              time_limit, warm_start, n_mid, bound_check, continuation, speed_max,
-             speed_barrier, u_max, start_state=None) -> PlanJob:
+             speed_barrier, u_max, start_state=None, input_weights=None) -> PlanJob:
         """``plan``'s arguments checked (InputError naming the field) into a PlanJob,
         with the end conditions robustness asks (refused when no input can meet them;
         redundant parameters dropped): before any problem is built or solved."""
         t_start = time.perf_counter()
         pvals = plant.parameter_vector(params)
         tf = _finite("duration", duration, positive=True)
+        weights = inputs.weights(plant, input_weights)
+        if inputs.count(plant) > 1:
+            for name, value in (("start_state", start_state), ("speed_max", speed_max),
+                                ("smooth", smooth or None)):
+                if value is not None:
+                    raise InputError(name, f"the {plant.name} has {inputs.count(plant)} "
+                                           "inputs: re-plans, smooth plans and the speed "
+                                           "bound are planned for single-input plants only")
         if start_state is not None:
             if start_state.plant.name != plant.name or \
                     len(start_state.x) != plant.n_states:
@@ -265,8 +325,8 @@ class Planner:
                                                 f"{start_state.plant.name}, not of the "
                                                 f"{plant.name}")
             start = start_state.position
-        start = _finite("start", start)
-        goal = _finite("goal", goal)
+        start = inputs.positions(plant, "start", start)
+        goal = inputs.positions(plant, "goal", goal)
         beta = _finite("beta", beta, nonnegative=True)
         gamma = _finite("gamma", gamma, nonnegative=True)
         nu = _finite("nu", nu, positive=True)
@@ -283,6 +343,8 @@ class Planner:
         options = dict(beta=beta, gamma=gamma, u_max=None, smooth=bool(smooth),
                        smooth_time=smooth_time, cost_form=cost_form,
                        sway=sway or plant.cost_sway, nu=nu, tol=tol)
+        if weights is not None:
+            options["input_weights"] = tuple(float(w) for w in weights)
         diagnostics = PlanDiagnostics(redundant=ends.redundant, robust_planned=ends.planned,
                                       end_conditions=dict(ends.conditions),
                                       notes=(ends.note(),) if ends.redundant else ())
@@ -339,7 +401,7 @@ class Planner:
         if start_state is not None:
             return robust_end_conditions(plant, robust, pvals, start, goal, start_state)
         key = (plant.structure, tuple(robust), tuple(np.asarray(pvals, float).tolist()),
-               float(start), float(goal))
+               _key(start), _key(goal))
         out = self._ends.get(key)
         if out is None:
             out = robust_end_conditions(plant, robust, pvals, start, goal)
@@ -386,9 +448,11 @@ class Planner:
         # the barrier's weight: the relative one times the square of the rigid bang-bang
         # move's input, the scale of the effort's integrand
         weight = job.options.get("speed_barrier") or speed_bound.VELOCITY_BARRIER_WEIGHT
-        eps_v = weight * plant.min_input_bound(goal - start, tf, pvals) ** 2
-        P = ocp.runtime_vector(pvals, tf, beta, job.gamma, nu, u_max or 1.0, job.eps,
-                               speed_max or 1.0, eps_v)
+        eps_v = 0.0 if speed_max is None else \
+            weight * plant.min_input_bound(goal - start, tf, pvals) ** 2
+        P = ocp.runtime_vector(pvals, tf, beta, job.gamma, nu,
+                               1.0 if u_max is None else u_max, job.eps,
+                               speed_max or 1.0, eps_v, job.options.get("input_weights"))
         moving = self._moving(job, ocp)
         bc = ocp.boundary_conditions(start, goal, pvals, None if moving is None else moving[0])
         warm_start = job.warm_start

@@ -29,6 +29,12 @@ plan under the bound; the shortest duration a plan exists for is the same for an
 the new control), z(0) = z(tf) = 0 and the extra cost eps/2 w^2; with a bound the
 reference is SAT(z).  All derivatives come from CasADi.  Time is normalised, t = tf s,
 so the TPBVP right-hand side is tf * [X'; lambda'] on s in [0, 1].
+
+A plant with several inputs (``plant.n_inputs`` > 1, e.g. the hoist: the cart's and the
+cable's acceleration references) has the control vector v, the effort
+1/2 sum_k w_k v_k^2 (w_1 = 1) and H_uu = diag(w) (F is affine in v), so
+u_unc = -H_uu^-1 H_u(u=0), and with bounds each component is saturated by its own
+bound: SAT(u_unc_k; u_max_k, nu).  Smooth plans and the speed bound are single-input.
 """
 from __future__ import annotations
 
@@ -44,6 +50,13 @@ from .sensitivities import augment
 
 RUNTIME = ("tf", "beta", "gamma", "nu", "u_max", "eps")
 VELOCITY_RUNTIME = ("speed_max", "eps_v")  # appended to P when the velocity is bounded
+
+
+def input_runtime(n_inputs: int) -> tuple:
+    """Runtime names of a plant with several inputs, appended to RUNTIME: the bound
+    ``u_max_k`` and the effort weight ``w_k`` of every input k = 2.. (the first input's
+    bound is ``u_max``, its weight 1)."""
+    return tuple(name for k in range(2, n_inputs + 1) for name in (f"u_max_{k}", f"w_{k}"))
 # where the relaxed barrier turns quadratic, in z = 1 - (x'/V)^2: at |x'| = 0.9999995 V
 BARRIER_DELTA = 1e-6
 COST_FORMS = ("squared", "paper")
@@ -78,12 +91,18 @@ class OptimalControlProblem:
         self.bounded, self.smooth, self.cost_form, self.sway = bool(bounded), bool(smooth), \
             cost_form, sway
         self.velocity_bounded = bool(velocity_bounded)
+        self.n_inputs = int(getattr(plant, "n_inputs", 1))
+        if self.n_inputs > 1 and (self.smooth or self.velocity_bounded):
+            raise InputError("smooth" if self.smooth else "speed_max",
+                             f"the {plant.name} has {self.n_inputs} inputs: smooth plans "
+                             "and the speed bound are planned for single-input plants only")
         self.key = (plant.structure, self.robust, self.bounded, self.smooth, cost_form, sway)
         if self.velocity_bounded:
             self.key += ("velocity_bounded",)
         self.aug = augment(plant, self.robust)
 
-        names = RUNTIME + (VELOCITY_RUNTIME if self.velocity_bounded else ())
+        names = RUNTIME + input_runtime(self.n_inputs) + \
+            (VELOCITY_RUNTIME if self.velocity_bounded else ())
         rt = {name: ca.SX.sym(name) for name in names}
         self.P = ca.vertcat(plant.p, *rt.values())
         self.n_plant_params = plant.p.shape[0]
@@ -107,7 +126,11 @@ class OptimalControlProblem:
             X, F, extra = self.aug.x, self.aug.f, 0
         s = plant.sways[self.sway].expr
         arg = rt["gamma"] * s**2 if self.cost_form == "squared" else (rt["gamma"] * s) ** 2
-        effort = 0.5 * vref**2
+        if self.n_inputs == 1:
+            effort = 0.5 * vref**2
+        else:
+            weights = [1.0] + [rt[f"w_{k}"] for k in range(2, self.n_inputs + 1)]
+            effort = 0.5 * sum(w * vref[k] ** 2 for k, w in enumerate(weights))
         L = effort + rt["beta"] * ca.exp(arg) + extra
         if self.velocity_bounded:
             ratio = self.aug.x[plant.velocity_index] / rt["speed_max"]
@@ -129,9 +152,11 @@ class OptimalControlProblem:
         Huu = ca.jacobian(Hu, u)
         if ca.depends_on(Huu, u):
             raise ValueError("the Hamiltonian is not quadratic in the control")
-        u_unc = -ca.substitute(Hu, u, 0) / Huu
-        u_star = smooth_saturation(u_unc, rt["u_max"], rt["nu"]) \
-            if self.bounded and not self.smooth else u_unc
+        if self.n_inputs == 1:
+            u_unc = -ca.substitute(Hu, u, 0) / Huu
+        else:
+            u_unc = -ca.solve(Huu, ca.substitute(Hu, u, ca.DM.zeros(self.n_inputs)))
+        u_star = self._saturated(u_unc, rt) if self.bounded and not self.smooth else u_unc
         lam_dot = -ca.gradient(H, X)  # partial derivative at fixed u, then u = u*
         y = ca.vertcat(X, lam)
         rhs = rt["tf"] * ca.substitute(ca.vertcat(F, lam_dot), u, u_star)
@@ -141,12 +166,31 @@ class OptimalControlProblem:
         on_star = ca.substitute(ca.vertcat(vref, L, self._effort, u), u, u_star)
         self.pointwise = ca.Function("pointwise", [y, self.P], [on_star])
 
+    def _saturated(self, u_unc, rt):
+        """SAT of every input by its own bound (``u_max``, ``u_max_k``)."""
+        if self.n_inputs == 1:
+            return smooth_saturation(u_unc, rt["u_max"], rt["nu"])
+        bounds = [rt["u_max"]] + [rt[f"u_max_{k}"] for k in range(2, self.n_inputs + 1)]
+        return ca.vertcat(*(smooth_saturation(u_unc[k], b, rt["nu"])
+                            for k, b in enumerate(bounds)))
+
     # ------------------------------------------------------------------ helpers
     def runtime_vector(self, pvals, tf, beta=0.0, gamma=500.0, nu=1e-9, u_max=1.0, eps=1.0,
-                       speed_max=1.0, eps_v=0.0):
+                       speed_max=1.0, eps_v=0.0, weights=None):
+        """P for these values.  With several inputs ``u_max`` is one bound per input (a
+        number: the same for all) and ``weights`` the effort weights of inputs 2.. (None:
+        1 each)."""
         extra = [speed_max, eps_v] if self.velocity_bounded else []
+        first = u_max
+        inputs = []
+        if self.n_inputs > 1:
+            bounds = np.broadcast_to(np.asarray(u_max, float), (self.n_inputs,))
+            weights = np.ones(self.n_inputs - 1) if weights is None else \
+                np.asarray(weights, float).reshape(self.n_inputs - 1)
+            first = float(bounds[0])
+            inputs = [x for k in range(1, self.n_inputs) for x in (bounds[k], weights[k - 1])]
         return np.concatenate([np.asarray(pvals, float),
-                               [tf, beta, gamma, nu, u_max, eps] + extra])
+                               [tf, beta, gamma, nu, first, eps] + inputs + extra])
 
     def boundary_conditions(self, start, goal, pvals, initial=None):
         """((A_l, b_l), (A_r, b_r)) for the TPBVP y = [X; lambda].
@@ -186,7 +230,8 @@ class OptimalControlProblem:
     def _end_rows(self, pvals, position):
         """``Linearised.end_rows`` at these parameter values and start, memoised (a few
         ms, otherwise repeated by every plan of the same plant)."""
-        key = (tuple(np.asarray(pvals, float).tolist()), float(position))
+        key = (tuple(np.asarray(pvals, float).tolist()),
+               tuple(np.atleast_1d(np.asarray(position, float)).tolist()))
         memo = self.__dict__.setdefault("_end_rows_memo", {})
         out = memo.get(key)
         if out is None:

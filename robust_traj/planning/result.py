@@ -186,8 +186,11 @@ class PlanResult:
         return np.where((tt < 0) | (tt > self.duration), 0.0, out)
 
     @property
-    def v_max(self) -> float:
+    def v_max(self):
+        """max |v| at the nodes: a number, or one per input (a list) for several."""
         self.require()
+        if np.ndim(self.v) == 2:
+            return np.max(np.abs(self.v), axis=0).tolist()
         return float(np.max(np.abs(self.v)))
 
     def sample(self, dt: float):
@@ -201,7 +204,7 @@ class PlanResult:
             "success": self.success, "status": self.status, "message": self.message,
             "plant": self.plant_name,
             "robust": list(self.robust), "duration_s": self.duration,
-            "start": self.start, "goal": self.goal, "cost": self.cost,
+            "start": _plain(self.start), "goal": _plain(self.goal), "cost": self.cost,
             "effort": self.effort, "solve_time_s": self.solve_time_s,
             "mesh_nodes": self.mesh_nodes, "newton_iterations": self.newton_iterations,
             "refinements": self.refinements, "max_error": self.max_error,
@@ -212,8 +215,19 @@ class PlanResult:
         }
 
 
+def _plain(value):
+    """A position for JSON: a float, or a list of one per actuated coordinate."""
+    return value.tolist() if isinstance(value, np.ndarray) else value
+
+
 def build_v_poly(t_nodes, v_samples):
-    """PPoly from v at the 5 quartic nodes of every interval (shape (N, 5))."""
+    """PPoly from v at the 5 quartic nodes of every interval (shape (N, 5); (N, 5, k)
+    for k inputs: a vector-valued PPoly, v(t) of shape (..., k))."""
+    if v_samples.ndim == 3:
+        a = np.einsum("nqk,pq->npk", v_samples, _VINV)
+        h = np.diff(t_nodes)
+        c = a / h[:, None, None] ** np.arange(5)[None, :, None]
+        return PPoly(c[:, ::-1, :].transpose(1, 0, 2).copy(), t_nodes)
     a = v_samples @ _VINV.T  # coefficients in theta, increasing powers
     h = np.diff(t_nodes)
     powers = np.arange(5)
@@ -238,8 +252,11 @@ def fill_from_solution(result, prob, plant, sol, P, tf):
     Yq = hermite_on_grid(s, Y, F, G if quintic else None,
                          QUARTIC_NODES[1:4])  # theta = 1/4 (N rows), 1/2, 3/4
     allp = prob.pointwise(np.concatenate([Y, Yq]), P)
+    k = ocp.n_inputs  # columns: v (k of them), L, effort, u (k)
     pts = allp[:N + 1]
     q1, q2, q3 = allp[N + 1:2 * N + 1], allp[2 * N + 1:3 * N + 1], allp[3 * N + 1:]
+    if k > 1:
+        return _fill(result, ocp, plant, sol, tf, t, pts, q1, q2, q3, quintic)
     v = pts[:, 0]
     dt = np.diff(t)
     if quintic:
@@ -250,6 +267,27 @@ def fill_from_solution(result, prob, plant, sol, P, tf):
                                        + w[2] * q2[:, k] + w[3] * q3[:, k]
                                        + w[4] * pts[1:, k]))) for k in (1, 2))
     samples = np.column_stack([v[:-1], q1[:, 0], q2[:, 0], q3[:, 0], v[1:]])
+    return _store(result, ocp, plant, sol, tf, t, v, cost, effort, samples, quintic)
+
+
+def _fill(result, ocp, plant, sol, tf, t, pts, q1, q2, q3, quintic):
+    """``fill_from_solution`` of a plant with k > 1 inputs: the pointwise columns are
+    v_1..v_k, L, effort, u_1..u_k; v(t) is a vector-valued quartic per interval."""
+    k = ocp.n_inputs
+    dt = np.diff(t)
+    w = np.array([7.0, 32.0, 12.0, 32.0, 7.0]) / 90 if quintic else \
+        np.array([1.0, 0.0, 4.0, 0.0, 1.0]) / 6
+    cost, effort = (float(np.sum(dt * (w[0] * pts[:-1, c] + w[1] * q1[:, c]
+                                       + w[2] * q2[:, c] + w[3] * q3[:, c]
+                                       + w[4] * pts[1:, c]))) for c in (k, k + 1))
+    v = pts[:, :k]
+    samples = np.stack([v[:-1], q1[:, :k], q2[:, :k], q3[:, :k], v[1:]], axis=1)
+    return _store(result, ocp, plant, sol, tf, t, v, cost, effort, samples, quintic)
+
+
+def _store(result, ocp, plant, sol, tf, t, v, cost, effort, samples, quintic):
+    """``result`` filled with the solution's figures (``fill_from_solution``)."""
+    s, Y, F, G = sol.s, sol.Y, sol.F, sol.G
     n = plant.n_states
     result.success, result.status = True, SUCCESS
     result.message = "converged" if len(result.continuation) == 1 else \
