@@ -61,8 +61,8 @@ class DirectResult:
     cost, effort : Simpson quadratures of L and of 1/2 v^2.
     t : (2N+1,) times of the nodes and midpoints, interleaved (t_0, t_1/2, t_1, ...).
     X : (2N+1, nX) states at those times.
-    v : (2N+1,) reference at those times.
-    u : (2N+1,) control at those times (the jerk w in smooth mode, else v).
+    v : (2N+1,) reference at those times ((2N+1, k) for k inputs).
+    u : (2N+1,) control at those times (the jerk w in smooth mode, else v; (2N+1, k)).
     iterations : IPOPT iterations.
     solve_time_s, build_time_s : wall time of the IPOPT solve and of building the NLP.
     """
@@ -109,12 +109,14 @@ def simpson(vals, h):
 
 
 def _bounds(ocp, n_w, nX, K, u_max, speed_max):
-    """(lbx, ubx) of the decision vector: |u| <= u_max for a bounded, not smooth problem;
-    |x'| <= speed_max on the velocity entry of every point's X (column-major nX x K)."""
+    """(lbx, ubx) of the decision vector: |u| <= u_max for a bounded, not smooth problem
+    (one bound per input, u column-major k x K); |x'| <= speed_max on the velocity entry
+    of every point's X (column-major nX x K)."""
     lbx = -np.inf * np.ones(n_w)
     ubx = np.inf * np.ones(n_w)
     if ocp.bounded and not ocp.smooth:
-        lbx[nX * K:], ubx[nX * K:] = -u_max, u_max
+        bound = np.tile(np.broadcast_to(np.asarray(u_max, float), (ocp.n_inputs,)), K)
+        lbx[nX * K:], ubx[nX * K:] = -bound, bound
     if speed_max is not None:
         iv = ocp.plant.velocity_index + nX * np.arange(K)
         lbx[iv], ubx[iv] = -float(speed_max), float(speed_max)
@@ -126,6 +128,15 @@ def _guess(ocp, pvals, start, goal, tf, s, u_max, speed_max=None):
     ``speed_max``, the speed clipped to it: IPOPT starts from a point inside its bounds)."""
     plant = ocp.plant
     p, dp, ddp = poly5(s)
+    if ocp.n_inputs > 1:  # every actuated coordinate on the poly5, u its acceleration
+        D = np.asarray(goal, float) - np.asarray(start, float)
+        acc = np.outer(ddp, D) / tf**2
+        X = np.zeros((len(s), ocp.nX))
+        X[:, :plant.n_states] = plant.guess_states(
+            np.asarray(start, float) + np.outer(p, D), np.outer(dp, D) / tf, acc, pvals)
+        u = np.clip(acc, -np.asarray(u_max, float), np.asarray(u_max, float)) \
+            if ocp.bounded else acc
+        return X, u
     dddp = 60 - 360 * s + 360 * s**2
     D = goal - start
     if speed_max is not None:
@@ -145,7 +156,7 @@ def _guess(ocp, pvals, start, goal, tf, s, u_max, speed_max=None):
 
 def solve_direct(ocp: OptimalControlProblem, pvals, start, goal, tf, beta=0.0, gamma=500.0,
                  u_max=None, eps=1.0, n_intervals=200, layer=None, max_iter=500,
-                 print_level=0, speed_max=None) -> DirectResult:
+                 print_level=0, speed_max=None, input_weights=None) -> DirectResult:
     """Solve the optimal control problem ``ocp`` by Hermite-Simpson direct collocation.
 
     Parameters
@@ -159,6 +170,9 @@ def solve_direct(ocp: OptimalControlProblem, pvals, start, goal, tf, beta=0.0, g
     layer : boundary-layer time scale (s) for grading the mesh at both ends, or None.
     speed_max : hard bound on the actuated velocity |x'| at every node and midpoint (the
         indirect planner's barrier is left out of the cost: ``ocp`` is not speed-bounded).
+    input_weights : the effort weights of inputs 2.. of a plant with several inputs
+        (``start``, ``goal`` then one value per actuated coordinate, ``u_max`` one bound
+        per input or one for all).
     max_iter, print_level : IPOPT options.
 
     Returns
@@ -172,7 +186,8 @@ def solve_direct(ocp: OptimalControlProblem, pvals, start, goal, tf, beta=0.0, g
         raise ValueError("the problem is bounded: u_max is required")
     if not ocp.bounded and u_max is not None:
         raise ValueError("u_max given but the problem is not bounded")
-    P = ocp.runtime_vector(pvals, tf, beta, gamma, 1e-9, u_max if ocp.bounded else 1.0, eps)
+    P = ocp.runtime_vector(pvals, tf, beta, gamma, 1e-9, u_max if ocp.bounded else 1.0, eps,
+                           weights=input_weights)
     x0 = ocp.boundary_state(start, pvals)
     x1 = ocp.boundary_state(goal, pvals)
 
@@ -181,14 +196,14 @@ def solve_direct(ocp: OptimalControlProblem, pvals, start, goal, tf, beta=0.0, g
     else:
         s = np.linspace(0.0, 1.0, int(n_intervals) + 1)
     h = np.diff(tf * s)
-    N, nX = len(h), ocp.nX
+    N, nX, nu = len(h), ocp.nX, ocp.n_inputs
     K = 2 * N + 1  # nodes and midpoints
 
-    # decision vector: [X at all points (nX x K, interleaved), u at all points (K)];
+    # decision vector: [X at all points (nX x K, interleaved), u at all points (nu x K)];
     # MX so that each mapped SX function stays a single call node (fast to differentiate)
-    w = ca.MX.sym("w", nX * K + K)
+    w = ca.MX.sym("w", nX * K + nu * K)
     Xall = ca.reshape(w[:nX * K], nX, K)
-    Uall = ca.reshape(w[nX * K:], 1, K)
+    Uall = ca.reshape(w[nX * K:], nu, K)
     Pdm = ca.DM(P)
     F = ocp.dynamics.map(K)(Xall, Uall, Pdm)
     Lall, Eall, _ = ocp.running_cost.map(K)(Xall, Uall, Pdm)
@@ -200,7 +215,7 @@ def solve_direct(ocp: OptimalControlProblem, pvals, start, goal, tf, beta=0.0, g
 
     s_all = _interleave(s, (s[:-1] + s[1:]) / 2)
     Xg, ug = _guess(ocp, pvals, start, goal, tf, s_all, u_max, speed_max)
-    w0 = np.concatenate([Xg.ravel(), ug])  # column-major nX x K == row-major (K, nX)
+    w0 = np.concatenate([Xg.ravel(), ug.ravel()])  # column-major nX x K == row-major (K, nX)
 
     opts = {"print_time": False,
             "ipopt.hessian_approximation": "exact",
@@ -219,9 +234,12 @@ def solve_direct(ocp: OptimalControlProblem, pvals, start, goal, tf, beta=0.0, g
     wopt = np.asarray(sol["x"]).ravel()
     cost, effort = (float(q) for q in quad(wopt))
     Xopt = wopt[:nX * K].reshape(K, nX)
-    uopt = wopt[nX * K:]
-    _, _, vref = ocp.running_cost.map(K)(Xopt.T, uopt[None, :], Pdm)
+    uopt = wopt[nX * K:].reshape(K, nu)
+    _, _, vref = ocp.running_cost.map(K)(Xopt.T, uopt.T, Pdm)
+    vref = np.asarray(vref).T
+    if nu == 1:
+        uopt, vref = uopt.ravel(), vref.ravel()
     return DirectResult(success=bool(stats["success"]), message=str(stats["return_status"]),
                         cost=cost, effort=effort, t=tf * s_all, X=Xopt,
-                        v=np.asarray(vref).ravel(), iterations=int(stats["iter_count"]),
+                        v=vref, iterations=int(stats["iter_count"]),
                         solve_time_s=solve_time, u=uopt, build_time_s=build_time)
