@@ -35,8 +35,9 @@ class Parameter:
     file, the plant node's parameters, the CLI): physical values, with margin, far from
     the degenerate limits where the equations stop making sense (a 1e-9 m cable, a
     zero time constant) and the solver would only meet infs and NaNs.  ``kind`` is the
-    model's own domain ("positive": > 0, "nonnegative": >= 0), what derived values (a
-    prediction's value times 0.8) must keep."""
+    model's own domain ("positive": > 0, "nonnegative": >= 0, "real": any finite value,
+    an offset of either sign), what derived values (a prediction's value times 0.8) must
+    keep."""
 
     name: str
     nominal: float
@@ -44,7 +45,12 @@ class Parameter:
     description: str
     minimum: float
     maximum: float
-    kind: str = "positive"  # the model's domain: "positive" (> 0) or "nonnegative" (>= 0)
+    kind: str = "positive"  # the model's domain: "positive" (> 0), "nonnegative" (>= 0)
+    #                         or "real" (any finite value)
+
+    def __post_init__(self):
+        if self.kind not in ("positive", "nonnegative", "real"):
+            raise ValueError(f"{self.name}: unknown parameter kind {self.kind!r}")
 
     @property
     def range_text(self) -> str:
@@ -95,6 +101,10 @@ class Plant:
     sways : dict of SwayOutput; ``cost_sway`` names the one used in the cost.
     position_index, velocity_index : entries of the actuated position and velocity.
     input_index : entry of the lagged actuated input (None without lag).
+    n_inputs : the number of references (entries of ``v``), one per actuated coordinate;
+        ``actuated`` gives each one's (position, velocity, lagged input) entries.
+    home : the rest position where code needs some rest state (the Jacobian at rest, a
+        default start): 0.0, or one value per actuated coordinate.
     """
 
     name: str
@@ -114,6 +124,24 @@ class Plant:
     input_unit: str = "m/s^2"
     position_unit: str = "m"
     lag: bool = True
+    n_inputs: int = 1  # entries of the reference v: one per actuated coordinate
+    home = 0.0  # the rest position used where some rest state is needed
+
+    @property
+    def actuated(self) -> tuple:
+        """(position entry, velocity entry, lagged-input entry or None) of each actuated
+        coordinate, in the order of the entries of ``v``."""
+        return ((self.position_index, self.velocity_index, self.input_index),)
+
+    @property
+    def input_names(self) -> tuple:
+        """What each entry of ``v`` is (``input_name`` for a single input)."""
+        return (self.input_name,)
+
+    @property
+    def input_units(self) -> tuple:
+        """The unit of each entry of ``v`` (``input_unit`` for a single input)."""
+        return (self.input_unit,)
 
     # ----------------------------------------------------------------- parameters
     @property
@@ -209,7 +237,7 @@ class Plant:
             jac = self._rest_jacobian = ca.Function(
                 "rest_jacobian", [self.x, self.v, self.p], [ca.jacobian(self.f, self.x)])
         pvals = np.asarray(pvals, float)
-        J = np.array(jac(self.rest_state(0.0, pvals), 0.0, pvals))
+        J = np.array(jac(self.rest_state(self.home, pvals), 0.0, pvals))
         return float(np.max(np.abs(np.linalg.eigvals(J))))
 
     # ----------------------------------------------------------------- numerics
@@ -243,3 +271,17 @@ def lag_chain(lag: bool, v: ca.SX, tau: ca.SX | None):
         return v, [], []
     a = ca.SX.sym("a")
     return a, [a], [(v - a) / tau]
+
+
+def lagrange_unactuated(q, dq, T, V, n_act=1):
+    """Accelerations of the unactuated coordinates q[n_act:] for given actuated ones.
+
+    Returns (M_uu, M_ua, c) with M_uu qu'' + M_ua qa'' + c = 0: the unactuated rows of
+    d/dt dT/dq' - dT/dq + dV/dq = 0.
+    """
+    dT_ddq = ca.gradient(T, dq)
+    M = ca.jacobian(dT_ddq, dq)
+    c_all = ca.mtimes(ca.jacobian(dT_ddq, q), dq) - ca.gradient(T, q) + ca.gradient(V, q)
+    u = slice(n_act, q.shape[0])
+    a = slice(0, n_act)
+    return M[u, u], M[u, a], c_all[u]

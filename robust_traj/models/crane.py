@@ -19,7 +19,8 @@ import math
 import casadi as ca
 import numpy as np
 
-from .base import GRAVITY, LENGTH, MASS, TAU, Parameter, Plant, SwayOutput, lag_chain
+from .base import (GRAVITY, LENGTH, MASS, TAU, Parameter, Plant, SwayOutput, lag_chain,
+                   lagrange_unactuated)
 
 PARAMETERS = (
     Parameter("L1", 0.47, "m", "upper cable length", *LENGTH),
@@ -29,19 +30,6 @@ PARAMETERS = (
     Parameter("g", 9.81, "m/s^2", "gravity", *GRAVITY),
     Parameter("tau", 0.002, "s", "drive time constant (first-order lag)", *TAU),
 )
-
-
-def _lagrange_unactuated(q, dq, T, V, n_act=1):
-    """Accelerations of the unactuated coordinates q[n_act:] for given actuated ones.
-
-    Returns (M_uu, M_ua, c) with M_uu qu'' + M_ua qa'' + c = 0.
-    """
-    dT_ddq = ca.gradient(T, dq)
-    M = ca.jacobian(dT_ddq, dq)
-    c_all = ca.mtimes(ca.jacobian(dT_ddq, q), dq) - ca.gradient(T, q) + ca.gradient(V, q)
-    u = slice(n_act, q.shape[0])
-    a = slice(0, n_act)
-    return M[u, u], M[u, a], c_all[u]
 
 
 class Crane(Plant):
@@ -66,7 +54,7 @@ class Crane(Plant):
         v2 = ca.jtimes(r2, q, dq)
         T = 0.5 * m1 * ca.dot(v1, v1) + 0.5 * m2 * ca.dot(v2, v2)
         V = g * (m1 * r1[1] + m2 * r2[1])
-        M_uu, M_ua, c = _lagrange_unactuated(q, dq, T, V)
+        M_uu, M_ua, c = lagrange_unactuated(q, dq, T, V)
 
         self.v = ca.SX.sym("v")
         a, chain_x, chain_f = lag_chain(lag, self.v, tau)

@@ -14,9 +14,11 @@ import numpy as np
 from .base import Plant
 
 
-def linearised_modes(plant: Plant, pvals=None, position: float = 0.0):
-    """(omega rad/s, zeta) of every vibration mode, ascending in omega."""
+def linearised_modes(plant: Plant, pvals=None, position=None):
+    """(omega rad/s, zeta) of every vibration mode, ascending in omega, at rest at
+    ``position`` (None: ``plant.home``)."""
     pvals = plant.parameter_vector() if pvals is None else np.asarray(pvals, float)
+    position = plant.home if position is None else position
     key = "_jac_fun"
     jac = getattr(plant, key, None)
     if jac is None:
