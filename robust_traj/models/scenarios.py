@@ -4,8 +4,10 @@ Built-in scenarios live in ``config/scenarios/<name>.yaml``; any file of the sam
 can be given by path.  Keys (all checked; unknown keys are errors):
 
     name, description, model, model_options, parameters,
-    move: {start, goal, duration, duration_robust (optional), sample_period (optional:
-           the spacing of the points the service returns by default, 0.01 s)},
+    move: {start, goal (numbers; for a plant of several inputs, lists of one number per
+           actuated coordinate, e.g. the hoist's [cart, cable length]), duration,
+           duration_robust (optional), sample_period (optional: the spacing of the points
+           the service returns by default, 0.01 s)},
     planner: {robust, beta, gamma, u_max, cost_form, smooth},
     evaluation: {residual_window, perturbation: {name: factor}, sample_period (the
                  offline evaluation's: shaper impulse times are rounded to it),
@@ -59,8 +61,8 @@ class Scenario:
     model: str
     model_options: dict
     parameters: dict
-    start: float
-    goal: float
+    start: float | tuple  # a tuple of floats, one per input, for a plant of several inputs
+    goal: float | tuple
     duration: float
     duration_robust: float | None
     robust: tuple
@@ -108,6 +110,28 @@ def _number(value, field_name, positive=False, optional=False):
     return check_number(field_name, value, positive=positive)
 
 
+def _position(value, field_name):
+    """A move's end: a number, or a list of numbers (a tuple of floats)."""
+    if isinstance(value, (list, tuple)):
+        return tuple(check_number(f"{field_name}[{i}]", v) for i, v in enumerate(value))
+    return check_number(field_name, value)
+
+
+def _check_positions(sc: Scenario, plant: Plant) -> None:
+    """A plant of several inputs takes a list of one number per actuated coordinate for
+    ``move.start`` and ``move.goal``, a plant of one a number: else InputError naming the
+    field."""
+    n = plant.n_inputs
+    for key in ("start", "goal"):
+        value = getattr(sc, key)
+        if n == 1 and isinstance(value, tuple):
+            raise InputError(f"move.{key}", f"the {plant.name} model has one actuated "
+                                            f"coordinate: a number, got a list {list(value)}")
+        if n > 1 and (not isinstance(value, tuple) or len(value) != n):
+            raise InputError(f"move.{key}", f"the {plant.name} model has {n} actuated "
+                                            f"coordinates: a list of {n} numbers, got {value!r}")
+
+
 def load_scenario(name_or_path: str) -> Scenario:
     """Load a built-in scenario by name, or a scenario file by path."""
     path = Path(name_or_path)
@@ -141,8 +165,8 @@ def load_scenario(name_or_path: str) -> Scenario:
         name=str(data.get("name", where)), description=str(data.get("description", "")),
         model=str(data.get("model", "")), model_options=dict(options),
         parameters={k: _number(v, f"parameters.{k}") for k, v in params.items()},
-        start=_number(move.get("start", 0.0), "move.start"),
-        goal=_number(move.get("goal", 0.0), "move.goal"),
+        start=_position(move.get("start", 0.0), "move.start"),
+        goal=_position(move.get("goal", 0.0), "move.goal"),
         duration=_number(move.get("duration"), "move.duration", positive=True),
         duration_robust=_number(move.get("duration_robust"), "move.duration_robust",
                                 positive=True, optional=True),
@@ -166,6 +190,7 @@ def load_scenario(name_or_path: str) -> Scenario:
     if sc.evaluation_options is not None and not isinstance(sc.evaluation_options, dict):
         raise InputError(f"{where}.evaluation.model_options", "must be a mapping")
     plant = sc.plant()  # checks the model name and options
+    _check_positions(sc, plant)
     sc.evaluation_plant()
     plant.parameter_vector(sc.parameters, field="parameters.{}")  # names, physical ranges
     for name in list(sc.robust) + list(sc.perturbation):
