@@ -8,7 +8,10 @@ parameters: {L2: 0.391, m1: 0.192, m2: 0.203, g: 9.81, tau: 0.002, tau_h: 0.01, 
 move: {start: [0.0, 0.8], goal: [0.3, 0.47], duration: 3.0, sample_period: 0.01}
 # (start, goal: [cart position, cable length] in m; the cable length is the hoist encoder's,
 #  the physical upper length is l + dL)
-planner: {robust: [L2], beta: 0.0, gamma: 500.0, u_max: null, cost_form: squared, smooth: false}
+planner: {robust: [L2], beta: 0.0, gamma: 500.0, u_max: null, cost_form: squared, smooth: false,
+          input_weights: [1.0]}
+# (input_weights: w_h of the effort 1/2 (v^2 + w_h v_h^2), the cable's acceleration weighed
+#  like the cart's)
 evaluation:
   residual_window: 3.0          # s after the move
   perturbation: {L2: 1.2}       # the rigging 20 % longer

@@ -90,9 +90,14 @@ def _plan_inputs(args):
     robust = () if args.nominal else tuple(args.robust if args.robust is not None
                                            else sc.robust)
     duration = args.tf if args.tf is not None else sc.duration_for(robust)
-    u_max = sc.u_max if args.u_max is None else args.u_max
-    start = st.position if st is not None else sc.start if args.start is None else args.start
-    kw = dict(start=start, goal=sc.goal if args.goal is None else args.goal, robust=robust,
+    several = getattr(plant, "n_inputs", 1) > 1
+    if several:
+        _single_input_flags(args, plant)
+    u_max = sc.u_max if args.u_max is None else _values(args.u_max, "--u-max", several)
+    start = st.position if st is not None else sc.start if args.start is None else \
+        _values(args.start, "--start", several)
+    goal = sc.goal if args.goal is None else _values(args.goal, "--goal", several)
+    kw = dict(start=start, goal=goal, robust=robust,
               beta=sc.beta if args.beta is None else args.beta,
               gamma=sc.gamma if args.gamma is None else args.gamma, u_max=u_max,
               smooth=args.smooth or sc.smooth, cost_form=args.cost_form or sc.cost_form)
@@ -100,7 +105,33 @@ def _plan_inputs(args):
         kw["speed_max"] = args.speed_max
     if st is not None:
         kw["start_state"] = st
+    weights = args.input_weights if args.input_weights is not None else sc.input_weights
+    if weights is not None:
+        kw["input_weights"] = tuple(weights)
     return sc, plant, params, robust, duration, kw, st, source
+
+
+def _values(values, flag: str, several: bool):
+    """A flag's values: one number for a single-input plant (InputError for more), the
+    list for a plant with several inputs."""
+    if several:
+        return list(values)
+    if len(values) != 1:
+        raise InputError(flag, f"takes one value for a single-input plant, got {len(values)}")
+    return values[0]
+
+
+def _single_input_flags(args, plant):
+    """InputError for the flags a plant with several inputs cannot take yet."""
+    for flag, given in (("--shortest", args.shortest), ("--robust-range", args.robust_range),
+                        ("--residual-tol", args.residual_tol is not None),
+                        ("--speed-max", args.speed_max is not None),
+                        ("--smooth", args.smooth),
+                        ("--from", args.from_file is not None),
+                        ("--start-state", args.start_state is not None)):
+        if given:
+            raise InputError(flag, f"the {plant.name} has {plant.n_inputs} inputs: "
+                                   f"{flag} is planned for single-input plants only")
 
 
 def _solve(args, sc, plant, params, robust, duration, kw):
@@ -158,6 +189,35 @@ def _checks(sc, plant, plan, source, out):
             "sways": ev["sways"]}
 
 
+def _joints(sc, plant, plan, robust) -> dict:
+    """A plan of several inputs: ``joints`` (per actuated joint its name, coordinate,
+    start, goal, peak reference and unit, and its drive's peak speed), and
+    ``residual_sway_at``: the re-simulated residual with every robust (or scenario
+    perturbed) parameter at x 0.8 and x 1.2."""
+    from ..simulation.verify import sway_peaks
+
+    t = np.linspace(0.0, plan.duration, 16 * len(plan.t))
+    peaks = np.max(np.abs(plan.v_poly(t)), axis=0)
+    speeds = np.max(np.abs(plan.state_spline(t)), axis=0)
+    joints = []
+    for k, (pi, vi, _) in enumerate(plant.actuated):
+        joints.append({"name": plant.joint_names[k], "coordinate": plant.state_names[pi],
+                       "start": float(plan.start[k]), "goal": float(plan.goal[k]),
+                       "v_max": float(peaks[k]), "v_unit": plant.input_units[k],
+                       "peak_speed": float(speeds[vi])})
+    pvals = plant.parameter_vector(plan.parameters)
+    at = {}
+    sway = plan.options.get("sway") or plant.cost_sway
+    for name in dict.fromkeys(tuple(robust) + tuple(sc.perturbation)):
+        at[name] = {}
+        for factor in (0.8, 1.2):
+            changed = dict(plan.parameters, **{name: plan.parameters[name] * factor})
+            p1 = plant.parameter_vector(changed)
+            at[name][f"{factor:g}"] = sway_peaks(plant, p1, plan, sc.residual_window, sway,
+                                                 reference=pvals)["residual_peak"]
+    return {"joints": joints, "residual_sway_at": at}
+
+
 def cmd_plan(args) -> int:
     sc, plant, params, robust, duration, kw, st, source = _plan_inputs(args)
     plan, duration, robust, search, rng = _solve(args, sc, plant, params, robust,
@@ -189,6 +249,8 @@ def cmd_plan(args) -> int:
         out["range"] = rng.summary()
     if plan.success:
         _checks(sc, plant, plan, source, out)
+        if getattr(plant, "n_inputs", 1) > 1:
+            out.update(_joints(sc, plant, plan, robust))
         if args.out:
             write_profile_csv(args.out, plant, plan, args.dt)
             out["profile_csv"] = args.out
@@ -220,10 +282,17 @@ def _print_summary(out):
             out["range"]["parameters"], out["range"]["half_widths"])) + ")"
     smooth = "smooth " if out.get("smooth") else ""
     print(f"{out['scenario']}: {smooth}{kind} plan, {out['duration_s']:g} s ({out['message']})")
-    print(f"  cost {out['cost']:.6g}, effort {out['effort']:.6g}, "
-          f"peak reference {out['v_max']:.4g} {out['v_unit']}, peak speed "
-          f"{out['peak_speed']:.4g}" + (f" (bound {out['speed_max']:g})"
-                                         if out.get("speed_max") else ""))
+    if "joints" in out:
+        print(f"  cost {out['cost']:.6g}, effort {out['effort']:.6g}")
+        for j in out["joints"]:
+            print(f"  joint {j['name']} ({j['coordinate']}): {j['start']:g} -> "
+                  f"{j['goal']:g}, peak reference {j['v_max']:.4g} {j['v_unit']}, peak "
+                  f"speed {j['peak_speed']:.4g}")
+    else:
+        print(f"  cost {out['cost']:.6g}, effort {out['effort']:.6g}, "
+              f"peak reference {out['v_max']:.4g} {out['v_unit']}, peak speed "
+              f"{out['peak_speed']:.4g}" + (f" (bound {out['speed_max']:g})"
+                                             if out.get("speed_max") else ""))
     steps = "IPOPT iterations, last round" if "range" in out else "Newton iterations"
     print(f"  solve {out['solve_time_s'] * 1e3:.1f} ms on {out['mesh_nodes']} mesh nodes "
           f"({out['newton_iterations']} {steps})")
@@ -235,6 +304,9 @@ def _print_summary(out):
     if out.get("perturbation"):
         pert = ", ".join(f"{k} x {v:g}" for k, v in out["perturbation"].items())
         print(f"  residual with {pert}: {out['residual_sway_perturbed'] * scale:.4g} {unit}")
+    for name, at in out.get("residual_sway_at", {}).items():
+        print(f"  residual with {name} x 0.8: {at['0.8'] * scale:.4g} {unit}, x 1.2: "
+              f"{at['1.2'] * scale:.4g} {unit}")
     if "evaluation" in out:
         ev = out["evaluation"]
         opts = ", ".join(f"{k} {v}" for k, v in ev["model_options"].items())
@@ -340,7 +412,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--nominal", action="store_true", help="plan without robustness")
     p.add_argument("--beta", type=float, help="weight of the sway term")
     p.add_argument("--gamma", type=float, help="scale inside the exponential")
-    p.add_argument("--u-max", type=float, help="bound on |v| (> 0; leave out for none)")
+    p.add_argument("--u-max", type=float, nargs="+", metavar="U", help="bound on |v| (> 0; "
+                   "leave out for none); one per input for a plant with several (the hoist: "
+                   "cart, cable), or one for all")
     p.add_argument("--speed-max", type=float, metavar="V", help="bound on the actuated "
                    "speed |x'| (m/s or rad/s, > 0; leave out for none); with --shortest "
                    "the search keeps both bounds")
@@ -353,8 +427,14 @@ def build_parser() -> argparse.ArgumentParser:
                    "(repeatable: every combination)")
     p.add_argument("--residual-tol", type=float, metavar="TOL", help="the residual "
                    "tolerance of --robust-range, in the sway's unit (m, rad)")
-    p.add_argument("--start", type=float, help="start position of the actuated coordinate")
-    p.add_argument("--goal", type=float, help="goal position of the actuated coordinate")
+    p.add_argument("--start", type=float, nargs="+", metavar="X0", help="start position "
+                   "of the actuated coordinate; one per actuated joint (the hoist: cart "
+                   "position and cable length)")
+    p.add_argument("--goal", type=float, nargs="+", metavar="X1", help="goal position of "
+                   "the actuated coordinate; one per actuated joint")
+    p.add_argument("--input-weights", type=float, nargs="+", metavar="W", help="with "
+                   "several inputs, the effort weights of the inputs after the first (the "
+                   "hoist's w_h in 1/2 (v^2 + w_h v_h^2); default: the scenario's)")
     p.add_argument("--set", action="append", metavar="NAME=VALUE",
                    help="override a plant parameter (repeatable)")
     p.add_argument("--smooth", action="store_true", help="reference starting and ending at zero")

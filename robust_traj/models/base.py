@@ -126,6 +126,7 @@ class Plant:
     lag: bool = True
     n_inputs: int = 1  # entries of the reference v: one per actuated coordinate
     home = 0.0  # the rest position used where some rest state is needed
+    joint_names: tuple = ("actuated",)  # the actuated joints' names, one per input
 
     @property
     def actuated(self) -> tuple:

@@ -97,6 +97,7 @@ def element_matrices(E, rho, L, b, h, m_p, n, lib=np, forcing="consistent"):
 
 class Beam(Plant):
     name = "beam"
+    joint_names = ("beam_cart",)
     cost_sway = "tip"
 
     def __init__(self, elements: int = 1, lag: bool = True, forcing: str = "consistent",

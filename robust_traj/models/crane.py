@@ -34,6 +34,7 @@ PARAMETERS = (
 
 class Crane(Plant):
     name = "crane"
+    joint_names = ("cart",)
     cost_sway = "physical"
 
     def __init__(self, lag: bool = True):

@@ -63,6 +63,7 @@ class Hoist(Plant):
     cost_sway = "physical"
     n_inputs = 2
     home = (0.0, 0.47)
+    joint_names = ("cart", "hoist")
     structure = ("hoist",)
 
     def __init__(self):

@@ -32,6 +32,7 @@ PARAMETERS = (
 
 class Joint(Plant):
     name = "joint"
+    joint_names = ("motor",)
     cost_sway = "deflection"
     input_name = "torque reference"
     input_unit = "Nm"

@@ -8,7 +8,8 @@ can be given by path.  Keys (all checked; unknown keys are errors):
            actuated coordinate, e.g. the hoist's [cart, cable length]), duration,
            duration_robust (optional), sample_period (optional: the spacing of the points
            the service returns by default, 0.01 s)},
-    planner: {robust, beta, gamma, u_max, cost_form, smooth},
+    planner: {robust, beta, gamma, u_max, cost_form, smooth, input_weights (a plant with
+              several inputs: the effort weights of the inputs after the first)},
     evaluation: {residual_window, perturbation: {name: factor}, sample_period (the
                  offline evaluation's: shaper impulse times are rounded to it),
                  model_options (optional: the evaluation model's structure, e.g. more
@@ -31,7 +32,7 @@ SCENARIO_DIR = Path(__file__).resolve().parents[2] / "config" / "scenarios"
 _KEYS = {"name", "description", "model", "model_options", "parameters", "move", "planner",
          "evaluation", "limits"}
 _MOVE = {"start", "goal", "duration", "duration_robust", "sample_period"}
-_PLANNER = {"robust", "beta", "gamma", "u_max", "cost_form", "smooth"}
+_PLANNER = {"robust", "beta", "gamma", "u_max", "cost_form", "smooth", "input_weights"}
 _EVAL = {"residual_window", "perturbation", "sample_period", "model_options"}
 # the machine's limits a plant node checks trajectories against (trajectory.checks.Limits)
 _LIMITS = {"position_min", "position_max", "velocity_max", "acceleration_max", "effort_max"}
@@ -77,6 +78,7 @@ class Scenario:
     trajectory_sample_period: float = 0.01  # the returned trajectory's points
     evaluation_options: dict | None = None
     limits: dict = field(default_factory=dict)  # _LIMITS -> value (none: unlimited)
+    input_weights: tuple | None = None  # several inputs: weights of inputs 2.. (None: 1)
 
     def plant(self) -> Plant:
         return make_plant(self.model, **self.model_options)
@@ -130,6 +132,15 @@ def _check_positions(sc: Scenario, plant: Plant) -> None:
         if n > 1 and (not isinstance(value, tuple) or len(value) != n):
             raise InputError(f"move.{key}", f"the {plant.name} model has {n} actuated "
                                             f"coordinates: a list of {n} numbers, got {value!r}")
+
+
+def _weights(value, field_name):
+    """``planner.input_weights``: a list of positive numbers, or None."""
+    if value is None:
+        return None
+    if not isinstance(value, (list, tuple)):
+        raise InputError(field_name, f"must be a list of numbers, got {value!r}")
+    return tuple(_number(w, f"{field_name}[{k}]", positive=True) for k, w in enumerate(value))
 
 
 def load_scenario(name_or_path: str) -> Scenario:
@@ -186,6 +197,7 @@ def load_scenario(name_or_path: str) -> Scenario:
                               positive=True),
         evaluation_options=ev.get("model_options"),
         limits={k: _number(v, f"limits.{k}") for k, v in limits.items()},
+        input_weights=_weights(plan.get("input_weights"), "planner.input_weights"),
     )
     if sc.evaluation_options is not None and not isinstance(sc.evaluation_options, dict):
         raise InputError(f"{where}.evaluation.model_options", "must be a mapping")
