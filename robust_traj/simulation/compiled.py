@@ -10,7 +10,8 @@ is a step's end (no dense output).  Each grid interval is split into equal steps
 lag 1/tau or the highest mode): for the crane (tau = 2 ms, dt = 0.25 ms) one step per
 output interval, local error about (h rho)^9 / 9! ~ 1e-14 relative.  The reference is
 evaluated in numpy at every stage time beforehand (vectorised), so the compiled function
-takes the stage values as an input.  ``chunk(x0, V, h, p)`` maps the step over CHUNK steps
+takes the stage values as an input (for a plant of several inputs, the stages' input
+vectors one after the other).  ``chunk(x0, V, h, p)`` maps the step over CHUNK steps
 (CasADi ``mapaccum``), compiled to C and cached on disk like every other function
 (``native.codegen``); without a compiler it runs interpreted (slower, same figures).
 
@@ -40,13 +41,14 @@ _LOCK = threading.Lock()
 
 
 def _chunk_function(name: str, x: ca.SX, v: ca.SX, p: ca.SX, f: ca.SX) -> ca.Function:
-    """CHUNK fixed DOP853 steps of x' = f(x, v, p): (x0, V (12 x CHUNK), h (1 x CHUNK), p)
-    -> the states after every step (n x CHUNK); a step with h = 0 leaves x unchanged."""
+    """CHUNK fixed DOP853 steps of x' = f(x, v, p): (x0, V (12 m x CHUNK), h (1 x CHUNK), p)
+    -> the states after every step (n x CHUNK); a step with h = 0 leaves x unchanged.
+    ``m`` is the number of inputs (entries of v): V's rows i m .. i m + m - 1 are stage i's."""
     rhs = ca.Function(f"{name}_f", [x, v, p], [f])
-    n = x.shape[0]
+    n, m = x.shape[0], v.shape[0]
     # MX: the right-hand side's code once, called per stage (an SX expression of the
     # whole step runs about 25 % faster but takes gcc several seconds on a cold cache)
-    X, V = ca.MX.sym("x", n), ca.MX.sym("v", STAGES)
+    X, V = ca.MX.sym("x", n), ca.MX.sym("v", STAGES * m)
     h, P = ca.MX.sym("h"), ca.MX.sym("p", p.shape[0])
     K = []
     for i in range(STAGES):
@@ -54,7 +56,7 @@ def _chunk_function(name: str, x: ca.SX, v: ca.SX, p: ca.SX, f: ca.SX) -> ca.Fun
         for j in range(i):
             if _A[i, j] != 0.0:
                 xi = xi + (h * float(_A[i, j])) * K[j]
-        K.append(rhs(xi, V[i], P))
+        K.append(rhs(xi, V[i] if m == 1 else V[i * m:(i + 1) * m], P))
     xn = X + h * sum(float(_B[i]) * K[i] for i in range(STAGES) if _B[i] != 0.0)
     step = ca.Function(f"{name}_step", [X, V, h, P], [xn])
     return step.mapaccum(f"{name}_chunk", CHUNK, [0], [0])
@@ -123,7 +125,7 @@ def prefetch(plant: Plant, variants) -> threading.Thread:
 def spectral_radius(plant: Plant, pvals) -> float:
     jac = ca.Function("rest_jacobian", [plant.x, plant.v, plant.p],
                       [ca.jacobian(plant.f, plant.x)])
-    J = np.array(jac(plant.rest_state(0.0, pvals), 0.0, pvals))
+    J = np.array(jac(plant.rest_state(plant.home, pvals), 0.0, pvals))
     return float(np.max(np.abs(np.linalg.eigvals(J)))) or 1.0
 
 
@@ -138,18 +140,23 @@ def step_grid(grid: np.ndarray, rho: float):
 
 def integrate(fun: ca.Function, x0, pvals, reference, duration, grid, rho):
     """States at every point of ``grid`` (sorted, from 0; the move's end and the
-    reference's breakpoints in it): x' = f(x, v, p) with v = reference(t) (vectorised)
-    on [0, duration], 0 after."""
+    reference's breakpoints in it): x' = f(x, v, p) with v = reference(t) (vectorised:
+    values (T,), or (T, m) for ``fun`` of a plant of m inputs) on [0, duration], 0
+    after."""
     starts, hs, ends = step_grid(grid, rho)
     moving = starts < duration - 1e-12 * max(1.0, duration)
     stage_t = starts[None, :] + _C[:, None] * hs[None, :]
-    V = np.zeros_like(stage_t)
-    if np.any(moving):
-        tt = np.clip(stage_t[:, moving], 0.0, duration)
-        V[:, moving] = np.asarray(reference(tt.ravel()), float).reshape(tt.shape)
+    m = fun.size1_in(1) // STAGES
+    if m == 1:
+        V = np.zeros_like(stage_t)
+        if np.any(moving):
+            tt = np.clip(stage_t[:, moving], 0.0, duration)
+            V[:, moving] = np.asarray(reference(tt.ravel()), float).reshape(tt.shape)
+    else:
+        V = _stage_vectors(reference, stage_t, moving, duration, m)
     K = len(hs)
     pad = (-K) % CHUNK
-    V = np.concatenate([V, np.zeros((STAGES, pad))], axis=1)
+    V = np.concatenate([V, np.zeros((V.shape[0], pad))], axis=1)
     H = np.concatenate([hs, np.zeros(pad)])
     p = np.asarray(pvals, float)
     x = np.asarray(x0, float)
@@ -160,6 +167,17 @@ def integrate(fun: ca.Function, x0, pvals, reference, duration, grid, rho):
         x = block[:, -1]
     states = np.vstack([np.asarray(x0, float)[None, :], out[ends]])
     return states
+
+
+def _stage_vectors(reference, stage_t, moving, duration, m):
+    """The stage values (12 m x steps) of a reference of m inputs, stage i's vector in
+    rows i m .. i m + m - 1 (``_chunk_function``); zero where the move is over."""
+    V = np.zeros((STAGES * m, stage_t.shape[1]))
+    if np.any(moving):
+        tt = np.clip(stage_t[:, moving], 0.0, duration)
+        vals = np.asarray(reference(tt.ravel()), float).reshape(tt.shape + (m,))
+        V[:, moving] = vals.transpose(0, 2, 1).reshape(STAGES * m, -1)
+    return V
 
 
 def output_grid(duration, t_end, dt, breakpoints=()):

@@ -37,6 +37,9 @@ def advance_function(plant: Plant, m: int) -> ca.Function:
     compiler."""
     if not 1 <= m <= MAX_BLOCK:
         raise ValueError(f"a block has 1..{MAX_BLOCK} steps, got {m}")
+    if plant.n_inputs != 1:
+        raise NotImplementedError(f"the fixed-step plant follows one cubic reference: the "
+                                  f"{plant.name} model has {plant.n_inputs} inputs")
     key = (plant.name, plant.structure, m)
     with _ADVANCE_LOCK:
         if key not in _ADVANCE:
@@ -77,7 +80,7 @@ class FixedStepPlant:
         self.pvals = np.asarray(pvals, float)
         jac = ca.Function("rest_jacobian", [plant.x, plant.v, plant.p],
                           [ca.jacobian(plant.f, plant.x)])
-        J = np.array(jac(plant.rest_state(0.0, self.pvals), 0.0, self.pvals))
+        J = np.array(jac(plant.rest_state(plant.home, self.pvals), 0.0, self.pvals))
         self.rho = float(np.max(np.abs(np.linalg.eigvals(J)))) or 1.0
         self._functions = {}
 

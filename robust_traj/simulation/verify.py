@@ -20,8 +20,11 @@ from .simulate import (simulate, simulate_compiled, simulate_sensitivities,
 def plan_reference(plan: PlanResult):
     """Scalar v(t) of a plan for the integrators: the plan's piecewise polynomial,
     evaluated by bisection and Horner's rule on plain floats (an integrator calls it
-    tens of thousands of times; ``PPoly.__call__`` costs ten times more per call)."""
+    tens of thousands of times; ``PPoly.__call__`` costs ten times more per call).  A
+    plan of several inputs (a vector PPoly): v(t) is an array of one value per input."""
     poly = plan.v_poly
+    if poly.c.ndim > 2:
+        return _vector_reference(poly)
     breaks = poly.x.tolist()
     coefs = poly.c.T.tolist()  # per interval, highest power first
     last = len(coefs) - 1
@@ -30,6 +33,22 @@ def plan_reference(plan: PlanResult):
         k = min(max(bisect_right(breaks, t) - 1, 0), last)
         s = t - breaks[k]
         out = 0.0
+        for c in coefs[k]:
+            out = out * s + c
+        return out
+    return v
+
+
+def _vector_reference(poly):
+    """``plan_reference`` of a vector PPoly (coefficients (k, intervals, n_inputs))."""
+    breaks = poly.x.tolist()
+    coefs = np.ascontiguousarray(np.asarray(poly.c, float).transpose(1, 0, 2))
+    last = len(coefs) - 1
+
+    def v(t):
+        k = min(max(bisect_right(breaks, t) - 1, 0), last)
+        s = t - breaks[k]
+        out = np.zeros(coefs.shape[2])
         for c in coefs[k]:
             out = out * s + c
         return out
