@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from robust_traj.simulation.simulate import simulate
-from robust_traj.models import Beam, Crane, Joint, make_plant
+from robust_traj.models import Beam, Crane, Hoist, Joint, make_plant
 from robust_traj.errors import InputError
 
 
@@ -58,14 +58,16 @@ def test_beam_forcings_static_tip_compliance():
 
 @pytest.mark.parametrize("plant", [Crane(), Crane(lag=False), Beam(1), Beam(3),
                                    Beam(2, forcing="clamped"), Joint(),
-                                   Joint(lag=True)], ids=lambda p: str(p.structure))
+                                   Joint(lag=True), Hoist()], ids=lambda p: str(p.structure))
 def test_numeric_rhs_matches_casadi(plant):
     f = plant.function()
     p = plant.parameter_vector()
     rng = np.random.default_rng(3)
     for _ in range(5):
         x = rng.normal(scale=0.4, size=plant.n_states)
-        v = rng.normal()
+        if plant.name == "hoist":
+            x[7] = 0.5 + abs(x[7])  # the cable length, L1 = l + dL > 0
+        v = rng.normal() if plant.n_inputs == 1 else rng.normal(size=plant.n_inputs)
         ref = np.array(f(x, v, p)).ravel()
         assert np.allclose(plant.rhs_numeric(x, v, p), ref, rtol=1e-10, atol=1e-10)
 
