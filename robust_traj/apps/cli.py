@@ -400,10 +400,8 @@ def _add_replan_arguments(p):
                    "state: every state of the plant by name (not with --from)")
 
 
-def build_parser() -> argparse.ArgumentParser:
-    ap = argparse.ArgumentParser(prog="robust-traj", description="Robust rest-to-rest "
-                                 "motion planning for underactuated machines.")
-    sub = ap.add_subparsers(dest="command", required=True)
+def _add_plan_parser(sub):
+    """The ``plan`` command's flags."""
     p = sub.add_parser("plan", help="plan a move and verify it by re-simulation")
     p.add_argument("scenario", help="built-in scenario (crane, beam, joint) or a YAML path")
     p.add_argument("--robust", nargs="*", action="extend", metavar="NAME",
@@ -445,6 +443,13 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--dt", type=float, default=0.001, help="sample period of --out, s")
     _add_replan_arguments(p)
     p.set_defaults(func=cmd_plan)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    ap = argparse.ArgumentParser(prog="robust-traj", description="Robust rest-to-rest "
+                                 "motion planning for underactuated machines.")
+    sub = ap.add_subparsers(dest="command", required=True)
+    _add_plan_parser(sub)
 
     c = sub.add_parser("compare", help="the papers' comparisons: shapers vs TPBVP, tables "
                        "and figures")
