@@ -183,7 +183,10 @@ class PlanResult:
         self.require()
         tt = np.asarray(t, float)
         out = self.v_poly(np.clip(tt, 0.0, self.duration))
-        return np.where((tt < 0) | (tt > self.duration), 0.0, out)
+        outside = (tt < 0) | (tt > self.duration)
+        if out.ndim > tt.ndim:  # several inputs: one column each
+            outside = outside[..., None]
+        return np.where(outside, 0.0, out)
 
     @property
     def v_max(self):

@@ -1,0 +1,98 @@
+"""Plans of the hoist (two inputs: the cart's and the cable's acceleration references)
+against computations that share none of the indirect planner's numerics.
+
+* The direct transcription (Hermite-Simpson + IPOPT, ``planning.direct``) at beta = 0
+  and beta > 0, unbounded and with a bound per input: the same cost and effort to 1e-4
+  and the same references v(t) in L2 (each input's), to tolerances set from the measured
+  agreement with a margin.  Measured (N_INTERVALS = 300, relative; ``-s`` prints them):
+
+      case                     cost      effort    v_cart L2   v_hoist L2
+      hoist-nominal            1.5e-8    1.5e-8    5.5e-4      6.2e-4
+      hoist-robust-L2          9.4e-8    9.4e-8    1.1e-3      4.3e-4
+      hoist-robust-L2-beta20   3.0e-9    1.1e-6    3.4e-3      4.7e-4
+      hoist-robust-L2-bounded  7.7e-7    7.7e-7    1.0e-3      4.4e-4   (|v| <= 0.5, 0.25)
+
+  IPOPT takes a minute or more per case on the ten-state hoist: the cases are slow.
+
+* S(tf) = 0 by finite differences of the re-simulated plant (``fd_support``: the model's
+  own right-hand side at L2 (1 +- 1e-4), no sensitivity equation).
+"""
+import numpy as np
+import pytest
+
+from robust_traj.models.scenarios import load_scenario
+from robust_traj.planning.direct import solve_direct
+from robust_traj.planning.guesses import lag_layer
+from robust_traj.planning.planner import Planner
+
+from fd_support import end_ratios
+from test_direct import l2_relative
+
+COST_TOL = 1e-4
+N_INTERVALS = 300
+
+# id: (robust, u_max, beta, v L2 tolerance)
+CASES = {
+    "hoist-nominal": ((), None, 0.0, 5e-3),
+    "hoist-robust-L2": (("L2",), None, 0.0, 5e-3),
+    "hoist-robust-L2-beta20": (("L2",), None, 20.0, 1e-2),
+    "hoist-robust-L2-bounded": (("L2",), (0.5, 0.25), 0.0, 1e-2),
+}
+
+
+@pytest.fixture(scope="module")
+def scenario():
+    return load_scenario("hoist")
+
+
+@pytest.fixture(scope="module")
+def planner():
+    return Planner()
+
+
+def _plan(planner, sc, robust, u_max, beta):
+    plant = sc.plant()
+    plan = planner.plan(plant, sc.parameters, start=sc.start, goal=sc.goal,
+                        duration=sc.duration, robust=robust, u_max=u_max, beta=beta,
+                        input_weights=sc.input_weights)
+    assert plan.success, plan.message
+    return plant, plan
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("case", list(CASES), ids=list(CASES))
+def test_the_direct_solve_finds_the_same_hoist_plan(planner, scenario, case):
+    robust, u_max, beta, v_tol = CASES[case]
+    plant, plan = _plan(planner, scenario, robust, u_max, beta)
+    pvals = plant.parameter_vector(scenario.parameters)
+    ocp = planner.problem(plant, plan.diagnostics.robust_planned, u_max is not None).ocp
+    direct = solve_direct(ocp, pvals, scenario.start, scenario.goal, scenario.duration,
+                          beta=beta, u_max=u_max, n_intervals=N_INTERVALS,
+                          layer=lag_layer(plant, pvals),
+                          input_weights=scenario.input_weights)
+    assert direct.success, direct.message
+    assert direct.v.shape == (len(direct.t), 2)
+    rel_cost = abs(direct.cost - plan.cost) / plan.cost
+    rel_effort = abs(direct.effort - plan.effort) / plan.effort
+    ref = plan.reference(direct.t)
+    l2 = [l2_relative(direct.t, direct.v[:, k], ref[:, k]) for k in range(2)]
+    print(f"\n{case}: cost {rel_cost:.2e}, effort {rel_effort:.2e}, "
+          f"v L2 {l2[0]:.2e} {l2[1]:.2e}")
+    assert rel_cost <= COST_TOL and rel_effort <= COST_TOL, (plan.cost, direct.cost)
+    assert max(l2) <= v_tol, l2
+    if beta > 0:
+        assert direct.cost > direct.effort * (1 + 1e-6)
+    if u_max is not None:
+        assert np.all(np.max(np.abs(direct.v), axis=0) <= np.array(u_max) * (1 + 1e-8))
+        assert plan.diagnostics.bound_active
+
+
+def test_the_robust_hoist_plan_ends_with_zero_finite_difference_sensitivity(
+        planner, scenario):
+    """L2's finite-difference sensitivity at tf, relative to its peak during the move:
+    below 1e-6 for the robust plan; the nominal plan of the same move leaves it of order
+    one (so the measure is not vacuous)."""
+    plant, robust = _plan(planner, scenario, ("L2",), None, 0.0)
+    _, nominal = _plan(planner, scenario, (), None, 0.0)
+    assert end_ratios(plant, robust, ["L2"])["L2"] < 1e-6
+    assert end_ratios(plant, nominal, ["L2"])["L2"] > 0.05
