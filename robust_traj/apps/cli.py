@@ -61,9 +61,22 @@ def _json_safe(obj):
 
 
 def write_profile_csv(path, plant, plan, dt):
-    """t, v and the actuated coordinate's input, velocity and position every ``dt``."""
+    """t, v and the actuated coordinate's input, velocity and position every ``dt`` (with
+    several inputs the four columns of every joint, suffixed by its name)."""
     t, at = plan.sample(dt)
     x = at["x"]
+    if getattr(plant, "n_inputs", 1) > 1:
+        header, columns = ["t"], [t]
+        for k, (pi, vi, ii) in enumerate(plant.actuated):
+            name = plant.joint_names[k]
+            header += [f"v_{name}", f"a_{name}", f"velocity_{name}", f"position_{name}"]
+            columns += [at["v"][:, k], x[:, ii], x[:, vi], x[:, pi]]
+        with open(path, "w", newline="") as fh:
+            w = csv.writer(fh)
+            w.writerow(header)
+            for row in zip(*columns):
+                w.writerow([f"{value:.10g}" for value in row])
+        return
     a = x[:, plant.input_index] if plant.input_index is not None else at["v"]
     name = "a" if plant.input_unit == "m/s^2" else "u"
     with open(path, "w", newline="") as fh:
