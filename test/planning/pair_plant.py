@@ -19,6 +19,7 @@ class Pair(Plant):
     parameters are renamed ``<name>_b``."""
 
     n_inputs = 2
+    home = (0.0, 0.0)
 
     def __init__(self, a: Plant, b: Plant):
         self.a, self.b = a, b
@@ -35,14 +36,26 @@ class Pair(Plant):
         self.state_names = tuple(a.state_names) + tuple(f"{s}_b" for s in b.state_names)
         self.position_index, self.velocity_index = a.position_index, a.velocity_index
         self.input_index = a.input_index
-        self.actuated = ((a.position_index, a.velocity_index, a.input_index),
-                         (na + b.position_index, na + b.velocity_index,
-                          na + b.input_index))
-        self.input_names = ("a's acceleration reference", "b's acceleration reference")
+        self._actuated = ((a.position_index, a.velocity_index, a.input_index),
+                          (na + b.position_index, na + b.velocity_index,
+                           na + b.input_index))
+        self.joint_names = ("cart_a", "cart_b")
         self.lag = True
         self.cost_sway = a.cost_sway
         s = a.sways[a.cost_sway]
         self.sways = {a.cost_sway: SwayOutput(s.name, s.unit, s.label, s.expr)}
+
+    @property
+    def actuated(self):
+        return self._actuated
+
+    @property
+    def input_names(self):
+        return ("a's acceleration reference", "b's acceleration reference")
+
+    @property
+    def input_units(self):
+        return ("m/s^2", "m/s^2")
 
     def rest_state(self, position, pvals=None):
         ya, yb = np.asarray(position, float)
