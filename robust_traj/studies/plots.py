@@ -174,3 +174,56 @@ def _save(fig, path, plt):
     fig.savefig(path, dpi=110)
     plt.close(fig)
     return str(path)
+
+
+HOIST_COLORS = {"a": "tab:blue", "b": "tab:orange", "c": "tab:red", "robust": "tab:green",
+                "robust-shortest": "tab:olive"}
+
+
+def hoist_figure(cmp, out_dir, perturbed="L2 x1.2") -> str:
+    """``compare hoist``: the load's sway against time for every strategy on the nominal
+    plant and with ``perturbed``, each move's end marked, and the residual peaks of every
+    parameter set as bars (log scale)."""
+    plt = pyplot()
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    labels = [lab for lab, _ in cmp.sets]
+    k = labels.index(perturbed)
+    fig, axes = plt.subplots(3, 1, figsize=(11, 12),
+                             gridspec_kw={"height_ratios": [1, 1, 1.1]})
+    for ax, index, title in ((axes[0], 0, "nominal plant"), (axes[1], k, perturbed)):
+        for st in cmp.strategies:
+            color = HOIST_COLORS.get(st.key)
+            ax.plot(st.t, st.sway[index] * 1e3, color=color, lw=1.2,
+                    label=f"{st.label} ({st.move.duration:.2f} s)")
+            ax.axvline(st.move.duration, color=color, ls=":", lw=1)
+        ax.set_xlabel("time [s] (dotted: each move's end)")
+        ax.set_ylabel("load offset from the cart [mm]")
+        ax.set_title(f"sway, {title}")
+        ax.grid(alpha=0.3)
+    axes[0].legend(fontsize=8, loc="upper right")
+    ax = axes[2]
+    n = len(cmp.strategies)
+    width = 0.8 / n
+    x = np.arange(len(labels))
+    for i, st in enumerate(cmp.strategies):
+        res = np.array([f.residual_peak for f in st.figures]) * 1e3
+        xs = x + (i - (n - 1) / 2) * width
+        ax.bar(xs, np.maximum(res, 1e-6), width, color=HOIST_COLORS.get(st.key),
+               label=st.label)
+        for xi, r in zip(xs, res):
+            if r < 1e-3:
+                ax.text(xi, 1.2e-3, "< 0.001", rotation=90, ha="center", va="bottom",
+                        fontsize=7)
+    ax.set_yscale("log")
+    ax.set_ylim(1e-3, 1e2)
+    ax.set_xticks(x)
+    ax.set_xticklabels(labels, fontsize=9)
+    ax.set_ylabel(f"residual peak [mm], {cmp.rows()[0]['residual_window_s']:g} s after the end")
+    ax.set_title("residual peak per plant, one parameter changed (colours as above)")
+    ax.grid(alpha=0.3, axis="y", which="major")
+    U, Uh = cmp.setup.u_max
+    fig.suptitle(f"hoist: travel 0.3 m while hoisting 0.8 -> 0.47 m, |v_cart| <= {U:g}, "
+                 f"|v_hoist| <= {Uh:g} m/s^2")
+    fig.tight_layout()
+    return _save(fig, out / "hoist_comparison.png", plt)

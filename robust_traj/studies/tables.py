@@ -79,3 +79,52 @@ def comparison_tables(cmp) -> str:
                          f"{_cell(b['residual_p2p'], p2p.get(ev.label), 4)} |")
     lines.append("")
     return "\n".join(lines)
+
+
+def hoist_table(cmp) -> str:
+    """``compare hoist``: per strategy the total time, the nominal residual and transient
+    peaks, the residual with each perturbed parameter and the worst (mm)."""
+    rows = cmp.rows()
+    sets = list(rows[0]["residual_peak_perturbed_mm"])
+    U, Uh = cmp.setup.u_max
+    lines = ["# hoist: travel 0.3 m while hoisting 0.8 m -> 0.47 m, under the same bounds", "",
+             f"Bounds |v_cart| <= {U:g} m/s^2, |v_hoist| <= {Uh:g} m/s^2. Sway: the load's "
+             f"horizontal offset from the cart [mm]; residual peak in the "
+             f"{rows[0]['residual_window_s']:g} s after each move's end, transient peak "
+             "during it. Shapers: ZVD of the first mode, poly5 base profiles "
+             "(`robust_traj/studies/hoist_study.py`).", "",
+             "| strategy | total time [s] | peak v cart / hoist [m/s^2] | residual, nominal | "
+             "transient, nominal | worst residual (of) |", "|---|---|---|---|---|---|"]
+    for r in rows:
+        lines.append(f"| {r['label']} | {r['total_time_s']:.2f} | {r['v_cart_max']:.3f} / "
+                     f"{r['v_hoist_max']:.3f} | {_fmt(r['residual_peak_mm'])} | "
+                     f"{_fmt(r['transient_peak_mm'], 1)} | {_fmt(r['worst_residual_mm'])} "
+                     f"({r['worst_perturbation']}) |")
+    lines += ["", "## Residual peak [mm] with one parameter changed", "",
+              "| strategy | " + " | ".join(sets) + " |",
+              "|---|" + "---|" * len(sets)]
+    for r in rows:
+        lines.append(f"| {r['label']} | " + " | ".join(
+            _fmt(r["residual_peak_perturbed_mm"][k]) for k in sets) + " |")
+    lines += ["", "## Designs", ""]
+    for r in rows:
+        lines.append(f"- {r['label']}: " + _design(r))
+    lines.append("")
+    return "\n".join(lines)
+
+
+def _design(row) -> str:
+    if row["strategy"] == "a":
+        return (f"cable alone {row['hoist_time_s']:.2f} s (poly5), then the travel "
+                f"{row['travel_time_s']:.2f} s, ZVD at l = {row['design_length_m']:g} m "
+                f"(T = {row['period_s']:.4f} s)")
+    if row["strategy"] == "b":
+        return (f"ZVD at l = {row['design_length_m']:g} m (T = {row['period_s']:.4f} s), "
+                "cable poly5 over the whole move")
+    if row["strategy"] == "c":
+        T0, T1 = row["period_s"]
+        return (f"ZVD times k T(l(t))/2, T from {T0:.4f} s to {T1:.4f} s, cable poly5 "
+                "over the whole move")
+    extra = (f"; {row['plans_tried']} plans tried, {row['refused_s']:.2f} s refused"
+             if "plans_tried" in row else "")
+    return f"{row['duration_rule']}, effort {row['effort']:.4g} ({row['message']}){extra}"
