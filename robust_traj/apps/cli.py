@@ -11,6 +11,7 @@
                      [--speed-max V]]
     robust-traj compare crane|beam --range NAME=REL [...] --residual-tol TOL [--points N]
                      [--out DIR] [--json]
+    robust-traj compare hoist [--u-max U [U_H]] [--out DIR] [--json]
     robust-traj sweep crane|beam|joint [--profile LABEL | --range NAME=REL ... --residual-tol TOL]
                      (--grid NAME=LO:HI:N ... | --monte-carlo N [--spread NAME=REL ...])
                      [--out DIR] [--workers N]
@@ -337,6 +338,10 @@ def _print_summary(out):
 
 
 def cmd_compare(args) -> int:
+    from .hoist_command import check_compare_flags, compare_hoist
+    if args.case == "hoist":
+        return compare_hoist(args, _json_safe)
+    check_compare_flags(args)
     if args.range or args.residual_tol is not None:
         from .range_command import compare_range
         return compare_range(args)
@@ -453,10 +458,12 @@ def build_parser() -> argparse.ArgumentParser:
 
     c = sub.add_parser("compare", help="the papers' comparisons: shapers vs TPBVP, tables "
                        "and figures")
-    c.add_argument("case", choices=("crane", "crane-paper", "beam", "beam-paper", "joint"),
+    c.add_argument("case", choices=("crane", "crane-paper", "beam", "beam-paper", "joint",
+                                    "hoist"),
                    help="crane-paper: TPBVP rows smooth with a fitted jerk weight; "
                         "beam-paper: the beam with the paper's reduced forcing, on one "
-                        "element (docs/reproduction.md)")
+                        "element (docs/reproduction.md); hoist: ZVD strategies against "
+                        "the robust plan while hoisting (docs/cli.md)")
     c.add_argument("--out", metavar="DIR", help="write tables (markdown, JSON) and PNG figures")
     c.add_argument("--json", action="store_true", help='print {"rows": [...]}')
     c.add_argument("--points", type=int, help="points of the sensitivity curves")
@@ -464,6 +471,9 @@ def build_parser() -> argparse.ArgumentParser:
                    "move and the shortest ZV, ZVD and EI shaped poly5 moves under |v| <= U")
     c.add_argument("--speed-max", type=float, metavar="V", help="with --shortest: under "
                    "the speed bound |x'| <= V too")
+    c.add_argument("--u-max", type=float, nargs="+", metavar="U", help="hoist only: the "
+                   "bounds on the cart's and the cable's acceleration references (m/s^2; "
+                   "one for both; default 0.5 0.3)")
     c.add_argument("--range", action="append", metavar="NAME=REL", help="instead: the "
                    "range plan beside the first-order robust plan, EI and ZVD over NAME x "
                    "(1 +- REL) (crane, beam; with --residual-tol)")

@@ -73,7 +73,7 @@ class VaryingShapedProfile(Reference):
             raise InputError("period", "the impulse times change faster than time "
                                        "(c_i T'(t) >= 1): the shaped profile folds back")
         u, _, _ = self._terms(np.array([self.duration]))
-        if np.max(u) < self.compressed - 1e-9:
+        if np.min(u) < self.compressed - 1e-9:
             raise InputError("duration", f"{self.duration:g} s ends before the last "
                                          "shaped impulse's profile does")
 

@@ -22,8 +22,11 @@ m/s^2 drive limits, about the robust 3 s plan's peaks of 0.61 and 0.28).  The st
     with the terms of t_k' and t_k'' is the reference).  The move ends when the last
     impulse's profile does: tf = Tc + T(l_goal).
 (d) ``robust plan``: the planner's plan robust to L2 (as ``robust-traj plan hoist``) with
-    the same bounds as u_max per input, in the same total time as (b): an equal-time
-    comparison of the residual.
+    the same bounds as u_max per input, twice: in the same total time as (b), an
+    equal-time comparison of the residual; and the shortest on the 10 ms grid
+    (bisection from the rigid bang-bang bound max_i 2 sqrt(|D_i| / U_i) up to (b)'s time,
+    a duration counting as too short when the planner refuses it or does not converge:
+    the shortest at which it converged, not a proven minimum).
 
 Every shaper cancels the double pendulum's first (dominant) mode only, as industrial
 anti-sway does; its frequency is the closed form of two point masses on two cables
@@ -35,14 +38,16 @@ the shortest total duration on a 10 ms grid (scanned upward from max(delay, the
 bang-bang bound 2 sqrt(D / U))) whose shaped cart reference, and cable reference, peak
 within the bounds (peaks sampled every 0.2 ms).
 
-Evaluation: each strategy is simulated (``simulate_batch``, solve_ivp DOP853, rtol 1e-10)
-on the nonlinear hoist at the nominal parameters and with each uncertain parameter
-changed alone: L2, m1 and m2 at x 0.8 and x 1.2, and the encoder offset dL (nominally 0)
-at -+0.2 x 0.47 m = -+0.094 m (the physical L1 20 % off at the final length).  The sway is
-the load's horizontal offset from the cart ("physical", with the perturbed plant's own
-lengths); transient peak during the move, residual peak in the 3 s after its end
-(``measures.sway.sway_figures``).  Rows give each strategy's total time, nominal figures,
-every perturbed residual and the worst.
+Evaluation: each strategy is simulated (``simulate_compiled``: fixed DOP853 steps on the
+1 ms output grid and the move's breakpoints; it agrees with solve_ivp at rtol 1e-10 to
+1e-6 relative, ``test/studies/test_hoist_study.py``) on the nonlinear hoist at the
+nominal parameters and with each uncertain parameter changed alone: L2, m1 and m2 at
+x 0.8 and x 1.2, and the encoder offset dL (nominally 0) at -+0.2 x 0.47 m = -+0.094 m
+(the physical L1 20 % off at the final length).  The sway is the load's horizontal
+offset from the cart ("physical", with the perturbed plant's own lengths); transient
+peak during the move, residual peak in the 3 s after its end
+(``measures.sway.sway_figures``).  Rows give each strategy's total time, nominal
+figures, every perturbed residual and the worst.
 """
 from __future__ import annotations
 
@@ -115,6 +120,10 @@ class TwoDriveMove:
                          np.asarray(self.hoist.accel(t - self.hoist_start), float)], axis=-1)
 
     def __call__(self, t):
+        if np.ndim(t) == 0:  # the integrator's scalar path (ShapedProfile's on floats)
+            t = float(t)
+            return np.array([float(self.cart(t - self.cart_start)),
+                             float(self.hoist(t - self.hoist_start))])
         return self.accel(t)
 
     def cable(self, t, l0):
