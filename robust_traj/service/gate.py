@@ -36,15 +36,11 @@ class Gate:
         residual, within ``RANGE_SLACK`` (its points' sampling), instead of a fraction
         of its transient peak: the planning model is one point of its range."""
         x = np.asarray(end_state, float)
-        p, w = x[plant.position_index], x[plant.velocity_index]
         if not (np.all(np.isfinite(x)) and math.isfinite(peak) and math.isfinite(residual)):
             return "non-finite values in its re-simulation"
-        if abs(p - goal) > self.goal_tolerance:
-            return (f"re-simulated, it ends at {p:.6g}, {p - goal:+.4g} from the goal "
-                    f"{goal:g} (goal_tolerance {self.goal_tolerance:g})")
-        if abs(w) > self.rest_tolerance:
-            return (f"re-simulated, it ends moving at {w:.4g} per s (rest_tolerance "
-                    f"{self.rest_tolerance:g})")
+        why = self._end_refusal(plant, goal, x)
+        if why:
+            return why
         if range_tolerance is not None:
             if residual > range_tolerance * (1 + RANGE_SLACK):
                 return (f"re-simulated on its own model, it leaves a residual sway of "
@@ -57,4 +53,21 @@ class Gate:
             return (f"re-simulated on its own model, it leaves a residual sway of "
                     f"{residual:.4g} {unit}, {residual / peak:.3g} of its transient peak "
                     f"{peak:.4g} {unit} ({name} {limit:g})")
+        return ""
+
+    def _end_refusal(self, plant: Plant, goal, x) -> str:
+        """Why the end state ``x`` is not at rest at ``goal`` ("" when it is); a plant of
+        several inputs: every joint at its own goal (``goal`` one value per joint)."""
+        if int(getattr(plant, "n_inputs", 1)) > 1:
+            ends = [(f"joint {name} ", x[ip], x[iv], float(g)) for name, (ip, iv, _), g in
+                    zip(plant.joint_names, plant.actuated, np.asarray(goal, float))]
+        else:
+            ends = [("", x[plant.position_index], x[plant.velocity_index], goal)]
+        for who, p, w, g in ends:
+            if abs(p - g) > self.goal_tolerance:
+                return (f"re-simulated, {who}it ends at {p:.6g}, {p - g:+.4g} from the "
+                        f"goal {g:g} (goal_tolerance {self.goal_tolerance:g})")
+            if abs(w) > self.rest_tolerance:
+                return (f"re-simulated, {who}it ends moving at {w:.4g} per s "
+                        f"(rest_tolerance {self.rest_tolerance:g})")
         return ""

@@ -177,6 +177,8 @@ def plan_motion(planner: Planner, req: MotionRequest, scenarios: dict,
                                          max_points)
     except InputError as exc:
         name = _REQUEST_FIELD.get(exc.field, exc.field)
+        if exc.field.startswith("u_max") and (req.max_inputs or "[" in exc.field):
+            name = "max_inputs"  # a plant of several inputs: its bounds
         return MotionPlan(False, f"bad request: {name}: {exc.message}",
                           solve_time=time.perf_counter() - t0,
                           status=INFEASIBLE if isinstance(exc, InfeasibleError)
@@ -228,7 +230,8 @@ def _solve(planner, r, tol, time_limit, range_time_limit, max_points):
                             gamma=r.gamma, u_max=r.u_max, smooth=r.smooth,
                             cost_form=r.scenario.cost_form, sway=r.sway, tol=tol,
                             time_limit=time_limit, speed_max=r.speed_max,
-                            start_state=r.start_state)
+                            start_state=r.start_state,
+                            input_weights=r.scenario.input_weights)
     else:
         plan = shaped_plan(r.plant, r.parameters, r.start, r.goal, r.duration, r.method,
                            r.robust, r.scenario.sample_period, r.u_max)
@@ -315,10 +318,18 @@ def _message(r, plan, pred, unit, search, ranged, worst) -> str:
                  f"(residual_tolerance {r.residual_tolerance:g}; {len(ranged.grid)} grid "
                  f"points, {len(ranged.samples)} sampled plants, effort {plan.effort:.4g})"]
     return (f"{r.scenario.name}: {kind}"
-            f" plan of {r.start:g} -> {r.goal:g} in {r.duration:g} s{_replan_note(r)}; "
+            f" plan of {_position(r.start)} -> {_position(r.goal)} in {r.duration:g} s"
+            f"{_replan_note(r)}; "
             f"predicted "
             f"{r.sway} sway: peak {pred['peak']:.4g} {unit}, residual "
             f"{pred['residual']:.3g} {unit}, worst residual at "
             f"{'the range ends' if r.ranges else '+-20 %'} "
             f"{worst:.3g} {unit}"
             + "".join(f"; {note}" for note in notes))
+
+
+def _position(value) -> str:
+    """A start or goal in a message: a number, or one per joint as ``(a, b)``."""
+    arr = np.atleast_1d(np.asarray(value, float))
+    return f"{float(arr[0]):g}" if np.ndim(value) == 0 else \
+        "(" + ", ".join(f"{v:g}" for v in arr) + ")"

@@ -13,12 +13,16 @@ nominal x (1 +- half-width), at the least effort; max_input its hard bound).
 nominal when empty); a shaper, e.g. ``"zvd"`` or ``"nzv/harmonic"``, is that input-shaped
 baseline (``shaping.shaped_plan``; acceleration-driven plants), whose
 ``uncertain_parameters`` only choose the perturbed predictions (beta, gamma and smooth do
-not apply).
+not apply).  A plant of several inputs (the hoist) takes ``start_positions``,
+``goal_positions`` and ``max_inputs``, one value per joint (``joints``), and refuses
+what it cannot do yet by name.
 """
 from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+
+import numpy as np
 
 from ..errors import InputError, check_number as _finite, clip
 from ..models.base import Plant
@@ -27,6 +31,7 @@ from ..planning.result import PlanResult
 from ..planning.start_state import StartState
 from ..shaping.shaped_plan import method_name, parse_method
 from ..trajectory.sampling import acceleration_driven
+from . import joints
 from .limits import MAX_POINTS, check_points, check_range_validity
 
 MAX_DURATION = 600.0  # s: the longest move (its re-simulations' cost grows with it)
@@ -64,6 +69,10 @@ class MotionRequest:
     from_time: float = 0.0
     start_state_names: list = field(default_factory=list)   # a re-plan from a measured state
     start_state_values: list = field(default_factory=list)
+    # a plant of several inputs (``joints``): one value per joint; empty: the scalars
+    start_positions: list = field(default_factory=list)
+    goal_positions: list = field(default_factory=list)
+    max_inputs: list = field(default_factory=list)
 
 
 @dataclass
@@ -74,12 +83,12 @@ class ResolvedRequest:
     plant: Plant
     parameters: dict
     robust: tuple
-    start: float
-    goal: float
+    start: float | np.ndarray  # several inputs: one value per joint
+    goal: float | np.ndarray
     duration: float
     beta: float
     gamma: float
-    u_max: float | None
+    u_max: float | np.ndarray | None
     sample_period: float
     smooth: bool
     sway: str
@@ -100,19 +109,23 @@ class ResolvedRequest:
 
     def as_request(self) -> MotionRequest:
         """The resolved values in the request's own form (for the Plan message)."""
+        several = joints.several(self.plant)
         return MotionRequest(
             plant=self.scenario.name, parameter_names=list(self.parameters),
             parameter_values=[float(v) for v in self.parameters.values()],
-            uncertain_parameters=list(self.robust), start_position=self.start,
-            goal_position=self.goal, duration=self.duration, beta=self.beta,
-            gamma=self.gamma, max_input=self.u_max or 0.0, sample_period=self.sample_period,
+            uncertain_parameters=list(self.robust),
+            start_position=0.0 if several else self.start,
+            goal_position=0.0 if several else self.goal, duration=self.duration,
+            beta=self.beta, gamma=self.gamma,
+            max_input=0.0 if several else self.u_max or 0.0, sample_period=self.sample_period,
             smooth=self.smooth, sway_measure=self.sway, method=method_name(self.method),
             shortest=self.shortest, range_parameters=list(self.ranges),
             range_half_widths=[float(v) for v in self.ranges.values()],
             residual_tolerance=self.residual_tolerance, max_speed=self.speed_max or 0.0,
             from_plan_id=self.from_plan_id,
             from_time=0.0 if math.isnan(self.switch_time) else self.switch_time,
-            **_start_state_fields(self.start_state))
+            **_start_state_fields(self.start_state),
+            **joints.as_lists(self.plant, self.start, self.goal, self.u_max))
 
 
 def _start_state_fields(st) -> dict:
@@ -131,6 +144,10 @@ def resolve_request(req: MotionRequest, scenarios: dict,
     found); so is a range plan that ``limits.check_range_validity`` refuses.  ``plans``
     finds the answered plans a re-plan starts from (``from_plan_id``): a ``PlanStore``,
     a mapping or a callable, plan_id -> ``motion.MotionPlan`` or None (``_replan``)."""
+    # a plant of several inputs refuses what it cannot do before anything else is read
+    early = scenarios[req.plant].plant() if req.plant in scenarios else None
+    if early is not None:
+        _check_inputs(req, early)
     source = _source(req, plans)
     name = req.plant or (source.resolved.scenario.name if source is not None else "")
     if name not in scenarios:
@@ -141,18 +158,22 @@ def resolve_request(req: MotionRequest, scenarios: dict,
         raise InputError("from_plan_id", f"plan {clip(req.from_plan_id)} is of the "
                                          f"{source.resolved.scenario.name}, not of the "
                                          f"{sc.name}: a re-plan continues the same plant")
-    plant = sc.plant()
+    plant = early if early is not None else sc.plant()
+    if early is None:
+        _check_inputs(req, plant)
+    several = joints.several(plant)
     params = _parameters(req, sc, plant, source)
     pvals = plant.parameter_vector(params, field="parameter_values[{}]")  # physical ranges
     robust = _uncertain(req, plant)
     start_state = _start_state(req, plant, source)
-    start, goal = _move(req, sc, start_state)
+    start, goal = joints.move(req, sc, plant) if several else _move(req, sc, start_state)
     ranges, tol = _ranges(req, plant, robust)
     shortest = bool(req.shortest)
     duration = _duration(req, sc, plant, pvals, tuple(ranges) or robust, shortest)
     beta = _finite("beta", req.beta, nonnegative=True)
     gamma = _finite("gamma", req.gamma, nonnegative=True) or sc.gamma
-    u_max = _finite("max_input", req.max_input, nonnegative=True) or None
+    u_max = joints.bounds(req, plant) if several else \
+        _finite("max_input", req.max_input, nonnegative=True) or None
     if shortest and u_max is None:
         raise InputError("max_input", "shortest needs a bound: max_input > 0")
     dt = (_finite("sample_period", req.sample_period, nonnegative=True)
@@ -178,6 +199,15 @@ def resolve_request(req: MotionRequest, scenarios: dict,
                            u_max, dt, bool(req.smooth), sway, method, shortest, ranges, tol,
                            speed_max, start_state, req.from_plan_id if source else "",
                            source)
+
+
+def _check_inputs(req: MotionRequest, plant: Plant):
+    """The fields a plant of several inputs cannot take, or the lists a single-input
+    plant does not take (``joints``): InputError naming the field."""
+    if joints.several(plant):
+        joints.check_unsupported(req, plant)
+    else:
+        joints.check_single_input(req, plant)
 
 
 # ---------------------------------------------------------------------------- re-plans

@@ -52,6 +52,14 @@ new trajectory's last position.  ``replace`` returns a ``ReplacedMove`` for the 
 it cut (the node publishes its "replaced" summary at once); the replacing execution's
 ``FinishedMove`` lists what it replaced (``replaced``) and its figures start where the
 spliced move started.  ``execute_spliced`` is the same offline.
+
+A plant of several inputs (``plant.n_inputs`` > 1, the hoist) executes trajectories of
+``plant.joint_names`` (2-D samples, one column per joint): each joint's reference is
+rebuilt as above (``rebuild.JointsReference``) and the fixed-step plant follows them all;
+its positions (``position``, ``next_start``, ``end_position``) are arrays, one per joint.
+The first point's rest, the end at rest and the agreement are checked per joint, the
+``limits`` on the first joint only (``checks.check_joints``).  A replacement of such a
+move is refused (NOT_JOINING): a re-plan of several inputs is not planned yet.
 """
 from __future__ import annotations
 
@@ -66,8 +74,8 @@ from ..models.base import Plant
 from ..measures.sway import EDGE, SwayAccumulator
 from .stepper import FixedStepPlant, blocks
 from ..trajectory.checks import (Limits, check_consistency, check_count, check_end_at_rest,
-                                 check_limits)
-from ..trajectory.rebuild import SampledReference
+                                 check_joints, check_limits)
+from ..trajectory.rebuild import JointsReference, SampledReference
 from ..trajectory.refusals import (INVALID, LATE, NOT_JOINING, QUEUE_FULL, START_MISMATCH,
                                    Refusal)
 from ..trajectory.sampling import TrajectorySamples, acceleration_driven
@@ -163,6 +171,8 @@ class PlantSimulator:
         self.active: Move | None = None
         self.queue: deque[Move] = deque()
         self.use_effort = not acceleration_driven(plant)
+        self.joints = int(plant.n_inputs)  # one trajectory joint per input
+        self._rest = np.zeros(4 * self.joints)  # the references' cubics at rest
 
     def warm_up(self):
         """Build the integrator's blocks (compiled once per plant structure and block
@@ -179,7 +189,10 @@ class PlantSimulator:
                 for n in self.plant.sways}
 
     @property
-    def position(self) -> float:
+    def position(self):
+        """The actuated position (several joints: an array, one per joint)."""
+        if self.joints > 1:
+            return np.array([self.x[i] for i, _, _ in self.plant.actuated])
         return float(self.x[self.plant.position_index])
 
     @property
@@ -205,17 +218,35 @@ class PlantSimulator:
         (LIMIT)."""
         self._check_form(samples)
         tol = self.start_tolerance
-        if samples.positions is not None:
+        if self.joints > 1:
+            self._check_joints_start(samples)
+        elif samples.positions is not None:
             start = self.next_start
             if abs(samples.positions[0] - start) > tol:
                 raise Refusal(START_MISMATCH, f"starts at {samples.positions[0]:g}, the "
                                               f"plant will be at {start:g} (more than "
                                               f"{tol:g} apart): a drive would jump")
-        if samples.velocities is not None and abs(samples.velocities[0]) > tol:
+        if self.joints == 1 and samples.velocities is not None and \
+                abs(samples.velocities[0]) > tol:
             raise Refusal(START_MISMATCH, f"starts with velocity "
                                           f"{samples.velocities[0]:g}, the plant is at "
                                           f"rest (tolerance {tol:g})")
         return self._check_rest(samples)
+
+    def _check_joints_start(self, samples: TrajectorySamples):
+        """START_MISMATCH unless each joint's first point is at rest where it will be."""
+        tol, start = self.start_tolerance, self.next_start
+        p0 = np.asarray(samples.positions, float)[0]
+        w0 = np.asarray(samples.velocities, float)[0]
+        for k, name in enumerate(self.plant.joint_names):
+            if abs(p0[k] - start[k]) > tol:
+                raise Refusal(START_MISMATCH, f"joint {name}: starts at {p0[k]:g}, the "
+                                              f"plant will be at {start[k]:g} (more than "
+                                              f"{tol:g} apart): a drive would jump")
+            if abs(w0[k]) > tol:
+                raise Refusal(START_MISMATCH, f"joint {name}: starts with velocity "
+                                              f"{w0[k]:g}, the plant is at rest "
+                                              f"(tolerance {tol:g})")
 
     def _check_form(self, samples: TrajectorySamples):
         """INVALID: too many points, missing values, non-finite values, times not strictly
@@ -226,13 +257,18 @@ class PlantSimulator:
         if self.use_effort and samples.effort is None:
             raise Refusal(INVALID, f"{self.plant.name} is torque-driven: every point needs "
                                    f"an effort")
-        if not self.use_effort and samples.accelerations is None:
+        if not self.use_effort and samples.accelerations is None or self.joints > 1 and (
+                samples.positions is None or samples.velocities is None):
             raise Refusal(INVALID, "every point needs position, velocity and acceleration")
+        if samples.joints != self.joints:
+            raise Refusal(INVALID, f"has {samples.joints} joint(s), the {self.plant.name} "
+                                   f"{self.joints}")
         for name in ("t", "positions", "velocities", "accelerations", "effort"):
             values = getattr(samples, name)
             if values is None:
                 continue
-            bad = np.flatnonzero(~np.isfinite(np.asarray(values, float)))
+            arr = np.asarray(values, float)
+            bad = np.flatnonzero(~np.all(np.isfinite(arr.reshape(len(arr), -1)), axis=1))
             if bad.size:
                 what = "time_from_start" if name == "t" else name
                 raise Refusal(INVALID, f"non-finite {what} at point {bad[0]}")
@@ -247,6 +283,13 @@ class PlantSimulator:
         """The end at rest, the points' agreement (when ``strict``) and the limits; the
         reference."""
         limits = self.limits
+        if self.joints > 1:
+            reference = JointsReference(samples)
+            p = self.plant
+            check_joints(samples, p.joint_names, self.start_tolerance, limits, reference, (
+                p.position_unit, f"{p.position_unit}/s", f"{p.position_unit}/s^2",
+                p.input_unit), self.strict)
+            return reference
         if self.strict:
             check_end_at_rest(samples, self.start_tolerance,
                               np.inf if limits is None else limits.end_tolerance)
@@ -268,15 +311,21 @@ class PlantSimulator:
         reference = self.check(samples)
         if len(self.queue) >= self.queue_size:
             raise Refusal(QUEUE_FULL, f"queue full ({self.queue_size} waiting)")
-        move = Move(reference, plan_id,
-                    float(samples.positions[-1]) if samples.positions is not None
-                    else self.next_start, tag)
+        move = Move(reference, plan_id, self._last_position(samples), tag)
         ahead = len(self.queue) + (self.active is not None)
         self.queue.append(move)
         if self.active is None:
             self._start_next()
             return "started"
         return f"queued ({ahead} ahead)"
+
+    def _last_position(self, samples: TrajectorySamples):
+        """Where ``samples`` end (several joints: an array; none: ``next_start``)."""
+        if samples.positions is None:
+            return self.next_start
+        if self.joints > 1:
+            return np.array(samples.positions[-1], float)
+        return float(samples.positions[-1])
 
     def running_since(self, plan_id: str) -> float | None:
         """The simulation time the running move began executing plan ``plan_id``'s
@@ -293,6 +342,10 @@ class PlantSimulator:
         LATE, or a check of the points) leaves the running move as it was."""
         move = self._joinable(float(switch_time), replaces)
         s = float(switch_time)
+        if self.joints > 1:
+            raise Refusal(NOT_JOINING, f"the {self.plant.name} has {self.joints} joints: "
+                                       f"replacing its running move is not served (a "
+                                       f"re-plan of several inputs is not planned yet)")
         self._check_form(samples)
         if samples.positions is None or samples.velocities is None:
             raise Refusal(INVALID, "a replacement needs positions and velocities, to join "
@@ -396,7 +449,7 @@ class PlantSimulator:
             move.remaining -= 1
             self.t = t_after
         else:
-            self.x = self.stepper.advance(self.x, _REST, self.step_length)
+            self.x = self.stepper.advance(self.x, self._rest, self.step_length)
             self.t += self.step_length
         if not np.all(np.isfinite(self.x)):
             raise FloatingPointError("the simulated state is no longer finite")
@@ -452,9 +505,6 @@ class PlantSimulator:
         return self._finish(move)
 
 
-_REST = np.zeros(4)  # the reference's cubic at rest
-
-
 def _name(move: Move) -> str:
     return f"plan {move.plan_id}" if move.plan_id else "a move without plan id"
 
@@ -467,9 +517,8 @@ def execute(plant: Plant, pvals, samples: TrajectorySamples, window: float,
     the move: exactly what the plant node measures.  The points are not checked for an
     end at rest or agreement (``strict``): the verification gate judges where the
     re-simulated move ends, with its figures."""
-    x0 = samples.positions[0] if start is None and samples.positions is not None else \
-        (start or 0.0)
-    sim = PlantSimulator(plant, pvals, window, initial_position=x0, strict=False)
+    sim = PlantSimulator(plant, pvals, window, initial_position=_start_of(samples, start),
+                         strict=False)
     sim.submit(samples)
     return sim.finish_move()
 
@@ -483,9 +532,16 @@ def execute_spliced(plant: Plant, pvals, first_samples: TrajectorySamples,
     move (from the first move's start to ``window`` s after the second's end) and the end
     state.  As ``execute``, the points are not checked for an end at rest or agreement;
     the replacement must join the first trajectory (a Refusal otherwise)."""
-    x0 = first_samples.positions[0] if start is None and first_samples.positions is not None \
-        else (start or 0.0)
-    sim = PlantSimulator(plant, pvals, window, initial_position=x0, strict=False)
+    sim = PlantSimulator(plant, pvals, window, initial_position=_start_of(first_samples, start),
+                         strict=False)
     sim.submit(first_samples, "first")
     sim.replace(second_samples, sim.t + float(switch_after), "second")
     return sim.finish_move()
+
+
+def _start_of(samples: TrajectorySamples, start):
+    """Where a plant executing ``samples`` rests at first: ``start``, else the first
+    point's position (several joints: the first row), else 0."""
+    if start is not None:
+        return start
+    return 0.0 if samples.positions is None else samples.positions[0]

@@ -1,7 +1,8 @@
 """Fixed-step integration of a plant for a simulator that runs in (scaled) real time.
 
 ``advance(x, c, h)`` integrates ``x' = f(x, v(s), p)`` over one interval of length h with
-``v(s) = c0 + c1 s + c2 s^2 + c3 s^3`` (the cubic of ``trajectory.SampledReference``) by
+``v(s) = c0 + c1 s + c2 s^2 + c3 s^3`` (the cubic of ``trajectory.SampledReference``; for
+a plant of several inputs one cubic per input, ``trajectory.rebuild.JointsReference``) by
 ``m`` classical Runge-Kutta steps.  ``m`` is chosen so that each step satisfies
 ``h_step * rho <= STEP_RHO`` with ``rho`` the spectral radius of the Jacobian at rest (the
 actuator lag ``1/tau`` or the highest beam mode): well inside RK4's stability region and
@@ -32,24 +33,28 @@ _ADVANCE_LOCK = threading.Lock()
 
 def advance_function(plant: Plant, m: int) -> ca.Function:
     """``block(x, c, s0, dt, p)``: ``m`` RK4 steps of size ``dt`` from local time ``s0``
-    under the cubic ``c``, built and compiled once per plant structure (the parameters
-    are an input), cached on disk (native.codegen); interpreted when there is no
-    compiler."""
+    under the cubic ``c`` (a plant of several inputs: one cubic per input, ``c`` their
+    4 n coefficients one input after the other), built and compiled once per plant
+    structure (the parameters are an input), cached on disk (native.codegen);
+    interpreted when there is no compiler."""
     if not 1 <= m <= MAX_BLOCK:
         raise ValueError(f"a block has 1..{MAX_BLOCK} steps, got {m}")
-    if plant.n_inputs != 1:
-        raise NotImplementedError(f"the fixed-step plant follows one cubic reference: the "
-                                  f"{plant.name} model has {plant.n_inputs} inputs")
+    n = plant.n_inputs
     key = (plant.name, plant.structure, m)
     with _ADVANCE_LOCK:
         if key not in _ADVANCE:
             f = ca.Function("f", [plant.x, plant.v, plant.p], [plant.f])
             x0 = ca.SX.sym("x", plant.n_states)
-            c = ca.SX.sym("c", 4)
+            c = ca.SX.sym("c", 4 * n)
             s0 = ca.SX.sym("s0")
             dt = ca.SX.sym("dt")
             p = ca.SX.sym("p", plant.p.numel())
-            v = lambda s: c[0] + s * (c[1] + s * (c[2] + s * c[3]))
+            if n == 1:
+                v = lambda s: c[0] + s * (c[1] + s * (c[2] + s * c[3]))
+            else:  # input k's cubic is c[4k .. 4k + 3]
+                v = lambda s: ca.vertcat(*(
+                    c[4 * k] + s * (c[4 * k + 1] + s * (c[4 * k + 2] + s * c[4 * k + 3]))
+                    for k in range(n)))
             x = x0
             for i in range(m):
                 s = s0 + i * dt
@@ -80,7 +85,8 @@ class FixedStepPlant:
         self.pvals = np.asarray(pvals, float)
         jac = ca.Function("rest_jacobian", [plant.x, plant.v, plant.p],
                           [ca.jacobian(plant.f, plant.x)])
-        J = np.array(jac(plant.rest_state(plant.home, self.pvals), 0.0, self.pvals))
+        J = np.array(jac(plant.rest_state(plant.home, self.pvals), np.zeros(plant.n_inputs),
+                         self.pvals))
         self.rho = float(np.max(np.abs(np.linalg.eigvals(J)))) or 1.0
         self._functions = {}
 
@@ -94,7 +100,7 @@ class FixedStepPlant:
         if m not in self._functions:
             pl = self.plant
             buf, evaluate = advance_function(pl, m).buffer()
-            arrays = (np.zeros(pl.n_states), np.zeros(4), np.zeros(1), np.zeros(1),
+            arrays = (np.zeros(pl.n_states), np.zeros(4 * pl.n_inputs), np.zeros(1), np.zeros(1),
                       self.pvals.copy(), np.zeros(pl.n_states))
             for i, a in enumerate(arrays[:5]):
                 buf.set_arg(i, memoryview(a))

@@ -234,3 +234,32 @@ def check_limits(samples: TrajectorySamples, limits: Limits, reference=None, uni
     we = np.where(w.max(axis=1) > -w.min(axis=1), w.max(axis=1), w.min(axis=1))
     vm = limits.velocity_max
     _limit(we, -vm, vm, "velocity", uv, samples, True)
+
+
+def per_joint(name: str, check, *args):
+    """``check(*args)`` for one joint of a trajectory of several; its Refusal's message
+    then starts with ``joint NAME:``."""
+    try:
+        return check(*args)
+    except Refusal as exc:
+        raise Refusal(exc.code, f"joint {name}: {exc.message}") from None
+
+
+def check_joints(samples: TrajectorySamples, names, velocity_tolerance: float,
+                 limits: Limits | None, reference=None, units=("",) * 4,
+                 strict: bool = True):
+    """The checks of a trajectory of several joints (2-D samples, ``names`` one per
+    column; ``reference`` a ``rebuild.JointsReference``): each joint's end at rest and
+    agreement (when ``strict``; the last point's |acceleration| within
+    ``limits.end_tolerance``), and ``limits`` for the first joint only (the cart's:
+    a scenario's ``limits`` are of one coordinate), each refusal naming its joint."""
+    end_tolerance = np.inf if limits is None else limits.end_tolerance
+    for k, name in enumerate(names):
+        joint = samples.joint(k)
+        if strict:
+            per_joint(name, check_end_at_rest, joint, velocity_tolerance,
+                      end_tolerance if k == 0 else np.inf)
+            per_joint(name, check_consistency, joint)
+    if limits is not None:
+        per_joint(names[0], check_limits, samples.joint(0), limits,
+                  None if reference is None else reference.joints[0], units)

@@ -107,3 +107,41 @@ def _quintics(samples: TrajectorySamples, h: np.ndarray):
     q4 = (-30 * A + 14 * B * h - 2 * C * h**2) / (2 * h**4)
     q5 = (12 * A - 6 * B * h + C * h**2) / (2 * h**5)
     return p[:-1], w0, a0, q3, q4, q5
+
+
+class JointsReference:
+    """The references of a trajectory of several joints (``TrajectorySamples`` with 2-D
+    arrays; acceleration-driven, one input per joint): joint k's ``SampledReference``
+    in ``joints[k]``, and per interval the joints' cubics one after the other,
+    ``coefficients[k] = (c0, c1, c2, c3)`` of joint 0, then of joint 1, ... (what the
+    fixed-step plant of several inputs takes)."""
+
+    use_effort = False
+
+    def __init__(self, samples: TrajectorySamples):
+        n = samples.joints
+        self.joints = tuple(SampledReference(samples.joint(k), False) for k in range(n))
+        self.t = self.joints[0].t
+        self.coefficients = np.hstack([j.coefficients for j in self.joints])
+
+    @property
+    def start(self) -> float:
+        return float(self.t[0])
+
+    @property
+    def end(self) -> float:
+        return float(self.t[-1])
+
+    @property
+    def has_state(self) -> bool:
+        return True
+
+    def state(self, t: float):
+        """(positions, velocities, accelerations) of the joints' quintics at ``t``, each an
+        array of one value per joint."""
+        p, w, a = zip(*(j.state(t) for j in self.joints))
+        return np.array(p), np.array(w), np.array(a)
+
+    def __call__(self, t):
+        """The references at ``t``, shape ``t.shape + (joints,)`` (zero outside)."""
+        return np.stack([j(t) for j in self.joints], axis=-1)

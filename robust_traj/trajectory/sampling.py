@@ -9,6 +9,11 @@ so the last point is at the goal with zero velocity (for the lagged plant ``int 
 tau a`` and ``int int v = y + tau y'``, both at rest at tf).  For a torque-driven plant
 (the joint) positions, velocities and accelerations are those of the actuated coordinate
 from the planned states, and ``effort`` is the torque reference.
+
+A plant of several inputs (``plant.n_inputs`` > 1, the hoist: cart and hoist) gives one
+column per joint (``plant.joint_names``): positions, velocities and accelerations of shape
+(T, joints), each joint's the integrals of its own reference from its own start, as
+above (``joint(k)`` is joint k's one-joint samples).
 """
 from __future__ import annotations
 
@@ -29,7 +34,8 @@ def acceleration_driven(plant: Plant) -> bool:
 
 @dataclass
 class TrajectorySamples:
-    """Points of a one-joint trajectory; ``effort`` is None unless torque-driven."""
+    """Points of a trajectory; ``effort`` is None unless torque-driven.  One joint: 1-D
+    arrays; several joints: positions, velocities and accelerations of shape (T, joints)."""
 
     t: np.ndarray
     positions: np.ndarray
@@ -41,12 +47,55 @@ class TrajectorySamples:
     def duration(self) -> float:
         return float(self.t[-1])
 
+    @property
+    def joints(self) -> int:
+        """The number of joints (columns of the 2-D arrays; 1 for 1-D ones)."""
+        for values in (self.positions, self.velocities, self.accelerations):
+            if values is not None:
+                arr = np.asarray(values)
+                return 1 if arr.ndim == 1 else int(arr.shape[1])
+        return 1
 
-def reference_start(plant: Plant, plan) -> tuple[float, float]:
+    def joint(self, k: int) -> "TrajectorySamples":
+        """Joint ``k``'s one-joint samples (itself for a one-joint trajectory)."""
+        if self.joints == 1 and np.asarray(self.positions).ndim != 2:
+            return self
+
+        def col(values):
+            return None if values is None else np.asarray(values, float)[:, k]
+        return TrajectorySamples(self.t, col(self.positions), col(self.velocities),
+                                 col(self.accelerations))
+
+
+def drive_lags(plant: Plant, pvals) -> tuple:
+    """Each actuated drive's time constant (0 without a lag), in ``plant.actuated``'s
+    order: from the lag state's own rate at rest, ``d a'/d a = -1/tau`` (the crane's and
+    the beam's ``tau``; the hoist's ``tau`` and ``tau_h``)."""
+    if not getattr(plant, "lag", True):
+        return (0.0,) * len(plant.actuated)
+    import casadi as ca
+    jac = ca.Function("rest_jacobian", [plant.x, plant.v, plant.p],
+                      [ca.jacobian(plant.f, plant.x)])
+    J = np.array(jac(plant.rest_state(plant.home, pvals), np.zeros(plant.n_inputs), pvals))
+    return tuple(0.0 if i is None else float(-1.0 / J[i, i]) for _, _, i in plant.actuated)
+
+
+def reference_start(plant: Plant, plan):
     """The reference's position and velocity at t = 0 of an acceleration-driven plan:
     ``(y + tau y', y' + tau a)`` of its start state (``(start, 0)`` at rest), whose second
-    derivative is v (``(y + tau y')'' = y'' + tau a' = v``)."""
+    derivative is v (``(y + tau y')'' = y'' + tau a' = v``); for several inputs, arrays
+    of one value per joint, each with its own drive's tau (``drive_lags``)."""
     st = getattr(plan, "start_state", None)
+    if plant.n_inputs > 1:
+        if st is None:
+            p0 = np.asarray(plan.start, float)
+            return p0, np.zeros_like(p0)
+        x = np.asarray(st.x, float)
+        taus = drive_lags(plant, plant.parameter_vector(plan.parameters))
+        p0 = np.array([x[ip] + tau * x[iv] for (ip, iv, _), tau in zip(plant.actuated, taus)])
+        w0 = np.array([x[iv] + (tau * x[ia] if ia is not None else 0.0)
+                       for (_, iv, ia), tau in zip(plant.actuated, taus)])
+        return p0, w0
     if st is None:
         return plan.start, 0.0
     x = st.x
@@ -72,6 +121,10 @@ def sample_plan(plant: Plant, plan: PlanResult | ShapedPlan, dt: float) -> Traje
         vel = v.antiderivative(1)
         pos = v.antiderivative(2)
         p0, w0 = reference_start(plant, plan)
+        if plant.n_inputs > 1:  # (T, joints): each joint from its own start
+            tt = t[:, None]
+            return TrajectorySamples(t, p0[None, :] + w0[None, :] * tt + pos(t),
+                                     w0[None, :] + vel(t), v(t))
         return TrajectorySamples(t, p0 + w0 * t + pos(t), w0 + vel(t), v(t))
     pvals = plant.parameter_vector(plan.parameters)
     x = at["x"]

@@ -26,3 +26,10 @@ float64 from_time               # s after that plan's start, 0 <= from_time <= i
 string[] start_state_names      # re-plan from a measured state: every state of the plant by
 float64[] start_state_values    # name (crane: th1 th2 dth1 dth2 y dy a), sensitivities zero;
                                 # empty = none; not with from_plan_id
+float64[] start_positions       # a plant of several inputs (the hoist: cart, hoist): the
+float64[] goal_positions        # start and goal, one value per joint (plant's joint order);
+                                # empty: start_position/goal_position (0, 0: the scenario's
+                                # move); a non-zero scalar is refused for such a plant
+float64[] max_inputs            # a plant of several inputs: one bound per input, each > 0
+                                # (the planner bounds all or none); empty: max_input for
+                                # every input (0: none)
