@@ -49,12 +49,18 @@ def plan_info(msg, log_ns) -> PlanInfo:
     if pts:
         last = pts[-1].time_from_start
         duration = last.sec + 1e-9 * last.nanosec
-    start, goal = float(r.start_position), float(r.goal_position)
-    if pts and len(pts[0].positions) == 1 and len(pts[-1].positions) == 1:
+    # the first joint's move: the actuated coordinate the Sway messages carry (the
+    # cart's, for a trajectory of several joints, the hoist's)
+    starts = list(getattr(r, "start_positions", []))
+    goals = list(getattr(r, "goal_positions", []))
+    start, goal = (float(starts[0]), float(goals[0])) if starts and goals else \
+        (float(r.start_position), float(r.goal_position))
+    joints = len(pts[0].positions) if pts else 0
+    if pts and joints >= 1 and len(pts[-1].positions) == joints:
         start, goal = float(pts[0].positions[0]), float(pts[-1].positions[0])
     early = []
     for p in pts[:2000]:
-        if len(p.positions) != 1:
+        if len(p.positions) != joints or not joints:
             break
         early.append((p.time_from_start.sec + 1e-9 * p.time_from_start.nanosec,
                       float(p.positions[0])))

@@ -59,7 +59,8 @@ from ..service.plan_store import STORE_POINTS, STORE_SIZE, PlanStore
 from ..service.request import MotionRequest, resolve_request
 from ..status import INTERNAL_ERROR, error_code
 from ..models.scenarios import builtin_names, load_scenario
-from .convert import default_joint, fill_request_msg, request_from_msg, trajectory_msg
+from .convert import (default_joint, default_joints, fill_request_msg, request_from_msg,
+                      trajectory_msg)
 from .parameters import Param, declare_all
 from .qos import SERVICE_QOS
 from .spin import run_node
@@ -313,9 +314,12 @@ class PlannerNode(Node):
         # the trajectory's stamp stays zero, "start on receipt" (joint_trajectory_controller
         # takes a non-zero stamp as the start time, and one already past would skip the
         # start of the move); the Plan message's header says when it was answered
-        traj = trajectory_msg(result.samples, self.joint_names.get(result.plant)
-                              or default_joint(self.scenarios[result.plant]),
-                              frame_id=plan_id)
+        sc = self.scenarios[result.plant]
+        # a plant of several inputs: its joints (the hoist: cart, hoist), in the columns'
+        # order; one joint: the joint_names parameter's, else the model's
+        joints = default_joints(sc) if result.samples.joints > 1 else \
+            self.joint_names.get(result.plant) or default_joint(sc)
+        traj = trajectory_msg(result.samples, joints, frame_id=plan_id)
         response.trajectory = traj
         response.effort = result.effort
         response.cost = result.cost

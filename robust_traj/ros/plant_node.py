@@ -65,6 +65,15 @@ time: the node's ROS time at start plus the simulated seconds.  Parameters:
 ``plant_parameters.PARAMETERS`` (and ``config/plant.yaml``); ``rate_factor``,
 ``publish_rate`` and ``start_tolerance`` may be set while it runs, the others are
 read-only.  ``elements`` applies to beam models only (else: ``cannot start``, exit 2).
+
+A plant of several inputs (the hoist: joints ``cart`` and ``hoist``, the model's
+``joint_names``) takes trajectories of exactly those joints, in that order, each point
+with a position, velocity and acceleration per joint; it checks each joint's start, end
+at rest and agreement, and the limits on the first joint (the cart's: the scenario's
+``limits`` are of one coordinate); ``joint_states`` carries both joints (and the
+pendulum's angles), ``sway`` the cart's position as ``actuated_position``.  Its
+``initial_position`` and ``joint_name`` must stay unset (the scenario's start, the
+model's joints), and replacements are refused (NOT_JOINING).
 """
 from __future__ import annotations
 
@@ -76,6 +85,7 @@ import socket
 import threading
 import time
 
+import numpy as np
 import rclpy
 from rclpy.duration import Duration
 from rclpy.callback_groups import MutuallyExclusiveCallbackGroup
@@ -93,7 +103,7 @@ from ..models import make_plant
 from ..models.scenarios import load_scenario
 from ..trajectory.checks import check_count, scenario_limits
 from ..trajectory.refusals import FAILED, INVALID, WRONG_PLANT, Refusal, code_of
-from .convert import default_joint, samples_from_msg, seconds
+from .convert import default_joint, default_joints, samples_from_msg, seconds
 from .parameters import declare_all
 from .plant_parameters import PARAMETERS
 from .qos import LAST_ONE_QOS
@@ -154,8 +164,8 @@ class PlantNode(Node):
         self.params = self.plant.parameter_dict(self.pvals)
         self.scenario = sc
         window = p["residual_window"] or sc.residual_window
-        x0 = p["initial_position"]
-        x0 = sc.start if x0 != x0 else x0
+        x0 = self._joints(p, sc)
+        several = len(self.joint_names) > 1
         self.limits = scenario_limits(sc, max_points=p["max_points"], **{
             k: p[k] for k in ("position_min", "position_max", "velocity_max",
                               "acceleration_max", "effort_max")},
@@ -164,7 +174,6 @@ class PlantNode(Node):
                                   p["queue_size"], p["start_tolerance"], self.limits)
         self.rate_factor = p["rate_factor"]
         self.publish_period = 1.0 / p["publish_rate"]
-        self.joint_name = p["joint_name"] or default_joint(sc)
         self.coordinates = self.plant.coordinates()
         self.plans: OrderedDict[str, PlanDigest] = OrderedDict()  # plan_id -> digest
         self.max_points = p["max_points"]
@@ -195,9 +204,29 @@ class PlantNode(Node):
             f"simulating {self.plant.name} ({p['model']} model, "
             f"{len(self.coordinates)} coordinates; "
             f"{', '.join(f'{k}={v:g}' for k, v in self.params.items())}) "
-            f"{self.pace_text(self.rate_factor)}; trajectories for joint "
-            f"{self.joint_name!r} on {self.resolve_topic_name(p['trajectory_topic'])}; "
-            f"limits: {self.limits.describe(self.plant, self.sim.use_effort)}")
+            f"{self.pace_text(self.rate_factor)}; trajectories for "
+            f"{self._joints_text()} on {self.resolve_topic_name(p['trajectory_topic'])}; "
+            f"limits: {self.limits.describe(self.plant, self.sim.use_effort)}"
+            + (f" (of joint {self.joint_names[0]})" if several else ""))
+
+    def _joints(self, p, sc):
+        """Set ``joint_name`` and ``joint_names`` (the joints a trajectory must name, in
+        order: one unless several inputs); returns the position at rest at start-up."""
+        x0 = p["initial_position"]
+        if self.plant.n_inputs > 1 and (x0 == x0 or p["joint_name"]):
+            raise InputError("initial_position" if x0 == x0 else "joint_name",
+                             f"the {self.plant.name} has {self.plant.n_inputs} joints: it "
+                             f"rests at the scenario's start and names the model's joints "
+                             f"({', '.join(self.plant.joint_names)}); leave it unset")
+        self.joint_name = p["joint_name"] or default_joint(sc)
+        self.joint_names = default_joints(sc) if self.plant.n_inputs > 1 else \
+            (self.joint_name,)
+        return sc.start if x0 != x0 else x0
+
+    def _joints_text(self) -> str:
+        if len(self.joint_names) == 1:
+            return f"joint {self.joint_name!r}"
+        return f"joints {list(self.joint_names)!r}"
 
     @staticmethod
     def pace_text(rate: float) -> str:
@@ -237,17 +266,18 @@ class PlantNode(Node):
                                       f"executed until the node restarts")
             # the count before anything is converted (a long message costs seconds)
             check_count(len(msg.points), self.max_points)
-            if list(msg.joint_names) != [self.joint_name]:
+            if list(msg.joint_names) != list(self.joint_names):
+                mine = f"actuated joint is {self.joint_name!r}" if len(self.joint_names) \
+                    == 1 else f"actuated joints are {list(self.joint_names)!r}, in order"
                 raise Refusal(WRONG_PLANT, f"is for joint(s) {clip(list(msg.joint_names))}, "
-                                           f"this plant's actuated joint is "
-                                           f"{self.joint_name!r}")
+                                           f"this plant's {mine}")
             with self.lock:
                 plan = self.plans.get(plan_id)
             if plan is not None and plan.plant != self.scenario.name:
                 raise Refusal(WRONG_PLANT, f"plan {plan_id} was made for {plan.plant!r}, "
                                            f"this plant is {self.scenario.name!r}")
             try:
-                samples = samples_from_msg(msg)
+                samples = samples_from_msg(msg, len(self.joint_names))
             except ValueError as exc:
                 raise Refusal(INVALID, str(exc)) from None
             tag = (execution, msg.header.stamp)
@@ -296,7 +326,8 @@ class PlantNode(Node):
         with self.lock:
             dropped = self.sim.reset(self.initial_position)
         response.success = True
-        response.message = (f"at rest at {self.initial_position:g}; dropped {dropped} "
+        where = ", ".join(f"{float(v):g}" for v in np.atleast_1d(self.initial_position))
+        response.message = (f"at rest at {where}; dropped {dropped} "
                             f"running or queued move(s)")
         self.get_logger().info(f"reset: {response.message}")
         return response
@@ -372,8 +403,9 @@ class PlantNode(Node):
         self.sway_pub.publish(msg)
         js = JointState()
         js.header.stamp = stamp
-        js.name = [self.joint_name if i == self.plant.position_index else n
-                   for n, i, _ in self.coordinates]
+        joints = dict(zip((a[0] for a in self.plant.actuated), self.joint_names)) \
+            if len(self.joint_names) > 1 else {self.plant.position_index: self.joint_name}
+        js.name = [joints.get(i, n) for n, i, _ in self.coordinates]
         js.position = [float(x[i]) for _, i, _ in self.coordinates]
         js.velocity = [float(x[j]) for _, _, j in self.coordinates]
         self.state_pub.publish(js)
