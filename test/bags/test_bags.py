@@ -95,7 +95,8 @@ def plan_raw(plan_id="synthetic-1"):
         sway_measure="physical", method="", shortest=False, range_parameters=[],
         range_half_widths=np.array([], float), residual_tolerance=0.0, max_speed=0.0,
         from_plan_id="", from_time=0.0, start_state_names=[],
-        start_state_values=np.array([], float))
+        start_state_values=np.array([], float), start_positions=np.array([], float),
+        goal_positions=np.array([], float), max_inputs=np.array([], float))
     pts = [T["trajectory_msgs/msg/JointTrajectoryPoint"](
         positions=np.array([position(1.0 + k * 0.01)]), velocities=np.array([0.0]),
         accelerations=np.array([0.0]), effort=np.array([], float),
