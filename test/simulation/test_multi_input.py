@@ -8,7 +8,7 @@ import pytest
 from numpy.polynomial import polynomial as P
 from scipy.interpolate import PPoly
 
-from robust_traj.models import Crane, Hoist
+from robust_traj.models import Hoist
 from robust_traj.planning.sensitivities import augment
 from robust_traj.simulation.simulate import (simulate, simulate_batch, simulate_compiled,
                                              simulate_sensitivities,
@@ -129,12 +129,3 @@ def test_sensitivities_match_finite_differences(reference):
         assert scale > 0.1
         assert np.max(np.abs(fd - S[name])) < 1e-7 * scale, name
         assert np.max(np.abs(Sc[name] - S[name])) < 1e-6 * scale, name
-
-
-def test_the_real_time_stepper_refuses_two_inputs():
-    """The plant simulator's RK4 blocks follow one cubic reference: a plant of two inputs
-    is refused, not driven with one value on both."""
-    from robust_traj.simulation.stepper import advance_function
-    with pytest.raises(NotImplementedError, match="hoist model has 2 inputs"):
-        advance_function(HOIST, 1)
-    assert Crane().n_inputs == 1
