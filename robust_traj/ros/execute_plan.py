@@ -38,6 +38,8 @@ import argparse
 import sys
 import time
 
+from ..errors import clip
+
 REFUSAL_WAIT = 1.0  # s: without --wait, how long a refusal is waited for
 EMPTY_SETTLE = 5.0  # s after the match: how long an empty history is waited for
 GET_PLAN_WAIT = 10.0  # s for the planner's get_plan answer, once the service is found
@@ -162,20 +164,20 @@ def _execute(node, pub, summaries, args) -> int:
     rclpy.spin_once(node, timeout_sec=0.05)
     sent = {s.execution_id for s in summaries}  # executions before this one
     pub.publish(traj)
-    print(f"sent plan {chosen.plan_id} ({chosen.resolved.plant}, "
+    print(f"sent plan {clip(chosen.plan_id)} ({chosen.resolved.plant}, "
           f"{len(traj.points)} points, {chosen.resolved.duration:g} s) to "
           f"{pub.topic_name}", flush=True)
     wait = (chosen.resolved.duration + chosen.residual_window + args.timeout
             if args.wait else REFUSAL_WAIT)
     mine = _summary_of(node, summaries, chosen.plan_id, sent, wait)
     if mine is not None and mine.status != "done":
-        print(f"the plant {mine.status} plan {chosen.plan_id}: {mine.message}",
+        print(f"the plant {mine.status} plan {clip(chosen.plan_id)}: {clip(mine.message, 1000)}",
               file=sys.stderr)
         return 1
     if not args.wait:
         return 0
     if mine is None:
-        print(f"no summary of plan {chosen.plan_id} within {wait:g} s", file=sys.stderr)
+        print(f"no summary of plan {clip(chosen.plan_id)} within {wait:g} s", file=sys.stderr)
         return 1
     print(f"{mine.execution_id}: {mine.sway_name} sway ({mine.sway_unit}): transient "
           f"peak {mine.transient_peak_sway:.4g}, residual peak "
@@ -194,7 +196,6 @@ def _replanned(node, running, args, end):
 
     from robust_traj_interfaces.srv import PlanMotion
 
-    from ..errors import clip
     from .qos import SERVICE_QOS
     client = node.create_client(PlanMotion, "plan_motion", qos_profile=SERVICE_QOS)
     if not client.wait_for_service(timeout_sec=max(0.0, end - time.monotonic())):
@@ -211,14 +212,14 @@ def _replanned(node, running, args, end):
         return None, f"the planner did not answer {client.srv_name} in time"
     res = fut.result()
     if not res.success:
-        return None, f"re-plan of {running.plan_id} refused: {clip(res.message, 400)}"
+        return None, f"re-plan of {clip(running.plan_id)} refused: {clip(res.message, 400)}"
     res.trajectory.header.stamp.sec, res.trajectory.header.stamp.nanosec = 0, 0
     resolved = types.SimpleNamespace(plant=running.resolved.plant,
                                      duration=float(res.trajectory.points[-1]
                                                     .time_from_start.sec
                                                     + 1e-9 * res.trajectory.points[-1]
                                                     .time_from_start.nanosec))
-    print(f"re-planned {running.plan_id} at {args.at:g} s: plan {res.plan_id}: "
+    print(f"re-planned {clip(running.plan_id)} at {args.at:g} s: plan {res.plan_id}: "
           f"{res.message}", flush=True)
     return types.SimpleNamespace(plan_id=res.plan_id, trajectory=res.trajectory,
                                  resolved=resolved, residual_window=res.residual_window,
@@ -249,7 +250,6 @@ def _from_service(node, args, end):
 
     from robust_traj_interfaces.srv import GetPlan
 
-    from ..errors import clip
     from .qos import SERVICE_QOS
     client = node.create_client(GetPlan, "get_plan", qos_profile=SERVICE_QOS)
     name = client.srv_name

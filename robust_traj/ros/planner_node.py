@@ -258,11 +258,11 @@ class PlannerNode(Node):
         try:
             return self._answer(request, response)
         except Exception as exc:  # noqa: BLE001 - a request must never kill the node
-            self.get_logger().error(f"request failed unexpectedly: {exc!r}")
+            self.get_logger().error(f"request failed unexpectedly: {clip(repr(exc), 1000)}")
             response = PlanMotion.Response()
             response.success = False
             response.error_code = error_code(INTERNAL_ERROR)
-            response.message = f"internal error: {exc!r}"
+            response.message = f"internal error: {clip(repr(exc), 1000)}"
             return response
 
     def _plan(self, req: MotionRequest):

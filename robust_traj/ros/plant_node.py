@@ -109,6 +109,12 @@ MAX_ID = 256  # characters: a plan with a longer plan_id is not remembered
 STATUS_CODES = {"done": MoveSummary.DONE, "replaced": MoveSummary.REPLACED}
 
 
+def _id(plan_id: str) -> str:
+    """A trajectory's plan id (its ``header.frame_id``, user input) as a log line or
+    message repeats it: cut to ``errors.ECHO_LIMIT`` characters."""
+    return clip(plan_id) if plan_id else "(no id)"
+
+
 @dataclass(frozen=True)
 class PlanDigest:
     """What the plant keeps of a Plan message: never its trajectory; its names cut to
@@ -244,7 +250,7 @@ class PlantNode(Node):
             with self.lock:
                 plan = self.plans.get(plan_id)
             if plan is not None and plan.plant != self.scenario.name:
-                raise Refusal(WRONG_PLANT, f"plan {plan_id} was made for {plan.plant!r}, "
+                raise Refusal(WRONG_PLANT, f"plan {_id(plan_id)} was made for {plan.plant!r}, "
                                            f"this plant is {self.scenario.name!r}")
             try:
                 samples = samples_from_msg(msg)
@@ -254,14 +260,14 @@ class PlantNode(Node):
             with self.lock:
                 status = self._execute(samples, plan_id, tag, msg.header.stamp, plan)
         except (ValueError, InputError) as exc:
-            self.get_logger().error(f"trajectory {plan_id or '(no id)'} refused: {exc}")
+            self.get_logger().error(f"trajectory {_id(plan_id)} refused: {exc}")
             self.publish_refusal(msg, execution, "refused", str(exc), code=code_of(exc))
             return
         if isinstance(status, ReplacedMove):
             self.publish_replaced(status)
-            status = (f"replaces {status.tag[0]} (plan {status.plan_id or '(no id)'}) at "
+            status = (f"replaces {status.tag[0]} (plan {_id(status.plan_id)}) at "
                       f"t = {status.switch_time:.6g} s")
-        self.get_logger().info(f"trajectory {plan_id or '(no id)'} ({execution}) of "
+        self.get_logger().info(f"trajectory {_id(plan_id)} ({execution}) of "
                                f"{samples.duration:g} s: {status}")
 
     def _execute(self, samples, plan_id, tag, stamp, plan):
@@ -386,7 +392,7 @@ class PlantNode(Node):
         msg.status_code = STATUS_CODES.get(status, getattr(MoveSummary, code,
                                                             MoveSummary.INVALID))
         msg.header.stamp = self.stamp(self.sim.t)
-        msg.plan_id = plan_id
+        msg.plan_id = clip(plan_id, MAX_ID)  # user input: a 1 MB frame_id comes back cut
         msg.execution_id = execution
         if trajectory_stamp is not None:
             msg.trajectory_stamp = trajectory_stamp
@@ -415,14 +421,14 @@ class PlantNode(Node):
         execution, trajectory_stamp = cut.tag
         by = cut.by_tag[0]
         why = (f"replaced at t = {cut.switch_time:.6g} s (simulation time) by execution "
-               f"{by} (plan {cut.by_plan_id or '(no id)'}), whose summary measures the "
+               f"{by} (plan {_id(cut.by_plan_id)}), whose summary measures the "
                f"spliced move")
         msg = self._summary(cut.plan_id, execution, trajectory_stamp, "replaced", why)
         msg.start_time, msg.duration = cut.start, cut.switch_time - cut.start
         msg.transient_peak_sway = msg.transient_rms_sway = msg.residual_peak_sway = \
             float("nan")
         self.summary_pub.publish(msg)
-        self.get_logger().info(f"move {cut.plan_id or '(no id)'} ({execution}) {why}")
+        self.get_logger().info(f"move {_id(cut.plan_id)} ({execution}) {why}")
 
     def publish_summary(self, done: FinishedMove):
         with self.lock:
@@ -433,7 +439,7 @@ class PlantNode(Node):
         f = done.figures[sway]
         unit = self.plant.sways[sway].unit
         execution, trajectory_stamp = done.tag
-        spliced = "; ".join(f"replaced execution {r.tag[0]} (plan {r.plan_id or '(no id)'}"
+        spliced = "; ".join(f"replaced execution {r.tag[0]} (plan {_id(r.plan_id)}"
                             f") at t = {r.switch_time:.6g} s" for r in done.replaced)
         if spliced:
             spliced += ": the figures measure the spliced move"
@@ -455,7 +461,7 @@ class PlantNode(Node):
                     f"{plan.predicted_worst_residual_sway:.3g})")
         self.summary_pub.publish(msg)
         self.get_logger().info(
-            f"move {done.plan_id or '(no id)'} ({execution}) done: {sway} sway transient "
+            f"move {_id(done.plan_id)} ({execution}) done: {sway} sway transient "
             f"peak {f.transient_peak:.4g} {unit}, RMS {f.transient_rms:.4g} {unit}, "
             f"residual peak {f.residual_peak:.4g} {unit} over {f.window:g} s{note}")
 

@@ -61,7 +61,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..errors import InputError
+from ..errors import InputError, clip
 from ..models.base import Plant
 from ..measures.sway import EDGE, SwayAccumulator
 from .stepper import FixedStepPlant, blocks
@@ -327,8 +327,9 @@ class PlantSimulator:
         if move is None:
             raise Refusal(NOT_JOINING, "no move is running to replace")
         if replaces is not None and move.plan_id != replaces:
-            raise Refusal(NOT_JOINING, f"replaces plan {replaces or '(no id)'}, but the "
-                                       f"running move is {_name(move)}")
+            wanted = f"plan {clip(replaces)}" if replaces else "a move without plan id"
+            raise Refusal(NOT_JOINING, f"replaces {wanted}, but the running move is "
+                                       f"{_name(move)}")
         if self.queue:
             raise Refusal(NOT_JOINING, f"{len(self.queue)} move(s) are queued behind the "
                                        f"running move ({_name(move)}): a replacement "
@@ -456,7 +457,7 @@ _REST = np.zeros(4)  # the reference's cubic at rest
 
 
 def _name(move: Move) -> str:
-    return f"plan {move.plan_id}" if move.plan_id else "a move without plan id"
+    return f"plan {clip(move.plan_id)}" if move.plan_id else "a move without plan id"
 
 
 def execute(plant: Plant, pvals, samples: TrajectorySamples, window: float,

@@ -222,3 +222,58 @@ def test_status_codes_tell_the_refusals_apart(plant):
         assert got.status_code == code, (name, got.status_code, got.message)
     two_msg = summary_of(plant, "two-positions").message
     assert "every point needs one value in 'positions' (one joint): point 3 has 2" in two_msg
+
+
+ECHO_BOUND = 2000  # characters: a log line or summary text that echoes user input
+
+
+def test_a_megabyte_plan_id_and_100000_joint_names_give_short_lines(plant):
+    """User input echoed by a real plant: a move whose plan id (header.frame_id) is 1 MB,
+    replaced at its stamp by another with a 1 MB id, a trajectory with 100 000 joint
+    names and one with a 1 MB id that does not end at rest.  The moves run ("replaced",
+    "done"), the two others are refused (WRONG_PLANT; START_MISMATCH); every line the node
+    logged and every summary's message stays below ECHO_BOUND characters, each summary's
+    plan_id is the id cut to 256 characters (the longest a plant remembers), and the node
+    still runs and resets.  Before the cut, the refusal's and the summaries' log lines
+    were 1 000 174 characters long."""
+    from robust_traj.errors import clip
+    from robust_traj_interfaces.msg import MoveSummary
+    big = {k: k * 1_000_000 for k in "abc"}
+    cut = {k: clip(v, 256) for k, v in big.items()}
+    start = start_move(plant, big["a"])
+    switch = 2.5
+    assert seconds(plant.states[-1].header.stamp) < start + switch - 1.0
+    second = joining(*(float(v) for v in poly5_state(switch)))
+    plant.pub.publish(trajectory_msg(second, "cart", stamp=time_msg(start + switch),
+                                     frame_id=big["b"]))
+    names = trajectory_msg(poly5(), "cart", frame_id="many-names")
+    names.joint_names = [f"joint{k}" for k in range(100_000)]
+    plant.pub.publish(names)
+    s = poly5()
+    runaway = TrajectorySamples(s.t, s.positions, np.r_[s.velocities[:-1], 1.0],
+                                s.accelerations)
+    plant.pub.publish(trajectory_msg(runaway, "cart", frame_id=big["c"]))
+    got = {"many-names": summary_of(plant, "many-names"), "c": summary_of(plant, cut["c"]),
+           "a": summary_of(plant, cut["a"], "replaced"),
+           "b": summary_of(plant, cut["b"], "done", timeout=30)}
+    assert all(m is not None for m in got.values()), (got, plant.proc.output()[-3000:])
+    assert got["many-names"].status_code == MoveSummary.WRONG_PLANT
+    assert "more characters" in got["many-names"].message
+    assert got["c"].status == "refused"  # START_MISMATCH here: the moves end at 0.5 m
+    assert "more characters" in got["b"].message  # it names the replaced plan, cut
+    for m in got.values():
+        assert len(m.message) < ECHO_BOUND and len(m.plan_id) < 300, (m.status, m.message)
+    assert plant.proc.proc.poll() is None
+    reset(plant)
+    lines = plant.proc.output().splitlines()
+    longest = max(len(line) for line in lines)
+    print(f"longest of {len(lines)} log lines: {longest} characters")
+    assert longest < ECHO_BOUND, [line[:120] for line in lines if len(line) >= ECHO_BOUND]
+    for k in "ab":  # the refusal, the start, the replacement and the done lines name them
+        assert sum(cut[k][:200] in line for line in lines) >= 2, k
+
+
+def test_at_1x_real_time_nothing_is_reported_as_lagging(plant):
+    """This module's plant runs at 1x real time, at rest between the moves above and
+    during them: its log never says it cannot keep up (at rest nothing is late)."""
+    assert "cannot keep up" not in plant.proc.output()
