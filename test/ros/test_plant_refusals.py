@@ -75,7 +75,8 @@ class Plant:
 
 @pytest.fixture(scope="module")
 def plant(tmp_path_factory):
-    p = Plant(tmp_path_factory.mktemp("plant"), "rate_factor:=10.0", "velocity_max:=0.5")
+    p = Plant(tmp_path_factory.mktemp("plant"), "rate_factor:=10.0", "velocity_max:=0.5",
+              "end_acceleration_tolerance:=0.01")
     yield p
     code = p.close()
     assert code == 0, p.proc.output()
@@ -105,6 +106,10 @@ HOSTILE = [
     # points peak at 1.97 m/s^2, the quintic between points 0 and 1 at 2.02
     ("acceleration between", lambda: poly5(span=0.0875, duration=0.5, dt=0.125),
      r"acceleration 2\.02\d* m/s\^2 between point 0 and 1 \(rebuilt reference\)"),
+    # with -p end_acceleration_tolerance:=0.01 (by default acceleration_max, 2 m/s^2)
+    ("end acceleration", lambda: _crane(poly5(), accelerations=lambda a: np.r_[a[:-1], 0.05]),
+     r"does not end at rest: acceleration 0\.05 at the last point 300 \(t = 3 s\) "
+     r"\(tolerance 0\.01\)"),
     ("too many points", lambda: poly5(span=0.3, duration=20.0, dt=0.001),
      r"has 20001 points, more than max_points = 20000"),
 ]
@@ -114,8 +119,10 @@ HOSTILE = [
 def test_hostile_trajectory_is_refused_and_the_cart_stays(plant, name, make, words):
     """Each trajectory no drive should run (not ending at rest, a +10 m spike, beyond the
     travel range, |velocity| (set with -p velocity_max:=0.5), |acceleration| at a point
-    or between points (the scenario's limits), more than max_points) gets a "refused"
-    summary naming the point and the reason, and the cart's joint state does not move."""
+    or between points (the scenario's limits), a last point's acceleration of 0.05 m/s^2
+    (set with -p end_acceleration_tolerance:=0.01), more than max_points) gets a
+    "refused" summary naming the point and the reason, and the cart's joint state does
+    not move."""
     import re
     before = plant.position()
     seen = len(plant.states)
@@ -123,6 +130,9 @@ def test_hostile_trajectory_is_refused_and_the_cart_stays(plant, name, make, wor
     assert summary is not None, plant.proc.output()
     assert summary.status == "refused", (summary.status, summary.message)
     assert re.search(words, summary.message), summary.message
+    if name in ("runaway", "end acceleration"):
+        from robust_traj_interfaces.msg import MoveSummary
+        assert summary.status_code == MoveSummary.NOT_AT_REST
     plant.client.spin(lambda: len(plant.states) > seen + 5, 5)
     assert all(abs(s.position[s.name.index("cart")] - before) < 1e-12
                for s in plant.states[seen:])
@@ -130,7 +140,8 @@ def test_hostile_trajectory_is_refused_and_the_cart_stays(plant, name, make, wor
 
 def test_a_good_move_still_runs_and_the_log_names_the_limits(plant):
     """A consistent rest-to-rest move within the limits is executed ("done"); the
-    start-up log gives the pace and the limits (velocity_max from -p)."""
+    start-up log gives the pace and the limits (velocity_max and the last point's
+    acceleration from -p)."""
     summary = plant.send(poly5(), "fine")
     assert summary is not None and summary.status == "done", summary
     plant.client.spin(lambda: abs(plant.position() - 0.3) < 1e-6, 10)
@@ -138,7 +149,7 @@ def test_a_good_move_still_runs_and_the_log_names_the_limits(plant):
     log = plant.proc.output()
     assert "at 10x real time" in log and "cannot keep up" not in log, log
     assert ("limits: travel [-0.5, 0.8] m, |velocity| 0.5 m/s, |acceleration| 2 "
-            "m/s^2") in log, log
+            "m/s^2, last point's |acceleration| 0.01 m/s^2") in log, log
 
 
 def test_a_real_lag_is_still_warned_about(plant):
