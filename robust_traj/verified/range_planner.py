@@ -20,6 +20,10 @@ The exchange loop around ``planning.ensemble.solve_ensemble``:
    already gets its tolerance scaled down by ``(1 - MARGIN) tol / residual``: the linear
    residual measure missed the nonlinear one there) and step 2 is solved again, warm.
 
+With ``u_max`` (and from rest), a tolerance below what any input within the bound can
+give the linearised plants, with a calibrated margin for the nonlinear ones, is refused
+INFEASIBLE before solving (``range_bound``: the proof and the calibration).
+
 It refuses (``success`` False, the reason in ``message``, ``status`` INFEASIBLE or
 NOT_CONVERGED) when a solve fails (IPOPT's status: e.g. infeasible under the bound
 ``u_max``; a warm-started solve that fails otherwise is tried once more from the rigid
@@ -40,6 +44,7 @@ from ..errors import InputError, check_number
 from ..models.base import Plant
 from ..planning.ensemble import solve_ensemble
 from ..planning.result import PlanResult
+from .range_bound import residual_bound
 from ..status import INFEASIBLE, NOT_CONVERGED, SUCCESS, TIME_LIMIT
 from ..trajectory.sampling import acceleration_driven
 from ..simulation.simulate import simulate_compiled
@@ -232,6 +237,12 @@ def plan_over_range(plant: Plant, parameters: dict, ranges: dict, tolerance: flo
         f"{n} +-{100 * r:g} %" for n, r in zip(names, rels))
     solve = dict(start=start, goal=goal, duration=tf, window=window, sway=sway,
                  u_max=u_max, exact=False)
+    refusal = u_max is not None and start_state is None and _bound_before_solving(
+        plant, parameters, names, rels, tol, solve, what)
+    if refusal:
+        out.status, out.message, out.solve_time_s = INFEASIBLE, refusal, \
+            time.perf_counter() - t0
+        return out
     for k in range(int(max_rounds)):
         if deadline - time.perf_counter() <= 0:
             out.status = TIME_LIMIT
@@ -268,6 +279,23 @@ def plan_over_range(plant: Plant, parameters: dict, ranges: dict, tolerance: flo
     else:
         out.plan = None
     return out
+
+
+def _bound_before_solving(plant, parameters, names, rels, tol, solve, what) -> str:
+    """The refusal's message when ``range_bound.residual_bound`` proves the tolerance out
+    of reach (else ""), at the nominal plant and a coarse subset of the fine grid (11
+    values of one parameter, 3 per axis of several): plants where every accepted plan
+    meets the tolerance."""
+    coarse = range_grid(rels, 11 if len(rels) == 1 else 3)
+    P = _values(plant, parameters, names, np.vstack([np.ones(len(rels)), coarse]))
+    bound = residual_bound(plant, P, tol, start=solve["start"], goal=solve["goal"],
+                           duration=solve["duration"], window=solve["window"],
+                           sway=solve["sway"], u_max=solve["u_max"], dt=GRID_DT)
+    if not bound.refuse:
+        return ""
+    return (f"the residual tolerance {what} cannot be met in {solve['duration']:g} s with "
+            f"|v| <= {solve['u_max']:g} {plant.input_unit}, refused before solving: "
+            f"{bound.describe(plant.sways[solve['sway']].unit)}: infeasible")
 
 
 def _initial_samples(names, rels) -> np.ndarray:

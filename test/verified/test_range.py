@@ -129,14 +129,84 @@ def test_a_bound_holds_everywhere_and_costs_effort(crane_range):
     assert out.worst <= TOL and out.effort > crane_range.effort
 
 
-@pytest.mark.slow
-def test_an_impossible_tolerance_is_refused():
-    """1 mm over L1 +-20 % in 3 s needs a peak reference above 0.3 m/s^2; with |v| <=
-    0.14 (the rigid move alone needs 0.133) it cannot be met, and the plan says so."""
+def _counting_ipopt(monkeypatch):
+    """The calls of ``solve_ensemble`` (IPOPT) the range planner makes, counted."""
+    import robust_traj.verified.range_planner as rp
+    calls = []
+    solve = rp.solve_ensemble
+    monkeypatch.setattr(rp, "solve_ensemble",
+                        lambda *a, **k: (calls.append(1), solve(*a, **k))[1])
+    return calls
+
+
+def test_an_impossible_tolerance_is_refused_before_solving(monkeypatch):
+    """1 mm over L1 +-20 % in 3 s with |v| <= 0.14 m/s^2 (the rigid move alone needs
+    0.133): refused INFEASIBLE without one IPOPT call (in 0.65 s), the message
+    naming the bound (every input within 0.14 leaves the linearised grid plants a
+    residual of at least 5.63 mm, measured: the LP's dual bound, verified.range_bound)."""
+    import re
+    import time
+
+    from robust_traj.status import INFEASIBLE
+    calls = _counting_ipopt(monkeypatch)
+    t0 = time.perf_counter()
     out = plan_range(tol=1e-3, rel=0.2, u_max=0.14)
-    assert not out.success and out.plan is None
+    took = time.perf_counter() - t0
+    assert not out.success and out.plan is None and out.status == INFEASIBLE
+    assert calls == [] and took < 10, (calls, took)
     assert "cannot be met in 3 s with |v| <= 0.14" in out.message
-    assert "infeasible" in out.message
+    assert "refused before solving" in out.message and "infeasible" in out.message
+    lower = float(re.search(r"residual of at least ([\d.e-]+) m", out.message).group(1))
+    assert 5e-3 < lower < 6.4e-3, out.message  # below the LP's own optimum, 6.40 mm
+
+
+@pytest.mark.slow
+def test_a_tolerance_above_the_bound_still_solves(monkeypatch):
+    """8 mm over L1 +-20 % with |v| <= 0.14 m/s^2, above the LP's optimum (6.40 mm)
+    and so not refused before solving: it is solved and verified (worst re-simulated
+    residual 7.93 mm), IPOPT called."""
+    calls = _counting_ipopt(monkeypatch)
+    out = plan_range(tol=8e-3, rel=0.2, u_max=0.14)
+    assert out.success, out.message
+    assert calls and out.worst <= 8e-3
+
+
+def test_the_linearised_bound_holds_for_inputs_the_lp_never_saw():
+    """The bound's proof covers every input within u_max, not only piecewise-constant
+    ones: the poly5 move's acceleration (smooth, peak 5.77 D / T^2) leaves the
+    linearised plants of the bound a residual at least the bound computed with u_max
+    its peak."""
+    import casadi as ca
+    from scipy.linalg import expm
+
+    from robust_traj.planning.ensemble import residual_rows
+    from robust_traj.verified.range_bound import residual_bound
+    from robust_traj.verified.range_planner import _values, range_grid
+    plant = CRANE.plant()
+    P = _values(plant, CRANE.parameters, ["L1"], np.vstack([[1.0], range_grid((0.2,), 11)]))
+    T, D = CRANE.duration, CRANE.goal - CRANE.start
+    t = np.linspace(0.0, T, 6001)
+    # the poly5 rest-to-rest move's acceleration (peak 5.77 D / T^2)
+    s = t / T
+    v = D * (60 * s - 180 * s**2 + 120 * s**3) / T**2
+    u = float(np.max(np.abs(v)))
+    bound = residual_bound(plant, P, 0.0, start=CRANE.start, goal=CRANE.goal, duration=T,
+                           window=CRANE.residual_window, sway=plant.cost_sway, u_max=u)
+    fun = ca.Function("j", [plant.x, plant.v, plant.p],
+                      [ca.jacobian(plant.f, plant.x), ca.jacobian(plant.f, plant.v)])
+    worst = 0.0
+    for p in P:
+        A, B = (np.array(m, float) for m in fun(plant.rest_state(CRANE.start, p), 0.0, p))
+        # the linear terminal state: int e^(A (T - t)) B v(t) dt by the trapezoid
+        h = t[1] - t[0]
+        E = expm(A * h)
+        x = np.zeros(len(B))
+        for k in range(len(t) - 1):  # exact for v linear between the fine points
+            x = E @ x + (h / 2) * (E @ B[:, 0] * v[k] + B[:, 0] * v[k + 1])
+        G = residual_rows(plant, p, CRANE.goal, CRANE.residual_window, plant.cost_sway)
+        d = plant.rest_state(CRANE.goal, p) - plant.rest_state(CRANE.start, p)
+        worst = max(worst, float(np.max(np.abs(G @ (x - d)))))
+    assert 0 < bound.lower <= worst, (bound.lower, worst)
 
 
 def test_running_out_of_time_says_so_not_that_the_tolerance_cannot_be_met():
