@@ -204,3 +204,58 @@ def test_cli_shortest_with_an_empty_cache_on_a_loaded_machine():
         assert sh["solver"] == "compiled"
         assert sh["message"].startswith("2.63 s refused: no convergence within the work")
     assert json.loads(cold.stdout)["shortest"]["compile_wait_s"] > 0.5
+
+
+@pytest.mark.slow
+def test_a_held_up_range_round_is_unknown_not_refused(monkeypatch):
+    """1 mm over L1 +-20 % (three exchange rounds when undisturbed) with a 40 s time
+    limit: the second round's ensemble solve is held up until past the deadline, then
+    runs.  The answer is TIME_LIMIT, "unknown whether one exists", with no plan: never
+    INFEASIBLE or NOT_CONVERGED, never "cannot be met"."""
+    import robust_traj.verified.range_planner as rp
+    calls = []
+    solve = rp.solve_ensemble
+
+    def held(*args, **kw):
+        calls.append(kw["time_limit"])
+        if len(calls) == 2:  # the second round: held up past what is left of the limit
+            time.sleep(kw["time_limit"] + 0.5)
+            kw["time_limit"] = 1e-3  # what IPOPT's own wall-time limit then leaves it
+        return solve(*args, **kw)
+
+    monkeypatch.setattr(rp, "solve_ensemble", held)
+    out = plan_range(tol=1e-3, rel=0.2, time_limit=40.0)
+    assert len(calls) >= 2, (calls, out.message)  # the first round finished in time
+    assert out.status == TIME_LIMIT and not out.success and out.plan is None, out.message
+    assert "unknown whether one exists" in out.message, out.message
+    assert "cannot be met" not in out.message and "infeasible" not in out.message
+
+
+def test_a_held_up_continuation_step_is_unknown_not_refused(planner, monkeypatch):
+    """A robust crane plan with beta 1 whose direct solve fails (a stand-in), so the
+    continuation in beta runs on the real solver: its second step (beta = 1, after
+    beta = 0 solved) is held up until 0.5 s past the 3 s deadline, then solved.  The
+    plan is TIME_LIMIT, "unknown whether a plan exists", with no trajectory: never
+    NOT_CONVERGED."""
+    from robust_traj.bvp.solver import BVPSolution
+    c = Crane()
+    prob = planner.problem(c, ("L1",))
+    real = prob.solver.solve
+    calls = []
+
+    def held(s, Y, P, bc, **kw):
+        calls.append(time.perf_counter())
+        if len(calls) == 1:  # the direct solve: failed, so that the continuation starts
+            return BVPSolution(False, "stand-in failure of the direct solve", s, Y)
+        if len(calls) == 3:
+            time.sleep(max(0.0, kw["deadline"] - time.perf_counter()) + 0.5)
+        return real(s, Y, P, bc, **kw)
+
+    monkeypatch.setattr(prob.solver, "solve", held)
+    plan = planner.plan(c, duration=3.0, start=0.0, goal=0.3, robust=("L1",), beta=1.0,
+                        time_limit=3.0)
+    assert len(calls) >= 3, plan.continuation
+    assert plan.continuation[1][1], plan.continuation  # beta = 0 solved in time
+    assert plan.status == TIME_LIMIT and not plan.success, (plan.status, plan.message)
+    assert "unknown whether a plan exists" in plan.message, plan.message
+    assert plan.t is None and plan.v is None
