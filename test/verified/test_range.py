@@ -417,3 +417,21 @@ def test_the_two_round_plan_meets_the_tolerance_on_an_independent_grid(beam_rang
                                 name="m_p", sc=BEAM)
     assert res.max() <= BEAM_TOL * (1 + SLACK), res.max()
     assert np.allclose(res[::4], beam_range.residuals, rtol=1e-3, atol=1e-9)
+
+
+def test_the_bound_never_exceeds_what_a_solved_plan_achieves(crane_range):
+    """The range plan of 2 mm over L1 +-10 % (no bound) peaks at some |v| = u: the
+    pre-solve bound computed with u_max = u is below the worst residual the plan
+    re-simulates to, and does not refuse the tolerance (measured also on the 1 mm
+    L1 +-20 % crane plan, bound 0.726 mm against 0.994 mm, and the 1 mm m_p +-50 % beam
+    plan, 0.0997 mm against 1.000 mm)."""
+    from robust_traj.verified.range_bound import residual_bound
+    from robust_traj.verified.range_planner import _values, range_grid
+    plant = CRANE.plant()
+    t = np.linspace(0.0, CRANE.duration, 20001)
+    u = float(np.max(np.abs(crane_range.plan.reference(t))))
+    P = _values(plant, CRANE.parameters, ["L1"], np.vstack([[1.0], range_grid((REL,), 11)]))
+    bound = residual_bound(plant, P, TOL, start=CRANE.start, goal=CRANE.goal,
+                           duration=CRANE.duration, window=CRANE.residual_window,
+                           sway=plant.cost_sway, u_max=u)
+    assert bound.lower <= crane_range.worst and not bound.refuse, (bound, crane_range.worst)
