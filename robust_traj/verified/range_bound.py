@@ -1,8 +1,10 @@
 """A lower bound on a range plan's residual before solving: a request whose tolerance
 no input within ``u_max`` can meet is refused without an IPOPT call (issue 19, section 3).
 
-**The linearised bound (proven).**  Take the range's fine grid of plants (the plants a
-range plan must meet the tolerance at, ``range_planner.range_grid``), each linearised at
+**The linearised bound (proven).**  Take plants of the range's fine grid (where a range
+plan must meet the tolerance, ``range_planner.range_grid``; any subset will do, the
+planner takes the nominal one and 11 of the 41 values of one parameter, 3 per axis of
+several), each linearised at
 rest at the start (``A_k = df/dx``, ``B_k = df/dv``, ``C_k = ds/dx``; the plants are
 linear in the cart's position, so rest at the goal is rest at the start shifted by
 ``d_k = rest(goal) - rest(start)``), and ``ROWS`` times t_j of the residual window.  For
@@ -22,7 +24,7 @@ for EVERY such v (piecewise constant or not): weak duality.  The multipliers are
 of the linear programme over ``PIECES`` constant pieces of v (min t subject to
 |s_kj| <= t, the end rows, |v| <= u_max); they only make L tight, its validity does not
 depend on them.  ``int |G|`` is the trapezoid on a grid of at least 40 points per period
-of the fastest mode and 16 per piece (4 times finer changes L by 2e-7 relative on the
+of the fastest mode and 16 per piece (4 times finer changes L by 2e-4 relative on the
 crane), and L is taken 1 % lower for the quadrature.  L is a lower bound on the peak
 linearised residual over the window at the grid plants, the planner's figure.
 
@@ -34,8 +36,11 @@ re-simulation; ``delta`` is their largest difference.  A request is refused when
 ``L > tol + max(SAFETY * delta, tol)`` (so never below twice the tolerance).
 Calibration, crane L1 +-20 %, 0.3 m in 3 s, u_max 0.14: L = 5.63 mm, the LP's optimum
 6.40 mm, delta 3 um (1e-4 of the 31 mm transient peak); with SAFETY 10 the margin is the
-tolerance itself, and 1 mm is refused with L 5.6 times it.  What is not proven: that no
-input's linearisation error exceeds ``SAFETY * delta``.
+tolerance itself, and 1 mm is refused with L 5.6 times it.  Checked against solved
+plans: with u_max the plan's own peak, L is 0.726 mm for the 1 mm crane plan over L1
++-20 % (worst re-simulated 0.994 mm) and 0.0997 mm for the 1 mm beam plan over m_p
++-50 % (1.000 mm).  What is not proven: that no input's linearisation error exceeds
+``SAFETY * delta``.
 
 Not applied: without ``u_max`` (the LP is unbounded in v, and its optimum only tells
 the discretisation apart from zero), and for a re-plan (the samples start moving).
