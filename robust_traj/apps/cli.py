@@ -16,6 +16,8 @@
                      [--out DIR] [--workers N]
     robust-traj analyze-bag BAG [--json] [--plot FILE.png] [--topics TOPIC ...] [--settle X]
                      [--window W]
+    robust-traj identify BAG --scenario S --parameter NAME [--set NAME=VALUE ...] [--json]
+                     [--topics TOPIC ...] [--window W] [--min-peak X] [--modes K]
 
 Exit codes: 0 plan found and verified (analyze-bag: analysed), 1 the solve failed, 2 bad
 input (analyze-bag: a bag that cannot be analysed).  ``plan --json`` prints ``"status"``,
@@ -35,6 +37,7 @@ import numpy as np
 from ..errors import (InfeasibleError, InputError, MissingDependencyError, RobustTrajError,
                       require)
 from ..status import INFEASIBLE, INVALID_REQUEST
+from .identify_command import add_identify_parser
 
 
 def _parse_set(items):
@@ -505,6 +508,7 @@ def build_parser() -> argparse.ArgumentParser:
                    "residual tolerance (sway's unit)")
     w.set_defaults(func=cmd_sweep)
     add_analyze_bag_parser(sub)
+    add_identify_parser(sub, _json_safe, _parse_set)
     return ap
 
 
