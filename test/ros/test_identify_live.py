@@ -43,3 +43,28 @@ def test_live_bag_gives_the_plants_cable_length(live, storage):
     assert json.loads(out.stdout)["estimate"] == pytest.approx(r["estimate"], rel=1e-12)
     print(f"{storage}: L1 {true} -> {r['estimate']:.6f} +- {r['sigma']:.2g} m, "
           f"{r['robust_range']}")
+
+
+@pytest.mark.slow  # the whole demo, its range plan and re-plans included: about a minute
+def test_demo_bag_identified_as_ci_checks(tmp_path):
+    """``make demo``'s run (here into tmp_path, on a domain of its own) and .ci/run's check
+    of its bag: ``robust-traj identify OUT/bag --scenario crane --parameter L1 --json``
+    gives L1 within 1 % of the plant's 0.564, from every executed move's window that
+    holds enough motion, and a range about the nominal that covers +20 %."""
+    from ros_support import pick_domain_id, ros_env
+    root = Path(__file__).resolve().parents[2]
+    out = tmp_path / "demo"
+    p = subprocess.run([sys.executable, "-m", "robust_traj.apps.demo", "--out", str(out)],
+                       env=ros_env(pick_domain_id()), capture_output=True, text=True,
+                       timeout=600, cwd=str(root))
+    assert p.returncode == 0, p.stdout + p.stderr
+    a = subprocess.run([str(BIN / "robust-traj"), "identify", str(out / "bag"), "--scenario",
+                        "crane", "--parameter", "L1", "--json"], capture_output=True,
+                       text=True, timeout=120)
+    assert a.returncode == 0, a.stderr
+    r = json.loads(a.stdout)
+    assert abs(r["estimate"] / 0.564 - 1) < 0.01 and abs(r["estimate"] - 0.564) < 3 * r["sigma"]
+    assert r["range"]["relative_about_nominal"] >= 0.2
+    assert r["windows_used"] >= 4
+    print(f"demo bag: L1 {r['estimate']:.6f} +- {r['sigma']:.2g} m from {r['windows_used']} "
+          f"of {len(r['windows'])} windows, {r['robust_range']}")
