@@ -127,6 +127,10 @@ class Plant:
     n_inputs: int = 1  # entries of the reference v: one per actuated coordinate
     home = 0.0  # the rest position used where some rest state is needed
     joint_names: tuple = ("actuated",)  # the actuated joints' names, one per input
+    # True when the dynamics depend on where the actuated coordinates are (the hoist's
+    # cable length): the linearisation at rest at the start does not describe a move, and
+    # the robust end conditions are decided along one (``planning.linearised_along``)
+    position_dependent: bool = False
 
     @property
     def actuated(self) -> tuple:

@@ -64,6 +64,7 @@ class Hoist(Plant):
     n_inputs = 2
     home = (0.0, 0.47)
     joint_names = ("cart", "hoist")
+    position_dependent = True  # the pendulum's frequencies follow the cable's length
     structure = ("hoist",)
 
     def __init__(self):

@@ -99,7 +99,7 @@ def _combination(w, value, lin: Linearised) -> str:
 
 
 def robust_end_conditions(plant: Plant, robust, pvals, start: float = 0.0,
-                          goal: float = 1.0, start_state=None) -> RobustEnds:
+                          goal: float = 1.0, start_state=None, tf=None) -> RobustEnds:
     """Decide, before any solve, what robustness to ``robust`` asks at the end of the
     move ``start -> goal``, on the augmented system linearised at rest at the request's
     parameter values ``pvals`` (``Linearised``).
@@ -120,6 +120,11 @@ def robust_end_conditions(plant: Plant, robust, pvals, start: float = 0.0,
     From a moving ``start_state`` (``start_state.StartState`` at ``start``) the same
     decisions hold (the reachable subspace does not depend on the start), and ``initial``
     holds its augmented state for the bound estimates.
+
+    A plant whose dynamics depend on where its actuated coordinates are
+    (``Plant.position_dependent``, the hoist) is linearised along a reference move in
+    ``tf`` instead (``linearised_along``): at rest at the start it would be another
+    plant (the hoist's a pendulum of constant length).
     """
     robust = tuple(robust or ())
     if len(set(robust)) != len(robust):
@@ -129,12 +134,21 @@ def robust_end_conditions(plant: Plant, robust, pvals, start: float = 0.0,
     pvals = np.asarray(pvals, float)
     distance = plant.rest_state(goal, pvals) - plant.rest_state(start, pvals)
     order = plant.parameter_names.index
-    current = linearise(plant, pvals, start)
+    if plant.position_dependent:
+        from .linearised_along import linearise_along
+
+        if tf is None:
+            raise InputError("duration", f"the {plant.name}'s end conditions are decided "
+                                         "along the move: its duration is needed")
+        lin_of = lambda trial: linearise_along(plant, pvals, start, goal, tf, trial)  # noqa: E731
+    else:
+        lin_of = lambda trial: linearise(plant, pvals, start, trial)  # noqa: E731
+    current = lin_of(())
     kept, redundant, conditions = [], [], {}
     for name in robust:
         # alone first, so that the reason names this parameter's own sensitivities
         for trial in dict.fromkeys(((name,), tuple(sorted(kept + [name], key=order)))):
-            lin = linearise(plant, pvals, start, trial)
+            lin = lin_of(trial)
             miss = lin.unreachable(distance)
             if miss is not None:
                 others = f" together with {', '.join(kept)}" if len(trial) > 1 else ""

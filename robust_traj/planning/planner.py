@@ -339,7 +339,7 @@ class Planner:
         deadline = t_start + (math.inf if time_limit is None else
                               _finite("time_limit", time_limit, positive=True))
         ends = self.end_conditions(plant, tuple(robust or ()), pvals, start, goal,
-                                   start_state)
+                                   start_state, tf)
         options = dict(beta=beta, gamma=gamma, u_max=None, smooth=bool(smooth),
                        smooth_time=smooth_time, cost_form=cost_form,
                        sway=sway or plant.cost_sway, nu=nu, tol=tol)
@@ -393,8 +393,8 @@ class Planner:
                                f"a slightly larger bound or more time)")
         return result
 
-    def end_conditions(self, plant, robust, pvals, start, goal,
-                       start_state=None) -> RobustEnds:
+    def end_conditions(self, plant, robust, pvals, start, goal, start_state=None,
+                       tf=None) -> RobustEnds:
         """``end_conditions.robust_end_conditions`` of a request, memoised (a few ms per
         parameter; InputError when no plan can be robust to the set); a re-plan's
         (``start_state``) is not memoised."""
@@ -402,9 +402,11 @@ class Planner:
             return robust_end_conditions(plant, robust, pvals, start, goal, start_state)
         key = (plant.structure, tuple(robust), tuple(np.asarray(pvals, float).tolist()),
                _key(start), _key(goal))
+        if plant.position_dependent:  # decided along the move: its duration counts
+            key += (float(tf),)
         out = self._ends.get(key)
         if out is None:
-            out = robust_end_conditions(plant, robust, pvals, start, goal)
+            out = robust_end_conditions(plant, robust, pvals, start, goal, tf=tf)
             with self._lock:
                 if len(self._ends) > 512:
                     self._ends.clear()
@@ -454,7 +456,9 @@ class Planner:
                                1.0 if u_max is None else u_max, job.eps,
                                speed_max or 1.0, eps_v, job.options.get("input_weights"))
         moving = self._moving(job, ocp)
-        bc = ocp.boundary_conditions(start, goal, pvals, None if moving is None else moving[0])
+        rows = ends.linear.end_rows() if plant.position_dependent and ends.planned else None
+        bc = ocp.boundary_conditions(start, goal, pvals, None if moving is None else moving[0],
+                                     rows)
         warm_start = job.warm_start
         warm = warm_start is not None and getattr(warm_start, "key", None) == ocp.key \
             and warm_start.solution is not None

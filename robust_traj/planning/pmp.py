@@ -192,7 +192,7 @@ class OptimalControlProblem:
         return np.concatenate([np.asarray(pvals, float),
                                [tf, beta, gamma, nu, first, eps] + inputs + extra])
 
-    def boundary_conditions(self, start, goal, pvals, initial=None):
+    def boundary_conditions(self, start, goal, pvals, initial=None, end_rows=None):
         """((A_l, b_l), (A_r, b_r)) for the TPBVP y = [X; lambda].
 
         X(0) is fixed: at rest at ``start``, or ``initial`` (a re-plan's [x; S; z]).
@@ -200,7 +200,9 @@ class OptimalControlProblem:
         sensitivities S(tf) the independent conditions ``K S(tf) = 0``; the directions
         that the others fix to first order (a conserved combination, a condition another
         parameter's already imposes: ``linearised.Linearised.end_rows``, at these
-        parameter values) are left free, with ``W lambda_S(tf) = 0``.
+        parameter values) are left free, with ``W lambda_S(tf) = 0``.  ``end_rows``: the
+        (K, W) of the request's own linearisation (a position-dependent plant's, along
+        the move), instead of those at rest at the start.
         """
         nX, m = self.nX, self.m
         Al = np.hstack([np.eye(nX), np.zeros((nX, nX))])
@@ -218,7 +220,7 @@ class OptimalControlProblem:
             rows.append(e)
             rhs.append(x1[i])
         if self.robust:
-            K, W = self._end_rows(pvals, start)
+            K, W = self._end_rows(pvals, start) if end_rows is None else end_rows
             for block, shift in ((K, 0), (W, nX)):
                 for q in block:
                     e = np.zeros(m)

@@ -96,3 +96,29 @@ def test_the_robust_hoist_plan_ends_with_zero_finite_difference_sensitivity(
     _, nominal = _plan(planner, scenario, (), None, 0.0)
     assert end_ratios(plant, robust, ["L2"])["L2"] < 1e-6
     assert end_ratios(plant, nominal, ["L2"])["L2"] > 0.05
+
+
+def test_the_hoists_end_conditions_are_decided_along_the_move(planner, scenario):
+    """At rest the hoist is a pendulum of constant length, on which the encoder offset dL
+    only shifts the frequencies as L2 does; along the move it does not.  Decided along
+    the move, dL adds 4 conditions of its own after L2, and m2 none after m1 (the masses
+    enter only through m2 / (m1 + m2)).  Both decisions checked by finite differences of
+    the re-simulated plant (dL at 0.05 m, so that its relative step is not zero): the
+    L2-robust plan leaves dL's sensitivity at tf of the order of its peak, the m1-robust
+    plan leaves m2's at zero."""
+    params = dict(scenario.parameters, dL=0.05)
+    plant = scenario.plant()
+    pvals = plant.parameter_vector(params)
+    ends = planner.end_conditions(plant, ("L2", "dL"), pvals, scenario.start,
+                                  scenario.goal, tf=scenario.duration)
+    assert ends.planned == ("L2", "dL") and ends.conditions == {"L2": 4, "dL": 4}
+    ends = planner.end_conditions(plant, ("m1", "m2"), pvals, scenario.start,
+                                  scenario.goal, tf=scenario.duration)
+    assert ends.redundant == ("m2",)
+    kw = dict(start=scenario.start, goal=scenario.goal, duration=scenario.duration,
+              input_weights=scenario.input_weights)
+    by_l2 = planner.plan(plant, params, robust=("L2",), **kw)
+    by_m1 = planner.plan(plant, params, robust=("m1",), **kw)
+    assert by_l2.success and by_m1.success
+    assert end_ratios(plant, by_l2, ["dL"])["dL"] > 0.1
+    assert end_ratios(plant, by_m1, ["m2"])["m2"] < 1e-6
