@@ -140,7 +140,7 @@ def _values(values, flag: str, several: bool):
 
 def _single_input_flags(args, plant):
     """InputError for the flags a plant with several inputs cannot take yet."""
-    for flag, given in (("--shortest", args.shortest), ("--robust-range", args.robust_range),
+    for flag, given in (("--robust-range", args.robust_range),
                         ("--residual-tol", args.residual_tol is not None),
                         ("--speed-max", args.speed_max is not None),
                         ("--smooth", args.smooth),
@@ -289,7 +289,9 @@ def _print_summary(out):
     if "shortest" in out:
         sh = out["shortest"]
         speed = f" and |x'| <= {sh['speed_max']:g}" if sh.get("speed_max") else ""
-        print(f"shortest move under |v| <= {sh['u_max']:g}{speed}: {sh['duration_s']:g} s "
+        bound = ", ".join(f"{b:g}" for b in sh["u_max"]) if isinstance(
+            sh["u_max"], (list, tuple)) else f"{sh['u_max']:g}"
+        print(f"shortest move under |v| <= {bound}{speed}: {sh['duration_s']:g} s "
               f"({sh['refused_s']:g} s refused: {sh['refused_by']}; the bound estimate "
               f"allows {sh['estimate_s']:g} s; {sh['evaluations']} plans and {sh['estimates']} "
               f"estimates in {sh['search_time_s']:.2f} s)")

@@ -227,7 +227,7 @@ class Planner:
         if u_max is None:
             return self._solve(job, None)
         if inputs.count(plant) > 1:
-            return self._bounded_inputs(job, inputs.bounds(plant, u_max))
+            return self._bounded_inputs(job, inputs.bounds(plant, u_max), bound_check)
         u_max = _finite("u_max", u_max, positive=True)
         self._check_start_within(job, u_max)
         if not bound_check:
@@ -247,10 +247,11 @@ class Planner:
                 f"end conditions, on the linearised model)")
         return self._bounded(job, u_max, need)
 
-    def _bounded_inputs(self, job: PlanJob, u_max) -> PlanResult:
+    def _bounded_inputs(self, job: PlanJob, u_max, bound_check=True) -> PlanResult:
         """The plan of a plant with several inputs under one bound per input (``u_max``,
         an array): each refused below its coordinate's rigid bound; the unbounded plan
-        when every input stays inside its bound, else the bounded one."""
+        when every input stays inside its bound, else the bounded one (at once without
+        ``bound_check``: the shortest search's trials)."""
         plant = job.plant
         need = inputs.rigid_bounds(job.start, job.goal, job.tf)
         labels = inputs._labels(plant)
@@ -263,7 +264,11 @@ class Planner:
                     f"rest: at least {lower:.4g} is needed (the rigid bang-bang move)")
         bound = tuple(float(b) for b in u_max)
         job = job.bounded(bound, u_max_needed=tuple(float(x) for x in need),
-                          unbounded_first=True)
+                          unbounded_first=bool(bound_check))
+        if not bound_check:
+            result = self._solve(job, u_max)
+            result.record(bound_active=True)
+            return result
         free = self._solve(job, None)
         if free.status == TIME_LIMIT:
             return free

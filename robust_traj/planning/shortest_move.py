@@ -46,6 +46,14 @@ is not a certified bound: a duration it refuses is retried as a cold failure is,
 the certified floor is the rigid move's ``Plant.min_duration``.  The search's plans use
 the barrier weight SEARCH_SPEED_BARRIER.
 
+**Several inputs** (``plant.n_inputs`` > 1, the hoist): ``u_max`` is one bound per input
+(a number: the same for all).  The estimate is the rigid one only, the largest over the
+actuated coordinates of 4 |D_k| / T^2 / u_max_k (each coordinate's acceleration follows
+its input through the lag, so no move of D_k in T exists below it, whatever the other
+inputs do: certified, ``BY_RIGID``); the linear programme of a linearisation at rest does
+not bound a move that changes the plant (``linearised_along``).  A plan is feasible when
+every input's peak is within its bound.
+
 **No wall clock decides a result.**  The plans have no wall-clock limit (the work limits
 bound each one: what they answer does not depend on the machine's load), and they run on
 one numeric path: with a cold cache the search waits for the compiled solver (the
@@ -61,7 +69,10 @@ import math
 import time
 from dataclasses import dataclass, field
 
+import numpy as np
+
 from ..errors import InputError, check_number
+from . import inputs
 from .pmp import COST_FORMS
 from ..status import NOT_CONVERGED, SUCCESS, TIME_LIMIT
 from .shortest_estimate import estimate_bracket, on_grid
@@ -187,14 +198,15 @@ def shortest_plan(planner, plant, params=None, *, u_max, start=0.0, goal=1.0, ro
     t0 = time.perf_counter()
     if "duration" in plan_kw:
         raise InputError("duration", "the shortest move searches the duration: give none")
-    u_max = check_number("u_max", u_max, positive=True)
+    u_max = inputs.bounds(plant, u_max)
     res = check_number("resolution", resolution, positive=True)
     moving = start_state
     if moving is not None:
         plan_kw["start_state"] = moving
         start = moving.position
-    start, goal = check_number("start", start), check_number("goal", goal)
-    if goal == start and moving is None:
+    start, goal = inputs.positions(plant, "start", start), inputs.positions(plant, "goal",
+                                                                             goal)
+    if np.all(np.asarray(goal) == np.asarray(start)) and moving is None:
         raise InputError("goal", "a move of zero distance has no shortest duration")
     limit = None if time_limit is None else \
         check_number("time_limit", time_limit, positive=True)
@@ -233,9 +245,19 @@ class ShortestSearch:
         self.u_max, self.res, self.limit, self.t0 = u_max, res, limit, t0
         self.pvals = plant.parameter_vector(params)
         self.start_state = plan_kw.get("start_state")  # a re-plan's (None: from rest)
-        self.ends = planner.end_conditions(plant, robust, self.pvals, start, goal,
-                                           self.start_state)
-        self.out = ShortestResult(None, math.nan, math.nan, math.nan, u_max, res)
+        self.several = inputs.count(plant) > 1
+        if self.several:  # decided along a move (each plan decides along its own): the
+            # set planned, whose problem structure the search builds first, along the
+            # rigid floor's move (any duration gives the same generic rank)
+            D = np.abs(np.asarray(goal) - np.asarray(start))
+            floor = float(np.max(2.0 * np.sqrt(D / u_max)))
+            self.ends = planner.end_conditions(plant, robust, self.pvals, start, goal,
+                                               tf=floor)
+        else:
+            self.ends = planner.end_conditions(plant, robust, self.pvals, start, goal,
+                                               self.start_state)
+        shown = tuple(float(b) for b in u_max) if self.several else u_max
+        self.out = ShortestResult(None, math.nan, math.nan, math.nan, shown, res)
         speed_max = plan_kw.get("speed_max")
         if speed_max is not None:
             speed_max = check_number("speed_max", speed_max, positive=True)
@@ -252,6 +274,9 @@ class ShortestSearch:
     def log_excess(self, T) -> float:
         """log(bound needed in T / u_max): > 0 when the estimate refuses T."""
         self.out.estimates += 1
+        if self.several:  # the rigid bound of every coordinate (module docstring)
+            need = inputs.rigid_bounds(self.start, self.goal, T) / self.u_max
+            return math.log(max(float(np.max(need)), 1e-300))
         moving = self.start_state is not None
         need = self.planner.bound_needed(self.plant, self.ends, self.start, self.goal, T,
                                          self.pvals, moving=moving)
@@ -263,7 +288,11 @@ class ShortestSearch:
         """(refused, estimate): the estimate's root bracketed on the grid, above the rigid
         floor 2 sqrt(|D| / u_max) (a lower bound of the bound needed 4 |D| / T^2; with a
         speed bound the rigid bang-coast-bang time)."""
-        floor = 2.0 * math.sqrt(abs(self.goal - self.start) / self.u_max)
+        if self.several:
+            D = np.abs(np.asarray(self.goal) - np.asarray(self.start))
+            floor = float(np.max(2.0 * np.sqrt(D / self.u_max)))
+        else:
+            floor = 2.0 * math.sqrt(abs(self.goal - self.start) / self.u_max)
         if self.start_state is not None:
             floor = moving_floor(self.plant, self.start_state, self.goal, self.u_max,
                                  self.res)
@@ -320,11 +349,12 @@ class ShortestSearch:
                                  warm_start=warm, bound_check=False,
                                  continuation=warm is None, time_limit=left, **kw)
         out.evaluations += 1
-        peak = self.planner._peak(plan) if plan.success else math.nan
+        peak = self.peak(plan)
         # a trial counts when it converges: the saturation holds |v| within the bound at
         # every collocation point, and on a trial's coarse mesh the quartic between
         # them overshoots it (by up to 9e-3 relative at 3e-2 near the shortest duration)
-        ok = plan.success and (not full or peak <= self.u_max * (1 + self.peak_margin))
+        ok = plan.success and (not full or np.all(np.asarray(peak) <= np.asarray(
+            self.u_max) * (1 + self.peak_margin)))
         outcome = "feasible" if ok else TIME_LIMIT if plan.status == TIME_LIMIT else \
             BY_PEAK if plan.success else BY_WORK
         out.trials.append((T, ok, peak, plan.message, time.perf_counter() - t1,
@@ -337,10 +367,19 @@ class ShortestSearch:
             (self.full_ok if full else self.trial_ok)[T] = plan
         return ok
 
+    def peak(self, plan):
+        """The plan's peak |v| (one per input with several; NaN when it failed)."""
+        if not plan.success:
+            return [math.nan] * len(self.u_max) if self.several else math.nan
+        if self.several:
+            t = np.linspace(0.0, plan.duration, 16 * len(plan.t))
+            return inputs.peaks(plan.v_poly(t)).tolist()
+        return self.planner._peak(plan)
+
     def how(self, T) -> str:
         """How the duration T was refused."""
         if T <= self.hard:
-            return BY_ESTIMATE if self.speed_max is None else BY_RIGID
+            return BY_ESTIMATE if self.speed_max is None and not self.several else BY_RIGID
         return ([t[6] for t in self.out.trials if t[0] == T] or [""])[-1]
 
     def refusal(self, T) -> str:

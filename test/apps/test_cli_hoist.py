@@ -66,7 +66,7 @@ def test_goal_per_joint_bounds_per_input_and_the_profile_csv(tmp_path):
 @pytest.mark.parametrize("flags, field", [
     (("--goal", "0.3"), "goal"),
     (("--u-max", "0.5", "0.5", "0.5"), "u_max"),
-    (("--shortest", "--u-max", "0.5"), "--shortest"),
+    (("--robust-range", "L2=0.2", "--residual-tol", "0.001"), "--robust-range"),
     (("--smooth",), "--smooth"),
     (("--speed-max", "0.2"), "--speed-max"),
 ])
