@@ -150,8 +150,10 @@ class Plan:
         v = plan.v_poly
         if acceleration_driven(plant):  # as trajectory.sampling.sample_plan
             w, p = v.antiderivative(1), v.antiderivative(2)
-            p0, w0 = reference_start(plant, plan)
-            return (lambda t: p0 + w0 * t + p(t), lambda t: w0 + w(t), v, v)
+            p0, w0 = reference_start(plant, plan)  # arrays of one per joint for several
+            line = (lambda t: p0 + w0 * t) if np.ndim(p0) == 0 else \
+                (lambda t: p0 + w0 * np.asarray(t)[..., None])
+            return (lambda t: line(t) + p(t), lambda t: w0 + w(t), v, v)
         pvals, x = plant.parameter_vector(plan.parameters), plan.state_spline
         ip, iv = plant.position_index, plant.velocity_index
 
@@ -191,10 +193,12 @@ class Plan:
             raise InputError("t", f"must be within [0, {self.duration:g}] s (the plan's "
                                   f"duration), got {t!r}")
         tt = np.clip(tt, 0.0, self.duration)
-        values = [np.asarray(f(tt), float).reshape(tt.shape) for f in self._functions]
-        if tt.ndim == 0:
+        joints = self.samples.position.shape[1:]  # () or (k,) for k joints
+        values = [np.asarray(f(tt), float).reshape(tt.shape + joints)
+                  for f in self._functions]
+        if tt.ndim == 0 and not joints:
             return Samples(float(tt), *(float(v) for v in values))
-        return Samples(tt, *values)
+        return Samples(tt if tt.ndim else float(tt), *values)
 
 
 def _names(keyword: str, value) -> list:
@@ -262,6 +266,20 @@ def request_of(plant, robust=None, nominal=False, tf=None, start=None, goal=None
     if robust is None:
         robust = [] if nominal or ranges else list(sc.robust)
     robust = _names("robust", robust)
+    if isinstance(sc.start, tuple):  # several actuated joints (the hoist): one value each
+        return _request_of_joints(sc, name, scenarios, start, goal, u_max, dict(
+            parameter_names=list(params or {}),
+            parameter_values=list(_mapping("params", params or {}).values()),
+            uncertain_parameters=robust, duration=_positive("tf", tf),
+            beta=sc.beta if beta is None else check_number("beta", beta, nonnegative=True),
+            gamma=_positive("gamma", gamma),
+            sample_period=_positive("sample_period", sample_period),
+            smooth=_flag("smooth", smooth) or bool(sc.smooth),
+            sway_measure=_text("sway", sway), method=_text("method", method),
+            shortest=_flag("shortest", shortest), range_parameters=list(ranges),
+            range_half_widths=list(ranges.values()),
+            residual_tolerance=_positive("residual_tol", residual_tol),
+            max_speed=_positive("speed_max", speed_max)))
     start = sc.start if start is None else check_number("start", start)
     goal = sc.goal if goal is None else check_number("goal", goal)
     if start == goal:
@@ -281,6 +299,31 @@ def request_of(plant, robust=None, nominal=False, tf=None, start=None, goal=None
         range_half_widths=list(ranges.values()),
         residual_tolerance=_positive("residual_tol", residual_tol),
         max_speed=_positive("speed_max", speed_max))
+    return req, scenarios
+
+
+def _joint_values(keyword, value, n, positive=False):
+    """One number per joint (a list of ``n``), InputError naming ``keyword``."""
+    values = list(value) if isinstance(value, (list, tuple, np.ndarray)) else [value]
+    if len(values) != n:
+        raise InputError(keyword, f"takes one value per joint ({n}), got {len(values)}")
+    return [check_number(f"{keyword}[{k}]", x, positive=positive)
+            for k, x in enumerate(values)]
+
+
+def _request_of_joints(sc, name, scenarios, start, goal, u_max, fields):
+    """``request_of`` for a scenario of several actuated joints: ``start``, ``goal`` and
+    ``u_max`` one value per joint (``u_max`` a number: the same for every input)."""
+    n = len(sc.start)
+    start = list(sc.start) if start is None else _joint_values("start", start, n)
+    goal = list(sc.goal) if goal is None else _joint_values("goal", goal, n)
+    if start == goal:
+        raise InputError("goal", f"equals start ({start}): nothing to move")
+    bounds = [] if u_max is None else _joint_values(
+        "u_max", u_max if isinstance(u_max, (list, tuple, np.ndarray)) else [u_max] * n, n,
+        positive=True)
+    req = MotionRequest(plant=name, start_positions=start, goal_positions=goal,
+                        max_inputs=bounds, **fields)
     return req, scenarios
 
 
