@@ -23,10 +23,9 @@ m/s^2 drive limits, about the robust 3 s plan's peaks of 0.61 and 0.28).  The st
     impulse's profile does: tf = Tc + T(l_goal).
 (d) ``robust plan``: the planner's plan robust to L2 (as ``robust-traj plan hoist``) with
     the same bounds as u_max per input, twice: in the same total time as (b), an
-    equal-time comparison of the residual; and the shortest on the 10 ms grid
-    (bisection from the rigid bang-bang bound max_i 2 sqrt(|D_i| / U_i) up to (b)'s time,
-    a duration counting as too short when the planner refuses it or does not converge:
-    the shortest at which it converged, not a proven minimum).
+    equal-time comparison of the residual; and the shortest robust move under the bounds
+    to 1 ms (``planning.shortest_move``, as ``plan hoist --shortest``: the duration 1 ms
+    below refused by a plan warm-started from the found one).
 
 Every shaper cancels the double pendulum's first (dominant) mode only, as industrial
 anti-sway does; its frequency is the closed form of two point masses on two cables
@@ -287,23 +286,22 @@ def robust_plan(s: Setup, duration, planner=None):
 
 
 def shortest_robust(s: Setup, upper, planner=None):
-    """The shortest robust plan on the 10 ms grid up to ``upper`` s (a duration with a
-    plan): bisection from the rigid bang-bang bound max_i 2 sqrt(|D_i| / U_i), a
-    duration counting as too short when the planner refuses it or does not converge
-    within the bounds.  (move, info with the plans tried and the longest refused)."""
-    lower = max(2 * math.sqrt(abs(d) / u) for d, u in zip(s.distances, s.u_max))
-    lo = GRID * math.floor(lower / GRID + 1e-9)
-    hi = round(GRID * math.ceil(upper / GRID - 1e-9), 6)
-    best, tried = robust_plan(s, hi, planner), 1
-    while hi - lo > 1.5 * GRID:
-        mid = round(GRID * round((lo + hi) / 2 / GRID), 6)
-        tried += 1
-        try:
-            best, hi = robust_plan(s, mid, planner), mid
-        except (PlanningError, InputError):
-            lo = mid
-    move, info = best
-    return move, {**info, "plans_tried": tried, "refused_s": round(lo, 6)}
+    """The shortest robust plan within the bounds, to 1 ms and at most ``upper`` s
+    (``planning.shortest_move.shortest_plan``).  (move, info with the plans solved, the
+    longest duration refused and how)."""
+    from ..planning.planner import Planner
+    from ..planning.shortest_move import shortest_plan
+    sc = s.sc
+    found = shortest_plan(planner or Planner(), s.plant, s.params, u_max=tuple(s.u_max),
+                          start=s.start, goal=s.goal, robust=("L2",), beta=sc.beta,
+                          gamma=sc.gamma, cost_form=sc.cost_form,
+                          input_weights=sc.input_weights, t_max=upper)
+    if not found.success:
+        raise PlanningError(f"hoist comparison, shortest robust plan: {found.message}")
+    return PlanMove(found.plan), {"effort": float(found.plan.effort),
+                                  "message": found.plan.message,
+                                  "plans_tried": found.evaluations,
+                                  "refused_s": found.refused, "refused_by": found.refused_by}
 
 
 # --------------------------------------------------------------------------- evaluation
@@ -363,7 +361,7 @@ class HoistComparison:
                             {**info, "duration_rule": "the total time of (b)"}))
         move, info = shortest_robust(s, equal, self.planner)
         out.append(Strategy("robust-shortest", LABELS["robust-shortest"], move,
-                            {**info, "duration_rule": "the shortest on the 10 ms grid"}))
+                            {**info, "duration_rule": "the shortest to 1 ms"}))
         self.strategies = out
         return out
 

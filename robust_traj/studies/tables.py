@@ -96,7 +96,7 @@ def hoist_table(cmp) -> str:
              "| strategy | total time [s] | peak v cart / hoist [m/s^2] | residual, nominal | "
              "transient, nominal | worst residual (of) |", "|---|---|---|---|---|---|"]
     for r in rows:
-        lines.append(f"| {r['label']} | {r['total_time_s']:.2f} | {r['v_cart_max']:.3f} / "
+        lines.append(f"| {r['label']} | {r['total_time_s']:.3f} | {r['v_cart_max']:.3f} / "
                      f"{r['v_hoist_max']:.3f} | {_fmt(r['residual_peak_mm'])} | "
                      f"{_fmt(r['transient_peak_mm'], 1)} | {_fmt(r['worst_residual_mm'])} "
                      f"({r['worst_perturbation']}) |")
@@ -125,6 +125,6 @@ def _design(row) -> str:
         T0, T1 = row["period_s"]
         return (f"ZVD times k T(l(t))/2, T from {T0:.4f} s to {T1:.4f} s, cable poly5 "
                 "over the whole move")
-    extra = (f"; {row['plans_tried']} plans tried, {row['refused_s']:.2f} s refused"
-             if "plans_tried" in row else "")
+    extra = (f"; {row['plans_tried']} plans solved, {row['refused_s']:.3f} s refused "
+             f"({row['refused_by']})" if "plans_tried" in row else "")
     return f"{row['duration_rule']}, effort {row['effort']:.4g} ({row['message']}){extra}"

@@ -113,7 +113,8 @@ def test_the_robust_plan_against_the_shapers(compared):
     mean-length ZVD 13.9 / 12.9 mm; (c) the instantaneous-length ZVD, 3.10 s, 14.9 /
     21.9 mm, worse than (b) nominally too (17.8 against 13.0 mm).  Its worst over every
     perturbation (1.61 mm, dL -0.094 m) is below each shaper's worst.  The shortest
-    robust plan (2.74 s, at the bounds) is not below (a) at L2 x0.8 (2.17 mm)."""
+    robust plan (2.732 s, at the bounds) is not below (a) at L2 x0.8 (2.27 mm against
+    1.38 mm)."""
     rows = {r["strategy"]: r for r in compared.rows()}
     for r in rows.values():
         assert r["v_cart_max"] <= 0.5 * (1 + 1e-6) and r["v_hoist_max"] <= 0.3 * (1 + 1e-6)
