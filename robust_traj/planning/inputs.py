@@ -18,7 +18,7 @@ def count(plant) -> int:
     return int(getattr(plant, "n_inputs", 1))
 
 
-def _labels(plant) -> list[str]:
+def labels(plant) -> list[str]:
     names = getattr(plant, "input_names", None)
     return list(names) if names else [f"input {k + 1}" for k in range(count(plant))]
 
@@ -53,7 +53,7 @@ def bounds(plant, u_max):
         values = np.repeat(values, n)
     if values.size != n:
         raise InputError("u_max", f"the {plant.name} has {n} inputs "
-                                  f"({', '.join(_labels(plant))}): give one bound or {n}, "
+                                  f"({', '.join(labels(plant))}): give one bound or {n}, "
                                   f"got {values.size}")
     return np.array([check_number(f"u_max[{k}]", x, positive=True)
                      for k, x in enumerate(values)])
@@ -73,7 +73,7 @@ def weights(plant, input_weights):
     values = np.atleast_1d(np.asarray(input_weights, dtype=object)).ravel()
     if values.size != n - 1:
         raise InputError("input_weights", f"the {plant.name} needs {n - 1} weights (of "
-                                          f"{', '.join(_labels(plant)[1:])}), got "
+                                          f"{', '.join(labels(plant)[1:])}), got "
                                           f"{values.size}")
     return np.array([check_number(f"input_weights[{k}]", x, positive=True)
                      for k, x in enumerate(values)])

@@ -254,7 +254,7 @@ class Planner:
         ``bound_check``: the shortest search's trials)."""
         plant = job.plant
         need = inputs.rigid_bounds(job.start, job.goal, job.tf)
-        labels = inputs._labels(plant)
+        labels = inputs.labels(plant)
         for k, (bound, lower) in enumerate(zip(u_max, need)):
             if bound < lower:
                 raise InfeasibleError(
