@@ -21,6 +21,5 @@ limits:                          # the cart's (the actuated position of trajecto
   position_max: 0.8
   velocity_max: 0.6               # m/s
   acceleration_max: 2.0           # m/s^2
-  # The cable's drive has limits of its own (length 0.2 .. 1.2 m, |l'| 0.6 m/s,
-  # |l''| 2 m/s^2), but Limits (trajectory/checks.py) holds one actuated coordinate's:
-  # they cannot be stated here until it holds one per joint.
+joint_limits:                    # the joints after the cart: the cable's drive
+  hoist: {position_min: 0.2, position_max: 1.2, velocity_max: 0.6, acceleration_max: 2.0}

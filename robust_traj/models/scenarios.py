@@ -30,7 +30,7 @@ from .base import Plant
 
 SCENARIO_DIR = Path(__file__).resolve().parents[2] / "config" / "scenarios"
 _KEYS = {"name", "description", "model", "model_options", "parameters", "move", "planner",
-         "evaluation", "limits"}
+         "evaluation", "limits", "joint_limits"}
 _MOVE = {"start", "goal", "duration", "duration_robust", "sample_period"}
 _PLANNER = {"robust", "beta", "gamma", "u_max", "cost_form", "smooth", "input_weights"}
 _EVAL = {"residual_window", "perturbation", "sample_period", "model_options"}
@@ -78,6 +78,8 @@ class Scenario:
     trajectory_sample_period: float = 0.01  # the returned trajectory's points
     evaluation_options: dict | None = None
     limits: dict = field(default_factory=dict)  # _LIMITS -> value (none: unlimited)
+    # the limits of the joints after the first (a plant of several), by joint name
+    joint_limits: dict = field(default_factory=dict)
     input_weights: tuple | None = None  # several inputs: weights of inputs 2.. (None: 1)
 
     def plant(self) -> Plant:
@@ -134,6 +136,19 @@ def _check_positions(sc: Scenario, plant: Plant) -> None:
                                             f"coordinates: a list of {n} numbers, got {value!r}")
 
 
+def _joint_limits(value, where) -> dict:
+    """``joint_limits``: {joint name: {limit: value}} (the keys of ``limits``)."""
+    if value is None:
+        return {}
+    if not isinstance(value, dict):
+        raise InputError(f"{where}.joint_limits", "must be a mapping of joint names")
+    out = {}
+    for name, section in value.items():
+        sec = _section(value, name, _LIMITS, f"{where}.joint_limits")
+        out[str(name)] = {k: _number(v, f"joint_limits.{name}.{k}") for k, v in sec.items()}
+    return out
+
+
 def _weights(value, field_name):
     """``planner.input_weights``: a list of positive numbers, or None."""
     if value is None:
@@ -168,6 +183,7 @@ def load_scenario(name_or_path: str) -> Scenario:
     plan = _section(data, "planner", _PLANNER, where)
     ev = _section(data, "evaluation", _EVAL, where)
     limits = _section(data, "limits", _LIMITS, where)
+    joint_limits = _joint_limits(data.get("joint_limits"), where)
     options = data.get("model_options") or {}
     params = data.get("parameters") or {}
     if not isinstance(options, dict) or not isinstance(params, dict):
@@ -197,11 +213,17 @@ def load_scenario(name_or_path: str) -> Scenario:
                               positive=True),
         evaluation_options=ev.get("model_options"),
         limits={k: _number(v, f"limits.{k}") for k, v in limits.items()},
+        joint_limits=joint_limits,
         input_weights=_weights(plan.get("input_weights"), "planner.input_weights"),
     )
     if sc.evaluation_options is not None and not isinstance(sc.evaluation_options, dict):
         raise InputError(f"{where}.evaluation.model_options", "must be a mapping")
     plant = sc.plant()  # checks the model name and options
+    unknown = set(sc.joint_limits) - set(plant.joint_names[1:])
+    if unknown:
+        raise InputError(f"{where}.joint_limits", f"unknown joints {sorted(unknown)}: the "
+                                                  f"{plant.name}'s joints after the first "
+                                                  f"are {list(plant.joint_names[1:])}")
     _check_positions(sc, plant)
     sc.evaluation_plant()
     plant.parameter_vector(sc.parameters, field="parameters.{}")  # names, physical ranges

@@ -58,8 +58,9 @@ A plant of several inputs (``plant.n_inputs`` > 1, the hoist) executes trajector
 rebuilt as above (``rebuild.JointsReference``) and the fixed-step plant follows them all;
 its positions (``position``, ``next_start``, ``end_position``) are arrays, one per joint.
 The first point's rest, the end at rest and the agreement are checked per joint, the
-``limits`` on the first joint only (``checks.check_joints``).  A replacement of such a
-move is refused (NOT_JOINING): a re-plan of several inputs is not planned yet.
+``limits`` on the first joint and ``limits.joints`` on the others
+(``checks.check_joints``).  A replacement of such a move is refused (NOT_JOINING): a
+re-plan of several inputs is not planned yet.
 """
 from __future__ import annotations
 

@@ -42,7 +42,8 @@ class Limits:
     """A machine's limits (inf: none).  ``acceleration_max`` bounds the actuated
     coordinate's acceleration (for a torque-driven plant the points' accelerations, the
     motor side's); ``effort_max`` the torque of a torque-driven plant.
-    ``end_acceleration`` bounds |a| of the last point (NaN: ``acceleration_max``)."""
+    ``end_acceleration`` bounds |a| of the last point (NaN: ``acceleration_max``).
+    ``joints``: the limits of a plant's further joints (the hoist's cable), by name."""
 
     position_min: float = -math.inf
     position_max: float = math.inf
@@ -51,6 +52,7 @@ class Limits:
     effort_max: float = math.inf
     end_acceleration: float = math.nan
     max_points: int = MAX_POINTS
+    joints: tuple = ()  # ((joint name, Limits), ...) of the joints after the first
 
     def __post_init__(self):
         if not self.position_min < self.position_max:
@@ -89,7 +91,9 @@ def scenario_limits(scenario, **overrides) -> Limits:
     ``overrides`` (NaN values ignored: "the scenario's")."""
     values = dict(getattr(scenario, "limits", None) or {})
     values.update({k: v for k, v in overrides.items() if v == v})
-    return Limits(**values)
+    joints = tuple((name, Limits(**section)) for name, section in
+                   (getattr(scenario, "joint_limits", None) or {}).items())
+    return Limits(**values, joints=joints)
 
 
 def check_count(n: int, max_points: int):
@@ -251,8 +255,9 @@ def check_joints(samples: TrajectorySamples, names, velocity_tolerance: float,
     """The checks of a trajectory of several joints (2-D samples, ``names`` one per
     column; ``reference`` a ``rebuild.JointsReference``): each joint's end at rest and
     agreement (when ``strict``; the last point's |acceleration| within
-    ``limits.end_tolerance``), and ``limits`` for the first joint only (the cart's:
-    a scenario's ``limits`` are of one coordinate), each refusal naming its joint."""
+    ``limits.end_tolerance``), ``limits`` for the first joint (the cart's) and
+    ``limits.joints`` for the others (the scenario's ``joint_limits``), each refusal
+    naming its joint."""
     end_tolerance = np.inf if limits is None else limits.end_tolerance
     for k, name in enumerate(names):
         joint = samples.joint(k)
@@ -263,3 +268,8 @@ def check_joints(samples: TrajectorySamples, names, velocity_tolerance: float,
     if limits is not None:
         per_joint(names[0], check_limits, samples.joint(0), limits,
                   None if reference is None else reference.joints[0], units)
+        further = dict(limits.joints)
+        for k, name in enumerate(names[1:], start=1):
+            if name in further:
+                per_joint(name, check_limits, samples.joint(k), further[name],
+                          None if reference is None else reference.joints[k], units)

@@ -100,3 +100,31 @@ def test_each_joint_is_checked_and_named(samples):
     with pytest.raises(Refusal) as err:
         sim.replace(samples, 1.0)
     assert err.value.code == NOT_JOINING and "2 joints" in err.value.message
+
+
+def test_the_cable_joint_has_limits_of_its_own(samples):
+    """The scenario's ``joint_limits`` (the cable 0.2..1.2 m, 0.6 m/s, 2 m/s^2): a plan that
+    keeps within them runs; the same move with the cable's limit at 0.5 m (its start is
+    0.8 m) is refused LIMIT naming the hoist joint, and the plant does not move."""
+    assert dict(scenario_limits(SC).joints)["hoist"].position_max == 1.2
+    assert _simulator().submit(samples) == "started"
+    low = {"hoist": dict(SC.joint_limits["hoist"], position_max=0.5)}
+    tight = scenario_limits(type(SC)(**{**SC.__dict__, "joint_limits": low}))
+    sim = PlantSimulator(PLANT, PVALS, 3.0, initial_position=(0.0, 0.8), limits=tight)
+    with pytest.raises(Refusal) as err:
+        sim.submit(samples)
+    assert err.value.code == LIMIT and "joint hoist: position 0.8" in err.value.message, \
+        err.value.message
+    assert np.array_equal(sim.position, [0.0, 0.8])
+
+
+def test_joint_limits_of_an_unknown_joint_are_refused(tmp_path):
+    from robust_traj.errors import InputError
+    from robust_traj.models.scenarios import SCENARIO_DIR
+    text = (SCENARIO_DIR / "hoist.yaml").read_text().replace("  hoist: {position_min",
+                                                             "  winch: {position_min")
+    path = tmp_path / "bad.yaml"
+    path.write_text(text)
+    with pytest.raises(InputError) as err:
+        load_scenario(str(path))
+    assert "joint_limits" in err.value.field and "winch" in err.value.message
