@@ -142,9 +142,14 @@ class Hoist(Plant):
         return tuple(float(4.0 * abs(d) / tf**2) for d in D)
 
     def min_duration(self, distance, speed_max, u_max, pvals):
-        raise NotImplementedError(
-            "hoist: min_duration is not defined yet for two drives (a speed and an input "
-            "bound per drive); give the duration")
+        """The slowest drive's ``Plant.min_duration``: ``distance`` a pair, ``speed_max``
+        and ``u_max`` one per drive or one for both (``u_max`` None: unbounded)."""
+        D = _pair(distance, "distance", "move")
+        V = np.broadcast_to(np.asarray(speed_max, float), (2,))
+        U = [None, None] if u_max is None else np.broadcast_to(np.asarray(u_max, float),
+                                                               (2,))
+        return max(Plant.min_duration(self, float(d), float(v), None if u is None
+                                      else float(u), pvals) for d, v, u in zip(D, V, U))
 
     # ----------------------------------------------------------------- numerics
     # The equations of the module docstring, solved for phi1'', phi2'' by Cramer's rule.

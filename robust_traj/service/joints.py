@@ -5,7 +5,7 @@ bound per input (``max_inputs``), and the fields such a plant cannot take yet.
 Conventions, as for one input: both lists empty and both scalars 0 take the scenario's
 move; a non-zero ``start_position`` or ``goal_position`` is refused (it cannot say which
 joint).  ``max_inputs`` empty takes ``max_input`` for every input (0: none); given, one
-bound per input, each > 0.  Refused by name: ``shortest``, a range plan
+bound per input, each > 0.  Refused by name: a range plan
 (``range_parameters``, ``range_half_widths``, ``residual_tolerance``), a shaper
 (``method``), a re-plan (``from_plan_id``, ``from_time``, ``start_state_names``,
 ``start_state_values``), ``max_speed`` and ``smooth``.  A single-input plant refuses the
@@ -40,7 +40,6 @@ def check_unsupported(req, plant: Plant):
     """InputError naming the first field a plant of several inputs cannot take yet."""
     method = str(req.method).strip().lower()
     for name, given in (
-            ("shortest", bool(req.shortest)),
             ("range_parameters", bool(list(req.range_parameters))),
             ("range_half_widths", bool(list(req.range_half_widths))),
             ("residual_tolerance", req.residual_tolerance != 0.0),

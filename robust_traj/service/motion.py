@@ -186,7 +186,7 @@ def plan_motion(planner: Planner, req: MotionRequest, scenarios: dict,
     if search is not None and search.plan is None:
         speed = "" if r.speed_max is None else f" and max_speed {r.speed_max:g}"
         why = f"{search.message} (shortest)" if search.status == TIME_LIMIT else \
-            f"no plan within max_input {r.u_max:g}{speed} up to " \
+            f"no plan within max_input {_bound_text(r.u_max)}{speed} up to " \
             f"{search.refused:g} s (shortest)"
         return MotionPlan(False, why, r, solve_time=time.perf_counter() - t0,
                           status=search.status)
@@ -212,7 +212,8 @@ def _solve(planner, r, tol, time_limit, range_time_limit, max_points):
                                beta=r.beta, gamma=r.gamma, smooth=r.smooth,
                                cost_form=r.scenario.cost_form, sway=r.sway, tol=tol,
                                time_limit=time_limit, speed_max=r.speed_max,
-                               start_state=r.start_state)
+                               start_state=r.start_state,
+                               input_weights=r.scenario.input_weights)
         if search.plan is None:
             return r, None, search, None
         plan, r = search.plan, replace(r, duration=search.duration)
@@ -297,6 +298,13 @@ def _replan_note(r) -> str:
     return ""
 
 
+def _bound_text(u_max) -> str:
+    """A bound in words: ``0.5``, or ``(0.5, 0.3)`` for one per input."""
+    if np.ndim(u_max) == 0:
+        return f"{u_max:g}"
+    return "(" + ", ".join(f"{float(b):g}" for b in u_max) + ")"
+
+
 def _message(r, plan, pred, unit, search, ranged, worst) -> str:
     """The message of a verified plan: what kind of plan, its predicted sway (``worst``
     the worst residual of the perturbed plants) and the planner's notes."""
@@ -305,7 +313,7 @@ def _message(r, plan, pred, unit, search, ranged, worst) -> str:
     if r.smooth and r.method is None:
         kind = f"smooth {kind}"
     if r.shortest:
-        kind = f"shortest (within {r.u_max:g} {r.plant.input_unit}) {kind}"
+        kind = f"shortest (within {_bound_text(r.u_max)} {r.plant.input_unit}) {kind}"
     notes = list(plan.diagnostics.notes) if r.method is None else []
     if r.shortest:  # how 1 ms shorter was refused
         notes = [f"shortest: {search.message}"] + notes

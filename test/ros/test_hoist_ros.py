@@ -62,7 +62,6 @@ def test_the_planner_answers_a_two_joint_trajectory(ros_system, robust_plan):
     ({"start_positions": [0.0, 0.8, 1.0], "goal_positions": [0.3, 0.5, 1.0]},
      "start_positions"),
     ({"max_inputs": [1.0]}, "max_inputs"),
-    ({"shortest": True, "max_input": 1.0}, "shortest"),
     ({"range_parameters": ["L2"], "range_half_widths": [0.2], "residual_tolerance": 1e-3},
      "range_parameters"),
     ({"method": "zvd"}, "method"),

@@ -87,7 +87,6 @@ def test_per_joint_start_goal_and_bounds(planner):
     ({"max_inputs": [1.0]}, "max_inputs"),
     ({"max_inputs": [1.0, 0.0]}, "max_inputs[hoist]"),
     ({"max_inputs": [1.0, 1.0], "max_input": 1.0}, "max_input"),
-    ({"shortest": True, "max_input": 1.0}, "shortest"),
     ({"range_parameters": ["L2"], "range_half_widths": [0.2]}, "range_parameters"),
     ({"residual_tolerance": 1e-3}, "residual_tolerance"),
     ({"method": "zvd"}, "method"),
@@ -101,6 +100,20 @@ def test_what_the_hoist_cannot_take_is_refused_by_name(planner, fields, name):
     r = plan_motion(planner, MotionRequest(plant="hoist", **fields), SCENARIOS)
     assert r.status == INVALID_REQUEST and r.field == name, r.message
     assert r.message.startswith(f"bad request: {name}: ") and r.samples is None
+
+
+@pytest.mark.slow
+def test_the_shortest_hoist_move_through_the_service(planner):
+    """``shortest`` with a bound per input (0.5, 0.3): the move found to 1 ms (2.732 s),
+    its sampled trajectory within both bounds at every point, the message saying how the
+    duration below was refused.  Slow: the search takes about 13 s."""
+    r = plan_motion(planner, MotionRequest(plant="hoist", uncertain_parameters=["L2"],
+                                           shortest=True, max_inputs=[0.5, 0.3]), SCENARIOS)
+    assert r.success, r.message
+    assert 2.6 < r.resolved.duration < 2.8
+    assert "shortest (within (0.5, 0.3) m/s^2)" in r.message and "refused" in r.message
+    peaks = np.max(np.abs(r.samples.accelerations), axis=0)
+    assert np.all(peaks <= np.array([0.5, 0.3]) * (1 + 1e-3)), peaks
 
 
 def test_a_single_input_plant_refuses_the_lists(planner):
