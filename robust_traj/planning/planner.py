@@ -28,7 +28,7 @@ from .plan_job import PlanJob
 from ..bvp.collocation import DEFAULT_SCHEME
 from ..bvp.solver import CollocationSolver
 from ..bvp.built import SolverFunctions
-from . import inputs, speed_bound
+from . import inputs, robust_continuation, speed_bound
 from .guesses import default_guess, moving_guess, poly5  # noqa: F401 (planner.poly5)
 
 # A bounded beta = 0 request is solved unbounded first (kept if its peak stays inside the
@@ -483,6 +483,10 @@ class Planner:
                 sol = self._continuation(prob, plant, pvals, start, goal, tf, smooth,
                                          n_mid, P, bc, beta, nu, bounded, kw, steps,
                                          speed_max, moving)
+            if not sol.success and job.continuation and speed_max is None and \
+                    time.perf_counter() <= kw["deadline"]:  # from the smaller robust set
+                sol = robust_continuation.from_fewer(self, job, prob, P, bc, kw, u_max,
+                                                     speed_max, steps) or sol
             return sol
 
         P_final = P

@@ -122,3 +122,43 @@ def test_the_hoists_end_conditions_are_decided_along_the_move(planner, scenario)
     assert by_l2.success and by_m1.success
     assert end_ratios(plant, by_l2, ["dL"])["dL"] > 0.1
     assert end_ratios(plant, by_m1, ["m2"])["m2"] < 1e-6
+
+
+def test_a_set_the_solver_misses_from_the_guess_is_reached_from_the_smaller_one(
+        planner, scenario):
+    """Robust to L2 and dL (eight end conditions, five times the effort of L2's alone):
+    Newton fails from the rigid guess and the plan is reached by continuation in the end
+    conditions from the plan robust to L2 (``robust_continuation``; 13 steps, effort
+    0.558).  Checked without
+    the continuation's numerics: dL's finite-difference sensitivity at tf is zero too
+    (dL at 0.05 m), and the effort is the direct (IPOPT) solve's, 0.471798 (150
+    intervals; the slow cross-check)."""
+    params = dict(scenario.parameters, dL=0.05)
+    plant = scenario.plant()
+    plan = planner.plan(plant, params, robust=("L2", "dL"), start=scenario.start,
+                        goal=scenario.goal, duration=scenario.duration,
+                        input_weights=scenario.input_weights)
+    assert plan.success, plan.message
+    assert [s[0] for s in plan.continuation][:3] == ["direct", "robust to L2 first",
+                                                      "the last block passive"]
+    assert plan.continuation[-1][0] == "end conditions lam=1"
+    ratios = end_ratios(plant, plan, ["L2", "dL"])
+    assert ratios["L2"] < 1e-6 and ratios["dL"] < 1e-6, ratios
+    assert 0.4 < plan.effort < 0.7  # measured 0.558 at dL = 0.05 m
+
+
+@pytest.mark.slow
+def test_the_continued_plan_is_the_direct_solves(planner, scenario):
+    """The (L2, dL) plan's effort against IPOPT's on 150 intervals (measured 1e-5
+    relative: 0.4717941 against 0.4717984)."""
+    plant = scenario.plant()
+    pvals = plant.parameter_vector(scenario.parameters)
+    plan = planner.plan(plant, scenario.parameters, robust=("L2", "dL"),
+                        start=scenario.start, goal=scenario.goal,
+                        duration=scenario.duration, input_weights=scenario.input_weights)
+    ocp = planner.problem(plant, ("L2", "dL")).ocp
+    direct = solve_direct(ocp, pvals, scenario.start, scenario.goal, scenario.duration,
+                          n_intervals=150, layer=lag_layer(plant, pvals),
+                          input_weights=scenario.input_weights)
+    assert plan.success and direct.success
+    assert abs(direct.effort - plan.effort) / plan.effort < 1e-4
