@@ -152,6 +152,7 @@ def _execute(node, pub, summaries, args) -> int:
     if pub.get_subscription_count() == 0:
         print(f"no plant subscribes to {pub.topic_name}", file=sys.stderr)
         return 1
+    _await_subscribers(node, pub, args.settle, end)
     # the summary of this execution must reach us: the plant's summary publisher matched
     while node.summary_sub.get_publisher_count() == 0 and time.monotonic() < end:
         rclpy.spin_once(node, timeout_sec=0.05)
@@ -187,6 +188,23 @@ def _execute(node, pub, summaries, args) -> int:
     return 0
 
 
+def _await_subscribers(node, pub, settle, end):
+    """Until every subscriber of the trajectory topic in the graph (a recorder, a
+    monitor beside the plant) has matched and none appeared for ``settle`` s: the one
+    message is not resent, and discovery of the other processes follows the first
+    match, late on a loaded machine."""
+    import rclpy
+
+    seen, since = -1, time.monotonic()
+    while time.monotonic() < end:
+        known = node.count_subscribers(pub.topic_name)
+        if known != seen:
+            seen, since = known, time.monotonic()
+        if pub.get_subscription_count() >= known and time.monotonic() - since >= settle:
+            return
+        rclpy.spin_once(node, timeout_sec=0.05)
+
+
 def _replanned(node, running, args, end):
     """(the answered re-plan of ``running`` as a Plan-like object, or None, why not):
     PlanMotion from ``running`` at ``args.at`` to ``args.replan`` in ``args.tf``."""
@@ -200,6 +218,15 @@ def _replanned(node, running, args, end):
     client = node.create_client(PlanMotion, "plan_motion", qos_profile=SERVICE_QOS)
     if not client.wait_for_service(timeout_sec=max(0.0, end - time.monotonic())):
         return None, f"no planner serves {client.srv_name} (waited {args.timeout:g} s)"
+    from robust_traj_interfaces.msg import Plan
+
+    from .qos import LATCHED_QOS
+    # the plant splices the re-plan by its Plan (resolved.from_plan_id), which the planner
+    # publishes on ``plans`` as it answers: the trajectory goes out once that Plan has
+    # reached us too, so that it does not overtake the Plan on a loaded machine
+    published = set()
+    plans_sub = node.create_subscription(Plan, "plans",
+                                         lambda msg: published.add(msg.plan_id), LATCHED_QOS)
     robust = list(running.resolved.uncertain_parameters) if args.robust is None else \
         [n.strip() for n in args.robust.split(",") if n.strip()]
     req = PlanMotion.Request(plant=running.resolved.plant, uncertain_parameters=robust,
@@ -213,6 +240,9 @@ def _replanned(node, running, args, end):
     res = fut.result()
     if not res.success:
         return None, f"re-plan of {clip(running.plan_id)} refused: {clip(res.message, 400)}"
+    while res.plan_id not in published and time.monotonic() < end:
+        rclpy.spin_once(node, timeout_sec=0.05)
+    node.destroy_subscription(plans_sub)
     res.trajectory.header.stamp.sec, res.trajectory.header.stamp.nanosec = 0, 0
     resolved = types.SimpleNamespace(plant=running.resolved.plant,
                                      duration=float(res.trajectory.points[-1]
