@@ -25,6 +25,7 @@ SECTION = (1e-4, 10.0)  # m: a cross-section's width or thickness from 0.1 mm
 MASS = (1e-3, 1e6)  # kg: from 1 g to 1000 t
 GRAVITY = (0.1, 100.0)  # m/s^2: well below the Moon's 1.62 to well above Jupiter's 24.8
 TAU = (1e-4, 10.0)  # s: a drive time constant from 0.1 ms
+DAMPING = (0.0, 1e9)  # N m s/rad (or N s/m): a viscous damping coefficient, none allowed
 
 
 @dataclass(frozen=True)
@@ -131,6 +132,9 @@ class Plant:
     # cable length): the linearisation at rest at the start does not describe a move, and
     # the robust end conditions are decided along one (``planning.linearised_along``)
     position_dependent: bool = False
+    # the viscous damping parameters of an opt-in damped model (the crane's c1, c2), whose
+    # values ``models.modes.damping_for_ratios`` finds for given modal damping ratios
+    damping_parameters: tuple = ()
 
     @property
     def actuated(self) -> tuple:

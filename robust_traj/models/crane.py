@@ -11,6 +11,15 @@ at the end of cable L1 and m2 at the end of L2:
 The unactuated rows of d/dt dT/dq' - dT/dq + dV/dq = 0 give
 ``M_uu th'' = -M_ua y'' - c(q, q')`` with the cart acceleration ``y''`` as input.
 State ``x = [th1, th2, th1', th2', y, y', a]`` with ``a`` the lagged cart acceleration.
+
+Damping (opt-in, ``Crane(damping=True)``, a scenario's ``model_options: {damping: true}``):
+viscous torques on the unactuated joints, the generalised forces ``Q = (-c1 th1',
+-c2 th2')`` on the right of the th1 and th2 rows (``c1`` at the cart's pivot on the upper
+cable's rotation, ``c2`` at the hook on the lower cable's rotation relative to the upper),
+so ``M_uu th'' = -M_ua y'' - c(q, q') + Q``; the energy ``T + V`` falls at the rate
+``c1 th1'^2 + c2 th2'^2`` when the cart is at rest.  Parameters ``c1``, ``c2`` (N m s/rad,
+nominal 0) follow the others in ``p``.  Without the option the model is the undamped one,
+expressions, parameters and ``structure`` unchanged.
 """
 from __future__ import annotations
 
@@ -19,7 +28,7 @@ import math
 import casadi as ca
 import numpy as np
 
-from .base import (GRAVITY, LENGTH, MASS, TAU, Parameter, Plant, SwayOutput, lag_chain,
+from .base import (DAMPING, GRAVITY, LENGTH, MASS, TAU, Parameter, Plant, SwayOutput, lag_chain,
                    lagrange_unactuated)
 
 PARAMETERS = (
@@ -30,6 +39,13 @@ PARAMETERS = (
     Parameter("g", 9.81, "m/s^2", "gravity", *GRAVITY),
     Parameter("tau", 0.002, "s", "drive time constant (first-order lag)", *TAU),
 )
+# the opt-in damping (``Crane(damping=True)``): viscous torques on th1 and th2
+DAMPING_PARAMETERS = (
+    Parameter("c1", 0.0, "N m s/rad", "viscous damping of the upper cable's swing th1",
+              *DAMPING, kind="nonnegative"),
+    Parameter("c2", 0.0, "N m s/rad", "viscous damping of the lower cable's swing th2 "
+              "relative to the upper", *DAMPING, kind="nonnegative"),
+)
 
 
 class Crane(Plant):
@@ -37,13 +53,16 @@ class Crane(Plant):
     joint_names = ("cart",)
     cost_sway = "physical"
 
-    def __init__(self, lag: bool = True):
-        self.lag = lag
-        self.structure = ("crane", lag)
-        self.parameters = PARAMETERS if lag else PARAMETERS[:-1]
+    def __init__(self, lag: bool = True, damping: bool = False):
+        self.lag, self.damping = lag, bool(damping)
+        self.structure = ("crane", lag) + (("damping",) if damping else ())
+        self.parameters = (PARAMETERS if lag else PARAMETERS[:-1]) + \
+            (DAMPING_PARAMETERS if damping else ())
         self.p = ca.SX.sym("p", len(self.parameters))
         L1, L2, m1, m2, g = (self.p[i] for i in range(5))
         tau = self.p[5] if lag else None
+        self._c = 6 if lag else 5  # the entry of c1 in p (with damping)
+        self.damping_parameters = ("c1", "c2") if damping else ()
 
         y, th1, th2 = ca.SX.sym("y"), ca.SX.sym("th1"), ca.SX.sym("th2")
         dy, dth1, dth2 = ca.SX.sym("dy"), ca.SX.sym("dth1"), ca.SX.sym("dth2")
@@ -59,6 +78,8 @@ class Crane(Plant):
 
         self.v = ca.SX.sym("v")
         a, chain_x, chain_f = lag_chain(lag, self.v, tau)
+        if damping:  # the generalised forces -c1 th1', -c2 th2'
+            c = c + ca.vertcat(self.p[self._c] * dth1, self.p[self._c + 1] * dth2)
         ddth = ca.simplify(-ca.solve(M_uu, M_ua * a + c))
         self.x = ca.vertcat(th1, th2, dth1, dth2, y, dy, *chain_x)
         self.f = ca.vertcat(dth1, dth2, ddth, dy, a, *chain_f)
@@ -81,6 +102,10 @@ class Crane(Plant):
     #        + (m1+m2) g sin phi1 = -(m1+m2) cos(phi1) a
     #   L1 cos(phi1-phi2) phi1'' + L2 phi2'' - L1 sin(phi1-phi2) phi1'^2 + g sin phi2
     #        = -cos(phi2) a
+    # (the th1 and th2 rows of Lagrange's equations are L1 times the first plus m2 L2
+    # times the second, and m2 L2 times the second).  Damping adds the generalised forces
+    # Q_th = (-c1 th1', -c2 th2'), in absolute angles Q_phi1 = Q_th1 - Q_th2 and
+    # Q_phi2 = Q_th2: Q_phi1 / L1 on the right of the first, Q_phi2 / (m2 L2) of the second.
     def rhs_numeric(self, x, v, pvals):
         L1, L2, m1, m2, g = pvals[:5]
         th1, th2, w1, w2 = x[0], x[1], x[2], x[3]
@@ -93,6 +118,10 @@ class Crane(Plant):
         a21, a22 = L1 * cd, L2
         b1 = -M * math.cos(p1) * a - m2 * L2 * sd * d2 * d2 - M * g * math.sin(p1)
         b2 = -math.cos(p2) * a + L1 * sd * d1 * d1 - g * math.sin(p2)
+        if self.damping:
+            q1, q2 = pvals[self._c] * w1, pvals[self._c + 1] * w2
+            b1 += (q2 - q1) / L1
+            b2 -= q2 / (m2 * L2)
         det = a11 * a22 - a12 * a21
         dd1 = (b1 * a22 - a12 * b2) / det
         dd2 = (a11 * b2 - a21 * b1) / det
@@ -106,6 +135,8 @@ class Crane(Plant):
         L1, L2, m1, m2, g = (np.asarray(P[i], float) for i in range(5))
         M = m1 + m2
         inv_tau = 1.0 / np.asarray(P[5], float) if self.lag else None
+        if self.damping:
+            c1, c2 = (np.asarray(P[self._c + i], float) for i in range(2))
 
         def rhs(X, v):
             th1, th2, w1, w2 = X[0], X[1], X[2], X[3]
@@ -116,6 +147,10 @@ class Crane(Plant):
             a12, a21 = m2 * L2 * cd, L1 * cd
             b1 = -M * np.cos(p1) * a - m2 * L2 * sd * d2 * d2 - M * g * np.sin(p1)
             b2 = -np.cos(p2) * a + L1 * sd * d1 * d1 - g * np.sin(p2)
+            if self.damping:
+                q2 = c2 * w2
+                b1 = b1 + (q2 - c1 * w1) / L1
+                b2 = b2 - q2 / (m2 * L2)
             det = M * L1 * L2 - a12 * a21
             dd1 = (b1 * L2 - a12 * b2) / det
             dd2 = (M * L1 * b2 - a21 * b1) / det
