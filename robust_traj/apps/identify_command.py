@@ -40,6 +40,13 @@ def format_identify(r: dict) -> str:
         + ("  [beyond what a range plan takes: REL < 1]"
            if rng["relative_about_nominal"] >= 1 else ""),
         f"  or, on the identified plant: {r['robust_range_about_estimate']}"]
+    d = r.get("damping_parameters")
+    if d:
+        lines.append("  damping of the model: " + ", ".join(
+            f"{k} = {v:.4g} +- {d['sigma'][k]:.2g}" for k, v in d["values"].items())
+            + f" (modes' zeta {', '.join(f'{z:.3g}' for z in d['model_zeta'])}"
+            + (f"; the ratios cannot all be met, mismatch {d['mismatch']:.2g}"
+               if d["mismatch"] > 1e-6 else "") + f"): {d['set']}")
     if r["at_bound"]:
         lines.append(f"  warning: the estimate is at the bound of {name}'s physical range")
     return "\n".join(lines)

@@ -41,8 +41,17 @@ residual windows and the parameter value that explains them, with an uncertainty
    (``--set NAME=p --robust-range NAME=REL``), for a plan on the identified plant.
 5. **Damping**: the damping ratio of each mode, the weighted mean over the windows with its
    standard error (the same Birge scaling), reported with the damped ZVD shaper it gives
-   (``shaping.shapers.zvd``: ``K = exp(-zeta pi / sqrt(1 - zeta^2))``).  The models
-   have no damping: the ratios are reported, not used by the planner.
+   (``shaping.shapers.zvd``: ``K = exp(-zeta pi / sqrt(1 - zeta^2))``).  When the
+   scenario's model has the damping option (``model_options: {damping: true}``, the
+   crane's c1, c2: ``plant.damping_parameters``), the values of its damping parameters
+   whose linearised modes have the fitted ratios (``models.modes.damping_for_ratios``,
+   at the estimate) are reported as the ``--set`` that gives the planner and the
+   shapers the plant's damping, with standard errors from the ratios' (``sigma_c^2 =
+   diag(J^+ diag(sigma_zeta^2) J^+T)``, ``J = d zeta / d c``, each ratio's with the floor
+   ``FREQUENCY_FLOOR``: the decay rate as accurate as the frequency).  The parameter is
+   then estimated again with them (the damping moves the modes' natural frequencies a
+   little: a ``DAMPING_PASSES`` alternation), unless they are ``--set``.  Without the
+   option the ratios are reported, not used.
 """
 from __future__ import annotations
 
@@ -53,7 +62,7 @@ import numpy as np
 from scipy.optimize import least_squares
 
 from ..errors import InputError, require
-from ..models.modes import linearised_modes
+from ..models.modes import damping_for_ratios, linearised_modes
 from ..models.scenarios import load_scenario
 from ..shaping.shapers import zvd
 from .analysis import (EDGE_NS, _measure, _moves_of_motion, _moves_of_summaries,
@@ -67,6 +76,7 @@ MIN_PEAK = 5e-5    # in the sway's unit (m or rad): 0.05 mm, the least motion fi
 FREQUENCY_FLOOR = 2e-5  # relative: the linearised model's accuracy at the recorded amplitude
 COVERAGE = 3.0     # standard errors each side that the printed range covers
 MIN_SAMPLES = 40   # samples of a window, at least
+DAMPING_PASSES = 3  # alternations of the parameter and the damping values (a damped model)
 
 
 # ----------------------------------------------------------------- the windows
@@ -242,6 +252,58 @@ def _damping(used, n_modes) -> list:
     return out
 
 
+def damping_values(plant, pvals, damping: list) -> dict:
+    """The values of ``plant.damping_parameters`` whose linearised modes have the ratios
+    of ``damping`` (``_damping``'s rows; negative ratios taken as 0), the other
+    parameters at ``pvals``: ``{"values", "sigma", "model_zeta", "mismatch", "set"}``, the
+    sigmas propagated from the ratios' through the pseudo-inverse of ``d zeta / d c``,
+    each ratio's with a floor ``FREQUENCY_FLOOR`` added in quadrature: the decay rate
+    ``zeta omega`` taken as accurate as the frequency, ``FREQUENCY_FLOOR omega`` (the
+    fitted ratios are the nonlinear plant's at the recorded amplitude; on noise-free bags
+    of the damped crane they differ from the linearised model's by up to 1e-5)."""
+    zetas = [max(d["zeta"], 0.0) for d in damping]
+    sol = damping_for_ratios(plant, pvals, zetas)
+    names = list(sol["values"])
+    c = np.array([sol["values"][n] for n in names])
+    idx = [list(plant.parameter_names).index(n) for n in names]
+
+    def ratios(cv):
+        pv = np.asarray(pvals, float).copy()
+        pv[idx] = cv
+        return np.array([z for _, z in linearised_modes(plant, pv)[:len(zetas)]])
+
+    J = np.empty((len(zetas), len(names)))
+    for j in range(len(names)):
+        h = max(1e-4 * c[j], 1e-4 * float(np.max(c)), 1e-12)
+        e = np.zeros(len(names))
+        e[j] = h
+        J[:, j] = (ratios(c + e) - ratios(c)) / h
+    Jp = np.linalg.pinv(J)
+    cov = Jp @ np.diag([d["zeta_sigma"] ** 2 + FREQUENCY_FLOOR ** 2 for d in damping]) @ Jp.T
+    sigma = np.sqrt(np.clip(np.diag(cov), 0.0, None))
+    return {"values": sol["values"], "sigma": dict(zip(names, map(float, sigma))),
+            "model_zeta": sol["zeta"], "mismatch": sol["mismatch"],
+            "set": " ".join(f"--set {n}={v:.6g}" for n, v in sol["values"].items())}
+
+
+def _estimate(plant, base, parameter, n, obs, param, damping, given):
+    """The parameter's estimate and, for a model with damping parameters, their values
+    from the ratios (``damping_values``), alternated ``DAMPING_PASSES`` times: the
+    damping values not ``given`` (``--set``) enter the next estimate."""
+    est = estimate_parameter(_ModeMap(plant, base, parameter, n), obs, param)
+    if not plant.damping_parameters:
+        return est, None
+    base = dict(base)
+    for k in range(DAMPING_PASSES + 1):
+        pv = plant.parameter_vector({**base, parameter: est["estimate"]})
+        damped = damping_values(plant, pv, damping)
+        free = {k: v for k, v in damped["values"].items() if k not in given}
+        if not free or k == DAMPING_PASSES:
+            return est, damped
+        base.update(free)
+        est = estimate_parameter(_ModeMap(plant, base, parameter, n), obs, param)
+
+
 def identify_bag(path, scenario: str, parameter: str, set_values=None, topics=None,
                  sway=None, window=None, min_peak=None, modes=None,
                  coverage: float = COVERAGE) -> dict:
@@ -289,7 +351,9 @@ def identify_bag(path, scenario: str, parameter: str, set_values=None, topics=No
     param = plant.parameter(parameter)
     obs = [(k, m["omega_rad_s"], m["omega_sigma_rad_s"]) for f in used
            for k, m in enumerate(f["modes"])]
-    est = estimate_parameter(_ModeMap(plant, base, parameter, n), obs, param)
+    damping = _damping(used, n)
+    est, damped = _estimate(plant, base, parameter, n, obs, param, damping,
+                            set(set_values or {}))
     nominal_value = float(sc.parameters.get(parameter, param.nominal))
     rng = covering_range(nominal_value, est["estimate"], est["sigma"], coverage)
     for f in fits:
@@ -303,7 +367,7 @@ def identify_bag(path, scenario: str, parameter: str, set_values=None, topics=No
             "model_omega_nominal_rad_s": [w for w, _ in nominal_modes[:n]],
             **est, "relative_sigma": est["sigma"] / est["estimate"],
             "ratio_to_nominal": est["estimate"] / nominal_value,
-            "range": rng, "damping": _damping(used, n),
+            "range": rng, "damping": damping, "damping_parameters": damped,
             "robust_range": f"{parameter}={rng['relative_about_nominal']:g}",
             "robust_range_about_estimate":
                 f"--set {parameter}={est['estimate']:.6g} --robust-range "

@@ -11,6 +11,7 @@ import numpy as np
 from rosbags.rosbag2 import StoragePlugin, Writer
 
 from robust_traj.bags.typestore import make_typestore
+from robust_traj.models import make_plant
 from robust_traj.models.scenarios import load_scenario
 from robust_traj.planning.planner import Planner
 from robust_traj.simulation.plant_simulator import PlantSimulator
@@ -56,13 +57,19 @@ def _summary(end_ns, plan_id, duration, window, figures, params):
 
 
 def record_crane(path, factors: dict, moves=((),), storage="mcap", summary=True,
-                 noise: float = 0.0, seed: int = 0, window=None):
-    """A bag at ``path`` of the crane with parameters ``nominal * factors`` executing the
-    plans robust to each tuple of ``moves`` (``()``: nominal) one after another, each from
-    rest at the start (a reset between), 0.5 s at rest before each; ``noise``: white
-    noise of this standard deviation (m) added to the published sway."""
+                 noise: float = 0.0, seed: int = 0, window=None, values=None,
+                 model_options=None):
+    """A bag at ``path`` of the crane with parameters ``nominal * factors`` (and
+    ``values`` over them) executing the plans robust to each tuple of ``moves`` (``()``:
+    nominal; planned on the crane scenario's model) one after another, each from rest at
+    the start (a reset between), 0.5 s at rest before each; ``noise``: white noise of this
+    standard deviation (m) added to the published sway; ``model_options``: the executing
+    plant's (e.g. ``{"damping": True}``)."""
     sc, plant, _ = crane_plan()
     params = {k: sc.parameters[k] * factors.get(k, 1.0) for k in sc.parameters}
+    params.update(values or {})
+    if model_options:
+        plant = make_plant("crane", **model_options)
     pv = plant.parameter_vector(params)
     window = sc.residual_window if window is None else window
     rng = np.random.default_rng(seed)

@@ -13,6 +13,7 @@ import yaml
 from identify_support import record_crane
 
 from robust_traj.apps import cli
+from robust_traj.apps.identify_command import format_identify
 from robust_traj.bags.identify import covering_range, identify_bag
 from robust_traj.bags.sinusoids import fit_damped_sinusoids
 from robust_traj.errors import InputError
@@ -206,3 +207,43 @@ def test_refuses_a_bag_without_residual_windows(tmp_path, capsys):
                      "--json"]) == 2
     out, err = capsys.readouterr()
     assert "no residual windows" in err and json.loads(out)["status"] == "INVALID_REQUEST"
+
+
+def damped_scenario(tmp_path) -> Path:
+    """The crane scenario with the damping option (model_options: {damping: true})."""
+    data = yaml.safe_load((ROOT / "config" / "scenarios" / "crane.yaml").read_text())
+    data.update(name="crane_damped", model_options={"damping": True})
+    path = tmp_path / "crane_damped.yaml"
+    path.write_text(yaml.safe_dump(data))
+    return path
+
+
+@pytest.mark.parametrize("damping", [{"c1": 0.035, "c2": 0.004}, {"c1": 0.01, "c2": 0.0}])
+def test_damping_of_a_damped_plant(tmp_path, damping):
+    """A nominal plan executed on the damped crane (L1 + 20 %, c1 and c2 set; PlantSimulator,
+    100 Hz): with the scenario's model damped, ``identify`` reports the c1, c2 whose
+    linearised modes have the fitted ratios, each within 3 of its sigmas of the truth
+    (measured: c1 0.0349993 +- 4.1e-5, c2 0.0040009 +- 4.9e-6; c1 0.0099995 +- 4.1e-5,
+    c2 8e-7 +- 4.9e-6), and the ``--set`` that gives them, in the text report too; L1
+    within 3 sigma of the truth (measured 0.564000 +- 3.1e-5: the damping's shift of the
+    natural frequencies accounted for).  The undamped scenario's model reports no
+    damping parameters (and, blind to that shift, L1 0.56382 +- 7.1e-4 on the first)."""
+    bag = record_crane(tmp_path / "bag", {"L1": 1.2}, values=damping,
+                       model_options={"damping": True})
+    r = identify_bag(bag, str(damped_scenario(tmp_path)), "L1")
+    d = r["damping_parameters"]
+    assert set(d["values"]) == {"c1", "c2"}
+    for name, true in damping.items():
+        assert abs(d["values"][name] - true) < 3 * d["sigma"][name] + 1e-9, (name, d)
+        assert f"--set {name}=" in d["set"]
+    assert d["values"]["c1"] == pytest.approx(damping["c1"], rel=1e-3)
+    assert d["mismatch"] < 1e-6
+    true = NOMINAL_L1 * 1.2
+    assert abs(r["estimate"] - true) < 3 * r["sigma"]
+    print(f"{damping}: {d['values']} +- {d['sigma']}, L1 {r['estimate']:.6f} +- "
+          f"{r['sigma']:.2g}; {d['set']}")
+    text = format_identify(r)
+    assert "damping of the model: c1 = " in text and d["set"] in text
+    plain = identify_bag(bag, "crane", "L1")
+    assert plain["damping_parameters"] is None
+    print(f"undamped model: L1 {plain['estimate']:.6f} +- {plain['sigma']:.2g}")
