@@ -8,6 +8,12 @@ is the paper's model.  The sway is the spring deflection d (rad).  Energy (Eq. 3
 with the correct potential of the spring k d + k d^3):
 
     E = 1/2 (J1 q1'^2 + J2 q2'^2) + k (d^2/2 + d^4/4)
+
+Damping (opt-in, ``Joint(damping=True)``, ``model_options: {damping: true}``): a viscous
+torque ``c d'`` across the spring, in parallel with it (``k d + k d^3 + c d'`` in both
+equations), so that ``E' = u q1' - c d'^2``; parameter ``c`` (N m s/rad, nominal 0) after
+the others.  Linearised, the mode has ``omega = sqrt(k / J)`` and ``zeta = c / (2 sqrt(k
+J))`` with ``J = J1 J2 / (J1 + J2)``.  Without the option the model is unchanged.
 """
 from __future__ import annotations
 
@@ -16,7 +22,7 @@ import math
 import casadi as ca
 import numpy as np
 
-from .base import TAU, Parameter, Plant, SwayOutput, lag_chain
+from .base import DAMPING, TAU, Parameter, Plant, SwayOutput, lag_chain
 
 INERTIA = (1e-6, 1e6)  # kg m^2
 STIFFNESS = (1e-3, 1e6)  # Nm/rad
@@ -28,6 +34,8 @@ PARAMETERS = (
               *STIFFNESS),
     Parameter("tau", 0.01, "s", "drive time constant (first-order lag)", *TAU),
 )
+DAMPING_PARAMETER = Parameter("c", 0.0, "N m s/rad", "viscous damping across the spring "
+                              "(torque c (q2' - q1'))", *DAMPING, kind="nonnegative")
 
 
 class Joint(Plant):
@@ -38,10 +46,13 @@ class Joint(Plant):
     input_unit = "Nm"
     position_unit = "rad"
 
-    def __init__(self, lag: bool = False):
-        self.lag = lag
-        self.structure = ("joint", lag)
-        self.parameters = PARAMETERS if lag else PARAMETERS[:-1]
+    def __init__(self, lag: bool = False, damping: bool = False):
+        self.lag, self.damping = lag, bool(damping)
+        self.structure = ("joint", lag) + (("damping",) if damping else ())
+        self.parameters = (PARAMETERS if lag else PARAMETERS[:-1]) + \
+            ((DAMPING_PARAMETER,) if damping else ())
+        self._c = 4 if lag else 3  # the entry of c in p (with damping)
+        self.damping_parameters = ("c",) if damping else ()
         self.p = ca.SX.sym("p", len(self.parameters))
         J1, J2, k = self.p[0], self.p[1], self.p[2]
         tau = self.p[3] if lag else None
@@ -50,6 +61,8 @@ class Joint(Plant):
         u, chain_x, chain_f = lag_chain(lag, self.v, tau)
         d = q2 - q1
         spring = k * d + k * d**3
+        if damping:
+            spring = spring + self.p[self._c] * (w2 - w1)
         self.x = ca.vertcat(q1, q2, w1, w2, *chain_x)
         self.f = ca.vertcat(w1, w2, (spring + u) / J1, -spring / J2, *chain_f)
         self.state_names = ("q1", "q2", "w1", "w2") + (("u",) if lag else ())
@@ -88,6 +101,8 @@ class Joint(Plant):
         J1, J2, k = pvals[0], pvals[1], pvals[2]
         d = x[1] - x[0]
         spring = k * d + k * d**3
+        if self.damping:
+            spring += pvals[self._c] * (x[3] - x[2])
         u = x[4] if self.lag else v
         out = [x[2], x[3], (spring + u) / J1, -spring / J2]
         if self.lag:
@@ -98,10 +113,13 @@ class Joint(Plant):
         """``rhs_numeric`` vectorised over the columns of X (n, N) and P (n_params, N)."""
         J1, J2, k = (np.asarray(P[i], float) for i in range(3))
         inv_tau = 1.0 / np.asarray(P[3], float) if self.lag else None
+        c = np.asarray(P[self._c], float) if self.damping else None
 
         def rhs(X, v):
             d = X[1] - X[0]
             spring = k * d + k * d**3
+            if self.damping:
+                spring = spring + c * (X[3] - X[2])
             u = X[4] if self.lag else v
             out = np.empty_like(X)
             out[0], out[1] = X[2], X[3]

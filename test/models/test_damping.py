@@ -1,4 +1,5 @@
-"""The crane's opt-in viscous damping (``Crane(damping=True)``, c1 on th1', c2 on th2'):
+"""The opt-in viscous damping of the crane (``Crane(damping=True)``, c1 on th1', c2 on th2')
+and the elastic joint (``Joint(damping=True)``, c across the spring):
 unchanged without it, CasADi f == the numeric right-hand sides, the free swing decaying
 as the damped linearised model's eigenvalues say, the energy lost equal to the work of the
 damping torques, and the damping values for given ratios."""
@@ -11,7 +12,7 @@ from scipy.integrate import simpson
 
 from robust_traj.bags.sinusoids import fit_damped_sinusoids
 from robust_traj.errors import InputError
-from robust_traj.models import Crane, make_plant
+from robust_traj.models import Crane, Joint, make_plant
 from robust_traj.models.modes import damping_for_ratios, linearised_modes
 from robust_traj.simulation.simulate import simulate
 
@@ -151,3 +152,51 @@ def test_damping_for_ratios():
     with pytest.raises(ValueError, match="damping"):
         damping_for_ratios(Crane(), Crane().parameter_vector(), [0.02])
     assert math.isfinite(r["zeta"][0])
+
+
+# ----------------------------------------------------------------- the elastic joint
+UNDAMPED_JOINT_F = {
+    True: "13b8b500af29ff0afaa2b29544038f66a3a8110fc9aa64357e788496e8d7d291",
+    False: "46c3d363354de38b44b73a87c28c733477e650b2088d69387c6af0442ad312ea"}
+
+
+@pytest.mark.parametrize("lag", [True, False])
+def test_joint_without_the_option_is_unchanged_and_with_it_matches(lag):
+    """Joint(damping=False): the expression (hash of before), parameters and structure of
+    the undamped joint; Joint(damping=True): c after the others, f == rhs_numeric ==
+    batch_rhs at random states."""
+    j = Joint(lag=lag, damping=False)
+    assert hashlib.sha256(str(j.f).encode()).hexdigest() == UNDAMPED_JOINT_F[lag]
+    assert j.structure == ("joint", lag) == Joint(lag=lag).structure
+    assert j.parameter_names == ["J1", "J2", "k"] + (["tau"] if lag else [])
+    d = make_plant("joint", lag=lag, damping=True)
+    assert d.structure == ("joint", lag, "damping") and d.parameter_names[-1] == "c"
+    P = np.column_stack([d.parameter_vector({"c": 0.1 * k, "k": 1.3}) for k in range(3)])
+    X = np.random.default_rng(4).normal(scale=0.5, size=(d.n_states, 3))
+    batch = d.batch_rhs(P)(X, 0.4)
+    for k in range(3):
+        ref = np.array(d.function()(X[:, k], 0.4, P[:, k])).ravel()
+        assert np.allclose(d.rhs_numeric(X[:, k], 0.4, P[:, k]), ref, rtol=1e-12, atol=1e-12)
+        assert np.allclose(batch[:, k], ref, rtol=1e-12, atol=1e-12)
+
+
+def test_joint_mode_and_energy_balance():
+    """J1 = 1, J2 = 2, k = 1.3, c = 0.05: the linearised mode is the closed form omega =
+    sqrt(k / J), zeta = c / (2 sqrt(k J)), J = J1 J2 / (J1 + J2) (to 1e-12); a free
+    vibration from d = 0.6 rad (cubic spring) loses the energy int c d'^2 dt (to 1e-7;
+    32 % of it in 5 s)."""
+    j = Joint(damping=True)
+    p = j.parameter_vector({"J2": 2.0, "k": 1.3, "c": 0.05})
+    J = 2.0 / 3.0
+    (w, z), = linearised_modes(j, p)
+    assert w == pytest.approx(math.sqrt(1.3 / J), rel=1e-12)
+    assert z == pytest.approx(0.05 / (2 * math.sqrt(1.3 * J)), rel=1e-12)
+    sim = simulate(j, p, lambda t: 0.0, 0.0, t_end=5.0, x0=np.array([0.0, 0.6, 0, 0]),
+                   dt=0.001)
+    X = sim.x.T
+    E = j.energy(X, p)
+    power = 0.05 * (X[3] - X[2]) ** 2
+    for k in (1000, 5000):
+        assert E[0] - E[k] == pytest.approx(simpson(power[:k + 1], x=sim.t[:k + 1]),
+                                            rel=1e-7)
+    assert E[-1] < 0.7 * E[0]  # 32 % lost in 5 s

@@ -4,7 +4,7 @@ re-simulated through the nonlinear model (compiled RK, 0.25 ms), on the damped p
 import numpy as np
 import pytest
 
-from robust_traj.models import Crane
+from robust_traj.models import Crane, Joint
 from robust_traj.simulation.verify import sway_peaks
 
 CRANE = dict(start=0.0, goal=0.3, duration=3.0)
@@ -64,3 +64,20 @@ def test_damped_plan_on_the_damped_plant(planner, damped):
     r_rob = sway_peaks(c, p20, out[("L1",)], WINDOW, "physical")["residual_peak"]
     print(f"L1 + 20 %: nominal {r_nom:.3g} m, robust {r_rob:.3g} m")
     assert r_rob * 3 <= r_nom
+
+
+@pytest.mark.slow
+def test_damped_joint_plan_on_the_damped_joint(planner):
+    """The elastic joint (k = 1, J1 = J2 = 1) with c = 0.0283 (zeta 0.02), 0.1 -> 0 rad in
+    2 s: the damped model's plan leaves < 1e-8 rad of residual deflection on the damped
+    plant (measured 1e-10 rad), the undamped model's more (0.0069 rad)."""
+    j = Joint(damping=True)
+    p = j.parameter_vector({"c": 0.0283})
+    move = dict(start=0.1, goal=0.0, duration=2.0)
+    plan = planner.plan(j, {"c": 0.0283}, **move)
+    undamped = planner.plan(Joint(), **move)
+    assert plan.success and undamped.success
+    r_d = sway_peaks(j, p, plan, WINDOW, "deflection")["residual_peak"]
+    r_u = sway_peaks(j, p, undamped, WINDOW, "deflection")["residual_peak"]
+    print(f"joint: damped plan {r_d:.3g} rad, undamped plan {r_u:.3g} rad")
+    assert r_d < 1e-8 and r_u > 100 * r_d
