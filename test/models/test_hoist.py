@@ -231,7 +231,7 @@ def test_rest_state_takes_the_cart_and_cable_pair():
 
 def test_rigid_move_helpers():
     """guess_states fills both drives' chains from (T, 2) arrays; min_input_bound is one
-    bang-bang bound per input; min_duration is not defined yet and says so."""
+    bang-bang bound per input; min_duration is the slowest drive's rigid time."""
     pos = np.array([[0.0, 0.8], [0.1, 0.7]])
     vel = np.array([[0.0, 0.0], [0.2, -0.1]])
     acc = np.array([[0.5, -0.3], [0.0, 0.1]])
@@ -243,8 +243,13 @@ def test_rigid_move_helpers():
         (4 * 0.3 / 9, 4 * 0.33 / 9))
     with pytest.raises(InputError, match="distance"):
         HOIST.min_input_bound(0.3, 3.0, None)
-    with pytest.raises(NotImplementedError, match="hoist"):
-        HOIST.min_duration((0.3, -0.33), 0.5, None, None)
+    # the slowest drive's rigid time: |D| / V without an input bound; 2 sqrt(|D| / U);
+    # |D| / V + V / U once the speed bound is reached
+    assert HOIST.min_duration((0.3, -0.33), 0.5, None, None) == pytest.approx(0.33 / 0.5)
+    assert HOIST.min_duration((0.3, -0.33), np.inf, (0.5, 0.3), None) == pytest.approx(
+        2 * np.sqrt(0.33 / 0.3))
+    assert HOIST.min_duration((0.3, -0.33), 0.2, (0.5, 0.3), None) == pytest.approx(
+        0.33 / 0.2 + 0.2 / 0.3)
 
 
 def test_parameter_ranges_and_the_signed_offset():
