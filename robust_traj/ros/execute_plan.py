@@ -45,6 +45,9 @@ EMPTY_SETTLE = 5.0  # s after the match: how long an empty history is waited for
 GET_PLAN_WAIT = 10.0  # s for the planner's get_plan answer, once the service is found
 
 
+ACK_WAIT = 10.0  # s at most for every subscriber to acknowledge the trajectory
+
+
 def _stamp_key(stamp) -> tuple:
     return (int(stamp.sec), int(stamp.nanosec))
 
@@ -165,6 +168,10 @@ def _execute(node, pub, summaries, args) -> int:
     rclpy.spin_once(node, timeout_sec=0.05)
     sent = {s.execution_id for s in summaries}  # executions before this one
     pub.publish(traj)
+    # every matched subscriber has the one message before this process (and its writer)
+    # may end: a reader that matched late would otherwise lose it
+    from rclpy.duration import Duration
+    pub.wait_for_all_acked(Duration(seconds=max(0.0, min(ACK_WAIT, end - time.monotonic()))))
     print(f"sent plan {clip(chosen.plan_id)} ({chosen.resolved.plant}, "
           f"{len(traj.points)} points, {chosen.resolved.duration:g} s) to "
           f"{pub.topic_name}", flush=True)

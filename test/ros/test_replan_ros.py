@@ -90,11 +90,14 @@ def test_execute_plan_sends_a_replan_of_the_running_plan(ros_system, first):
 
     from ros_support import ros_env
     got = []
-    sub = ros_system.node.create_subscription(JointTrajectory, "trajectory", got.append, 10)
+    # a topic of the test's own: execute_plan sends once this subscription has matched
+    # (the plant's splice of such a trajectory is test_plant_replace's)
+    sub = ros_system.node.create_subscription(JointTrajectory, "replan_sent", got.append, 10)
     try:
         proc = subprocess.Popen([str(Path(sys.executable).parent / "execute_plan"),
                                  first.plan_id, "--replan", "0.5", "--at", str(T_S), "--tf",
-                                 "2.5", "--timeout", "30"], env=ros_env(ros_system.domain_id),
+                                 "2.5", "--timeout", "30", "--ros-args", "-r",
+                                 "trajectory:=replan_sent"], env=ros_env(ros_system.domain_id),
                                 stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
         sent = spin_until(ros_system.node, lambda: next(
             (m for m in got if m.header.frame_id != first.plan_id), None), 60.0)
