@@ -329,14 +329,28 @@ def linearise(aug_or_plant, pvals, position=0.0, robust=()) -> Linearised:
     Aj, Bj = fun(x0, np.zeros(n_inputs) if n_inputs > 1 else 0.0, pvals)
     # B: (m,) for one input, (m, n_inputs) for several
     A, B = np.array(Aj), (np.array(Bj).ravel() if n_inputs == 1 else np.array(Bj))
-    D = np.ones(m)
-    offset = n
+    D = relative_scale(aug, pvals)
+    A, B = A * D[:, None] / D[None, :], B * (D if B.ndim == 1 else D[:, None])
+    return from_samples(aug, _frequency_samples(A, B, n), A, B, D)
+
+
+def relative_scale(aug: Augmented, pvals) -> np.ndarray:
+    """D: 1 on the plant's states, |mu| on each sensitivity block (1 for mu = 0), so
+    that D x_r holds the relative sensitivities mu S."""
+    plant = aug.plant
+    D = np.ones(aug.n)
+    offset = plant.n_states
     for name in aug.robust:
         k = len(aug.rows[name])
         D[offset:offset + k] = abs(pvals[plant.parameter_names.index(name)]) or 1.0
         offset += k
-    A, B = A * D[:, None] / D[None, :], B * (D if B.ndim == 1 else D[:, None])
-    G = _frequency_samples(A, B, n)
+    return D
+
+
+def from_samples(aug: Augmented, G: np.ndarray, A, B, D) -> Linearised:
+    """The ``Linearised`` whose reachable subspace the columns of ``G`` span (in the
+    relative coordinates D x_r; ``A``, ``B`` there too): every coordinate divided by the
+    norm of its row of ``G``, the columns normalised, the rank by SVD with ``RANK_TOL``."""
     rows = np.linalg.norm(G, axis=1)
     rows = np.where(rows > 1e-12 * rows.max(), rows, 1.0)
     G = G / rows[:, None]

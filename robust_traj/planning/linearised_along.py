@@ -36,7 +36,7 @@ import numpy as np
 from scipy.linalg import expm
 
 from .guesses import poly5
-from .linearised import RANK_TOL, Linearised, _augmented
+from .linearised import Linearised, _augmented, from_samples, relative_scale
 
 PIECES = 200  # pieces of the move the time-varying linearisation is sampled on
 
@@ -77,12 +77,7 @@ def linearise_along(plant, pvals, start, goal, tf, robust=()) -> Linearised:
     X, V = reference_move(plant, pvals, start, goal, tf, mids)
     XR = np.zeros((PIECES, m))
     XR[:, :n] = X
-    D = np.ones(m)
-    offset = n
-    for name in aug.robust:
-        k = len(aug.rows[name])
-        D[offset:offset + k] = abs(pvals[plant.parameter_names.index(name)]) or 1.0
-        offset += k
+    D = relative_scale(aug, pvals)
     k_in = int(getattr(plant, "n_inputs", 1))
     cols = []
     P = np.eye(m)
@@ -97,14 +92,4 @@ def linearise_along(plant, pvals, start, goal, tf, robust=()) -> Linearised:
         cols.append(P @ E[:m, m:])
         P = P @ E[:m, :m]
         A0, B0 = Aj, Bj
-    G = np.hstack(cols)
-    rows = np.linalg.norm(G, axis=1)
-    rows = np.where(rows > 1e-12 * rows.max(), rows, 1.0)
-    G = G / rows[:, None]
-    G = G / np.linalg.norm(G, axis=0, keepdims=True).clip(1e-300)
-    U, s, _ = np.linalg.svd(G, full_matrices=False)
-    s = s / s[0]
-    r = int(np.sum(s > RANK_TOL))
-    B0 = B0 / rows[:, None]
-    return Linearised(aug, A0 * rows[None, :] / rows[:, None], B0 if k_in > 1 else B0.ravel(),
-                      D / rows, U[:, :r], s)
+    return from_samples(aug, np.hstack(cols), A0, B0 if k_in > 1 else B0.ravel(), D)
