@@ -266,32 +266,18 @@ def request_of(plant, robust=None, nominal=False, tf=None, start=None, goal=None
     if robust is None:
         robust = [] if nominal or ranges else list(sc.robust)
     robust = _names("robust", robust)
-    if isinstance(sc.start, tuple):  # several actuated joints (the hoist): one value each
-        return _request_of_joints(sc, name, scenarios, start, goal, u_max, dict(
-            parameter_names=list(params or {}),
-            parameter_values=list(_mapping("params", params or {}).values()),
-            uncertain_parameters=robust, duration=_positive("tf", tf),
-            beta=sc.beta if beta is None else check_number("beta", beta, nonnegative=True),
-            gamma=_positive("gamma", gamma),
-            sample_period=_positive("sample_period", sample_period),
-            smooth=_flag("smooth", smooth) or bool(sc.smooth),
-            sway_measure=_text("sway", sway), method=_text("method", method),
-            shortest=_flag("shortest", shortest), range_parameters=list(ranges),
-            range_half_widths=list(ranges.values()),
-            residual_tolerance=_positive("residual_tol", residual_tol),
-            max_speed=_positive("speed_max", speed_max)))
-    start = sc.start if start is None else check_number("start", start)
-    goal = sc.goal if goal is None else check_number("goal", goal)
-    if start == goal:
-        raise InputError("goal", f"equals start ({start:g}): nothing to move")
-    u_max = sc.u_max if u_max is None else u_max
-    req = MotionRequest(
-        plant=name, parameter_names=list(params or {}),
+    several = isinstance(sc.start, tuple)  # several actuated joints (the hoist)
+    if not several:
+        start = sc.start if start is None else check_number("start", start)
+        goal = sc.goal if goal is None else check_number("goal", goal)
+        if start == goal:
+            raise InputError("goal", f"equals start ({start:g}): nothing to move")
+    fields = dict(
+        parameter_names=list(params or {}),
         parameter_values=list(_mapping("params", params or {}).values()),
-        uncertain_parameters=robust, start_position=start, goal_position=goal,
-        duration=_positive("tf", tf),
+        uncertain_parameters=robust, duration=_positive("tf", tf),
         beta=sc.beta if beta is None else check_number("beta", beta, nonnegative=True),
-        gamma=_positive("gamma", gamma), max_input=_positive("u_max", u_max),
+        gamma=_positive("gamma", gamma),
         sample_period=_positive("sample_period", sample_period),
         smooth=_flag("smooth", smooth) or bool(sc.smooth),
         sway_measure=_text("sway", sway), method=_text("method", method),
@@ -299,6 +285,11 @@ def request_of(plant, robust=None, nominal=False, tf=None, start=None, goal=None
         range_half_widths=list(ranges.values()),
         residual_tolerance=_positive("residual_tol", residual_tol),
         max_speed=_positive("speed_max", speed_max))
+    if several:  # one value each
+        return _request_of_joints(sc, name, scenarios, start, goal, u_max, fields)
+    u_max = sc.u_max if u_max is None else u_max
+    req = MotionRequest(plant=name, start_position=start, goal_position=goal,
+                        max_input=_positive("u_max", u_max), **fields)
     return req, scenarios
 
 
