@@ -55,6 +55,7 @@ first few reported, and skipped.
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 from pathlib import Path
 
 from ..errors import InputError, require
@@ -252,7 +253,35 @@ def _move_report(k, mv, t_first, factor, suffix, sway, settle) -> dict:
     return d
 
 
-def _analyze(path, reader, topics, sway, settle, window, motion_tol, hold, plot):
+@dataclass
+class Recording:
+    """An opened bag's sway stream and what says where its moves are
+    (``open_recording``): the selected topics ``sel``, the ``stream``, the ``plans``, the
+    ``summaries`` of moves made while it recorded and the ``earlier`` ones (a latched
+    topic's last summary), the refused summaries' count, the sway measure and unit,
+    whether times are the log's (``use_log``: the messages carry no stamps) and the
+    first sway sample's time ``first_ns``."""
+
+    sel: dict
+    stream: Stream
+    plans: list
+    summaries: list
+    earlier: list
+    refusals: int
+    sway: str
+    unit: str
+    use_log: bool
+    first_ns: int
+
+    def samples(self):
+        """``_sample_stream``'s function of the sway samples (each call iterates them
+        from the start)."""
+        return _sample_stream(self.stream, self.sel, self.sway, self.use_log)
+
+
+def open_recording(path, reader, topics, sway) -> Recording:
+    """The ``Recording`` of an opened bag (``reader``; ``topics`` and ``sway`` as
+    ``analyze_bag``'s); BagError without a readable sway message."""
     sel = select_topics(path, reader, topics)
     stream = Stream(path, reader)
     plans, summaries, refusals = _read_metadata(stream, sel)
@@ -266,9 +295,17 @@ def _analyze(path, reader, topics, sway, settle, window, motion_tol, hold, plot)
     first_ns = first[1] if use_log else stamp_ns(m0)
     earlier = [sm for sm in summaries if sm.start_ns < first_ns - EDGE_NS]
     summaries = [sm for sm in summaries if sm.start_ns >= first_ns - EDGE_NS]
+    return Recording(sel, stream, plans, summaries, earlier, refusals, sway, unit, use_log,
+                     first_ns)
+
+
+def _analyze(path, reader, topics, sway, settle, window, motion_tol, hold, plot):
+    rec = open_recording(path, reader, topics, sway)
+    sel, stream, plans, summaries = rec.sel, rec.stream, rec.plans, rec.summaries
+    sway, unit, first_ns = rec.sway, rec.unit, rec.first_ns
     if settle is None:
         settle = 1e-3  # 1 mm for metres, 1 mrad for radians
-    samples = _sample_stream(stream, sel, sway, use_log)
+    samples = rec.samples()
     det = None
     if summaries:
         moves = _moves_of_summaries(summaries, {p.plan_id: p for p in plans}, window)
@@ -288,7 +325,7 @@ def _analyze(path, reader, topics, sway, settle, window, motion_tol, hold, plot)
               "time_origin_ns": t_first, "samples": n_samples,
               "span_s": (t_last - t_first) * 1e-9,
               "plans": len(plans), "summaries": len(summaries),
-              "earlier_summaries": len(earlier), "refused_summaries": refusals,
+              "earlier_summaries": len(rec.earlier), "refused_summaries": rec.refusals,
               "skipped_messages": sum(stream.bad.values()), "skipped_by_topic": stream.bad,
               "skipped_examples": stream.bad_examples,
               "moves": [_move_report(k, mv, t_first, factor, suffix, sway, settle)

@@ -65,9 +65,8 @@ from ..errors import InputError, require
 from ..models.modes import damping_for_ratios, linearised_modes
 from ..models.scenarios import load_scenario
 from ..shaping.shapers import zvd
-from .analysis import (EDGE_NS, _measure, _moves_of_motion, _moves_of_summaries,
-                       _read_metadata, _sample_stream)
-from .reader import BagError, Stream, open_bag, select_topics, stamp_ns
+from .analysis import EDGE_NS, _moves_of_motion, _moves_of_summaries, open_recording
+from .reader import BagError, open_bag
 from .report import scale
 from .sinusoids import fit_damped_sinusoids
 
@@ -88,18 +87,9 @@ def residual_windows(path, topics=None, sway=None, window=None, skip: float = SK
     path = Path(path)
     reader = open_bag(path)
     try:
-        sel = select_topics(path, reader, topics)
-        stream = Stream(path, reader)
-        plans, summaries, _ = _read_metadata(stream, sel)
-        first = next(stream.iterate([sel["sway"]]), None)
-        if first is None:
-            raise BagError(path, f"no readable message on {sel['sway'].name}")
-        m0 = first[2]
-        name, unit = _measure(path, sel, m0, sway, summaries, plans)
-        use_log = stamp_ns(m0) == 0
-        first_ns = first[1] if use_log else stamp_ns(m0)
-        summaries = [s for s in summaries if s.start_ns >= first_ns - EDGE_NS]
-        samples = _sample_stream(stream, sel, name, use_log)
+        rec = open_recording(path, reader, topics, sway)
+        plans, summaries, first_ns = rec.plans, rec.summaries, rec.first_ns
+        name, unit, samples = rec.sway, rec.unit, rec.samples()
         if summaries:
             moves = _moves_of_summaries(summaries, {p.plan_id: p for p in plans}, window)
             cuts = [None] * len(moves)
