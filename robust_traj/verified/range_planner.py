@@ -1,35 +1,39 @@
 """A plan robust over a range: residual sway at most ``tol`` for every value of the
-uncertain parameters in ``nominal x (1 +- rel)``, at the least effort (issue 13, section 4).
+uncertain parameters in ``nominal x (1 +- rel)``, at the least effort (issue 13,
+section 4; made fast in issue 22, section 1).
 
-The exchange loop around ``planning.ensemble.solve_ensemble``:
+1. the plants: the fine grid of the range, ``GRID_POINTS`` values per parameter (41 for
+   one, 9 x 9 for two), every combination, with the planning model first;
+2. each linearised at rest and discretised exactly for a reference linear between the
+   nodes of a mesh graded towards both ends for the drive lag
+   (``planning.linear_plants``); the effect of the nonlinear remainder on each plant's
+   end state is added to first order;
+3. the least-effort move with the planning model's actuated coordinate at rest at the
+   goal and every plant's residual at most ``(1 - MARGIN) tol``, as the linearised free
+   oscillation over the residual window from the corrected end state on rows every
+   ``0.2 / omega_max`` s: a convex QP, solved by exchange of rows and a fixed point in
+   the remainder's correction (``planning.range_qp``, DAQP);
+4. the check: the same residual on rows four times as dense (a sampled peak within
+   0.03 % of the continuous one); a plant above ``tol`` there gets its tolerance scaled
+   down by ``(1 - MARGIN) tol / residual`` and step 3 runs again, warm (its rows kept).
 
-1. samples: the planning model, the corners of the range (for one parameter also the
-   middle of each half);
-2. solve the least-effort problem with residual <= ``(1 - MARGIN) tol`` at every sample,
-   the planning model included (the linearised free oscillation over the residual
-   window, from the sample's nonlinear terminal state; the actuated coordinate ends at
-   rest at the goal): the planning model is a point of the range like any other, so its
-   residual is not zero but at most ``tol`` (forcing it to zero costs 37 times the
-   effort on the crane, L1 +-20 %, 1 mm);
-3. re-simulate the plan through the nonlinear model (``verify.sway_peaks``: compiled
-   DOP853 on the 0.25 ms grid, the residual peak of ``measures.sway`` over the
-   scenario's window, output every ``GRID_DT``) on a fine grid of the range:
-   ``GRID_POINTS`` values per parameter (41 for one), never the planner's own figures;
-4. if the worst re-simulated residual is <= ``tol``: done.  Otherwise every local
-   maximum of the grid above ``tol`` becomes a sample (a grid point that is a sample
-   already gets its tolerance scaled down by ``(1 - MARGIN) tol / residual``: the linear
-   residual measure missed the nonlinear one there) and step 2 is solved again, warm.
+The planning model is a point of the range like any other, so its residual is not zero
+but at most ``tol`` (forcing it to zero costs 37 times the effort on the crane, L1
++-20 %, 1 mm).  The residuals reported are step 4's, the planner's own figures: they
+are checked against re-simulations of the nonlinear model on independent grids in
+``test/verified/test_range.py`` and ``bench/range.py`` (the first-order correction
+leaves 6e-9 m of the crane's 1 mm, the rows 0.03 %).  This replaced an exchange loop of
+IPOPT solves on up to 8 sampled plants with 41 re-simulations per round (20-50 s on two
+cores; the QP takes tens of milliseconds, at the same effort to 0.06 %: bench/README.md).
 
 With ``u_max`` (and from rest), a tolerance below what any input within the bound can
 give the linearised plants, with a calibrated margin for the nonlinear ones, is refused
-INFEASIBLE before solving (``range_bound``: the proof and the calibration).
-
-It refuses (``success`` False, the reason in ``message``, ``status`` INFEASIBLE or
-NOT_CONVERGED) when a solve fails (IPOPT's status: e.g. infeasible under the bound
-``u_max``; a warm-started solve that fails otherwise is tried once more from the rigid
-guess) or when ``MAX_ROUNDS`` rounds do not bring the worst residual below ``tol``.
-Running out of ``time_limit`` (over the whole loop: IPOPT's wall-time limit is what is
-left of it) is no refusal: ``status`` TIME_LIMIT, "unknown whether one exists".
+INFEASIBLE before solving (``range_bound``: the proof and the calibration).  A QP that
+DAQP finds infeasible is refused INFEASIBLE (the linearised grid plants with the
+remainder's corrections cannot all be kept within the tolerance: the QP is convex);
+``MAX_ROUNDS`` rounds that do not bring the check within ``tol`` are NOT_CONVERGED.
+Running out of ``time_limit`` (checked between the rounds; no result depends on the
+clock otherwise) is no refusal: ``status`` TIME_LIMIT, "unknown whether one exists".
 """
 from __future__ import annotations
 
@@ -42,28 +46,37 @@ import numpy as np
 
 from ..errors import InputError, check_number
 from ..models.base import Plant
-from ..planning.ensemble import solve_ensemble
+from ..bvp.hermite import hermite_ppoly
+from ..planning.linear_plants import compiled_rhs, dyadic_mesh, linearise_samples
+from ..planning.range_qp import RangeQP
 from ..planning.result import PlanResult
 from .range_bound import residual_bound
 from ..status import INFEASIBLE, NOT_CONVERGED, SUCCESS, TIME_LIMIT
+from scipy.interpolate import PPoly
 from ..trajectory.sampling import acceleration_driven
 from ..simulation.simulate import simulate_compiled
 from ..simulation.verify import sway_peaks
 
-MARGIN = 0.01       # the samples' tolerance is (1 - MARGIN) tol
+MARGIN = 0.01       # the plants' tolerance in the QP is (1 - MARGIN) tol
 MAX_ROUNDS = 8
 GRID_POINTS = {1: 41, 2: 9}  # fine-grid values per parameter, by the range's dimension
 GRID_POINTS_MANY = 5
-GRID_DT = 1e-3      # s, the fine grid's output step (the residual peak agrees with that
-                    # of the 0.25 ms grid to 2e-6 relative on the crane)
+GRID_DT = 1e-3      # s, the re-simulations' output step (the residual peak agrees with
+                    # that of the 0.25 ms grid to 2e-6 relative on the crane)
+MESH_INTERVALS = 50  # uniform intervals of the reference's mesh (the effort moves by
+                     # 2e-5 relative from 50 to 400 on the crane, bench/range.py)
+QP_ROW_STEP = 0.2     # the QP's rows: omega_max W / M (a sampled peak within 0.5 %)
+CHECK_ROW_STEP = 0.05  # the check's rows (within 0.03 %)
 
 
 @dataclass
 class RangePlan:
     """A plan over a range and how it was checked.  ``plan`` is a ``PlanResult`` usable
     wherever a plan is (``robust`` names the range's parameters); ``grid`` (G, d) the fine
-    grid's factors of the nominal values, ``residuals`` (G,) the re-simulated residual
-    there; ``samples`` the parameter values the planner constrained (factors, (K, d));
+    grid's factors of the nominal values, ``residuals`` (G,) the planner's residual there
+    (the linearised plants with the remainder's correction, on the check's rows);
+    ``samples`` the plants the QP held (factors, (K, d): the grid, the planning model
+    first);
     ``status`` SUCCESS, INFEASIBLE, NOT_CONVERGED or TIME_LIMIT (``robust_traj.status``)."""
 
     success: bool
@@ -116,6 +129,9 @@ def check_range(plant: Plant, ranges, tolerance):
     if not acceleration_driven(plant):
         raise InputError("robust_range", f"range plans are for the acceleration-driven "
                                          f"plants (crane, beam), not the {plant.name}")
+    if plant.n_inputs != 1 or plant.position_dependent:
+        raise InputError("robust_range", f"range plans are for plants of one input "
+                                         f"linearised at rest, not the {plant.name}")
     names, rels = [], []
     for name, rel in dict(ranges).items():
         plant.parameter(name)  # unknown names raise
@@ -208,11 +224,11 @@ def plan_over_range(plant: Plant, parameters: dict, ranges: dict, tolerance: flo
                     sway: str | None = None, u_max: float | None = None,
                     points: int | None = None, time_limit: float = 120.0,
                     max_rounds: int = MAX_ROUNDS, start_state=None) -> RangePlan:
-    """The least-effort plan of ``start -> goal`` in ``duration`` s whose re-simulated
-    residual ``sway`` (over ``window`` s after the move) is at most ``tolerance`` for every
-    value of each parameter in ``ranges`` ({name: relative half-width}) on the fine grid
+    """The least-effort plan of ``start -> goal`` in ``duration`` s whose residual
+    ``sway`` (over ``window`` s after the move) is at most ``tolerance`` for every value
+    of each parameter in ``ranges`` ({name: relative half-width}) on the fine grid
     (module docstring).  InputError for bad input; a refusal is ``success`` False.
-    ``start_state`` (``planning.start_state.StartState``): a re-plan, every sampled plant
+    ``start_state`` (``planning.start_state.StartState``): a re-plan, every grid plant
     starting where the running plan left it at the switch (``sample_starts``), ``start``
     then the state's position."""
     t0 = time.perf_counter()
@@ -223,62 +239,137 @@ def plan_over_range(plant: Plant, parameters: dict, ranges: dict, tolerance: flo
     if u_max is not None:
         u_max = check_number("u_max", u_max, positive=True)
     tf = check_number("duration", duration, positive=True)
+    deadline = t0 + check_number("time_limit", time_limit, positive=True)
     unit = plant.sways[sway].unit
     out = RangePlan(False, "", None, names, rels, tol, sway, unit, tf)
     out.grid = range_grid(rels, points)
     if start_state is not None:
         start = start_state.position
-    grid_starts = sample_starts(plant, start_state,
-                                _values(plant, parameters, names, out.grid))
-    factors = _initial_samples(names, rels)
-    tols = np.full(len(factors), (1 - MARGIN) * tol)
-    deadline = t0 + check_number("time_limit", time_limit, positive=True)
-    warm, what = None, f"{tol:g} {unit} over " + ", ".join(
+    what = f"{tol:g} {unit} over " + ", ".join(
         f"{n} +-{100 * r:g} %" for n, r in zip(names, rels))
     solve = dict(start=start, goal=goal, duration=tf, window=window, sway=sway,
-                 u_max=u_max, exact=False)
+                 u_max=u_max)
     refusal = u_max is not None and start_state is None and _bound_before_solving(
         plant, parameters, names, rels, tol, solve, what)
     if refusal:
         out.status, out.message, out.solve_time_s = INFEASIBLE, refusal, \
             time.perf_counter() - t0
         return out
+    prob = range_problem(plant, parameters, names, out.grid, start=start, goal=goal,
+                         duration=tf, window=window, sway=sway, u_max=u_max,
+                         start_state=start_state)
+    tols = np.full(prob.lin.K, (1 - MARGIN) * tol)
+    active = None
     for k in range(int(max_rounds)):
         if deadline - time.perf_counter() <= 0:
             out.status = TIME_LIMIT
             out.message = (f"no plan within the time limit ({time_limit:g} s) for {what}: "
                            f"unknown whether one exists")
             break
-        P = _values(plant, parameters, names, factors)
-        sol = _solve_samples(plant, P, tols, warm, deadline,
-                             dict(solve, x0=sample_starts(plant, start_state, P)))
-        out.samples = factors.copy()
-        if not sol.plan.success:
-            out.status, out.message = _refusal(sol, deadline, time_limit, what, tf, u_max,
-                                               plant, len(P))
+        sol = prob.qp.solve(tols, active=active)
+        out.samples = prob.factors.copy()
+        if sol.status != "solved":
+            out.status, out.message = _refusal(sol, what, tf, u_max, plant, prob.lin.K)
             break
-        warm = (P, sol.w)
-        plan = sol.plan
-        plan.start_state = start_state
-        res = grid_residuals(plant, plan, parameters, names, out.grid, window, sway,
-                             dt=GRID_DT, starts=grid_starts)
+        active = sol.active
+        res = prob.residuals(sol)
         worst = float(res.max())
-        out.rounds.append({"samples": int(len(P)), "worst_residual": worst,
-                           "effort": plan.effort, "time_s": time.perf_counter() - t0})
-        out.plan, out.residuals = plan, res
+        out.rounds.append({"samples": prob.lin.K, "worst_residual": worst,
+                           "effort": sol.effort, "qp_solves": sol.qp_solves,
+                           "rows": sol.rows, "time_s": time.perf_counter() - t0})
+        out.plan, out.residuals = prob.plan(sol, start_state), res[prob.back]
         if worst <= tol:
             out.success, out.status = True, SUCCESS
             break
-        factors, tols = _exchange(out.grid, res, tol, factors, tols)
+        over = res > tol
+        tols[over] *= (1 - MARGIN) * tol / res[over]
     else:
         out.message = (f"the residual tolerance {what} was not reached in {max_rounds} "
-                       f"rounds (worst re-simulated residual {out.worst:.4g} {unit})")
+                       f"rounds (worst residual {out.worst:.4g} {unit})")
     out.solve_time_s = time.perf_counter() - t0
     if out.success:
-        _label(out, len(factors), what)
+        _label(out, len(out.samples), what)
     else:
         out.plan = None
     return out
+
+
+def _planning_model_first(grid):
+    """(factors, back): the plants of the QP, the planning model (factors 1) first and
+    then the grid's others, and where each grid row is among them."""
+    nominal = np.flatnonzero(np.all(np.isclose(grid, 1.0, rtol=0, atol=1e-12), axis=1))
+    if len(nominal):
+        order = np.r_[nominal[0], np.delete(np.arange(len(grid)), nominal[0])]
+        return grid[order], np.argsort(order)
+    return np.vstack([np.ones(grid.shape[1]), grid]), np.arange(1, len(grid) + 1)
+
+
+@dataclass
+class RangeProblem:
+    """The range's QP (``planning.range_qp``) on the grid plants ``factors`` (the
+    planning model first; ``back`` where each grid row is among them), their check
+    rows, and the move."""
+
+    plant: Plant
+    factors: np.ndarray
+    back: np.ndarray
+    lin: object
+    e0: np.ndarray
+    qp: RangeQP
+    check: np.ndarray
+    start: float
+    goal: float
+    sway: str
+    u_max: float | None
+
+    def residuals(self, sol) -> np.ndarray:
+        """Each plant's residual peak on the check's rows at ``sol`` (with its remainder
+        corrections), in the order of ``factors``."""
+        ends = self.lin.end_deviation(self.e0, sol.v) + sol.delta
+        return np.max(np.abs(np.einsum("kmi,ki->km", self.check, ends)), axis=1)
+
+    def plan(self, sol, start_state=None) -> PlanResult:
+        """The PlanResult of the QP's nodal reference ``sol.v``: v linear between the
+        mesh nodes; the planning model's states at the nodes its linearised ones (the
+        actuated lag chain's exact) with the cubic Hermite interpolant through f there;
+        the effort ``1/2 v' Q v`` (exact for the piecewise-linear v)."""
+        plant, lin = self.plant, self.lin
+        t, v = lin.t, sol.v
+        X = lin.node_deviations(self.e0[:1], v)[0] + plant.rest_state(self.goal, lin.P[0])
+        F = np.asarray(compiled_rhs(plant).map(len(t))(X.T, v[None, :], lin.P[0])).T
+        options = dict(beta=0.0, gamma=0.0, u_max=self.u_max, smooth=False, sway=self.sway,
+                       cost_form="squared")
+        plan = PlanResult(True, "solved", plant.name, plant.parameter_dict(lin.P[0]), (),
+                          options, float(self.start), float(self.goal), float(t[-1]),
+                          state_names=plant.state_names, input_unit=plant.input_unit)
+        plan.t, plan.v, plan.states = t, v.copy(), X
+        plan.v_poly = PPoly(np.vstack([np.diff(v) / np.diff(t), v[:-1]]), t)
+        plan.state_spline = hermite_ppoly(t, X, F)
+        plan.effort = plan.cost = sol.effort
+        plan.mesh_nodes = len(t)
+        plan.newton_iterations = sol.qp_solves
+        plan.start_state = start_state
+        return plan
+
+
+def range_problem(plant, parameters, names, grid, *, start, goal, duration, window, sway,
+                  u_max=None, start_state=None) -> RangeProblem:
+    """The ``RangeProblem`` of the grid ``grid`` (factors of ``names``) for the move
+    ``start -> goal`` in ``duration`` s (``start_state``: a re-plan's, every plant from
+    where the running plan left it)."""
+    factors, back = _planning_model_first(grid)
+    P = _values(plant, parameters, names, factors)
+    starts = sample_starts(plant, start_state, P)
+    x0 = np.array([plant.rest_state(start, p) for p in P]) if starts is None else starts
+    e0 = x0 - np.array([plant.rest_state(goal, p) for p in P])
+    names_p = plant.parameter_names
+    tau = float(P[0, names_p.index("tau")]) if "tau" in names_p else 0.0
+    lin = linearise_samples(plant, P, dyadic_mesh(duration, tau, MESH_INTERVALS, 1), goal,
+                            sway)
+    return RangeProblem(plant, factors, back, lin, e0,
+                        RangeQP(lin, e0, window, u_max, QP_ROW_STEP),
+                        lin.residual_rows(window, CHECK_ROW_STEP), start, goal, sway,
+                        u_max)
 
 
 def _bound_before_solving(plant, parameters, names, rels, tol, solve, what) -> str:
@@ -298,58 +389,17 @@ def _bound_before_solving(plant, parameters, names, rels, tol, solve, what) -> s
             f"{bound.describe(plant.sways[solve['sway']].unit)}: infeasible")
 
 
-def _initial_samples(names, rels) -> np.ndarray:
-    """The first round's sampled factors: the nominal plant, then for one parameter the
-    ends and midpoints of each half of its range, for several the corners."""
-    levels = [(1 - r, 1 - r / 2, 1 + r / 2, 1 + r) if len(rels) == 1 else (1 - r, 1 + r)
-              for r in rels]
-    return np.vstack([np.ones(len(names))] + [np.array(c)
-                                              for c in itertools.product(*levels)])
-
-
-def _solve_samples(plant, P, tols, warm, deadline, solve):
-    """``solve_ensemble`` on the sampled plants ``P`` within the time left, warm from the
-    last round; a warm failure but infeasibility is tried once more from the rigid
-    guess."""
-    left = deadline - time.perf_counter()
-    sol = solve_ensemble(plant, P, tols, warm=warm, time_limit=left, **solve)
-    left = deadline - time.perf_counter()
-    if not sol.plan.success and warm is not None and left > 0 \
-            and "Infeasible" not in sol.status:  # once more, from the rigid guess
-        sol = solve_ensemble(plant, P, tols, time_limit=left, **solve)
-    return sol
-
-
-def _refusal(sol, deadline, time_limit, what, tf, u_max, plant, n_samples):
-    """(status, message) of a round whose ensemble problem failed: TIME_LIMIT (unknown),
-    INFEASIBLE or NOT_CONVERGED."""
-    if "Time" in sol.status or time.perf_counter() >= deadline:
-        return TIME_LIMIT, (f"no plan within the time limit ({time_limit:g} s) for {what}: "
-                            f"unknown whether one exists (IPOPT on {n_samples} sampled "
-                            f"plants: {sol.status})")
+def _refusal(sol, what, tf, u_max, plant, n_plants):
+    """(status, message) of a round whose QP failed: INFEASIBLE (DAQP found the QP
+    infeasible) or NOT_CONVERGED."""
     bound = f" with |v| <= {u_max:g} {plant.input_unit}" if u_max else ""
-    status = sol.plan.status
-    what_ = (f"cannot be met in {tf:g} s{bound} (the least-effort problem on "
-             if status == INFEASIBLE else f"was not reached in {tf:g} s{bound} "
-             f"(IPOPT did not converge on the least-effort problem on ")
-    why = "infeasible" if status == INFEASIBLE else sol.status
-    return status, (f"the residual tolerance {what} {what_}{n_samples} sampled plants: "
-                    f"{why})")
-
-
-def _exchange(grid, res, tol, factors, tols):
-    """(factors, tols) of the next round: every local maximum of the grid's residual
-    ``res`` above ``tol`` is sampled (tolerance (1 - MARGIN) tol), or when sampled already
-    its tolerance tightened by (1 - MARGIN) tol / res."""
-    for i in _local_maxima(grid, res, tol):
-        near = np.flatnonzero(np.all(np.isclose(factors, grid[i], rtol=0, atol=1e-9),
-                                     axis=1))
-        if len(near):
-            tols[near] *= (1 - MARGIN) * tol / res[i]
-        else:
-            factors = np.vstack([factors, grid[i]])
-            tols = np.append(tols, (1 - MARGIN) * tol)
-    return factors, tols
+    if sol.status == "infeasible":
+        return INFEASIBLE, (f"the residual tolerance {what} cannot be met in {tf:g} s"
+                            f"{bound} (the QP on the {n_plants} linearised grid plants "
+                            f"is infeasible: {sol.message}): infeasible")
+    return NOT_CONVERGED, (f"the residual tolerance {what} was not reached in {tf:g} s"
+                           f"{bound} (the QP on the {n_plants} linearised grid plants: "
+                           f"{sol.message or sol.status})")
 
 
 def _label(out: RangePlan, n_samples, what):
@@ -363,7 +413,7 @@ def _label(out: RangePlan, n_samples, what):
     plan.record(range_worst_residual=out.worst, range_samples=n_samples,
                 range_rounds=len(out.rounds))
     out.message = plan.message = (
-        f"converged: residual <= {what} (worst re-simulated {out.worst:.4g} {out.unit} at "
+        f"converged: residual <= {what} (worst {out.worst:.4g} {out.unit} at "
         + ", ".join(f"{n} x {f:.4g}" for n, f in out.worst_at.items())
-        + f", {len(out.grid)} grid points; {n_samples} sampled plants, "
-        f"{len(out.rounds)} rounds)")
+        + f" of {len(out.grid)} grid points, linearised with the nonlinear remainder; "
+        f"{sum(r['qp_solves'] for r in out.rounds)} QPs in {len(out.rounds)} rounds)")

@@ -157,9 +157,9 @@ def test_service_says_a_plan_is_smooth(planner):
 
 
 def test_range_plan_out_of_time_is_unknown():
-    """A range plan whose exchange loop runs out of time: status TIME_LIMIT, "unknown
+    """A range plan whose time limit is spent before its first round: status TIME_LIMIT, "unknown
     whether one exists", not that the tolerance cannot be met."""
-    out = plan_range(time_limit=0.5)
+    out = plan_range(time_limit=1e-9)
     assert not out.success and out.status == TIME_LIMIT
     assert "unknown whether one exists" in out.message
     assert out.summary()["status"] == TIME_LIMIT
@@ -206,26 +206,27 @@ def test_cli_shortest_with_an_empty_cache_on_a_loaded_machine():
     assert json.loads(cold.stdout)["shortest"]["compile_wait_s"] > 0.5
 
 
-@pytest.mark.slow
 def test_a_held_up_range_round_is_unknown_not_refused(monkeypatch):
-    """1 mm over L1 +-20 % (three exchange rounds when undisturbed) with a 40 s time
-    limit: the second round's ensemble solve is held up until past the deadline, then
-    runs.  The answer is TIME_LIMIT, "unknown whether one exists", with no plan: never
-    INFEASIBLE or NOT_CONVERGED, never "cannot be met"."""
+    """1 mm over L1 +-20 % with the check's rows made coarser than the QP's would need
+    (two rounds when undisturbed) and a 2 s time limit: the first round's QP exchange is
+    held up until past the deadline, then runs.  The answer is TIME_LIMIT, "unknown
+    whether one exists", with no plan: never INFEASIBLE or NOT_CONVERGED, never
+    "cannot be met"."""
     import robust_traj.verified.range_planner as rp
+    from robust_traj.planning.range_qp import RangeQP
+    monkeypatch.setattr(rp, "QP_ROW_STEP", 1.4)  # so that a second round is needed
     calls = []
-    solve = rp.solve_ensemble
+    solve = RangeQP.solve
 
-    def held(*args, **kw):
-        calls.append(kw["time_limit"])
-        if len(calls) == 2:  # the second round: held up past what is left of the limit
-            time.sleep(kw["time_limit"] + 0.5)
-            kw["time_limit"] = 1e-3  # what IPOPT's own wall-time limit then leaves it
-        return solve(*args, **kw)
+    def held(self, *args, **kw):
+        calls.append(1)
+        if len(calls) == 1:
+            time.sleep(2.5)
+        return solve(self, *args, **kw)
 
-    monkeypatch.setattr(rp, "solve_ensemble", held)
-    out = plan_range(tol=1e-3, rel=0.2, time_limit=40.0)
-    assert len(calls) >= 2, (calls, out.message)  # the first round finished in time
+    monkeypatch.setattr(RangeQP, "solve", held)
+    out = plan_range(tol=1e-3, rel=0.2, time_limit=2.0)
+    assert calls == [1], (calls, out.message)  # the first round finished, late
     assert out.status == TIME_LIMIT and not out.success and out.plan is None, out.message
     assert "unknown whether one exists" in out.message, out.message
     assert "cannot be met" not in out.message and "infeasible" not in out.message

@@ -83,9 +83,10 @@ def test_worst_residual_is_below_the_tolerance_on_an_independent_grid(crane_rang
     plan = crane_range.plan
     res = independent_residuals(plan.reference, plan.duration, plan.v_poly.x, GRID)
     assert res.max() <= TOL * (1 + SLACK), res.max()
-    # the planner's own fine-grid figures agree with the independent ones
-    assert np.allclose(res[::2], crane_range.residuals, rtol=1e-4, atol=1e-9)
-    assert crane_range.worst == pytest.approx(res[::2].max(), rel=1e-4)
+    # the planner's own figures (the linearised plants with the nonlinear remainder to
+    # first order) agree with the independent ones: measured within 9e-5 relative
+    assert np.allclose(res[::2], crane_range.residuals, rtol=2e-4, atol=1e-9)
+    assert crane_range.worst == pytest.approx(res[::2].max(), rel=2e-4)
 
 
 def test_the_tolerance_is_active_and_no_cheaper_move_meets_it(crane_range):
@@ -129,26 +130,26 @@ def test_a_bound_holds_everywhere_and_costs_effort(crane_range):
     assert out.worst <= TOL and out.effort > crane_range.effort
 
 
-def _counting_ipopt(monkeypatch):
-    """The calls of ``solve_ensemble`` (IPOPT) the range planner makes, counted."""
-    import robust_traj.verified.range_planner as rp
+def _counting_qps(monkeypatch):
+    """The QP exchanges (``RangeQP.solve``) the range planner runs, counted."""
+    from robust_traj.planning.range_qp import RangeQP
     calls = []
-    solve = rp.solve_ensemble
-    monkeypatch.setattr(rp, "solve_ensemble",
+    solve = RangeQP.solve
+    monkeypatch.setattr(RangeQP, "solve",
                         lambda *a, **k: (calls.append(1), solve(*a, **k))[1])
     return calls
 
 
 def test_an_impossible_tolerance_is_refused_before_solving(monkeypatch):
     """1 mm over L1 +-20 % in 3 s with |v| <= 0.14 m/s^2 (the rigid move alone needs
-    0.133): refused INFEASIBLE without one IPOPT call (in 0.65 s), the message
+    0.133): refused INFEASIBLE without one QP (in 0.65 s), the message
     naming the bound (every input within 0.14 leaves the linearised grid plants a
     residual of at least 5.63 mm, measured: the LP's dual bound, verified.range_bound)."""
     import re
     import time
 
     from robust_traj.status import INFEASIBLE
-    calls = _counting_ipopt(monkeypatch)
+    calls = _counting_qps(monkeypatch)
     t0 = time.perf_counter()
     out = plan_range(tol=1e-3, rel=0.2, u_max=0.14)
     took = time.perf_counter() - t0
@@ -164,8 +165,8 @@ def test_an_impossible_tolerance_is_refused_before_solving(monkeypatch):
 def test_a_tolerance_above_the_bound_still_solves(monkeypatch):
     """8 mm over L1 +-20 % with |v| <= 0.14 m/s^2, above the LP's optimum (6.40 mm)
     and so not refused before solving: it is solved and verified (worst re-simulated
-    residual 7.93 mm), IPOPT called."""
-    calls = _counting_ipopt(monkeypatch)
+    residual 7.93 mm), the QP solved."""
+    calls = _counting_qps(monkeypatch)
     out = plan_range(tol=8e-3, rel=0.2, u_max=0.14)
     assert out.success, out.message
     assert calls and out.worst <= 8e-3
@@ -210,11 +211,11 @@ def test_the_linearised_bound_holds_for_inputs_the_lp_never_saw():
 
 
 def test_running_out_of_time_says_so_not_that_the_tolerance_cannot_be_met():
-    """IPOPT stopped by the time limit (its wall-time limit) is a time-limit failure:
-    it used to be reported as "the residual tolerance ... cannot be met"."""
-    out = plan_range(time_limit=0.5)
+    """A time limit spent before a round starts is a time-limit failure, "unknown",
+    never "the residual tolerance ... cannot be met"."""
+    out = plan_range(time_limit=1e-9)
     assert not out.success and out.plan is None
-    assert out.message.startswith("no plan within the time limit (0.5 s)"), out.message
+    assert out.message.startswith("no plan within the time limit (1e-09 s)"), out.message
     assert "cannot be met" not in out.message
 
 
@@ -389,27 +390,38 @@ def beam_range():
     return out
 
 
-def test_the_exchange_loop_tightens_until_the_re_simulated_residual_meets_it(beam_range):
-    """The beam, 1 mm over m_p +-50 % on an 11-point grid: the first round's plan keeps
-    its 5 samples within (1 - MARGIN) tol by the linearised residual rows, yet
-    re-simulated it leaves 1.07 mm at a grid point between them (measured); that point
-    becomes a sample and the second round meets 1 mm.  So: at least two rounds, the
-    first one's worst re-simulated residual above the tolerance but by less than 20 %
-    (the rows measure the nonlinear residual), each round's samples at least the last
-    one's, and the last round's worst within the tolerance."""
+def test_one_round_suffices_on_the_beam(beam_range):
+    """The beam, 1 mm over m_p +-50 % on an 11-point grid: the QP's rows (every
+    0.2 / omega_max s) and the check's (four times denser) agree, so one round meets
+    the tolerance."""
     assert beam_range.success, (beam_range.message, beam_range.rounds)
-    rounds = beam_range.rounds
-    assert 2 <= len(rounds) <= 3, rounds
-    assert BEAM_TOL < rounds[0]["worst_residual"] <= 1.2 * BEAM_TOL, rounds
-    assert all(a["samples"] <= b["samples"] for a, b in zip(rounds, rounds[1:])), rounds
-    assert rounds[-1]["worst_residual"] == beam_range.worst <= BEAM_TOL
+    assert len(beam_range.rounds) == 1, beam_range.rounds
+    assert beam_range.rounds[-1]["worst_residual"] == beam_range.worst <= BEAM_TOL
 
 
-def test_the_two_round_plan_meets_the_tolerance_on_an_independent_grid(beam_range):
-    """The plan of the exchange loop re-simulated by solve_ivp through the numpy model
-    at 41 values of m_p over the range (the planner's 11 and three between each two):
-    the worst residual is within the tolerance (measured 0.9996 mm), and the planner's
-    own figures at its 11 points agree with these."""
+def test_the_rounds_tighten_until_the_check_meets_the_tolerance(monkeypatch):
+    """With the QP's rows seven times sparser (every 1.4 / omega_max s: a sampled peak
+    up to 24 % below the continuous one) the first round's plan leaves more than the
+    tolerance on the check's rows; the plants above it get their tolerance scaled
+    down and the later rounds meet it, each at a higher effort."""
+    import robust_traj.verified.range_planner as rp
+    monkeypatch.setattr(rp, "QP_ROW_STEP", 1.4)
+    out = plan_range()
+    assert out.success, (out.message, out.rounds)
+    rounds = out.rounds
+    assert len(rounds) >= 2 and rounds[0]["worst_residual"] > TOL, rounds
+    assert all(a["effort"] < b["effort"] for a, b in zip(rounds, rounds[1:])), rounds
+    assert rounds[-1]["worst_residual"] == out.worst <= TOL
+    plan = out.plan
+    res = independent_residuals(plan.reference, plan.duration, plan.v_poly.x, GRID[::4])
+    assert res.max() <= TOL * (1 + SLACK), res.max()
+
+
+def test_the_beam_plan_meets_the_tolerance_on_an_independent_grid(beam_range):
+    """The beam's range plan re-simulated by solve_ivp through the numpy model at 41
+    values of m_p over the range (the planner's 11 and three between each two): the
+    worst residual is within the tolerance, and the planner's own figures at its 11
+    points agree with these."""
     assert beam_range.success, beam_range.message
     plan = beam_range.plan
     factors = np.linspace(1 - BEAM_REL, 1 + BEAM_REL, 4 * (BEAM_POINTS - 1) + 1)

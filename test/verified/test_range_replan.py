@@ -15,7 +15,7 @@ from robust_traj.verified.range_planner import plan_over_range
 
 from splice_support import residual, simulate_spliced
 
-pytestmark = pytest.mark.slow  # an IPOPT ensemble: 15-30 s
+pytestmark = pytest.mark.slow  # 7 s: 41 re-plans' start states and 41 re-simulations
 
 
 def test_the_crane_range_replan_holds_its_tolerance_over_the_whole_move():

@@ -1,0 +1,252 @@
+"""Sampled plants linearised at rest and discretised exactly for a piecewise-linear
+reference: the model of the fast range plan (``range_qp``; issue 22, section 1).
+
+For sample k (parameters ``p_k``), in the deviation ``e = x - rest(goal)`` with the
+Jacobians at rest ``A_k = df/dx``, ``B_k = df/dv``:
+
+    e' = A_k e + B_k v + r_k(x),      r_k = f(x, v, p_k) - A_k e - B_k v
+
+(``r_k`` the nonlinear remainder; the plants are linear in the actuated position, so
+rest at the goal is rest at the start shifted).  On the mesh t_0 < .. < t_N with v linear
+on each interval (v_i at the nodes) the linear part is exact:
+
+    e_{i+1} = Phi_i e_i + (G0_i - G1_i / h_i) v_i + (G1_i / h_i) v_{i+1},
+    [Phi_i G0_i G1_i] = the top block row of expm(h_i [[A, B, 0], [0, 0, 1], [0, 0, 0]]),
+
+so that ``e_N = Psi_0 e_0 + T v`` (``Psi_i = Phi_{N-1} .. Phi_i``, ``T`` the terminal
+map).  The remainder's effect on the end state, to first order in it, is
+
+    delta_k = int_0^tf Psi_k(t) r_k(x_k(t)) dt          (trapezoid on the mesh nodes)
+
+along the linear trajectory x_k(t): the correction that ``range_qp`` adds to the linear
+end state (it neglects the remainder's change by delta itself, a relative O(|x|^2) of
+delta: 1e-7 m on the crane's 1 mm plans, where delta is 2-3 um).  For the actuated lag
+chain of an acceleration-driven plant the remainder is 0 (it is linear).
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import casadi as ca
+import numpy as np
+from scipy.linalg import expm
+
+from ..models.base import Plant
+from ..native.codegen import compile_functions
+
+ROW_STEP = 0.2  # omega_max * (W / M): the residual rows' time step (as ensemble's)
+
+
+_RHS = {}
+
+
+def compiled_rhs(plant: Plant) -> ca.Function:
+    """f(x, v, p) compiled (``native.codegen``, cached on disk; CasADi's virtual machine
+    where no compiler is found), once per plant structure."""
+    key = (plant.name, plant.structure)
+    fun = _RHS.get(key)
+    if fun is None:
+        f = ca.Function(f"rhs_{plant.name}_{plant.n_states}", [plant.x, plant.v, plant.p],
+                        [plant.f])
+        (fun,), _ = compile_functions([f], f"rhs_{plant.name}_{plant.n_states}")
+        _RHS[key] = fun
+    return fun
+
+
+def _mapped_rhs(plant: Plant, K: int, N1: int) -> ca.Function:
+    """(X (n, K N1), v (1, N1), P (n_p, K)) -> f at every node of every sample: the
+    compiled f mapped over the nodes (v shared) and then the samples (p shared by each
+    sample's nodes)."""
+    cache = plant.__dict__.setdefault("_linear_plants_maps", {})
+    fun = cache.get((K, N1))
+    if fun is None:
+        nodes = compiled_rhs(plant).map(N1, [False, False, True], [False])
+        fun = cache[(K, N1)] = nodes.map(K, [False, True, False], [False])
+        if len(cache) > 16:
+            cache.pop(next(iter(cache)))
+    return fun
+
+
+def _jacobian_function(plant: Plant, sway: str) -> ca.Function:
+    """(x, v, p) -> (df/dx, df/dv, ds/dx), built once per plant object and sway."""
+    cache = plant.__dict__.setdefault("_linear_plants_jacobians", {})
+    fun = cache.get(sway)
+    if fun is None:
+        s = plant.sways[sway].expr
+        fun = cache[sway] = ca.Function(
+            f"{plant.name}_lin_jac", [plant.x, plant.v, plant.p],
+            [ca.jacobian(plant.f, plant.x), ca.jacobian(plant.f, plant.v),
+             ca.jacobian(s, plant.x)])
+    return fun
+
+
+@dataclass
+class LinearPlants:
+    """K plants linearised at rest at ``goal`` on the mesh ``t`` (N + 1 nodes).
+
+    ``A`` (K, n, n), ``B`` (K, n), ``C`` (K, n) the Jacobians; ``Phi`` (K, N, n, n),
+    ``G0``, ``G1`` (K, N, n) the exact interval maps (``G1`` the module docstring's
+    ``G1_i / h_i``, the response to a unit increase of v over the interval); ``Psi`` (K, N+1, n, n)
+    the propagators to the end; ``T`` (K, n, N+1) the terminal maps."""
+
+    plant: Plant
+    P: np.ndarray
+    t: np.ndarray
+    goal: float
+    sway: str
+    A: np.ndarray
+    B: np.ndarray
+    C: np.ndarray
+    Phi: np.ndarray
+    G0: np.ndarray
+    G1: np.ndarray
+    Psi: np.ndarray
+    T: np.ndarray
+
+    @property
+    def K(self) -> int:
+        return len(self.P)
+
+    @property
+    def n(self) -> int:
+        return self.plant.n_states
+
+    def rest(self) -> np.ndarray:
+        """rest(goal) of every sample, (K, n)."""
+        return np.array([self.plant.rest_state(self.goal, p) for p in self.P])
+
+    def end_deviation(self, e0, v) -> np.ndarray:
+        """e(t_N) of every sample, (K, n), from the start deviations ``e0`` (K, n)."""
+        return np.einsum("kij,kj->ki", self.Psi[:, 0], e0) + self.T @ v
+
+    def node_deviations(self, e0, v) -> np.ndarray:
+        """e(t_i) of every sample at every node, (K, N+1, n) (the forward recursion)."""
+        K, N1 = self.K, len(self.t)
+        out = np.empty((K, N1, self.n))
+        e = np.asarray(e0, float).copy()
+        out[:, 0] = e
+        for i in range(N1 - 1):
+            e = np.einsum("kij,kj->ki", self.Phi[:, i], e) + self.G0[:, i] * v[i] \
+                + self.G1[:, i] * (v[i + 1] - v[i])
+            out[:, i + 1] = e
+        return out
+
+    def remainder_correction(self, e0, v) -> np.ndarray:
+        """delta (K, n): the nonlinear remainder's first-order effect on the end state
+        (module docstring), along the linear trajectories from ``e0`` under ``v``."""
+        plant, K, N1, n = self.plant, self.K, len(self.t), self.n
+        E = self.node_deviations(e0, v)
+        X = E + self.rest()[:, None, :]
+        F = np.asarray(_mapped_rhs(plant, K, N1)(X.reshape(K * N1, n).T, v[None, :],
+                                                  self.P.T)).T.reshape(K, N1, n)
+        R = F - np.einsum("kij,ktj->kti", self.A, E) - self.B[:, None, :] * v[None, :, None]
+        h = np.diff(self.t)
+        w = np.zeros(N1)
+        w[:-1] += h / 2
+        w[1:] += h / 2
+        return np.einsum("t,ktij,ktj->ki", w, self.Psi, R)
+
+    def residual_rows(self, window: float, step: float = ROW_STEP) -> np.ndarray:
+        """``G`` (K, M+1, n): ``G_k e(t_N)`` is sample k's linearised sway at t_j = j W / M
+        after the move, ``C_k expm(A_k t_j)``; M from the fastest mode of the samples,
+        ``omega_max W / M <= step``."""
+        omega = max(float(np.max(np.abs(np.linalg.eigvals(self.A).imag), initial=0.0)),
+                    1e-9)
+        M = int(max(8, math.ceil(window * omega / step)))
+        E = batched_expm_at(self.A, [window / M])[:, 0]
+        rows = np.empty((self.K, M + 1, self.n))
+        row = self.C.copy()
+        for j in range(M + 1):
+            rows[:, j] = row
+            row = np.einsum("ki,kij->kj", row, E)
+        return rows
+
+
+def batched_expm_at(Z, widths) -> np.ndarray:
+    """expm(Z_k w_j) for every matrix of ``Z`` (K, m, m) and width of ``widths`` (W,):
+    (K, W, m, m).  Widths that are the smallest times a power of two (``dyadic_mesh``) are
+    squarings of the smallest's; the smallest's is a Taylor series of 16 terms after
+    scaling ||Z w|| below 1/2 (truncation below 1e-20)."""
+    widths = np.asarray(widths, float)
+    w0 = float(widths.min())
+    norm = float(np.max(np.abs(Z).sum(axis=-1))) * w0
+    s = max(0, int(math.ceil(math.log2(max(norm, 1e-300) / 0.5))))
+    X = Z * (w0 / 2**s)
+    E = np.broadcast_to(np.eye(Z.shape[-1]), Z.shape).copy()
+    term = E.copy()
+    for j in range(1, 17):
+        term = term @ X / j
+        E = E + term
+    for _ in range(s):
+        E = E @ E
+    ratio = widths / w0
+    powers = np.round(np.log2(ratio)).astype(int)
+    out = np.empty((Z.shape[0], len(widths)) + Z.shape[1:])
+    if np.all(np.abs(2.0**powers - ratio) <= 1e-6 * ratio):
+        cur, level = E, 0
+        for j in np.argsort(powers):
+            while level < powers[j]:
+                cur, level = cur @ cur, level + 1
+            out[:, j] = cur
+        return out
+    for j, w in enumerate(widths):  # not dyadic: each width on its own
+        out[:, j] = expm(Z * w)
+    return out
+
+
+def dyadic_mesh(tf: float, layer: float, n_mid: int = 100, per_level: int = 2) -> np.ndarray:
+    """Mesh on [0, tf]: ``n_mid`` uniform intervals of width h in the middle and towards
+    both ends ``per_level`` intervals of each width h / 2, h / 4, .. down to the first
+    below ``layer / 4`` (the lag's boundary layers, as ``bvp.mesh.graded_mesh``): every
+    width is the smallest times a power of two, so that their matrix exponentials are
+    squarings of one (``batched_expm_at``)."""
+    levels = 0
+    if layer > 0:
+        while True:
+            edge = per_level * sum(2.0**-j for j in range(1, levels + 1))
+            h = tf / (n_mid + 2 * edge)
+            if h / 2**levels < layer / 4 or levels > 40:
+                break
+            levels += 1
+    edge = per_level * sum(2.0**-j for j in range(1, levels + 1))
+    h = tf / (n_mid + 2 * edge)
+    left = [h / 2**j for j in range(levels, 0, -1) for _ in range(per_level)]
+    steps = np.array(left + [h] * n_mid + left[::-1])
+    t = np.concatenate([[0.0], np.cumsum(steps)])
+    t[-1] = tf
+    return t
+
+
+def linearise_samples(plant: Plant, P, t_nodes, goal: float, sway: str) -> LinearPlants:
+    """``LinearPlants`` of the parameter rows ``P`` (K, n_params) on ``t_nodes``."""
+    P = np.atleast_2d(np.asarray(P, float))
+    K, n = len(P), plant.n_states
+    t = np.asarray(t_nodes, float)
+    fun = _jacobian_function(plant, sway).map(K)
+    X = np.array([plant.rest_state(goal, p) for p in P]).T
+    Aall, Ball, Call = (np.asarray(m) for m in fun(X, np.zeros((1, K)), P.T))
+    A = Aall.reshape(n, K, n).transpose(1, 0, 2)
+    B = Ball.reshape(n, K).T
+    C = Call.reshape(K, n)
+    h = np.diff(t)
+    widths, which = np.unique(np.round(h / t[-1], 12), return_inverse=True)
+    Z = np.zeros((K, n + 2, n + 2))
+    Z[:, :n, :n] = A
+    Z[:, :n, n] = B
+    Z[:, n, n + 1] = 1.0
+    Ez = batched_expm_at(Z, widths * t[-1])[:, which]  # (K, N, n+2, n+2), per interval
+    Phi = Ez[:, :, :n, :n]
+    G0 = Ez[:, :, :n, n]
+    G1 = Ez[:, :, :n, n + 1] / h[None, :, None]
+    N = len(h)
+    Psi = np.empty((K, N + 1, n, n))
+    T = np.zeros((K, n, N + 1))
+    Pm = np.broadcast_to(np.eye(n), (K, n, n)).copy()
+    Psi[:, N] = Pm
+    for i in range(N - 1, -1, -1):
+        T[:, :, i + 1] += np.einsum("kij,kj->ki", Pm, G1[:, i])
+        T[:, :, i] += np.einsum("kij,kj->ki", Pm, G0[:, i] - G1[:, i])
+        Pm = Pm @ Phi[:, i]
+        Psi[:, i] = Pm
+    return LinearPlants(plant, P, t, float(goal), sway, A, B, C, Phi, G0, G1, Psi, T)
