@@ -33,7 +33,8 @@ import numpy as np
 from .linear_plants import ROW_STEP, LinearPlants
 
 MAX_ITERATIONS = 12
-FEASIBILITY = 1e-6   # the rows' relative slack accepted as met (DAQP's accuracy)
+FEASIBILITY = 1e-3   # a row met within this share of its tolerance (the QP's tolerances are
+                     # (1 - MARGIN) tol with MARGIN 1e-2; the check is against tol)
 NEAR = 0.9           # rows above this share of their tolerance (time maxima) join the QP
 DAQP_OPTIONS = {"primal_tol": 1e-10}
 
