@@ -12,8 +12,8 @@ MODELS = {"crane": Crane, "beam": Beam, "joint": Joint, "hoist": Hoist}
 
 
 def make_plant(model: str, **options) -> Plant:
-    """Build a model by name with structural options (``elements``, ``lag``, the crane's
-    ``damping``)."""
+    """Build a model by name with structural options (``elements``, ``lag``,
+    ``damping``: every model's opt-in viscous damping)."""
     if model not in MODELS:
         raise InputError("model", f"unknown model {model!r}; known: {', '.join(MODELS)}")
     try:

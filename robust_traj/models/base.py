@@ -132,7 +132,8 @@ class Plant:
     # cable length): the linearisation at rest at the start does not describe a move, and
     # the robust end conditions are decided along one (``planning.linearised_along``)
     position_dependent: bool = False
-    # the viscous damping parameters of an opt-in damped model (the crane's c1, c2), whose
+    # the viscous damping parameters of an opt-in damped model (the crane's and the hoist's
+    # c1, c2, the joint's c, the beam's Rayleigh c_M, c_K), whose
     # values ``models.modes.damping_for_ratios`` finds for given modal damping ratios
     damping_parameters: tuple = ()
 

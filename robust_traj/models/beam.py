@@ -35,13 +35,32 @@ parameter.  Its state is
 ``[q, q', y, y', a]`` with ``q`` the k modal coordinates and the static one (``q1 ..
 qk, qs``); the tip sway is reconstructed through the basis.  ``modes=0`` (the default)
 is the full model.
+
+Damping (opt-in, ``Beam(damping=True)``, ``model_options: {damping: true}``): Rayleigh
+damping of the elastic coordinates, ``C = c_M M_ff + c_K K_ff``,
+
+    M_ff u'' + C u' + K_ff u = -c y'',
+
+parameters ``c_M`` (1/s) and ``c_K`` (s), nominal 0, after the others.  ``c_K K`` is
+Kelvin-Voigt material damping (stress ``E (eps + c_K eps')``, bending moment
+``EI (kappa + c_K kappa')`` of the curvature kappa), what a metal or composite beam
+mostly has; ``c_M M`` a viscous force ``c_M`` times the mass (beam and tip) on the velocity
+relative to the cart.  Both act on the deformation only (the cart's rigid motion is the
+drive's), so with the cart at rest the energy ``1/2 u'^T M u' + 1/2 u^T K u`` falls at the
+rate ``u'^T C u'``.  Why Rayleigh rather than a dashpot per node: it is mesh-independent
+(the same ``c_M``, ``c_K`` on one element or five, and through the modal reduction, where
+``T^T C T = c_M M_r + c_K K_r``), it keeps the undamped mode shapes, and its modal ratios
+are the textbook ``zeta_k = c_M / (2 omega_k) + c_K omega_k / 2``: the ratios a user
+measures on the two lowest modes give the two values (``models.modes.damping_for_ratios``).
+Without the option the model is the undamped one, expressions, parameters and
+``structure`` unchanged.
 """
 from __future__ import annotations
 
 import casadi as ca
 import numpy as np
 
-from .base import LENGTH, MASS, SECTION, TAU, Parameter, Plant, SwayOutput, lag_chain
+from .base import DAMPING, LENGTH, MASS, SECTION, TAU, Parameter, Plant, SwayOutput, lag_chain
 from .modal import project, reduction_basis
 
 MODULUS = (1e6, 1e12)  # Pa: from soft rubber to diamond
@@ -58,6 +77,13 @@ PARAMETERS = (
     Parameter("tau", 0.020, "s", "drive time constant (first-order lag)", *TAU),
 )
 
+# the opt-in Rayleigh damping (``Beam(damping=True)``): C = c_M M_ff + c_K K_ff
+DAMPING_PARAMETERS = (
+    Parameter("c_M", 0.0, "1/s", "mass-proportional (Rayleigh) damping of the deflection "
+              "relative to the cart", *DAMPING, kind="nonnegative"),
+    Parameter("c_K", 0.0, "s", "stiffness-proportional (Rayleigh, Kelvin-Voigt material) "
+              "damping", *DAMPING, kind="nonnegative"),
+)
 
 FORCINGS = ("consistent", "clamped")
 
@@ -95,23 +121,30 @@ def element_matrices(E, rho, L, b, h, m_p, n, lib=np, forcing="consistent"):
     return M[2:, 2:], K[2:, 2:], c
 
 
+def _check_options(elements, forcing, modes) -> int:
+    """The element count, after checking the structural options (InputError naming one)."""
+    from ..errors import InputError
+    if int(elements) != elements or elements < 1:
+        raise InputError("elements", f"must be a whole number >= 1, got {elements!r}")
+    if forcing not in FORCINGS:
+        raise InputError("forcing", f"one of {', '.join(FORCINGS)}, got {forcing!r}")
+    n = int(elements)
+    if isinstance(modes, bool) or int(modes) != modes or not 0 <= modes < 2 * n:
+        raise InputError("modes", f"a whole number from 0 (the full model) to {2 * n - 1} "
+                                  f"(the {n}-element beam has {2 * n} dofs), got {modes!r}")
+    return n
+
+
 class Beam(Plant):
     name = "beam"
     joint_names = ("beam_cart",)
     cost_sway = "tip"
 
     def __init__(self, elements: int = 1, lag: bool = True, forcing: str = "consistent",
-                 modes: int = 0):
-        from ..errors import InputError
-        if int(elements) != elements or elements < 1:
-            raise InputError("elements", f"must be a whole number >= 1, got {elements!r}")
-        if forcing not in FORCINGS:
-            raise InputError("forcing", f"one of {', '.join(FORCINGS)}, got {forcing!r}")
-        n = int(elements)
-        if isinstance(modes, bool) or int(modes) != modes or not 0 <= modes < 2 * n:
-            raise InputError("modes", f"a whole number from 0 (the full model) to {2 * n - 1} "
-                                      f"(the {n}-element beam has {2 * n} dofs), got {modes!r}")
+                 modes: int = 0, damping: bool = False):
+        n = _check_options(elements, forcing, modes)
         self.elements, self.lag, self.forcing, self.modes = n, lag, forcing, int(modes)
+        self.damping = bool(damping)
         self.structure = ("beam", n, lag) if forcing == "consistent" else \
             ("beam", n, lag, forcing)
         self.basis = None  # full model: u itself
@@ -120,7 +153,12 @@ class Beam(Plant):
             nominal = [q.nominal for q in PARAMETERS[:6]]
             self.basis = reduction_basis(*element_matrices(*nominal, n, forcing=forcing),
                                          self.modes)
-        self.parameters = PARAMETERS if lag else PARAMETERS[:-1]
+        if self.damping:
+            self.structure += ("damping",)
+        self.parameters = (PARAMETERS if lag else PARAMETERS[:-1]) + \
+            (DAMPING_PARAMETERS if self.damping else ())
+        self._c = len(PARAMETERS) if lag else len(PARAMETERS) - 1  # c_M's entry in p
+        self.damping_parameters = ("c_M", "c_K") if self.damping else ()
         self.p = ca.SX.sym("p", len(self.parameters))
         E, rho, L, b, h, m_p = (self.p[i] for i in range(6))
         tau = self.p[6] if lag else None
@@ -141,7 +179,11 @@ class Beam(Plant):
         y, dy = ca.SX.sym("y"), ca.SX.sym("dy")
         self.v = ca.SX.sym("v")
         a, chain_x, chain_f = lag_chain(lag, self.v, tau)
-        ddu = -ca.solve(M, ca.mtimes(K, u) + c * a)
+        if self.damping:  # M^-1 C u' = c_M u' + c_K M^-1 K u'
+            cM, cK = self.p[self._c], self.p[self._c + 1]
+            ddu = -ca.solve(M, ca.mtimes(K, u + cK * du) + c * a) - cM * du
+        else:
+            ddu = -ca.solve(M, ca.mtimes(K, u) + c * a)
         self.x = ca.vertcat(u, du, y, dy, *chain_x)
         self.f = ca.vertcat(du, ddu, dy, a, *chain_f)
         self.state_names = tuple(names + ["d" + s for s in names] + ["y", "dy"]
@@ -188,7 +230,12 @@ class Beam(Plant):
         a = x[2 * nd + 2] if self.lag else v
         out = np.empty(self.n_states)
         out[:nd] = x[nd:2 * nd]
-        out[nd:2 * nd] = -(A @ x[:nd] + B * a)
+        if self.damping:  # M^-1 C = c_M I + c_K M^-1 K
+            cM, cK = pvals[self._c], pvals[self._c + 1]
+            du = x[nd:2 * nd]
+            out[nd:2 * nd] = -(A @ (x[:nd] + cK * du) + B * a) - cM * du
+        else:
+            out[nd:2 * nd] = -(A @ x[:nd] + B * a)
         out[2 * nd] = x[2 * nd + 1]
         out[2 * nd + 1] = a
         if self.lag:
@@ -203,12 +250,18 @@ class Beam(Plant):
         B = np.stack([m[1] for m in mats]).T        # (nd, N)
         nd = self._nd
         inv_tau = 1.0 / P[6] if self.lag else None
+        cM, cK = (P[self._c], P[self._c + 1]) if self.damping else (0.0, 0.0)
 
         def rhs(X, v):
             a = X[2 * nd + 2] if self.lag else v
             out = np.empty_like(X)
             out[:nd] = X[nd:2 * nd]
-            out[nd:2 * nd] = -(np.einsum("kij,jk->ik", A, X[:nd]) + B * a)
+            if self.damping:
+                dU = X[nd:2 * nd]
+                out[nd:2 * nd] = -(np.einsum("kij,jk->ik", A, X[:nd] + cK * dU) + B * a) \
+                    - cM * dU
+            else:
+                out[nd:2 * nd] = -(np.einsum("kij,jk->ik", A, X[:nd]) + B * a)
             out[2 * nd] = X[2 * nd + 1]
             out[2 * nd + 1] = a
             if self.lag:

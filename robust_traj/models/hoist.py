@@ -24,6 +24,21 @@ phi2 = th1 + th2, M = m1 + m2 (the crane's with the rate terms of L1' = l', L1''
 Each drive follows its own reference through a first-order lag: v = (v0, v1), the cart's
 and the hoist's acceleration references, a' = (v0 - a)/tau, ah' = (v1 - ah)/tau_h.
 State ``x = [th1, th2, th1', th2', y, y', a, l, l', ah]``.
+
+Damping (opt-in, ``Hoist(damping=True)``, ``model_options: {damping: true}``): the crane's
+viscous torques on the swing joints, the generalised forces ``Q = (-c1 th1', -c2 th2')``
+on the right of the th1 and th2 rows (``c1`` at the trolley's sheave on the upper cable's
+swing, ``c2`` at the hook on the lower cable's rotation relative to the upper), parameters
+``c1``, ``c2`` (N m s/rad, nominal 0) after the others.  The cable's changing length
+does not change them: they are generalised forces on the angles, and the Lagrange
+equations with ``L1(t)`` (its rate terms ``2 L1' phi1'`` above) take them as they are.
+In absolute angles (the rows above are the th1 row minus the th2 row over L1, and the th2
+row over m2 L2) they add ``(Q_th1 - Q_th2) / L1`` to the first's right side and
+``Q_th2 / (m2 L2)`` to the second's.  With the cart at rest and the length fixed the
+energy ``T + V`` falls at the rate ``c1 th1'^2 + c2 th2'^2``; travelling or hoisting the
+drives work too, ``E' = F_y y' + F_l l' - c1 th1'^2 - c2 th2'^2`` (``F_y``, ``F_l`` the
+forces of the actuated rows of Lagrange's equations).  Without the option the model is
+unchanged.
 """
 from __future__ import annotations
 
@@ -35,6 +50,7 @@ import numpy as np
 from ..errors import InputError
 from .base import (GRAVITY, LENGTH, MASS, TAU, Parameter, Plant, SwayOutput, lag_chain,
                    lagrange_unactuated)
+from .crane import DAMPING_PARAMETERS
 
 PARAMETERS = (
     Parameter("L2", 0.391, "m", "rigging length (hook to payload)", *LENGTH),
@@ -67,8 +83,13 @@ class Hoist(Plant):
     position_dependent = True  # the pendulum's frequencies follow the cable's length
     structure = ("hoist",)
 
-    def __init__(self):
-        self.parameters = PARAMETERS
+    def __init__(self, damping: bool = False):
+        self.damping = bool(damping)
+        if self.damping:
+            self.structure = ("hoist", "damping")
+        self.parameters = PARAMETERS + (DAMPING_PARAMETERS if self.damping else ())
+        self.damping_parameters = ("c1", "c2") if self.damping else ()
+        self._c = len(PARAMETERS)  # the entry of c1 in p (with damping)
         self.p = ca.SX.sym("p", len(self.parameters))
         L2, m1, m2, g, tau, tau_h, dL = (self.p[i] for i in range(7))
 
@@ -88,6 +109,8 @@ class Hoist(Plant):
         self.v = ca.SX.sym("v", 2)
         a, cart_x, cart_f = lag_chain(True, self.v[0], tau)
         ah = ca.SX.sym("ah")
+        if self.damping:  # the generalised forces -c1 th1', -c2 th2'
+            c = c + ca.vertcat(self.p[self._c] * dth1, self.p[self._c + 1] * dth2)
         ddth = ca.simplify(-ca.solve(M_uu, ca.mtimes(M_ua, ca.vertcat(a, ah)) + c))
         self.x = ca.vertcat(th1, th2, dth1, dth2, y, dy, *cart_x, ell, dl, ah)
         self.f = ca.vertcat(dth1, dth2, ddth, dy, a, *cart_f, dl, ah, (self.v[1] - ah) / tau_h)
@@ -167,6 +190,10 @@ class Hoist(Plant):
               - 2.0 * M * dL1 * d1)
         b2 = (-math.cos(p2) * a + L1 * sd * d1 * d1 - g * math.sin(p2)
               - 2.0 * dL1 * d1 * cd - ah * sd)
+        if self.damping:
+            q1, q2 = pvals[self._c] * w1, pvals[self._c + 1] * w2
+            b1 += (q2 - q1) / L1
+            b2 -= q2 / (m2 * L2)
         det = a11 * a22 - a12 * a21
         dd1 = (b1 * a22 - a12 * b2) / det
         dd2 = (a11 * b2 - a21 * b1) / det
@@ -179,6 +206,8 @@ class Hoist(Plant):
         L2, m1, m2, g, tau, tau_h, dL = (np.asarray(P[i], float) for i in range(7))
         M = m1 + m2
         inv_tau, inv_tau_h = 1.0 / tau, 1.0 / tau_h
+        if self.damping:
+            c1, c2 = (np.asarray(P[self._c + i], float) for i in range(2))
 
         def rhs(X, v):
             th1, th2, w1, w2 = X[0], X[1], X[2], X[3]
@@ -191,6 +220,10 @@ class Hoist(Plant):
                   - 2.0 * M * dL1 * d1)
             b2 = (-np.cos(p2) * a + L1 * sd * d1 * d1 - g * np.sin(p2)
                   - 2.0 * dL1 * d1 * cd - ah * sd)
+            if self.damping:
+                q2 = c2 * w2
+                b1 = b1 + (q2 - c1 * w1) / L1
+                b2 = b2 - q2 / (m2 * L2)
             det = M * L1 * L2 - a12 * a21
             dd1 = (b1 * L2 - a12 * b2) / det
             dd2 = (M * L1 * b2 - a21 * b1) / det
