@@ -52,3 +52,23 @@ def test_damped_shaper_leaves_less_on_the_damped_plant(shaper, period, factor):
     r_u = residual(c, p, undamped.reference, 3.0)
     print(f"{shaper} on {period:g} s: damped {r_d * 1e3:.3g} mm, undamped {r_u * 1e3:.3g} mm")
     assert r_d * factor < r_u
+
+
+def test_damped_beam_zv_leaves_less_on_the_damped_beam():
+    """The beam (Rayleigh c_M = 0.2857 1/s, c_K = 1.075 ms: zeta 2 % and 5 %), 0.4 m in
+    1 s, ZV on 1 ms: the damped modes' shaper leaves 0.20 mm of tip residual on the damped
+    plant, the undamped modes' 7.9 mm (measured).  (ZVD, insensitive to zeta, leaves
+    about 0.5 mm with either: the 14 Hz mode its short shaped profile excites.)"""
+    from robust_traj.models import Beam
+    damping = {"c_M": 0.2857, "c_K": 0.001075}
+    b = Beam(damping=True)
+    p = b.parameter_vector(damping)
+    out = {}
+    for name, plant, values in (("damped", b, damping), ("undamped", Beam(), {})):
+        sp = shaped_plan(plant, values, 0.0, 0.4, 1.0, ("ZV", "poly5"), impulse_period=1e-3)
+        sim = simulate(b, p, sp.reference, 1.0, t_end=3.0, dt=1e-3,
+                       breakpoints=sp.reference.breakpoints)
+        s = b.sway_numeric(sim.x.T, "tip", p)
+        out[name] = float(np.max(np.abs(s[sim.t >= 1.0 - 1e-12])))
+    print(out)
+    assert out["damped"] * 20 < out["undamped"]
