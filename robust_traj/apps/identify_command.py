@@ -22,10 +22,14 @@ def format_identify(r: dict) -> str:
             lines.append(f"{head}: not used, {w['reason']}")
             continue
         modes = ", ".join(f"{m['omega_rad_s']:.5f} +- {m['omega_sigma_rad_s']:.2g} rad/s "
-                          f"(zeta {m['zeta']:.2g} +- {m['zeta_sigma']:.2g})"
+                          f"(zeta {m['zeta']:.2g} +- {m['zeta_sigma']:.2g}"
+                          + (f"; amplitude shift {m['amplitude_shift']:.2g}"
+                             if m.get("amplitude_shift") else "") + ")"
                           for m in w["modes"])
         lines.append(f"{head}: {modes}")
     model = ", ".join(f"{w:.5f}" for w in r["model_omega_rad_s"])
+    if r.get("position") is not None:
+        lines.append(f"  modes linearised at rest at {r['position']} (--position)")
     nominal = ", ".join(f"{w:.5f}" for w in r["model_omega_nominal_rad_s"])
     rng = r["range"]
     lines += [
@@ -59,7 +63,7 @@ def cmd_identify(args, json_safe, parse_set) -> int:
     result = identify_bag(args.bag, args.scenario, args.parameter,
                           set_values=parse_set(args.set), topics=args.topics, sway=args.sway,
                           window=args.window, min_peak=args.min_peak, modes=args.modes,
-                          coverage=args.coverage)
+                          coverage=args.coverage, position=args.position)
     print(json.dumps(json_safe(result), indent=2) if args.json else format_identify(result))
     return 0
 
@@ -68,9 +72,11 @@ def add_identify_parser(sub, json_safe, parse_set):
     p = sub.add_parser("identify", help="a parameter from the residual sway of a recorded "
                                         "ROS 2 bag, and the --robust-range that covers it")
     p.add_argument("bag", help="bag directory (metadata.yaml) or .mcap / .db3 file")
-    p.add_argument("--scenario", required=True, help="the scenario the plant is of (crane)")
+    p.add_argument("--scenario", required=True, help="the scenario the plant is of (crane, "
+                   "beam, beam5, joint, hoist, or a scenario file)")
     p.add_argument("--parameter", required=True, metavar="NAME",
-                   help="the parameter to identify (crane: L1)")
+                   help="the parameter to identify (crane: L1; beam: m_p, L, ...; joint: k; "
+                        "hoist: L2, dL)")
     p.add_argument("--set", action="append", metavar="NAME=VALUE",
                    help="a known value of another parameter (default: the scenario's)")
     p.add_argument("--json", action="store_true", help="print the result as JSON")
@@ -85,4 +91,8 @@ def add_identify_parser(sub, json_safe, parse_set):
                    "(default: all of the model's)")
     p.add_argument("--coverage", type=float, default=3.0, metavar="N",
                    help="standard errors each side the range covers (default 3)")
+    p.add_argument("--position", type=float, nargs="+", metavar="X",
+                   help="where the residual windows are at rest, one number per joint, for a "
+                        "plant whose modes depend on it (the hoist: cart and cable length; "
+                        "default the scenario's goal)")
     p.set_defaults(func=partial(cmd_identify, json_safe=json_safe, parse_set=parse_set))

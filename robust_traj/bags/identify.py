@@ -13,7 +13,13 @@ residual windows and the parameter value that explains them, with an uncertainty
    combination of the unactuated coordinates, so it holds every mode they hold.
 2. **The modes of each window**: ``bags.sinusoids.fit_damped_sinusoids`` (matrix pencil,
    then nonlinear least squares, standard errors from the covariance), with ``K`` the
-   number of the model's modes (``modes``: the lowest ``K``) and an offset.  A window
+   number of the model's modes (``modes``: the lowest ``K``) and an offset.  A plant whose
+   modes depend on where it is (the hoist's cable length: ``plant.position_dependent``)
+   is linearised at rest at ``position``, default the scenario's goal, where its residual
+   windows are (the cable's length is fixed in them; a move's transient is never fitted).
+   A model that knows how its frequency moves with the amplitude (the joint's hardening
+   spring, ``Plant.frequency_shift``: Duffing's ``3/8 A^2``) has each fitted frequency
+   divided by ``1 + shift`` at the mode's RMS amplitude over the window before step 3.  A window
    whose peak is below ``min_peak`` (default ``MIN_PEAK``, 0.05 mm or mrad) holds too
    little motion and is skipped (a robust move leaves micrometres); so is a window whose
    fit fails (too few samples, fewer modes than ``K``).  No usable window: refused.
@@ -42,8 +48,9 @@ residual windows and the parameter value that explains them, with an uncertainty
 5. **Damping**: the damping ratio of each mode, the weighted mean over the windows with its
    standard error (the same Birge scaling), reported with the damped ZVD shaper it gives
    (``shaping.shapers.zvd``: ``K = exp(-zeta pi / sqrt(1 - zeta^2))``).  When the
-   scenario's model has the damping option (``model_options: {damping: true}``, the
-   crane's c1, c2: ``plant.damping_parameters``), the values of its damping parameters
+   scenario's model has the damping option (``model_options: {damping: true}``: the
+   crane's and the hoist's c1, c2, the joint's c, the beam's Rayleigh c_M, c_K;
+   ``plant.damping_parameters``), the values of its damping parameters
    whose linearised modes have the fitted ratios (``models.modes.damping_for_ratios``,
    at the estimate) are reported as the ``--set`` that gives the planner and the
    shapers the plant's damping, with standard errors from the ratios' (``sigma_c^2 =
@@ -156,15 +163,17 @@ class _ModeMap:
     """``omega(value)``: the linearised natural frequencies of the plant with
     ``parameter = value`` (the lowest ``n``)."""
 
-    def __init__(self, plant, base: dict, parameter: str, n: int):
+    def __init__(self, plant, base: dict, parameter: str, n: int, position=None):
         self.plant, self.base, self.parameter, self.n = plant, dict(base), parameter, n
+        self.position = position
         self.index = list(plant.parameter_names).index(parameter)
         self.pv = plant.parameter_vector(base)
 
     def omega(self, value: float) -> np.ndarray:
         pv = self.pv.copy()
         pv[self.index] = value
-        return np.array([w for w, _ in linearised_modes(self.plant, pv)[:self.n]])
+        return np.array([w for w, _ in linearised_modes(self.plant, pv,
+                                                         self.position)[:self.n]])
 
     def slope(self, value: float) -> np.ndarray:
         h = 1e-6 * abs(value)
@@ -242,7 +251,7 @@ def _damping(used, n_modes) -> list:
     return out
 
 
-def damping_values(plant, pvals, damping: list) -> dict:
+def damping_values(plant, pvals, damping: list, position=None) -> dict:
     """The values of ``plant.damping_parameters`` whose linearised modes have the ratios
     of ``damping`` (``_damping``'s rows; negative ratios taken as 0), the other
     parameters at ``pvals``: ``{"values", "sigma", "model_zeta", "mismatch", "set"}``, the
@@ -252,7 +261,7 @@ def damping_values(plant, pvals, damping: list) -> dict:
     fitted ratios are the nonlinear plant's at the recorded amplitude; on noise-free bags
     of the damped crane they differ from the linearised model's by up to 1e-5)."""
     zetas = [max(d["zeta"], 0.0) for d in damping]
-    sol = damping_for_ratios(plant, pvals, zetas)
+    sol = damping_for_ratios(plant, pvals, zetas, position)
     names = list(sol["values"])
     c = np.array([sol["values"][n] for n in names])
     idx = [list(plant.parameter_names).index(n) for n in names]
@@ -260,7 +269,7 @@ def damping_values(plant, pvals, damping: list) -> dict:
     def ratios(cv):
         pv = np.asarray(pvals, float).copy()
         pv[idx] = cv
-        return np.array([z for _, z in linearised_modes(plant, pv)[:len(zetas)]])
+        return np.array([z for _, z in linearised_modes(plant, pv, position)[:len(zetas)]])
 
     J = np.empty((len(zetas), len(names)))
     for j in range(len(names)):
@@ -276,31 +285,72 @@ def damping_values(plant, pvals, damping: list) -> dict:
             "set": " ".join(f"--set {n}={v:.6g}" for n, v in sol["values"].items())}
 
 
-def _estimate(plant, base, parameter, n, obs, param, damping, given):
+def _estimate(plant, base, parameter, n, obs, param, damping, given, position=None):
     """The parameter's estimate and, for a model with damping parameters, their values
     from the ratios (``damping_values``), alternated ``DAMPING_PASSES`` times: the
     damping values not ``given`` (``--set``) enter the next estimate."""
-    est = estimate_parameter(_ModeMap(plant, base, parameter, n), obs, param)
+    est = estimate_parameter(_ModeMap(plant, base, parameter, n, position), obs, param)
     if not plant.damping_parameters:
         return est, None
     base = dict(base)
     for k in range(DAMPING_PASSES + 1):
         pv = plant.parameter_vector({**base, parameter: est["estimate"]})
-        damped = damping_values(plant, pv, damping)
+        damped = damping_values(plant, pv, damping, position)
         free = {k: v for k, v in damped["values"].items() if k not in given}
         if not free or k == DAMPING_PASSES:
             return est, damped
         base.update(free)
-        est = estimate_parameter(_ModeMap(plant, base, parameter, n), obs, param)
+        est = estimate_parameter(_ModeMap(plant, base, parameter, n, position), obs, param)
+
+
+def window_position(plant, sc, position):
+    """Where the modes are linearised: None (``plant.home``) for a plant whose modes do not
+    depend on its position, else ``position`` (default the scenario's goal: the residual
+    windows are at rest at a move's end), one number per actuated coordinate, checked
+    (InputError naming ``--position``)."""
+    if not plant.position_dependent:
+        if position is not None:
+            raise InputError("--position", f"the {plant.name} model's modes do not depend on "
+                                           f"its position: leave it out")
+        return None
+    value = sc.goal if position is None else position
+    arr = np.atleast_1d(np.asarray(value, float))
+    if arr.shape != (plant.n_inputs,) or not np.all(np.isfinite(arr)):
+        raise InputError("--position", f"one number per joint ({', '.join(plant.joint_names)})"
+                                       f", got {value!r}")
+    try:
+        if not all(w > 0 for w, _ in linearised_modes(plant, plant.parameter_vector(
+                sc.parameters), tuple(arr))):
+            raise ValueError
+    except (ValueError, np.linalg.LinAlgError):
+        raise InputError("--position", f"no vibration modes at {list(arr)}") from None
+    return tuple(float(v) for v in arr)
+
+
+def amplitude_shifts(plant, used, sway, pvals):
+    """Each fitted mode's ``amplitude_shift``: the relative rise of its frequency at the
+    recorded amplitude over the linearised one (``plant.frequency_shift`` of the mode's
+    RMS amplitude over the window, ``A0^2 (1 - exp(-2 s T)) / (2 s T)`` for a decay rate
+    ``s`` over ``T``; 0 where the model has none to say).  The observed frequency divided
+    by ``1 + shift`` is compared with the linearised model's."""
+    for f in used:
+        T = max(f["end_s"] - f["start_s"], 0.0)
+        for m in f["modes"]:
+            x = 2 * m["decay_1_s"] * T
+            mean = m["amplitude"] ** 2 * (-math.expm1(-x) / x if abs(x) > 1e-12 else 1.0)
+            m["amplitude_shift"] = float(plant.frequency_shift(sway, math.sqrt(mean), pvals))
 
 
 def identify_bag(path, scenario: str, parameter: str, set_values=None, topics=None,
                  sway=None, window=None, min_peak=None, modes=None,
-                 coverage: float = COVERAGE) -> dict:
+                 coverage: float = COVERAGE, position=None) -> dict:
     """The identification of ``parameter`` of ``scenario`` from the bag at ``path`` (the
-    module docstring); InputError (BagError) when it cannot be made."""
+    module docstring); InputError (BagError) when it cannot be made.  ``position``: where
+    the windows are at rest, for a plant whose modes depend on it (the hoist's cart and
+    cable length; default the scenario's goal)."""
     sc = load_scenario(scenario)
     plant = sc.plant()
+    position = window_position(plant, sc, position)
     names = list(plant.parameter_names)
     if parameter not in names:
         raise InputError("--parameter", f"unknown parameter {parameter!r} of {sc.name}; "
@@ -309,7 +359,7 @@ def identify_bag(path, scenario: str, parameter: str, set_values=None, topics=No
     if parameter in (set_values or {}):
         raise InputError("--set", f"{parameter} is the parameter identified: do not --set it")
     plant.parameter_vector(base)  # checks the values
-    nominal_modes = linearised_modes(plant, plant.parameter_vector(base))
+    nominal_modes = linearised_modes(plant, plant.parameter_vector(base), position)
     if not nominal_modes:
         raise InputError("--scenario", f"the {sc.name} model has no vibration mode to fit")
     n = len(nominal_modes) if modes is None else int(modes)
@@ -339,11 +389,12 @@ def identify_bag(path, scenario: str, parameter: str, set_values=None, topics=No
         raise BagError(path, "no residual window could be fitted: " +
                        "; ".join(f"window {f['index']}: {f['reason']}" for f in fits))
     param = plant.parameter(parameter)
-    obs = [(k, m["omega_rad_s"], m["omega_sigma_rad_s"]) for f in used
-           for k, m in enumerate(f["modes"])]
+    amplitude_shifts(plant, used, data["sway_measure"], plant.parameter_vector(base))
+    obs = [(k, m["omega_rad_s"] / (1 + m["amplitude_shift"]), m["omega_sigma_rad_s"])
+           for f in used for k, m in enumerate(f["modes"])]
     damping = _damping(used, n)
     est, damped = _estimate(plant, base, parameter, n, obs, param, damping,
-                            set(set_values or {}))
+                            set(set_values or {}), position)
     nominal_value = float(sc.parameters.get(parameter, param.nominal))
     rng = covering_range(nominal_value, est["estimate"], est["sigma"], coverage)
     for f in fits:
@@ -354,6 +405,8 @@ def identify_bag(path, scenario: str, parameter: str, set_values=None, topics=No
             "sway_measure": data["sway_measure"], "sway_unit": data["sway_unit"],
             "moves": data["moves"], "windows_used": len(used), "windows": fits,
             "modes_fitted": n, "min_peak": min_peak, "skip_s": SKIP,
+            "position": None if position is None else
+            [float(v) for v in np.ravel(position)],
             "model_omega_nominal_rad_s": [w for w, _ in nominal_modes[:n]],
             **est, "relative_sigma": est["sigma"] / est["estimate"],
             "ratio_to_nominal": est["estimate"] / nominal_value,

@@ -250,6 +250,13 @@ class Plant:
         J = np.array(jac(self.rest_state(self.home, pvals), 0.0, pvals))
         return float(np.max(np.abs(np.linalg.eigvals(J))))
 
+    def frequency_shift(self, sway: str, amplitude: float, pvals) -> float:
+        """The relative rise of a mode's natural frequency at a free vibration of
+        ``amplitude`` of sway ``sway`` over the linearised one, where the model knows it
+        (the joint's hardening spring); 0 here: the crane's pendulum falls by only
+        ``theta^2 / 16``, below what ``bags.identify``'s frequency floor allows for."""
+        return 0.0
+
     # ----------------------------------------------------------------- numerics
     def rhs_numeric(self, x: np.ndarray, v: float, pvals: np.ndarray) -> np.ndarray:
         raise NotImplementedError

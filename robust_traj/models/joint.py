@@ -135,6 +135,12 @@ class Joint(Plant):
         x = np.asarray(x)
         return x[1] - x[0]
 
+    def frequency_shift(self, sway, amplitude, pvals):
+        """With u = 0 the deflection obeys Duffing's ``d'' + (k / J) (d + d^3) = 0`` (``J =
+        J1 J2 / (J1 + J2)``): at amplitude A its frequency is ``omega (1 + 3/8 A^2)`` to
+        first order (Lindstedt-Poincare), the relative shift ``3/8 A^2`` (rad)."""
+        return 0.375 * amplitude**2 if sway == "deflection" else 0.0
+
     def energy(self, x, pvals):
         """Residual energy T + U (2016 paper, Eq. 30-32 with U = k (d^2/2 + d^4/4))."""
         x = np.asarray(x)

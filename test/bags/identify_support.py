@@ -1,4 +1,5 @@
-"""Bags of a crane plant whose parameters are set, recorded offline: the planner's plan
+"""Bags of a plant whose parameters are set (the crane, and any scenario's plant:
+``record_plant``), recorded offline: the planner's plan
 sampled as the service samples it (10 ms points), executed by the real ``PlantSimulator``
 (1 ms steps, what plant_node runs) on the plant's parameters, its Sway and JointState
 published at 100 Hz of simulation time as plant_node publishes them, a MoveSummary after
@@ -24,14 +25,21 @@ BASE_NS = 1_700_000_000 * 10**9
 PUBLISH_EVERY = 10  # 1 ms steps: 100 Hz
 
 
-@lru_cache(maxsize=4)
-def crane_plan(robust: tuple = ()):
-    sc = load_scenario("crane")
+@lru_cache(maxsize=16)
+def scenario_plan(scenario: str, robust: tuple = ()):
+    """The scenario's plan robust to ``robust`` (``()``: nominal), on its model."""
+    sc = load_scenario(scenario)
     plant = sc.plant()
     plan = Planner().plan(plant, sc.parameters, start=sc.start, goal=sc.goal,
-                          duration=sc.duration_for(robust), robust=robust)
+                          duration=sc.duration_for(robust), robust=robust,
+                          **({"input_weights": sc.input_weights}
+                             if getattr(sc, "input_weights", None) else {}))
     assert plan.success, plan.message
     return sc, plant, plan
+
+
+def crane_plan(robust: tuple = ()):
+    return scenario_plan("crane", tuple(robust))
 
 
 def _stamp(ns):
@@ -42,13 +50,14 @@ def _header(ns):
     return TS.types["std_msgs/msg/Header"](stamp=_stamp(ns), frame_id="")
 
 
-def _summary(end_ns, plan_id, duration, window, figures, params):
-    f = figures["physical"]
+def _summary(end_ns, plan_id, duration, window, figures, params, plant="crane",
+             sway="physical", unit="m"):
+    f = figures[sway]
     msg = TS.types[SUMMARY_T](
         header=_header(end_ns), plan_id=plan_id, execution_id=f"exec-{plan_id}",
-        trajectory_stamp=_stamp(0), status="done", status_code=0, message="", plant="crane",
+        trajectory_stamp=_stamp(0), status="done", status_code=0, message="", plant=plant,
         parameter_names=list(params), parameter_values=np.array(list(params.values()), float),
-        sway_name="physical", sway_unit="m", start_time=0.0, duration=duration,
+        sway_name=sway, sway_unit=unit, start_time=0.0, duration=duration,
         residual_window=window, transient_peak_sway=f.transient_peak,
         transient_rms_sway=f.transient_rms, residual_peak_sway=f.residual_peak,
         has_prediction=False, predicted_peak_sway=0.0, predicted_residual_sway=0.0,
@@ -65,15 +74,26 @@ def record_crane(path, factors: dict, moves=((),), storage="mcap", summary=True,
     the start (a reset between), 0.5 s at rest before each; ``noise``: white noise of this
     standard deviation (m) added to the published sway; ``model_options``: the executing
     plant's (e.g. ``{"damping": True}``)."""
-    sc, plant, _ = crane_plan()
+    return record_plant(path, "crane", factors, moves, storage, summary, noise, seed, window,
+                        values, model_options)
+
+
+def record_plant(path, scenario: str, factors: dict, moves=((),), storage="mcap",
+                 summary=True, noise: float = 0.0, seed: int = 0, window=None, values=None,
+                 model_options=None):
+    """``record_crane`` for the plant of any scenario (the beam, the joint, the hoist):
+    its plans, its parameters times ``factors``, its sway measures and units."""
+    sc, plant, _ = scenario_plan(scenario)
     params = {k: sc.parameters[k] * factors.get(k, 1.0) for k in sc.parameters}
     params.update(values or {})
     if model_options:
-        plant = make_plant("crane", **model_options)
+        plant = make_plant(sc.model, **{**sc.model_options, **model_options})
     pv = plant.parameter_vector(params)
     window = sc.residual_window if window is None else window
     rng = np.random.default_rng(seed)
     names = [n for n, _, _ in plant.coordinates()]
+    units = [plant.sways[n].unit for n in plant.sways]
+    cost = plant.cost_sway
     plugin = {"mcap": StoragePlugin.MCAP, "sqlite3": StoragePlugin.SQLITE3}[storage]
     with Writer(path, version=9, storage_plugin=plugin) as w:
         c_sway = w.add_connection("/sway", SWAY_T, typestore=TS)
@@ -81,7 +101,7 @@ def record_crane(path, factors: dict, moves=((),), storage="mcap", summary=True,
         c_sum = w.add_connection("/move_summary", SUMMARY_T, typestore=TS) if summary else None
         t_ns = BASE_NS
         for k, robust in enumerate(moves):
-            _, _, plan = crane_plan(tuple(robust))
+            _, _, plan = scenario_plan(scenario, tuple(robust))
             sim = PlantSimulator(plant, pv, window, initial_position=sc.start)
             steps = 0
 
@@ -91,8 +111,8 @@ def record_crane(path, factors: dict, moves=((),), storage="mcap", summary=True,
                 noisy = {n: v + (noise * rng.standard_normal() if noise else 0.0)
                          for n, v in s.items()}
                 msg = TS.types[SWAY_T](header=_header(ns), names=list(noisy),
-                                       values=np.array(list(noisy.values())),
-                                       units=["m"] * len(noisy), actuated_position=sim.position)
+                                       values=np.array(list(noisy.values())), units=units,
+                                       actuated_position=float(np.ravel(sim.position)[0]))
                 w.write(c_sway, ns + 1000, TS.serialize_cdr(msg, SWAY_T))
                 js = TS.types[JS_T](header=_header(ns), name=names,
                                     position=np.array([sim.x[i] for _, i, _ in
@@ -115,7 +135,8 @@ def record_crane(path, factors: dict, moves=((),), storage="mcap", summary=True,
                 steps += 1
             if summary:
                 end_ns = t_ns + int(round(sim.t * 1e9))
-                w.write(c_sum, end_ns + 3000, _summary(end_ns, f"plan-{k + 1}", plan.duration,
-                                                       window, done[0].figures, params))
+                w.write(c_sum, end_ns + 3000, _summary(
+                    end_ns, f"plan-{k + 1}", plan.duration, window, done[0].figures, params,
+                    plant.name, cost, plant.sways[cost].unit))
             t_ns += int(round(sim.t * 1e9)) + 10**9
     return path
