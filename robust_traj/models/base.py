@@ -132,7 +132,8 @@ class Plant:
     # cable length): the linearisation at rest at the start does not describe a move, and
     # the robust end conditions are decided along one (``planning.linearised_along``)
     position_dependent: bool = False
-    # the viscous damping parameters of an opt-in damped model (the crane's c1, c2), whose
+    # the viscous damping parameters of an opt-in damped model (the crane's and the hoist's
+    # c1, c2, the joint's c, the beam's Rayleigh c_M, c_K), whose
     # values ``models.modes.damping_for_ratios`` finds for given modal damping ratios
     damping_parameters: tuple = ()
 
@@ -248,6 +249,13 @@ class Plant:
         pvals = np.asarray(pvals, float)
         J = np.array(jac(self.rest_state(self.home, pvals), 0.0, pvals))
         return float(np.max(np.abs(np.linalg.eigvals(J))))
+
+    def frequency_shift(self, sway: str, amplitude: float, pvals) -> float:
+        """The relative rise of a mode's natural frequency at a free vibration of
+        ``amplitude`` of sway ``sway`` over the linearised one, where the model knows it
+        (the joint's hardening spring); 0 here: the crane's pendulum falls by only
+        ``theta^2 / 16``, below what ``bags.identify``'s frequency floor allows for."""
+        return 0.0
 
     # ----------------------------------------------------------------- numerics
     def rhs_numeric(self, x: np.ndarray, v: float, pvals: np.ndarray) -> np.ndarray:
