@@ -157,12 +157,9 @@ def _solve(args, sc, plant, params, robust, duration, kw):
     from ..planning.result import PlanResult
 
     search = rng = None
-    if (args.robust_range or args.residual_tol is not None) and args.speed_max is not None:
-        raise InputError("--speed-max", "a range plan has no speed bound: leave out "
-                         "--speed-max or --robust-range")
     if args.robust_range or args.residual_tol is not None:
         from .range_command import range_plan
-        rng = range_plan(sc, plant, params, args, kw)
+        rng, search = range_plan(sc, plant, params, args, kw)
         robust, duration = rng.names, rng.duration
         plan = rng.plan if rng.success else PlanResult(
             False, rng.message, plant.name, dict(params), robust, {}, kw["start"],
@@ -291,10 +288,15 @@ def _print_summary(out):
         speed = f" and |x'| <= {sh['speed_max']:g}" if sh.get("speed_max") else ""
         bound = ", ".join(f"{b:g}" for b in sh["u_max"]) if isinstance(
             sh["u_max"], (list, tuple)) else f"{sh['u_max']:g}"
+        if "range" in out:
+            floor = (f"the rigid move needs {sh['estimate_s']:g} s; {sh['evaluations']} "
+                     f"range plans")
+        else:
+            floor = (f"the bound estimate allows {sh['estimate_s']:g} s; "
+                     f"{sh['evaluations']} plans and {sh['estimates']} estimates")
         print(f"shortest move under |v| <= {bound}{speed}: {sh['duration_s']:g} s "
-              f"({sh['refused_s']:g} s refused: {sh['refused_by']}; the bound estimate "
-              f"allows {sh['estimate_s']:g} s; {sh['evaluations']} plans and {sh['estimates']} "
-              f"estimates in {sh['search_time_s']:.2f} s)")
+              f"({sh['refused_s']:g} s refused: {sh['refused_by']}; {floor} in "
+              f"{sh['search_time_s']:.2f} s)")
     kind = 'robust to ' + ', '.join(out['robust']) if out['robust'] else 'nominal'
     if "range" in out:
         kind = "range (" + ", ".join(f"{n} +-{100 * r:g} %" for n, r in zip(
@@ -312,7 +314,7 @@ def _print_summary(out):
               f"peak reference {out['v_max']:.4g} {out['v_unit']}, peak speed "
               f"{out['peak_speed']:.4g}" + (f" (bound {out['speed_max']:g})"
                                              if out.get("speed_max") else ""))
-    steps = "IPOPT iterations, last round" if "range" in out else "Newton iterations"
+    steps = "QPs, last round" if "range" in out else "Newton iterations"
     print(f"  solve {out['solve_time_s'] * 1e3:.1f} ms on {out['mesh_nodes']} mesh nodes "
           f"({out['newton_iterations']} {steps})")
     scale, unit = (1e3, "mm") if out["sway_unit"] == "m" else (1.0, out["sway_unit"])
@@ -337,9 +339,10 @@ def _print_summary(out):
     if "range" in out:
         rg = out["range"]
         print(f"  worst residual over the range {rg['worst_residual'] * scale:.4g} {unit} "
-              f"(tolerance {rg['residual_tolerance'] * scale:g} {unit}; re-simulated on "
-              f"{rg['grid_points']} grid points), {len(rg['samples'])} sampled plants in "
-              f"{len(rg['rounds'])} rounds")
+              f"(tolerance {rg['residual_tolerance'] * scale:g} {unit}; on "
+              f"{rg['grid_points']} grid points, linearised with the nonlinear remainder), "
+              f"{sum(r['qp_solves'] for r in rg['rounds'])} QPs in {len(rg['rounds'])} "
+              f"rounds")
     if out["redundant"]:
         print(f"  redundant: {', '.join(out['redundant'])} (end conditions implied by "
               f"{', '.join(out['robust_planned']) or 'the rest-to-rest ones'})")

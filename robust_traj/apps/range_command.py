@@ -23,9 +23,12 @@ def parse_range(items, flag="--robust-range") -> dict:
 
 
 def range_plan(sc, plant, params, args, kw):
-    """``plan --robust-range NAME=REL ... --residual-tol TOL``
-    (``verified.range_planner``)."""
-    from ..verified.range_planner import plan_over_range
+    """``plan --robust-range NAME=REL ... --residual-tol TOL [--u-max U] [--speed-max V]
+    [--shortest]`` (``verified.range_planner``, ``verified.range_shortest``): (the range
+    plan, the shortest search or None).  A failed search gives a failed RangePlan with
+    the search's status and message at its longest refused duration."""
+    from ..verified.range_planner import RangePlan, check_range, plan_over_range
+    from ..verified.range_shortest import shortest_over_range
 
     if not args.robust_range:
         raise InputError("--residual-tol", "goes with --robust-range NAME=REL")
@@ -33,23 +36,40 @@ def range_plan(sc, plant, params, args, kw):
     if args.residual_tol is None:
         raise InputError("--residual-tol", "--robust-range needs the tolerance of the "
                          "residual sway (--residual-tol TOL, in the sway's unit)")
-    for flag, given in (("--shortest", args.shortest), ("--nominal", args.nominal),
+    for flag, given in (("--nominal", args.nominal),
                         ("--robust", args.robust is not None), ("--smooth", args.smooth),
                         ("--beta", args.beta is not None),
                         ("--cost-form", args.cost_form is not None)):
         if given:
             raise InputError(flag, "does not apply to --robust-range (a least-effort plan "
                              "with the residual bounded over the range)")
+    common = dict(start=kw["start"], goal=kw["goal"], window=sc.residual_window,
+                  u_max=kw["u_max"], speed_max=kw.get("speed_max"))
     try:
+        if args.shortest:
+            if args.tf is not None:
+                raise InputError("--tf", "--shortest searches the duration: leave out --tf")
+            if kw.get("start_state") is not None:
+                raise InputError("--shortest", "the shortest range plan is planned from "
+                                 "rest: leave out the re-plan's flags")
+            if kw["u_max"] is None:
+                raise InputError("--u-max", "--shortest needs a bound on |v| (--u-max U)")
+            search = shortest_over_range(plant, params, ranges, args.residual_tol,
+                                         **common)
+            if search.range_plan is not None:
+                return search.range_plan, search
+            names, rels, tol = check_range(plant, ranges, args.residual_tol)
+            failed = RangePlan(False, search.message, None, names, rels, tol,
+                               plant.cost_sway, plant.sways[plant.cost_sway].unit,
+                               search.refused, status=search.status)
+            return failed, search
         return plan_over_range(plant, params, ranges, args.residual_tol,
-                               start=kw["start"], goal=kw["goal"],
                                duration=args.tf if args.tf is not None
                                else sc.duration_for(tuple(ranges)),
-                               window=sc.residual_window, u_max=kw["u_max"],
-                               start_state=kw.get("start_state"))
+                               start_state=kw.get("start_state"), **common), None
     except InputError as exc:  # the library's names as the command's flags
         flag = {"residual_tolerance": "--residual-tol", "u_max": "--u-max",
-                "duration": "--tf"}.get(exc.field, exc.field)
+                "duration": "--tf", "speed_max": "--speed-max"}.get(exc.field, exc.field)
         if flag.startswith("robust_range"):
             flag = "--robust-range"
         raise type(exc)(flag, exc.message) from None  # InfeasibleError stays one

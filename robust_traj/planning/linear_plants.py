@@ -120,17 +120,54 @@ class LinearPlants:
         """e(t_N) of every sample, (K, n), from the start deviations ``e0`` (K, n)."""
         return np.einsum("kij,kj->ki", self.Psi[:, 0], e0) + self.T @ v
 
-    def node_deviations(self, e0, v) -> np.ndarray:
-        """e(t_i) of every sample at every node, (K, N+1, n) (the forward recursion)."""
-        K, N1 = self.K, len(self.t)
-        out = np.empty((K, N1, self.n))
-        e = np.asarray(e0, float).copy()
+    def node_deviations(self, e0, v, k: int | None = None) -> np.ndarray:
+        """e(t_i) of every sample at every node, (K, N+1, n) (the forward recursion);
+        of sample ``k`` alone, (N+1, n), when given (``e0`` then its (n,))."""
+        Phi, G0, G1 = (self.Phi, self.G0, self.G1) if k is None else \
+            (self.Phi[k:k + 1], self.G0[k:k + 1], self.G1[k:k + 1])
+        e = np.array(e0, float).reshape(len(Phi), self.n)
+        out = np.empty((len(Phi), len(self.t), self.n))
         out[:, 0] = e
-        for i in range(N1 - 1):
-            e = np.einsum("kij,kj->ki", self.Phi[:, i], e) + self.G0[:, i] * v[i] \
-                + self.G1[:, i] * (v[i + 1] - v[i])
+        for i in range(len(self.t) - 1):
+            e = np.einsum("kij,kj->ki", Phi[:, i], e) + G0[:, i] * v[i] \
+                + G1[:, i] * (v[i + 1] - v[i])
             out[:, i + 1] = e
-        return out
+        return out if k is None else out[0]
+
+    def node_map(self, k: int = 0):
+        """(M (N+1, n, N+1), W (N+1, n, n)): sample k's ``e(t_i) = W_i e0 + M_i v``."""
+        N1, n = len(self.t), self.n
+        M = np.zeros((N1, n, N1))
+        W = np.empty((N1, n, n))
+        W[0] = np.eye(n)
+        for i in range(N1 - 1):
+            M[i + 1] = self.Phi[k, i] @ M[i]
+            M[i + 1, :, i] += self.G0[k, i] - self.G1[k, i]
+            M[i + 1, :, i + 1] += self.G1[k, i]
+            W[i + 1] = self.Phi[k, i] @ W[i]
+        return M, W
+
+    def dense_deviations(self, e0, v, k: int = 0, sub: int = 8):
+        """(times, e (T, n)): sample k's exact linear trajectory at ``sub`` points per
+        interval (the node's and ``sub - 1`` between), and the last node: the augmented
+        state [e; v(t); v'] stepped by expm(h Z / sub) (dyadic widths: squarings)."""
+        t, n = self.t, self.n
+        h = np.diff(t)
+        Z = np.zeros((1, n + 2, n + 2))
+        Z[0, :n, :n], Z[0, :n, n], Z[0, n, n + 1] = self.A[k], self.B[k], 1.0
+        widths, which = np.unique(np.round(h / t[-1], 12), return_inverse=True)
+        Es = batched_expm_at(Z, widths * t[-1] / sub)[0]
+        nodes = self.node_deviations(e0, v, k)
+        times, out = [], []
+        for i in range(len(h)):
+            z = np.concatenate([nodes[i], [v[i], (v[i + 1] - v[i]) / h[i]]])
+            for j in range(sub):
+                times.append(t[i] + j * h[i] / sub)
+                out.append(z[:n])
+                z = Es[which[i]] @ z
+        times.append(t[-1])
+        out.append(nodes[-1])
+        return np.array(times), np.array(out)
 
     def remainder_correction(self, e0, v) -> np.ndarray:
         """delta (K, n): the nonlinear remainder's first-order effect on the end state

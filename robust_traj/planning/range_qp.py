@@ -9,6 +9,7 @@ between the mesh nodes) the problem of ``ensemble`` is a QP in the nodal values 
     s.t. the planning model's actuated coordinate at rest at the goal    (3 equalities)
          |G_k (Psi_k e0_k + T_k v + delta_k)_j| <= tol_k     (every sample k, row j)
          |v_i| <= u_max                                       (when bounded)
+         |x'(t_i)| <= speed_max    (the planning model's actuated speed at the nodes)
 
 with ``G_k`` the residual rows (the linearised free oscillation over the window, as in
 ``ensemble``) and ``delta_k`` the first-order effect of the nonlinear remainder on the
@@ -83,7 +84,7 @@ class RangeQP:
     ``window`` s every ``row_step / omega_max``."""
 
     def __init__(self, lin: LinearPlants, e0, window: float, u_max: float | None = None,
-                 row_step: float = ROW_STEP):
+                 row_step: float = ROW_STEP, speed_max: float | None = None):
         self.lin = lin
         self.e0 = np.asarray(e0, float)
         self.G = lin.residual_rows(window, row_step)
@@ -98,6 +99,11 @@ class RangeQP:
         self.E = lin.T[0][ends]
         self.e = -(lin.Psi[0, 0] @ self.e0[0])[ends]
         self.u_max = u_max
+        self.speed_max = speed_max  # on the planning model's actuated speed at the nodes
+        if speed_max is not None:
+            M, W = lin.node_map(0)
+            vi = plant.velocity_index
+            self.S, self.s = M[:, vi, :], W[:, vi, :] @ self.e0[0]
 
     def scaled_rows(self, v, delta, tols) -> np.ndarray:
         """|residual row| / tol of every sample at ``v`` with the corrections ``delta``."""
@@ -108,9 +114,14 @@ class RangeQP:
         """One QP with the rows ``active`` (K, M+1 booleans): (v, status)."""
         k, j = np.nonzero(active)
         off = self.c[k, j] + np.einsum("ri,ri->r", self.G[k, j], delta[k])
-        A = np.vstack([self.E, self.R[k, j] / tols[k, None]])
-        lba = np.concatenate([self.e, (-tols[k] - off) / tols[k]])
-        uba = np.concatenate([self.e, (tols[k] - off) / tols[k]])
+        A = [self.E, self.R[k, j] / tols[k, None]]
+        lba = [self.e, (-tols[k] - off) / tols[k]]
+        uba = [self.e, (tols[k] - off) / tols[k]]
+        if self.speed_max is not None:
+            A.append(self.S)
+            lba.append(-self.speed_max - self.s)
+            uba.append(self.speed_max - self.s)
+        A, lba, uba = np.vstack(A), np.concatenate(lba), np.concatenate(uba)
         nv = len(self.lin.t)
         bound = np.inf if self.u_max is None else float(self.u_max)
         solver = ca.conic("range_qp", "daqp",
@@ -123,6 +134,39 @@ class RangeQP:
             return np.asarray(out["x"]).ravel(), "solved"
         flag = str(stats.get("return_status", ""))
         return None, "infeasible" if "nfeasib" in flag or "-1" == flag else flag
+
+    def _failure(self, status, active, delta, tols):
+        """(status, message) of a QP DAQP did not solve: "infeasible" when DAQP found it
+        infeasible and HiGHS' linear programme on the same rows and corrections finds no
+        feasible point either (a subset of the rows without one: neither has the whole),
+        else "not converged"."""
+        if status != "infeasible":
+            return "not converged", f"DAQP: {status}"
+        if self.feasible_point(active, delta, tols):
+            return "not converged", ("DAQP found the QP infeasible, HiGHS found a feasible "
+                                     "point: not proven")
+        return "infeasible", "DAQP and HiGHS' linear programme: no feasible point"
+
+    def feasible_point(self, active, delta, tols) -> bool:
+        """Whether HiGHS (``scipy.optimize.linprog``) finds a point meeting the rows
+        ``active`` (K, M+1 booleans) with the corrections ``delta``, the end conditions
+        and the bounds: an independent check of DAQP's infeasibility."""
+        from scipy.optimize import linprog
+        tols = np.asarray(tols, float)
+        k, j = np.nonzero(active)
+        o = (self.c[k, j] + np.einsum("ri,ri->r", self.G[k, j], delta[k])) / tols[k]
+        R = self.R[k, j] / tols[k, None]
+        A_ub, b_ub = [R, -R], [1 - o, 1 + o]
+        if self.speed_max is not None:
+            A_ub += [self.S, -self.S]
+            b_ub += [self.speed_max - self.s, self.speed_max + self.s]
+        bound = None if self.u_max is None else float(self.u_max)
+        nv = self.R.shape[-1]
+        res = linprog(np.zeros(nv), A_ub=np.vstack(A_ub),
+                      b_ub=np.concatenate(b_ub), A_eq=self.E, b_eq=self.e,
+                      bounds=[(None if bound is None else -bound, bound)] * nv,
+                      method="highs")
+        return res.status != 2
 
     def solve(self, tols, max_iterations: int = MAX_ITERATIONS,
               active=None) -> QPSolution:
@@ -137,8 +181,7 @@ class RangeQP:
             v, status = self._qp(active, delta, tols)
             out.qp_solves, out.rows = it + 1, int(active.sum())
             if v is None:
-                out.status = "infeasible" if status == "infeasible" else "not converged"
-                out.message = f"DAQP: {status}"
+                out.status, out.message = self._failure(status, active, delta, tols)
                 return out
             delta = self.lin.remainder_correction(self.e0, v)  # v's own corrections
             scaled = self.scaled_rows(v, delta, tols)

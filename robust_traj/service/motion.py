@@ -32,6 +32,7 @@ from ..planning.result import PlanResult
 from ..planning.shortest_move import shortest_plan
 from ..shaping.shaped_plan import ShapedPlan, shaped_plan
 from ..verified.range_planner import RangePlan, plan_over_range
+from ..verified.range_shortest import shortest_over_range
 from ..simulation.whole_move import Piece, execute_move
 from ..trajectory.refusals import Refusal
 from ..status import (INFEASIBLE, INVALID_REQUEST, NOT_CONVERGED, NOT_VERIFIED, SUCCESS,
@@ -206,7 +207,19 @@ def _solve(planner, r, tol, time_limit, range_time_limit, max_points):
     (``ranged``), the planner or a shaper.  ``plan`` None when the search or the range
     plan found none."""
     search = ranged = None
-    if r.shortest:
+    if r.shortest and r.ranges:
+        search = shortest_over_range(r.plant, r.parameters, r.ranges, r.residual_tolerance,
+                                     start=r.start, goal=r.goal,
+                                     window=r.scenario.residual_window, sway=r.sway,
+                                     u_max=r.u_max, speed_max=r.speed_max,
+                                     time_limit=time_limit)
+        ranged = search.range_plan
+        if ranged is None:
+            return r, None, search, None
+        plan, r = ranged.plan, replace(r, duration=search.duration)
+        check_points(r.duration, r.sample_period, max_points,
+                     f"the shortest range plan found, {r.duration:g} s")
+    elif r.shortest:
         search = shortest_plan(planner, r.plant, r.parameters, u_max=r.u_max,
                                start=r.start, goal=r.goal, robust=r.robust,
                                beta=r.beta, gamma=r.gamma, smooth=r.smooth,
@@ -223,7 +236,8 @@ def _solve(planner, r, tol, time_limit, range_time_limit, max_points):
         ranged = plan_over_range(r.plant, r.parameters, r.ranges, r.residual_tolerance,
                                  start=r.start, goal=r.goal, duration=r.duration,
                                  window=r.scenario.residual_window, sway=r.sway,
-                                 u_max=r.u_max, time_limit=range_time_limit)
+                                 u_max=r.u_max, time_limit=range_time_limit,
+                                 speed_max=r.speed_max)
         plan = ranged.plan if ranged.success else None
     elif r.method is None:
         plan = planner.plan(r.plant, r.parameters, start=r.start, goal=r.goal,
@@ -322,9 +336,15 @@ def _message(r, plan, pred, unit, search, ranged, worst) -> str:
                 f"{plan.diagnostics.peak_speed:.4g})")
     if ranged is not None:
         kind = "range (" + ", ".join(f"{n} +-{100 * w:g} %" for n, w in r.ranges.items()) + ")"
-        notes = [f"worst re-simulated residual over the range {ranged.worst:.4g} {unit} "
+        if r.shortest:
+            kind = f"shortest (within {_bound_text(r.u_max)} {r.plant.input_unit}) {kind}"
+        if r.speed_max is not None:
+            kind = (f"{kind}, within |x'| <= {r.speed_max:g} {r.plant.position_unit}/s "
+                    f"(peak {plan.diagnostics.peak_speed:.4g})")
+        notes = [f"worst residual over the range {ranged.worst:.4g} {unit} "
                  f"(residual_tolerance {r.residual_tolerance:g}; {len(ranged.grid)} grid "
-                 f"points, {len(ranged.samples)} sampled plants, effort {plan.effort:.4g})"]
+                 f"points, linearised with the nonlinear remainder; effort "
+                 f"{plan.effort:.4g})"] + notes[:1 if r.shortest else 0]
     return (f"{r.scenario.name}: {kind}"
             f" plan of {_position(r.start)} -> {_position(r.goal)} in {r.duration:g} s"
             f"{_replan_note(r)}; "

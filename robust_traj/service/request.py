@@ -416,9 +416,9 @@ def _method_and_speed(req: MotionRequest, plant: Plant, pvals, shortest, distanc
 
 
 def _check_range_request(req: MotionRequest, method, shortest, speed_max, beta):
-    """A range plan takes no shaper, shortest search, speed bound, smoothing or beta."""
-    for name, given in (("method", method is not None), ("shortest", shortest),
-                        ("max_speed", speed_max is not None),
+    """A range plan takes no shaper, smoothing or beta (a shortest search and a speed
+    bound it does take: ``verified.range_shortest``)."""
+    for name, given in (("method", method is not None),
                         ("smooth", bool(req.smooth)), ("beta", beta > 0)):
         if given:
             raise InputError(name, "does not apply to a range plan (range_parameters: "

@@ -223,14 +223,19 @@ def plan_over_range(plant: Plant, parameters: dict, ranges: dict, tolerance: flo
                     start: float, goal: float, duration: float, window: float,
                     sway: str | None = None, u_max: float | None = None,
                     points: int | None = None, time_limit: float = 120.0,
-                    max_rounds: int = MAX_ROUNDS, start_state=None) -> RangePlan:
+                    max_rounds: int = MAX_ROUNDS, start_state=None,
+                    speed_max: float | None = None, bound_check: bool = True) -> RangePlan:
     """The least-effort plan of ``start -> goal`` in ``duration`` s whose residual
     ``sway`` (over ``window`` s after the move) is at most ``tolerance`` for every value
     of each parameter in ``ranges`` ({name: relative half-width}) on the fine grid
     (module docstring).  InputError for bad input; a refusal is ``success`` False.
     ``start_state`` (``planning.start_state.StartState``): a re-plan, every grid plant
     starting where the running plan left it at the switch (``sample_starts``), ``start``
-    then the state's position."""
+    then the state's position.  ``speed_max``: |x'| of the planning model's actuated
+    coordinate at most this, everywhere (the QP bounds it at the nodes; the check
+    measures it exactly at 8 points per interval and lowers the nodes' bound by twice
+    what it finds above).  ``bound_check`` False: no refusal before solving (``range_bound``
+    is calibrated for the nonlinear plants, not proven)."""
     t0 = time.perf_counter()
     names, rels, tol = check_range(plant, ranges, tolerance)
     sway = sway or plant.cost_sway
@@ -238,6 +243,8 @@ def plan_over_range(plant: Plant, parameters: dict, ranges: dict, tolerance: flo
         raise InputError("sway", f"unknown sway {sway!r}; known: {', '.join(plant.sways)}")
     if u_max is not None:
         u_max = check_number("u_max", u_max, positive=True)
+    if speed_max is not None:
+        speed_max = check_number("speed_max", speed_max, positive=True)
     tf = check_number("duration", duration, positive=True)
     deadline = t0 + check_number("time_limit", time_limit, positive=True)
     unit = plant.sways[sway].unit
@@ -249,7 +256,8 @@ def plan_over_range(plant: Plant, parameters: dict, ranges: dict, tolerance: flo
         f"{n} +-{100 * r:g} %" for n, r in zip(names, rels))
     solve = dict(start=start, goal=goal, duration=tf, window=window, sway=sway,
                  u_max=u_max)
-    refusal = u_max is not None and start_state is None and _bound_before_solving(
+    refusal = bound_check and u_max is not None and start_state is None and \
+        _bound_before_solving(
         plant, parameters, names, rels, tol, solve, what)
     if refusal:
         out.status, out.message, out.solve_time_s = INFEASIBLE, refusal, \
@@ -257,7 +265,7 @@ def plan_over_range(plant: Plant, parameters: dict, ranges: dict, tolerance: flo
         return out
     prob = range_problem(plant, parameters, names, out.grid, start=start, goal=goal,
                          duration=tf, window=window, sway=sway, u_max=u_max,
-                         start_state=start_state)
+                         start_state=start_state, speed_max=speed_max)
     tols = np.full(prob.lin.K, (1 - MARGIN) * tol)
     active = None
     for k in range(int(max_rounds)):
@@ -278,11 +286,19 @@ def plan_over_range(plant: Plant, parameters: dict, ranges: dict, tolerance: flo
                            "effort": sol.effort, "qp_solves": sol.qp_solves,
                            "rows": sol.rows, "time_s": time.perf_counter() - t0})
         out.plan, out.residuals = prob.plan(sol, start_state), res[prob.back]
-        if worst <= tol:
+        speed = prob.peak_speed(sol) if speed_max is not None else None
+        if speed is not None:
+            out.rounds[-1]["peak_speed"] = speed
+            out.plan.options["speed_max"] = speed_max
+            out.plan.record(peak_speed=speed, speed_bound_active=True)
+        fast = speed is not None and speed > speed_max
+        if worst <= tol and not fast:
             out.success, out.status = True, SUCCESS
             break
         over = res > tol
         tols[over] *= (1 - MARGIN) * tol / res[over]
+        if fast:  # above the bound between the nodes: the nodes' bound lowered by twice
+            prob.qp.speed_max -= 2 * (speed - speed_max)  # the overshoot
     else:
         out.message = (f"the residual tolerance {what} was not reached in {max_rounds} "
                        f"rounds (worst residual {out.worst:.4g} {unit})")
@@ -322,6 +338,12 @@ class RangeProblem:
     sway: str
     u_max: float | None
 
+    def peak_speed(self, sol, sub: int = 8) -> float:
+        """The planning model's peak |x'| of the actuated coordinate at ``sol``: exact
+        for the linear chain at ``sub`` points per interval."""
+        _, E = self.lin.dense_deviations(self.e0[0], sol.v, 0, sub)
+        return float(np.max(np.abs(E[:, self.plant.velocity_index])))
+
     def residuals(self, sol) -> np.ndarray:
         """Each plant's residual peak on the check's rows at ``sol`` (with its remainder
         corrections), in the order of ``factors``."""
@@ -335,7 +357,7 @@ class RangeProblem:
         the effort ``1/2 v' Q v`` (exact for the piecewise-linear v)."""
         plant, lin = self.plant, self.lin
         t, v = lin.t, sol.v
-        X = lin.node_deviations(self.e0[:1], v)[0] + plant.rest_state(self.goal, lin.P[0])
+        X = lin.node_deviations(self.e0[0], v, 0) + plant.rest_state(self.goal, lin.P[0])
         F = np.asarray(compiled_rhs(plant).map(len(t))(X.T, v[None, :], lin.P[0])).T
         options = dict(beta=0.0, gamma=0.0, u_max=self.u_max, smooth=False, sway=self.sway,
                        cost_form="squared")
@@ -353,7 +375,7 @@ class RangeProblem:
 
 
 def range_problem(plant, parameters, names, grid, *, start, goal, duration, window, sway,
-                  u_max=None, start_state=None) -> RangeProblem:
+                  u_max=None, start_state=None, speed_max=None) -> RangeProblem:
     """The ``RangeProblem`` of the grid ``grid`` (factors of ``names``) for the move
     ``start -> goal`` in ``duration`` s (``start_state``: a re-plan's, every plant from
     where the running plan left it)."""
@@ -367,7 +389,7 @@ def range_problem(plant, parameters, names, grid, *, start, goal, duration, wind
     lin = linearise_samples(plant, P, dyadic_mesh(duration, tau, MESH_INTERVALS, 1), goal,
                             sway)
     return RangeProblem(plant, factors, back, lin, e0,
-                        RangeQP(lin, e0, window, u_max, QP_ROW_STEP),
+                        RangeQP(lin, e0, window, u_max, QP_ROW_STEP, speed_max),
                         lin.residual_rows(window, CHECK_ROW_STEP), start, goal, sway,
                         u_max)
 

@@ -191,8 +191,8 @@ def test_shortest_under_both_bounds(planner):
 
 def test_cli_speed_bound_json_and_refusals(capsys):
     """``plan --speed-max`` (the command's own code, in this process): the JSON reports the
-    bound and a re-simulated rest-to-rest move; a bound too low for the move, a speed bound
-    on a range plan and on ``compare`` without ``--shortest`` exit 2 naming the option."""
+    bound and a re-simulated rest-to-rest move; a bound too low for the move and one on
+    ``compare`` without ``--shortest`` exit 2 naming the option; a range plan keeps it."""
     import json
 
     from robust_traj.apps.cli import main
@@ -201,13 +201,16 @@ def test_cli_speed_bound_json_and_refusals(capsys):
     assert out["success"] and out["speed_max"] == 0.15 and out["speed_bound_active"]
     assert out["peak_speed"] <= 0.15 * (1 + VELOCITY_TOLERANCE)
     assert out["residual_sway"] < 1e-6  # re-simulated: still rest-to-rest
-    # too slow for the move, and no speed bound on a range plan: exit code 2, named
+    # too slow for the move: exit code 2, named
     assert main(["plan", "crane", "--speed-max", "0.09"]) == 2
     err = capsys.readouterr().err
     assert "speed_max" in err and "3.333 s" in err
-    assert main(["plan", "crane", "--speed-max", "0.2", "--robust-range", "L1=0.2",
-                 "--residual-tol", "0.001"]) == 2
-    assert "--speed-max" in capsys.readouterr().err
+    # a range plan within the bound (the unbounded one peaks at 0.18 m/s)
+    assert main(["plan", "crane", "--speed-max", "0.17", "--robust-range", "L1=0.2",
+                 "--residual-tol", "0.001", "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert out["success"] and out["speed_max"] == 0.17, out["message"]
+    assert out["peak_speed"] <= 0.17 * (1 + VELOCITY_TOLERANCE)
     assert main(["compare", "crane", "--speed-max", "0.2"]) == 2
     assert "--shortest" in capsys.readouterr().err
 

@@ -290,8 +290,9 @@ def test_cli_range_plan_json_and_profile(tmp_path, capsys):
     (["--robust-range", "L1=0.2", "--residual-tol", "0"], "--residual-tol"),
     (["--robust-range", "L1=1.2", "--residual-tol", "0.001"], "--robust-range"),
     (["--robust-range", "L9=0.2", "--residual-tol", "0.001"], "L9"),
+    (["--robust-range", "L1=0.2", "--residual-tol", "0.001", "--shortest"], "--u-max"),
     (["--robust-range", "L1=0.2", "--residual-tol", "0.001", "--shortest", "--u-max",
-      "0.5"], "--shortest"),
+      "0.5", "--tf", "3"], "--tf"),
     (["--robust-range", "L1=0.2", "--residual-tol", "0.001", "--smooth"], "--smooth"),
 ])
 def test_cli_bad_range_input_exits_2_naming_the_field(argv, named, capsys):
