@@ -279,24 +279,29 @@ def cmd_plan(args) -> int:
     return 0 if plan.success else 1
 
 
+def _print_shortest(out):
+    """The shortest search's line (a range plan's: the rigid floor and its range plans)."""
+    sh = out["shortest"]
+    speed = f" and |x'| <= {sh['speed_max']:g}" if sh.get("speed_max") else ""
+    bound = ", ".join(f"{b:g}" for b in sh["u_max"]) if isinstance(
+        sh["u_max"], (list, tuple)) else f"{sh['u_max']:g}"
+    if "range" in out:
+        floor = (f"the rigid move needs {sh['estimate_s']:g} s; {sh['evaluations']} "
+                 f"range plans")
+    else:
+        floor = (f"the bound estimate allows {sh['estimate_s']:g} s; "
+                 f"{sh['evaluations']} plans and {sh['estimates']} estimates")
+    print(f"shortest move under |v| <= {bound}{speed}: {sh['duration_s']:g} s "
+          f"({sh['refused_s']:g} s refused: {sh['refused_by']}; {floor} in "
+          f"{sh['search_time_s']:.2f} s)")
+
+
 def _print_summary(out):
     if not out["success"]:
         print(f"plan FAILED: {out['message']}")
         return
     if "shortest" in out:
-        sh = out["shortest"]
-        speed = f" and |x'| <= {sh['speed_max']:g}" if sh.get("speed_max") else ""
-        bound = ", ".join(f"{b:g}" for b in sh["u_max"]) if isinstance(
-            sh["u_max"], (list, tuple)) else f"{sh['u_max']:g}"
-        if "range" in out:
-            floor = (f"the rigid move needs {sh['estimate_s']:g} s; {sh['evaluations']} "
-                     f"range plans")
-        else:
-            floor = (f"the bound estimate allows {sh['estimate_s']:g} s; "
-                     f"{sh['evaluations']} plans and {sh['estimates']} estimates")
-        print(f"shortest move under |v| <= {bound}{speed}: {sh['duration_s']:g} s "
-              f"({sh['refused_s']:g} s refused: {sh['refused_by']}; {floor} in "
-              f"{sh['search_time_s']:.2f} s)")
+        _print_shortest(out)
     kind = 'robust to ' + ', '.join(out['robust']) if out['robust'] else 'nominal'
     if "range" in out:
         kind = "range (" + ", ".join(f"{n} +-{100 * r:g} %" for n, r in zip(

@@ -266,19 +266,32 @@ def plan_over_range(plant: Plant, parameters: dict, ranges: dict, tolerance: flo
     prob = range_problem(plant, parameters, names, out.grid, start=start, goal=goal,
                          duration=tf, window=window, sway=sway, u_max=u_max,
                          start_state=start_state, speed_max=speed_max)
+    _rounds(prob, out, deadline, time_limit, max_rounds, what, speed_max, start_state, t0)
+    out.solve_time_s = time.perf_counter() - t0
+    if out.success:
+        _label(out, len(out.samples), what)
+    else:
+        out.plan = None
+    return out
+
+
+def _rounds(prob, out, deadline, time_limit, max_rounds, what, speed_max, start_state,
+            t0):
+    """The rounds of the module docstring's steps 3 and 4 into ``out``."""
+    tol, tf, plant = out.tolerance, out.duration, prob.plant
     tols = np.full(prob.lin.K, (1 - MARGIN) * tol)
     active = None
-    for k in range(int(max_rounds)):
+    for _ in range(int(max_rounds)):
         if deadline - time.perf_counter() <= 0:
             out.status = TIME_LIMIT
             out.message = (f"no plan within the time limit ({time_limit:g} s) for {what}: "
                            f"unknown whether one exists")
-            break
+            return
         sol = prob.qp.solve(tols, active=active)
         out.samples = prob.factors.copy()
         if sol.status != "solved":
-            out.status, out.message = _refusal(sol, what, tf, u_max, plant, prob.lin.K)
-            break
+            out.status, out.message = _refusal(sol, what, tf, prob.u_max, plant, prob.lin.K)
+            return
         active = sol.active
         res = prob.residuals(sol)
         worst = float(res.max())
@@ -294,20 +307,13 @@ def plan_over_range(plant: Plant, parameters: dict, ranges: dict, tolerance: flo
         fast = speed is not None and speed > speed_max
         if worst <= tol and not fast:
             out.success, out.status = True, SUCCESS
-            break
+            return
         over = res > tol
         tols[over] *= (1 - MARGIN) * tol / res[over]
         if fast:  # above the bound between the nodes: the nodes' bound lowered by twice
             prob.qp.speed_max -= 2 * (speed - speed_max)  # the overshoot
-    else:
-        out.message = (f"the residual tolerance {what} was not reached in {max_rounds} "
-                       f"rounds (worst residual {out.worst:.4g} {unit})")
-    out.solve_time_s = time.perf_counter() - t0
-    if out.success:
-        _label(out, len(out.samples), what)
-    else:
-        out.plan = None
-    return out
+    out.message = (f"the residual tolerance {what} was not reached in {max_rounds} "
+                   f"rounds (worst residual {out.worst:.4g} {out.unit})")
 
 
 def _planning_model_first(grid):

@@ -117,62 +117,77 @@ def shortest_over_range(plant: Plant, parameters: dict, ranges: dict, tolerance:
     lo = math.floor(floor / res + 1e-9)  # grid steps: refused by the rigid bound
     out = ShortestRange(None, math.nan, lo * res, floor, u_max, res, speed_max)
     t_max = 20 * floor if t_max is None else check_number("t_max", t_max, positive=True)
-    deadline = t0 + limit
-    plans, how = {}, {lo: BY_RIGID}
+    plan_kw = dict(start=start, goal=goal, window=window, sway=sway, u_max=u_max,
+                   points=points, speed_max=speed_max, bound_check=False)
+    search = _Search(plant, parameters, ranges, tolerance, plan_kw, out, t0 + limit)
+    try:
+        search.run(lo, t_max)
+    except _OutOfTime as stop:
+        out.status = TIME_LIMIT
+        found = min(search.plans) * res if search.plans else None
+        out.message = (f"the time limit ({limit:g} s) ran out at the range plan of "
+                       f"{stop.args[0]:g} s: unknown (shortest feasible so far: "
+                       f"{'none' if found is None else f'{found:g} s'}; longest refused "
+                       f"{search.lo * res:g} s)")
+    out.time_s = time.perf_counter() - t0
+    return out
 
-    def trial(n):
-        left = deadline - time.perf_counter()
+
+class _Search:
+    """One search: the range plans found (by grid step), how each refused step was
+    refused, and the bracket ``lo`` (refused) .. ``hi`` (feasible) in grid steps."""
+
+    def __init__(self, plant, parameters, ranges, tolerance, plan_kw, out, deadline):
+        self.plant, self.parameters, self.ranges = plant, parameters, ranges
+        self.tolerance, self.plan_kw, self.out, self.deadline = tolerance, plan_kw, out, \
+            deadline
+        self.plans, self.how, self.lo = {}, {}, 0
+
+    def trial(self, n) -> bool:
+        """The range plan of ``n`` grid steps: feasible or refused (``how``)."""
+        out, res = self.out, self.out.resolution
+        left = self.deadline - time.perf_counter()
         if left <= 0:
             raise _OutOfTime(n * res)
         t1 = time.perf_counter()
-        rp = plan_over_range(plant, parameters, ranges, tolerance, start=start, goal=goal,
-                             duration=n * res, window=window, sway=sway, u_max=u_max,
-                             points=points, time_limit=left, speed_max=speed_max,
-                             bound_check=False)
+        rp = plan_over_range(self.plant, self.parameters, self.ranges, self.tolerance,
+                             duration=n * res, time_limit=left, **self.plan_kw)
         out.trials.append((n * res, str(rp.status), rp.effort, rp.worst,
                            time.perf_counter() - t1))
         if rp.status == TIME_LIMIT:
             raise _OutOfTime(n * res)
         if rp.success:
-            plans[n] = rp
+            self.plans[n] = rp
             return True
-        how[n] = BY_QP if rp.status == INFEASIBLE else NOT_PROVEN
+        self.how[n] = BY_QP if rp.status == INFEASIBLE else NOT_PROVEN
         return False
 
-    try:
-        hi = max(lo + 1, math.ceil(FIRST * floor / res))
-        while not trial(hi):
-            lo = hi
+    def run(self, lo, t_max):
+        """The bracket from the floor ``lo`` (grid steps, refused by the rigid bound),
+        then the bisection (module docstring); the result into ``out``."""
+        out, res = self.out, self.out.resolution
+        self.lo, self.how[lo] = lo, BY_RIGID
+        hi = max(lo + 1, math.ceil(FIRST * out.estimate / res))
+        while not self.trial(hi):
+            self.lo = hi
             if hi * res > t_max:
                 out.status = NOT_CONVERGED
                 out.message = (f"no range plan up to {hi * res:g} s (t_max {t_max:g} s) "
-                               f"within |v| <= {u_max:g}: the last one: "
+                               f"within |v| <= {out.u_max:g}: the last one: "
                                f"{out.trials[-1][1]}")
-                out.time_s = time.perf_counter() - t0
-                return out
+                return
             hi = max(hi + 1, math.ceil(hi * GROWTH))
-        while hi - lo > 1:
-            mid = (lo + hi) // 2
-            if trial(mid):
+        while hi - self.lo > 1:
+            mid = (self.lo + hi) // 2
+            if self.trial(mid):
                 hi = mid
             else:
-                lo = mid
-    except _OutOfTime as stop:
-        out.status = TIME_LIMIT
-        found = min(plans) * res if plans else None
-        out.message = (f"the time limit ({limit:g} s) ran out at the range plan of "
-                       f"{stop.args[0]:g} s: unknown (shortest feasible so far: "
-                       f"{'none' if found is None else f'{found:g} s'}; longest refused "
-                       f"{lo * res:g} s)")
-        out.time_s = time.perf_counter() - t0
-        return out
-    out.range_plan, out.duration, out.refused = plans[hi], hi * res, lo * res
-    out.refused_by = how[lo]
-    out.status = SUCCESS
-    out.message = (f"{out.duration:g} s, {out.refused:g} s refused: {out.refused_by} "
-                   f"({out.evaluations} range plans)")
-    out.time_s = time.perf_counter() - t0
-    return out
+                self.lo = mid
+        out.range_plan, out.duration, out.refused = self.plans[hi], hi * res, self.lo * res
+        out.refused_by = self.how[self.lo]
+        out.status = SUCCESS
+        out.message = (f"{out.duration:g} s, {out.refused:g} s refused: {out.refused_by} "
+                       f"({out.evaluations} range plans)")
 
 
 class _OutOfTime(Exception):

@@ -18,29 +18,11 @@ from robust_traj.service.request import MotionRequest
 from robust_traj.verified.range_planner import plan_over_range
 from robust_traj.simulation.simulate import simulate_batch
 from robust_traj.trajectory.sampling import sample_plan
+from range_support import CRANE, independent_residuals
 
-CRANE = load_scenario("crane")
 TOL, REL = 2e-3, 0.1  # crane, L1 +-10 %: a few seconds
 GRID = np.linspace(1 - REL, 1 + REL, 81)  # the planner's 41 points and every midpoint
 SLACK = 1e-3  # relative: between the fine grid's points the residual may rise this much
-
-
-def independent_residuals(reference, duration, breakpoints, factors, name="L1",
-                          sc=CRANE):
-    """Residual peak of the move ``reference`` on the scenario's plant with ``name`` x
-    every factor, by solve_ivp through the numpy model."""
-    plant = sc.plant()
-    p0 = plant.parameter_vector(sc.parameters)
-    P = np.tile(p0, (len(factors), 1))
-    P[:, plant.parameter_names.index(name)] *= factors
-    sway = plant.cost_sway
-    t, Y = simulate_batch(plant, P, reference, duration,
-                          t_end=duration + sc.residual_window,
-                          x0=plant.rest_state(sc.start, p0), dt=2.5e-4,
-                          breakpoints=breakpoints, outputs=lambda X: plant.sway_numeric(
-                              X.transpose(1, 0, 2), sway, P.T[:, :, None])[:, None, :])
-    return np.array([sway_figures(t, Y[k, 0], duration, sc.residual_window).residual_peak
-                     for k in range(len(factors))])
 
 
 def test_the_linearised_residual_rows_match_the_re_simulated_residual():
