@@ -19,8 +19,10 @@ map).  The remainder's effect on the end state, to first order in it, is
     delta_k = int_0^tf Psi_k(t) r_k(x_k(t)) dt          (trapezoid on the mesh nodes)
 
 along the linear trajectory x_k(t): the correction that ``range_qp`` adds to the linear
-end state (it neglects the remainder's change by delta itself, a relative O(|x|^2) of
-delta: 1e-7 m on the crane's 1 mm plans, where delta is 2-3 um).  For the actuated lag
+end state.  It neglects the remainder's change by delta itself, a relative O(|x|^2) of
+delta: 1e-7 m on the crane's 1 mm plans over L1 +-20 %, where delta is 2-3 um, but
+2.6 mm of 24 mm for the violent plan over L1 and L2 +-20 % (swings of 0.12 rad), so
+``remainder_correction`` iterates it (Picard) until it settles.  For the actuated lag
 chain of an acceleration-driven plant the remainder is 0 (it is linear).
 """
 from __future__ import annotations
@@ -34,8 +36,10 @@ from scipy.linalg import expm
 
 from ..models.base import Plant
 from ..native.codegen import compile_functions
+from ..native.compiled_map import CompiledMap
 
 ROW_STEP = 0.2  # omega_max * (W / M): the residual rows' time step (as ensemble's)
+MAX_PICARD = 6  # Picard iterations of the remainder's correction at most
 
 
 _RHS = {}
@@ -44,28 +48,40 @@ _RHS = {}
 def compiled_rhs(plant: Plant) -> ca.Function:
     """f(x, v, p) compiled (``native.codegen``, cached on disk; CasADi's virtual machine
     where no compiler is found), once per plant structure."""
+    return _rhs_entry(plant)[0]
+
+
+def _rhs_entry(plant: Plant):
+    """(f compiled or not, its ``CompiledMap`` or None) of the plant's structure."""
     key = (plant.name, plant.structure)
-    fun = _RHS.get(key)
-    if fun is None:
-        f = ca.Function(f"rhs_{plant.name}_{plant.n_states}", [plant.x, plant.v, plant.p],
-                        [plant.f])
-        (fun,), _ = compile_functions([f], f"rhs_{plant.name}_{plant.n_states}")
-        _RHS[key] = fun
-    return fun
+    entry = _RHS.get(key)
+    if entry is None:
+        name = f"rhs_{plant.name}_{plant.n_states}"
+        f = ca.Function(name, [plant.x, plant.v, plant.p], [plant.f])
+        (fun,), info = compile_functions([f], name)
+        fast = None
+        if info.get("library") and fun.class_name() == "External":
+            try:
+                fast = CompiledMap(info["library"], name, [False, False, False])
+            except (RuntimeError, OSError, AttributeError):
+                fast = None
+        entry = _RHS[key] = (fun, fast)
+    return entry
 
 
-def _mapped_rhs(plant: Plant, K: int, N1: int) -> ca.Function:
-    """(X (n, K N1), v (1, N1), P (n_p, K)) -> f at every node of every sample: the
-    compiled f mapped over the nodes (v shared) and then the samples (p shared by each
-    sample's nodes)."""
-    cache = plant.__dict__.setdefault("_linear_plants_maps", {})
-    fun = cache.get((K, N1))
-    if fun is None:
-        nodes = compiled_rhs(plant).map(N1, [False, False, True], [False])
-        fun = cache[(K, N1)] = nodes.map(K, [False, True, False], [False])
-        if len(cache) > 16:
-            cache.pop(next(iter(cache)))
-    return fun
+def rhs_at(plant: Plant, X, V, P) -> np.ndarray:
+    """f at M points: ``X`` (M, n), ``V`` (M,), ``P`` (M, n_p) -> (M, n); through the
+    compiled loop of ``native.compiled_map`` (no conversion to CasADi's matrices), else
+    CasADi's mapped function."""
+    fun, fast = _rhs_entry(plant)
+    X = np.ascontiguousarray(X, float)
+    M = len(X)
+    if fast is not None:
+        out = np.empty_like(X)
+        fast([X, np.ascontiguousarray(np.reshape(V, (M, 1)), float),
+              np.ascontiguousarray(P, float)], [out], M)
+        return out
+    return np.asarray(fun.map(M)(X.T, np.reshape(V, (1, M)), np.asarray(P).T)).T
 
 
 def _jacobian_function(plant: Plant, sway: str) -> ca.Function:
@@ -169,20 +185,43 @@ class LinearPlants:
         out.append(nodes[-1])
         return np.array(times), np.array(out)
 
-    def remainder_correction(self, e0, v) -> np.ndarray:
-        """delta (K, n): the nonlinear remainder's first-order effect on the end state
-        (module docstring), along the linear trajectories from ``e0`` under ``v``."""
-        plant, K, N1, n = self.plant, self.K, len(self.t), self.n
+    def remainder_correction(self, e0, v, converged=None,
+                             max_iterations: int = MAX_PICARD) -> np.ndarray:
+        """delta (K, n): the nonlinear remainder's effect on the end state along the
+        linear trajectories from ``e0`` under ``v``, by Picard iteration of
+
+            d' = A d + r(x_lin + d),   d(0) = 0      (d = x - x_lin, exact)
+
+        with the trapezoid on the mesh nodes, d_{i+1} = Phi_i d_i + h_i/2 (Phi_i r_i +
+        r_{i+1}); the first iterate is the first-order correction of the module
+        docstring.  It stops when ``converged(d_old, d_new)`` (end values, (K, n)) holds
+        (None: when no entry of the end value moved by more than 1e-3 of the largest),
+        after ``max_iterations`` at most."""
+        K, N1, n = self.K, len(self.t), self.n
         E = self.node_deviations(e0, v)
-        X = E + self.rest()[:, None, :]
-        F = np.asarray(_mapped_rhs(plant, K, N1)(X.reshape(K * N1, n).T, v[None, :],
-                                                  self.P.T)).T.reshape(K, N1, n)
-        R = F - np.einsum("kij,ktj->kti", self.A, E) - self.B[:, None, :] * v[None, :, None]
+        rest = self.rest()[:, None, :]
+        V = np.tile(v, K)
+        Pn = np.repeat(self.P, N1, axis=0)
         h = np.diff(self.t)
-        w = np.zeros(N1)
-        w[:-1] += h / 2
-        w[1:] += h / 2
-        return np.einsum("t,ktij,ktj->ki", w, self.Psi, R)
+        d = np.zeros_like(E)
+        for it in range(int(max_iterations)):
+            D = E + d
+            F = rhs_at(self.plant, (D + rest).reshape(K * N1, n), V, Pn).reshape(K, N1, n)
+            R = F - np.einsum("kij,ktj->kti", self.A, D) - self.B[:, None, :] * v[None, :, None]
+            new = np.empty_like(d)
+            new[:, 0] = 0.0
+            for i in range(N1 - 1):
+                new[:, i + 1] = np.einsum("kij,kj->ki", self.Phi[:, i],
+                                          new[:, i] + (h[i] / 2) * R[:, i]) \
+                    + (h[i] / 2) * R[:, i + 1]
+            old, d = d[:, -1], new
+            if it == 0:
+                continue
+            done = converged(old, d[:, -1]) if converged is not None else \
+                np.max(np.abs(d[:, -1] - old)) <= 1e-3 * np.max(np.abs(d[:, -1]))
+            if done:
+                break
+        return d[:, -1]
 
     def residual_rows(self, window: float, step: float = ROW_STEP) -> np.ndarray:
         """``G`` (K, M+1, n): ``G_k e(t_N)`` is sample k's linearised sway at t_j = j W / M

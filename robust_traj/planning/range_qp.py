@@ -36,6 +36,8 @@ from .linear_plants import ROW_STEP, LinearPlants
 MAX_ITERATIONS = 12
 FEASIBILITY = 1e-3   # a row met within this share of its tolerance (the QP's tolerances are
                      # (1 - MARGIN) tol with MARGIN 1e-2; the check is against tol)
+SETTLED = 1e-4       # the remainder's Picard iteration stops when no row moves more
+                     # than this share of its tolerance
 NEAR = 0.9           # rows above this share of their tolerance (time maxima) join the QP
 DAQP_OPTIONS = {"primal_tol": 1e-10}
 
@@ -104,6 +106,16 @@ class RangeQP:
             M, W = lin.node_map(0)
             vi = plant.velocity_index
             self.S, self.s = M[:, vi, :], W[:, vi, :] @ self.e0[0]
+
+    def _settled(self, tols):
+        """The Picard iteration's test: no residual row moved by more than SETTLED of its
+        tolerance."""
+        tols = np.asarray(tols, float)
+
+        def converged(old, new):
+            moved = np.abs(np.einsum("kmi,ki->km", self.G, new - old)) / tols[:, None]
+            return float(moved.max()) <= SETTLED
+        return converged
 
     def scaled_rows(self, v, delta, tols) -> np.ndarray:
         """|residual row| / tol of every sample at ``v`` with the corrections ``delta``."""
@@ -183,7 +195,7 @@ class RangeQP:
             if v is None:
                 out.status, out.message = self._failure(status, active, delta, tols)
                 return out
-            delta = self.lin.remainder_correction(self.e0, v)  # v's own corrections
+            delta = self.lin.remainder_correction(self.e0, v, self._settled(tols))
             scaled = self.scaled_rows(v, delta, tols)
             out.v, out.delta, out.scaled, out.active = v, delta, scaled, active.copy()
             out.effort = float(0.5 * v @ self.Q @ v)

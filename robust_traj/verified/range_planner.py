@@ -47,7 +47,7 @@ import numpy as np
 from ..errors import InputError, check_number
 from ..models.base import Plant
 from ..bvp.hermite import hermite_ppoly
-from ..planning.linear_plants import compiled_rhs, dyadic_mesh, linearise_samples
+from ..planning.linear_plants import dyadic_mesh, linearise_samples, rhs_at
 from ..planning.range_qp import RangeQP
 from ..planning.result import PlanResult
 from .range_bound import residual_bound
@@ -67,6 +67,8 @@ MESH_INTERVALS = 50  # uniform intervals of the reference's mesh (the effort mov
                      # 2e-5 relative from 50 to 400 on the crane, bench/range.py)
 QP_ROW_STEP = 0.2     # the QP's rows: omega_max W / M (a sampled peak within 0.5 %)
 CHECK_ROW_STEP = 0.05  # the check's rows (within 0.03 %)
+BETWEEN_AT = 0.9     # grid points above this share of the tolerance: their neighbours
+                     # half a grid step away are checked too
 
 
 @dataclass
@@ -91,19 +93,27 @@ class RangePlan:
     grid: np.ndarray = field(default_factory=lambda: np.zeros((0, 0)))
     residuals: np.ndarray = field(default_factory=lambda: np.zeros(0))
     samples: np.ndarray = field(default_factory=lambda: np.zeros((0, 0)))
+    # the points checked between the grid's (``between``), around its points within
+    # BETWEEN_AT of the tolerance, and their residuals
+    between: np.ndarray = field(default_factory=lambda: np.zeros((0, 0)))
+    between_residuals: np.ndarray = field(default_factory=lambda: np.zeros(0))
     rounds: list = field(default_factory=list)  # per round: samples, worst, effort, s
     solve_time_s: float = math.nan
     status: str = NOT_CONVERGED
 
     @property
     def worst(self) -> float:
-        return float(np.max(self.residuals)) if len(self.residuals) else math.nan
+        res = np.concatenate([self.residuals, self.between_residuals])
+        return float(np.max(res)) if len(res) else math.nan
 
     @property
     def worst_at(self) -> dict:
         if not len(self.residuals):
             return {}
-        row = self.grid[int(np.argmax(self.residuals))]
+        res = np.concatenate([self.residuals, self.between_residuals])
+        rows = self.grid if not len(self.between_residuals) else \
+            np.vstack([self.grid, self.between])
+        row = rows[int(np.argmax(res))]
         return {n: float(f) for n, f in zip(self.names, row)}
 
     @property
@@ -118,6 +128,9 @@ class RangePlan:
                 "worst_at": self.worst_at, "grid_points": int(len(self.grid)),
                 "grid_residuals": self.residuals.tolist(),
                 "grid_factors": self.grid.tolist(), "samples": self.samples.tolist(),
+                "between_points": int(len(self.between_residuals)),
+                "between_factors": self.between.tolist(),
+                "between_residuals": self.between_residuals.tolist(),
                 "rounds": self.rounds, "effort": self.effort,
                 "solve_time_s": self.solve_time_s, "status": self.status}
 
@@ -265,7 +278,8 @@ def plan_over_range(plant: Plant, parameters: dict, ranges: dict, tolerance: flo
         return out
     prob = range_problem(plant, parameters, names, out.grid, start=start, goal=goal,
                          duration=tf, window=window, sway=sway, u_max=u_max,
-                         start_state=start_state, speed_max=speed_max)
+                         start_state=start_state, speed_max=speed_max, tolerance=tol,
+                         rels=rels)
     _rounds(prob, out, deadline, time_limit, max_rounds, what, speed_max, start_state, t0)
     out.solve_time_s = time.perf_counter() - t0
     if out.success:
@@ -306,8 +320,16 @@ def _rounds(prob, out, deadline, time_limit, max_rounds, what, speed_max, start_
             out.plan.record(peak_speed=speed, speed_bound_active=True)
         fast = speed is not None and speed > speed_max
         if worst <= tol and not fast:
-            out.success, out.status = True, SUCCESS
-            return
+            out.between, out.between_residuals = prob.between(sol, res, tol)
+            high = out.between_residuals > tol
+            out.rounds[-1].update(between_points=int(len(high)),
+                                  worst_between=float(np.max(out.between_residuals,
+                                                             initial=0.0)))
+            if not high.any():
+                out.success, out.status = True, SUCCESS
+                return
+            prob, tols, active = prob.extended(out.between[high], tols, active)
+            continue
         over = res > tol
         tols[over] *= (1 - MARGIN) * tol / res[over]
         if fast:  # above the bound between the nodes: the nodes' bound lowered by twice
@@ -343,6 +365,57 @@ class RangeProblem:
     goal: float
     sway: str
     u_max: float | None
+    build: dict = field(default_factory=dict)  # range_problem's arguments
+
+    def extended(self, factors, tols, active):
+        """(problem, tols, active) with the plants ``factors`` appended (tolerance
+        (1 - MARGIN) tol, no rows yet; the others keep theirs)."""
+        kw = dict(self.build)
+        old = kw.get("extra")
+        kw["extra"] = factors if old is None else np.vstack([old, factors])
+        prob = range_problem(**kw)
+        prob.qp.speed_max = self.qp.speed_max
+        tol = self.build["tolerance"]
+        tols = np.concatenate([tols, np.full(len(factors), (1 - MARGIN) * tol)])
+        if active is not None and active.shape[1] == prob.qp.c.shape[1]:
+            active = np.vstack([active, np.zeros((len(factors), active.shape[1]), bool)])
+        else:
+            active = None
+        return prob, tols, active
+
+    def between(self, sol, res, tol):
+        """(factors (R, d), residuals (R,)): the points half a grid step (along one axis
+        or more) from every grid point whose residual is above BETWEEN_AT tol, not among
+        the plants, evaluated as the plants are (``residuals``) at ``sol``."""
+        grid, rels = self.build["grid"], self.build["rels"]
+        hot = grid[res[self.back] > BETWEEN_AT * tol]
+        d = grid.shape[1]
+        if not len(hot):
+            return np.zeros((0, d)), np.zeros(0)
+        half = np.array([np.min(np.diff(np.unique(grid[:, j]))) / 2
+                         if len(np.unique(grid[:, j])) > 1 else 0.0 for j in range(d)])
+        steps = np.array(list(itertools.product((-1, 0, 1), repeat=d)))
+        steps = steps[np.any(steps != 0, axis=1)] * half
+        cand = (hot[:, None, :] + steps[None]).reshape(-1, d)
+        lo, hi = 1 - np.asarray(rels), 1 + np.asarray(rels)
+        cand = cand[np.all((cand >= lo - 1e-12) & (cand <= hi + 1e-12), axis=1)]
+        cand = np.unique(np.round(cand, 12), axis=0)
+        near = np.array([np.any(np.all(np.isclose(self.factors, c, rtol=0, atol=1e-9),
+                                       axis=1)) for c in cand], bool)
+        cand = cand[~near]
+        if not len(cand):
+            return np.zeros((0, d)), np.zeros(0)
+        b = self.build
+        P = _values(self.plant, b["parameters"], b["names"], cand)
+        lin = linearise_samples(self.plant, P, self.lin.t, self.goal, self.sway)
+        starts = sample_starts(self.plant, b["start_state"], P)
+        x0 = np.array([self.plant.rest_state(self.start, p) for p in P]) \
+            if starts is None else starts
+        e0 = x0 - lin.rest()
+        delta = lin.remainder_correction(e0, sol.v)
+        check = lin.residual_rows(b["window"], CHECK_ROW_STEP)
+        ends = lin.end_deviation(e0, sol.v) + delta
+        return cand, np.max(np.abs(np.einsum("kmi,ki->km", check, ends)), axis=1)
 
     def peak_speed(self, sol, sub: int = 8) -> float:
         """The planning model's peak |x'| of the actuated coordinate at ``sol``: exact
@@ -364,7 +437,7 @@ class RangeProblem:
         plant, lin = self.plant, self.lin
         t, v = lin.t, sol.v
         X = lin.node_deviations(self.e0[0], v, 0) + plant.rest_state(self.goal, lin.P[0])
-        F = np.asarray(compiled_rhs(plant).map(len(t))(X.T, v[None, :], lin.P[0])).T
+        F = rhs_at(plant, X, v, np.tile(lin.P[0], (len(t), 1)))
         options = dict(beta=0.0, gamma=0.0, u_max=self.u_max, smooth=False, sway=self.sway,
                        cost_form="squared")
         plan = PlanResult(True, "solved", plant.name, plant.parameter_dict(lin.P[0]), (),
@@ -381,11 +454,21 @@ class RangeProblem:
 
 
 def range_problem(plant, parameters, names, grid, *, start, goal, duration, window, sway,
-                  u_max=None, start_state=None, speed_max=None) -> RangeProblem:
+                  u_max=None, start_state=None, speed_max=None, tolerance=None,
+                  rels=None, extra=None) -> RangeProblem:
     """The ``RangeProblem`` of the grid ``grid`` (factors of ``names``) for the move
     ``start -> goal`` in ``duration`` s (``start_state``: a re-plan's, every plant from
-    where the running plan left it)."""
+    where the running plan left it), with the plants ``extra`` (factors) after the
+    grid's; ``tolerance`` and ``rels`` (the range's half-widths) for ``extended`` and
+    ``between``."""
+    build = dict(plant=plant, parameters=parameters, names=names, grid=grid, start=start,
+                 goal=goal, duration=duration, window=window, sway=sway, u_max=u_max,
+                 start_state=start_state, speed_max=speed_max, tolerance=tolerance,
+                 rels=rels if rels is not None else np.max(np.abs(grid - 1), axis=0),
+                 extra=extra)
     factors, back = _planning_model_first(grid)
+    if extra is not None and len(extra):
+        factors = np.vstack([factors, extra])
     P = _values(plant, parameters, names, factors)
     starts = sample_starts(plant, start_state, P)
     x0 = np.array([plant.rest_state(start, p) for p in P]) if starts is None else starts
@@ -397,7 +480,7 @@ def range_problem(plant, parameters, names, grid, *, start, goal, duration, wind
     return RangeProblem(plant, factors, back, lin, e0,
                         RangeQP(lin, e0, window, u_max, QP_ROW_STEP, speed_max),
                         lin.residual_rows(window, CHECK_ROW_STEP), start, goal, sway,
-                        u_max)
+                        u_max, build)
 
 
 def _bound_before_solving(plant, parameters, names, rels, tol, solve, what) -> str:
