@@ -36,6 +36,8 @@ from ..models.base import Plant
 from ..native.codegen import compile_functions
 
 ROW_STEP = 0.2  # omega_max * (W / M): the residual rows' time step (as ensemble's)
+DYADIC_RTOL = 1e-10  # a width is the smallest times 2^p to this (relative): squarings give
+                     # expm(Z w0 2^p), off from expm(Z w) by about ||Z w|| times the gap
 
 
 _RHS = {}
@@ -183,7 +185,7 @@ def batched_expm_at(Z, widths) -> np.ndarray:
     ratio = widths / w0
     powers = np.round(np.log2(ratio)).astype(int)
     out = np.empty((Z.shape[0], len(widths)) + Z.shape[1:])
-    if np.all(np.abs(2.0**powers - ratio) <= 1e-6 * ratio):
+    if np.all(np.abs(2.0**powers - ratio) <= DYADIC_RTOL * ratio):
         cur, level = E, 0
         for j in np.argsort(powers):
             while level < powers[j]:
@@ -230,12 +232,21 @@ def linearise_samples(plant: Plant, P, t_nodes, goal: float, sway: str) -> Linea
     B = Ball.reshape(n, K).T
     C = Call.reshape(K, n)
     h = np.diff(t)
-    widths, which = np.unique(np.round(h / t[-1], 12), return_inverse=True)
+    # the intervals' widths, each the exact one up to the rounding of the nodes (a
+    # dyadic mesh's: w0 2^p exactly, w0 from the whole span; else equal ones grouped)
+    powers = np.round(np.log2(h / h.min()))
+    if np.all(np.abs(h / h.min() - 2.0**powers) <= 1e-9 * 2.0**powers):
+        levels, which = np.unique(powers, return_inverse=True)
+        widths = (t[-1] - t[0]) / np.sum(2.0**powers) * 2.0**levels
+    else:
+        _, which = np.unique(np.round(h / h.min(), 9), return_inverse=True)
+        widths = np.bincount(which.reshape(-1), h) / np.bincount(which.reshape(-1))
+    which = which.reshape(-1)
     Z = np.zeros((K, n + 2, n + 2))
     Z[:, :n, :n] = A
     Z[:, :n, n] = B
     Z[:, n, n + 1] = 1.0
-    Ez = batched_expm_at(Z, widths * t[-1])[:, which]  # (K, N, n+2, n+2), per interval
+    Ez = batched_expm_at(Z, widths)[:, which]  # (K, N, n+2, n+2), per interval
     Phi = Ez[:, :, :n, :n]
     G0 = Ez[:, :, :n, n]
     G1 = Ez[:, :, :n, n + 1] / h[None, :, None]
