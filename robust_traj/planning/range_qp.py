@@ -107,6 +107,11 @@ class RangeQP:
             vi = plant.velocity_index
             self.S, self.s = M[:, vi, :], W[:, vi, :] @ self.e0[0]
 
+    def correction(self, v, tols) -> np.ndarray:
+        """delta (K, n) of ``v``: the remainder's correction iterated until no row moves
+        by more than SETTLED of its tolerance ``tols`` (K,)."""
+        return self.lin.remainder_correction(self.e0, v, self._settled(tols))
+
     def _settled(self, tols):
         """The Picard iteration's test: no residual row moved by more than SETTLED of its
         tolerance."""
@@ -195,7 +200,7 @@ class RangeQP:
             if v is None:
                 out.status, out.message = self._failure(status, active, delta, tols)
                 return out
-            delta = self.lin.remainder_correction(self.e0, v, self._settled(tols))
+            delta = self.correction(v, tols)
             scaled = self.scaled_rows(v, delta, tols)
             out.v, out.delta, out.scaled, out.active = v, delta, scaled, active.copy()
             out.effort = float(0.5 * v @ self.Q @ v)

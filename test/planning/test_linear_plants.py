@@ -250,8 +250,8 @@ def test_remainder_correction_matches_the_nonlinear_model(crane_range_plan):
         assert 5e-7 < rows_without < 1e-5, (factors[k], rows_without)
         assert rows_with < 0.06 * rows_without and rows_with < 5e-8, (factors[k], rows_with)
         # sol.delta is that of sol.v itself (the fixed point's last step)
-        assert np.allclose(lin.remainder_correction(prob.e0, sol.v)[k], sol.delta[k],
-                           rtol=0, atol=1e-15)
+        assert np.allclose(prob.qp.correction(sol.v, np.full(lin.K, (1 - MARGIN) * 1e-3))[k],
+                           sol.delta[k], rtol=0, atol=1e-15)
 
 
 def test_the_beam_is_linear_and_its_remainder_is_zero():
