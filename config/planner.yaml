@@ -22,9 +22,9 @@ planner:
     scenario_files: [""]            # extra scenario YAML files, served under their name
     joint_names: ["crane:cart", "beam:beam_cart", "joint:motor"]   # trajectory joint per plant
     tolerance: 1.0e-6               # live: TPBVP collocation tolerance, > 0
-    time_limit: 60.0                # live: s per solve (a shortest request: the whole search), > 0;
-                                    #   running out answers "unknown" (status time_limit), never a refusal
-    range_time_limit: 300.0         # live: s per range plan (range_parameters), > 0
+    time_limit: 60.0                # live: s per solve (a shortest request or a range plan: the
+                                    #   whole of it), > 0; running out answers "unknown" (status
+                                    #   time_limit), never a refusal
     # the verification gate: every plan is re-simulated on its planning model before it is
     # returned, and refused (success: false, with the figures) beyond these
     goal_tolerance: 1.0e-4          # live: m or rad, |end position - goal| at the window's end

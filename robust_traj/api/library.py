@@ -25,7 +25,7 @@ from ..models.scenarios import builtin_names, load_scenario
 from ..planning.planner import Planner
 from ..service.gate import Gate
 from ..service.limits import MAX_POINTS
-from ..service.motion import RANGE_TIME_LIMIT, MotionPlan, plan_motion
+from ..service.motion import MotionPlan, plan_motion
 from ..service.request import MotionRequest
 from ..shaping.shaped_plan import ShapedPlan
 from ..status import INVALID_REQUEST, SUCCESS, Status
@@ -321,8 +321,7 @@ def _request_of_joints(sc, name, scenarios, start, goal, u_max, fields):
 def plan(plant, *, robust=None, nominal=False, tf=None, start=None, goal=None, beta=None,
          gamma=None, u_max=None, speed_max=None, smooth=False, shortest=False,
          robust_range=None, residual_tol=None, params=None, method=None, sway=None,
-         sample_period=None, tol=1e-6, time_limit=60.0,
-         range_time_limit=RANGE_TIME_LIMIT, gate=None, max_points=MAX_POINTS,
+         sample_period=None, tol=1e-6, time_limit=60.0, gate=None, max_points=MAX_POINTS,
          from_plan=None, at=None, start_state=None) -> Plan:
     """A rest-to-rest move of ``plant`` (``"crane"``, ``"beam"``, ``"joint"`` or a
     scenario YAML path) planned, sampled every ``sample_period`` s, re-simulated and
@@ -334,7 +333,7 @@ def plan(plant, *, robust=None, nominal=False, tf=None, start=None, goal=None, b
     tolerance for every L1 in nominal x (1 +- 0.2), at the least effort; ``method``: a
     shaper baseline ("zvd", "ei/poly5", ...); ``params``: {name: value} overrides.
     ``tol`` the collocation tolerance, ``time_limit`` (s) per solve (a shortest search's
-    whole), ``range_time_limit`` a range plan's, ``gate`` the verification
+    or a range plan's whole), ``gate`` the verification
     ``service.gate.Gate``.  InputError (a ValueError) naming the keyword for a bad
     argument; a move no plan meets is a failed Plan (status INFEASIBLE), not an error.
 
@@ -355,12 +354,10 @@ def plan(plant, *, robust=None, nominal=False, tf=None, start=None, goal=None, b
                                 params, method, sway, sample_period, builtin)
     tol = check_number("tol", tol, positive=True)
     time_limit = check_number("time_limit", time_limit, positive=True)
-    range_time_limit = check_number("range_time_limit", range_time_limit, positive=True)
     if gate is not None and not isinstance(gate, Gate):
         raise InputError("gate", f"must be a robust_traj.service.gate.Gate, got {gate!r}")
     out = plan_motion(planner, req, scenarios, tol=tol, time_limit=time_limit,
-                      gate=gate or Gate(), range_time_limit=range_time_limit,
-                      max_points=max_points)
+                      gate=gate or Gate(), max_points=max_points)
     return plan_of(out, req, scenarios[req.plant])
 
 

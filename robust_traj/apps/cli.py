@@ -312,7 +312,7 @@ def _print_summary(out):
               f"peak reference {out['v_max']:.4g} {out['v_unit']}, peak speed "
               f"{out['peak_speed']:.4g}" + (f" (bound {out['speed_max']:g})"
                                              if out.get("speed_max") else ""))
-    steps = "IPOPT iterations, last round" if "range" in out else "Newton iterations"
+    steps = "QP solves" if "range" in out else "Newton iterations"
     print(f"  solve {out['solve_time_s'] * 1e3:.1f} ms on {out['mesh_nodes']} mesh nodes "
           f"({out['newton_iterations']} {steps})")
     scale, unit = (1e3, "mm") if out["sway_unit"] == "m" else (1.0, out["sway_unit"])
@@ -337,9 +337,10 @@ def _print_summary(out):
     if "range" in out:
         rg = out["range"]
         print(f"  worst residual over the range {rg['worst_residual'] * scale:.4g} {unit} "
-              f"(tolerance {rg['residual_tolerance'] * scale:g} {unit}; re-simulated on "
-              f"{rg['grid_points']} grid points), {len(rg['samples'])} sampled plants in "
-              f"{len(rg['rounds'])} rounds")
+              f"(tolerance {rg['residual_tolerance'] * scale:g} {unit}; "
+              f"{rg['grid_points']} grid points, linearised with the nonlinear "
+              f"remainder), {len(rg['samples'])} plants in the QP, "
+              f"{len(rg['rounds'])} round{'' if len(rg['rounds']) == 1 else 's'}")
     if out["redundant"]:
         print(f"  redundant: {', '.join(out['redundant'])} (end conditions implied by "
               f"{', '.join(out['robust_planned']) or 'the rest-to-rest ones'})")

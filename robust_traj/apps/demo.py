@@ -62,7 +62,7 @@ def run(out: Path, rate_factor: float, timeout: float) -> dict:
     from ..ros.qos import LATCHED_QOS, SERVICE_QOS, STREAM_QOS
 
     bag = out / "bag"
-    children = _start_children(out, bag, rate_factor, timeout)
+    children = _start_children(out, bag, rate_factor)
     rclpy.init()
     node = Node("demo_client")
     summaries, sway = [], []
@@ -94,7 +94,7 @@ def run(out: Path, rate_factor: float, timeout: float) -> dict:
     return metrics
 
 
-def _start_children(out: Path, bag: Path, rate_factor: float, timeout: float) -> dict:
+def _start_children(out: Path, bag: Path, rate_factor: float) -> dict:
     """The planner, plant and recorder nodes started (by module name: the keys of the
     exit codes and of the logs), the recorder into a fresh ``bag``."""
     cfg = _share_config()
@@ -102,8 +102,7 @@ def _start_children(out: Path, bag: Path, rate_factor: float, timeout: float) ->
     env["PYTHONUNBUFFERED"] = "1"
     children = {
         "planner_node": NodeProcess("planner_node", ["--params-file",
-                                                     str(cfg / "planner.yaml"),
-                                                     "-p", f"range_time_limit:={timeout}"], env,
+                                                     str(cfg / "planner.yaml")], env,
                                     out / "planner_node.log", module="planner_node"),
         "plant_node": NodeProcess("plant_node", ["--params-file", str(cfg / "plant.yaml"),
                                                  "-p", f"rate_factor:={rate_factor}"], env,
@@ -314,8 +313,7 @@ def main(argv=None) -> int:
     ap.add_argument("--rate-factor", type=float, default=10.0,
                     help="plant speed in simulated seconds per wall second (0: fastest)")
     ap.add_argument("--timeout", type=float, default=240.0,
-                    help="s per step (and the planner's range_time_limit: the range plan "
-                         "takes 20-50 s on a shared 2-core machine)")
+                    help="s per step")
     args = ap.parse_args(argv)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)

@@ -1,6 +1,6 @@
 """Least-effort rest-to-rest move whose residual sway stays below a tolerance at a set of
-sampled plants: one step of the range plan (the exchange loop that picks the samples and
-re-simulates the plan on a fine grid of the range is ``verified.range_planner``).
+sampled plants, by IPOPT: the range plan's former step (the range plan is now a QP,
+``planning.range_qp``); its ``residual_rows`` serve ``verified.range_bound``.
 
 For the plant ``x' = f(x, v, p)`` and sampled parameter values ``p_0 .. p_K`` (``p_0`` the
 planning model's), every sample follows the same reference v(t) from rest at ``start``:

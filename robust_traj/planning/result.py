@@ -46,7 +46,7 @@ class PlanDiagnostics:
     - ``peak_speed``: the plan's peak |x'| (measured under a speed bound);
       ``speed_bound_active``: the plan is solved with the speed barrier;
     - ``range_worst_residual``, ``range_samples``, ``range_rounds``: a range plan's worst
-      re-simulated residual, sampled plants and exchange rounds."""
+      residual on its grid, plants in its QP and rounds."""
 
     redundant: tuple = ()
     robust_planned: tuple = ()

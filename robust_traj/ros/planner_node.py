@@ -9,11 +9,11 @@ in the plan store (``service.plan_store``: the last ``plan_store_size`` plans, a
 serialised once published), which service ``get_plan`` (robust_traj_interfaces/srv/GetPlan) answers
 from: a plan by id, or the newest of a plant.  Requests are served on a
 MultiThreadedExecutor from a reentrant callback group, so a long solve does not block the
-next request; built problem structures are kept across calls.  Range plans (the long
-solves: tens of seconds) are planned in a worker process at lower priority
-(``service.long_solves``), at most ``long_solve_queue`` of them at once (the rest are
-refused, saying so), so that ordinary requests are answered meanwhile; a range request
-that is refused before solving is answered by the node itself.
+next request; built problem structures are kept across calls.  Range plans are planned
+in a worker process at lower priority (``service.long_solves``), at most
+``long_solve_queue`` of them at once (the rest are refused, saying so), so that ordinary
+requests are answered meanwhile; a range request that is refused before solving is
+answered by the node itself.
 
 The body of the service is ``robust_traj.service.motion.plan_motion``; this node only
 converts messages.  Parameters: ``PARAMETERS`` below and ``config/planner.yaml``; the
@@ -54,7 +54,7 @@ from ..service.answer import answer_of
 from ..service.gate import Gate
 from ..service.limits import MAX_POINTS
 from ..service.long_solves import LongSolves
-from ..service.motion import RANGE_TIME_LIMIT, plan_motion
+from ..service.motion import plan_motion
 from ..service.plan_store import STORE_POINTS, STORE_SIZE, PlanStore
 from ..service.request import MotionRequest, resolve_request
 from ..status import INTERNAL_ERROR, error_code
@@ -116,12 +116,9 @@ PARAMETERS = (
           "scenario (default the model's: crane cart, beam beam_cart, joint motor)"),
     Param("tolerance", 1e-6, "TPBVP collocation tolerance (relative)", low=0.0,
           low_open=True, high=1e-2, live=True),
-    Param("time_limit", 60.0, "wall-clock limit per solve (of a shortest request: the "
-          "whole search); a request that runs out is answered as unknown, never refused",
-          "s", low=0.0, low_open=True, live=True),
-    Param("range_time_limit", RANGE_TIME_LIMIT, "wall-clock limit of a range plan "
-          "(range_parameters: an ensemble of sampled plants, solved a few times)", "s",
-          low=0.0, low_open=True, live=True),
+    Param("time_limit", 60.0, "wall-clock limit per solve (of a shortest request or a "
+          "range plan: the whole of it); a request that runs out is answered as unknown, "
+          "never refused", "s", low=0.0, low_open=True, live=True),
     Param("goal_tolerance", Gate.goal_tolerance, "a plan is refused when, re-simulated, "
           "it ends farther than this from the goal", "m or rad", low=0.0, low_open=True,
           live=True),
@@ -155,7 +152,6 @@ class PlannerNode(Node):
         self.joint_names = parse_joint_names(j for j in p["joint_names"] if j)
         self.tolerance = p["tolerance"]
         self.time_limit = p["time_limit"]
-        self.range_time_limit = p["range_time_limit"]
         self.gate = Gate(**{f: p[f] for f in _GATE_FIELDS})
         self.threads = p["threads"]
         if p["long_solve_queue"] >= max(2, self.threads):
@@ -274,7 +270,7 @@ class PlannerNode(Node):
     def _limits(self) -> dict:
         """``plan_motion``'s keyword arguments from the node's current parameters."""
         return dict(tol=self.tolerance, time_limit=self.time_limit, gate=self.gate,
-                    range_time_limit=self.range_time_limit, max_points=self.max_points)
+                    max_points=self.max_points)
 
     def _solve(self, req: MotionRequest):
         """(answer, MotionPlan or None): a range plan in the long-solve worker (no

@@ -25,8 +25,8 @@ whose tolerance or width the verification or the model cannot stand behind.
   must be possible at all: a rest-to-rest move of D in T s needs a peak acceleration of
   at least 4 D / T^2 (bang-bang: ``Plant.min_input_bound``), and the drive's
   first-order lag keeps the cart's acceleration within the reference's bound, so a
-  smaller ``max_input`` is refused before the ensemble solve (which could only end in
-  IPOPT's "infeasible").
+  smaller ``max_input`` is refused before the range plan's QP (which could only find
+  it infeasible).
 """
 from __future__ import annotations
 

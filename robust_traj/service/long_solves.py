@@ -1,6 +1,7 @@
 """Long solves (range plans) in a worker process, so that they do not hold up the
 planner's ordinary requests: Python's GIL lets one thread compute at a time, and a
-range plan computes for 20-50 s (IPOPT on an ensemble, the fine-grid re-simulations).
+range plan linearises and discretises 41 to 81 plants and solves QPs on all of them
+(0.07 s for the crane's L1 +-20 %, 0.34 s with ``u_max`` and its bound checked first).
 
 ``LongSolves`` starts one worker process (multiprocessing's ``spawn`` context: a
 ``fork`` of a process that has initialised ROS does not work) that lowers its own

@@ -42,10 +42,6 @@ from .limits import MAX_POINTS, check_points
 from .request import MotionRequest, ResolvedRequest, resolve_request
 
 PERTURBATION = 0.2  # the +-20 % of predicted_worst_residual_sway
-# wall-clock limit of a range plan (s), over its whole exchange loop: an ensemble of
-# sampled plants solved by IPOPT a few times, 20-50 s for the crane on 2 shared cores
-# (bench/README.md), so the planner's per-solve time_limit (60 s) left little margin
-RANGE_TIME_LIMIT = 300.0
 # the planner's argument names as the request calls them
 _REQUEST_FIELD = {"u_max": "max_input", "start": "start_position", "goal": "goal_position",
                   "robust": "uncertain_parameters", "speed_max": "max_speed"}
@@ -112,8 +108,8 @@ class MotionPlan:
 
     @property
     def range_worst_residual(self) -> float:
-        """The range plan's worst re-simulated residual on its fine grid (NaN for
-        other plans)."""
+        """The range plan's worst residual on its fine grid, the planner's figure
+        (NaN for other plans)."""
         return self.ranged.worst if self.ranged is not None and self.success else math.nan
 
     @property
@@ -153,7 +149,6 @@ def predict(plant: Plant, parameters: dict, start: float, samples: TrajectorySam
 
 def plan_motion(planner: Planner, req: MotionRequest, scenarios: dict,
                 tol: float = 1e-6, time_limit: float = 60.0, gate: Gate = Gate(),
-                range_time_limit: float = RANGE_TIME_LIMIT,
                 max_points: int = MAX_POINTS, plans=None) -> MotionPlan:
     """Resolve, plan, sample and verify ``req``.  Bad input, failed solves and plans that
     fail the ``gate`` when re-simulated give ``success=False`` with a message naming the
@@ -162,8 +157,8 @@ def plan_motion(planner: Planner, req: MotionRequest, scenarios: dict,
     ``req.shortest`` the duration is searched (``planning.shortest_move``) and ``time_limit``
     bounds the whole search (its plans have none: the answer does not depend on the
     load; running out of it answers TIME_LIMIT, unknown).  With ``req``'s
-    ``range_parameters`` it is a range plan (``verified.range_planner``; ``range_time_limit``
-    over its whole exchange loop), whose perturbed predictions are those of the range's
+    ``range_parameters`` it is a range plan (``verified.range_planner``; ``time_limit``
+    bounds the whole plan), whose perturbed predictions are those of the range's
     parameters and whose gate bounds the nominal residual by the request's
     ``residual_tolerance``.  A plan of more than ``max_points`` points is refused: before
     solving, or for ``shortest`` once the duration is found.  ``plans`` finds the
@@ -173,8 +168,7 @@ def plan_motion(planner: Planner, req: MotionRequest, scenarios: dict,
     t0 = time.perf_counter()
     try:
         r = resolve_request(req, scenarios, max_points=max_points, plans=plans)
-        r, plan, search, ranged = _solve(planner, r, tol, time_limit, range_time_limit,
-                                         max_points)
+        r, plan, search, ranged = _solve(planner, r, tol, time_limit, max_points)
     except InputError as exc:
         name = _REQUEST_FIELD.get(exc.field, exc.field)
         if exc.field.startswith("u_max") and (req.max_inputs or "[" in exc.field):
@@ -200,7 +194,7 @@ def plan_motion(planner: Planner, req: MotionRequest, scenarios: dict,
     return _verified(r, plan, gate, t0, search, ranged)
 
 
-def _solve(planner, r, tol, time_limit, range_time_limit, max_points):
+def _solve(planner, r, tol, time_limit, max_points):
     """(r, plan, search, ranged): the plan of the resolved request ``r`` by the shortest
     search (``search``; ``r`` then with the duration found), the range planner
     (``ranged``), the planner or a shaper.  ``plan`` None when the search or the range
@@ -223,7 +217,7 @@ def _solve(planner, r, tol, time_limit, range_time_limit, max_points):
         ranged = plan_over_range(r.plant, r.parameters, r.ranges, r.residual_tolerance,
                                  start=r.start, goal=r.goal, duration=r.duration,
                                  window=r.scenario.residual_window, sway=r.sway,
-                                 u_max=r.u_max, time_limit=range_time_limit)
+                                 u_max=r.u_max, time_limit=time_limit)
         plan = ranged.plan if ranged.success else None
     elif r.method is None:
         plan = planner.plan(r.plant, r.parameters, start=r.start, goal=r.goal,
@@ -322,9 +316,10 @@ def _message(r, plan, pred, unit, search, ranged, worst) -> str:
                 f"{plan.diagnostics.peak_speed:.4g})")
     if ranged is not None:
         kind = "range (" + ", ".join(f"{n} +-{100 * w:g} %" for n, w in r.ranges.items()) + ")"
-        notes = [f"worst re-simulated residual over the range {ranged.worst:.4g} {unit} "
+        notes = [f"worst residual over the range {ranged.worst:.4g} {unit} "
                  f"(residual_tolerance {r.residual_tolerance:g}; {len(ranged.grid)} grid "
-                 f"points, {len(ranged.samples)} sampled plants, effort {plan.effort:.4g})"]
+                 f"points, linearised with the nonlinear remainder; effort "
+                 f"{plan.effort:.4g})"]
     return (f"{r.scenario.name}: {kind}"
             f" plan of {_position(r.start)} -> {_position(r.goal)} in {r.duration:g} s"
             f"{_replan_note(r)}; "

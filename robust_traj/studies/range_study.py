@@ -141,8 +141,9 @@ def range_markdown(result: dict) -> str:
                         f"({'yes' if r['meets_tolerance_evaluation_model'] else 'no'}) |"
                         if beam else ""))
     rp = result["range_plan"]
-    foot = (f"\nRange plan: {len(rp['samples'])} sampled plants, {len(rp['rounds'])} "
-            f"rounds, {rp['solve_time_s']:.1f} s.\n")
+    rounds = len(rp["rounds"])
+    foot = (f"\nRange plan: {len(rp['samples'])} plants in its QP, {rounds} "
+            f"round{'' if rounds == 1 else 's'}, {rp['solve_time_s']:.2f} s.\n")
     return head + "\n".join(lines) + "\n" + foot
 
 

@@ -1,2 +1,2 @@
-"""Planners that verify by re-simulation: the range plan (``range_planner``), whose
-exchange loop re-simulates the plant over the range and adds the worst values."""
+"""Planners that verify over a range: the range plan (``range_planner``), whose QP holds
+every plant of the range's fine grid, and its bound before solving (``range_bound``)."""

@@ -1,5 +1,5 @@
 """A lower bound on a range plan's residual before solving: a request whose tolerance
-no input within ``u_max`` can meet is refused without an IPOPT call (issue 19, section 3).
+no input within ``u_max`` can meet is refused before the QP (issue 19, section 3).
 
 **The linearised bound (proven).**  Take plants of the range's fine grid (where a range
 plan must meet the tolerance, ``range_planner.range_grid``; any subset will do, the

@@ -18,7 +18,7 @@ section 4; made fast in issue 22, section 1).
    down by ``(1 - MARGIN) tol / residual`` and step 3 runs again, warm (its rows kept).
 
 The planning model is a point of the range like any other, so its residual is not zero
-but at most ``tol`` (forcing it to zero costs 37 times the effort on the crane, L1
+but at most ``tol`` (forcing it to zero costs 38 times the effort on the crane, L1
 +-20 %, 1 mm).  The residuals reported are step 4's, the planner's own figures: they
 are checked against re-simulations of the nonlinear model on independent grids in
 ``test/verified/test_range.py`` and ``bench/range.py`` (the first-order correction
@@ -416,4 +416,5 @@ def _label(out: RangePlan, n_samples, what):
         f"converged: residual <= {what} (worst {out.worst:.4g} {out.unit} at "
         + ", ".join(f"{n} x {f:.4g}" for n, f in out.worst_at.items())
         + f" of {len(out.grid)} grid points, linearised with the nonlinear remainder; "
-        f"{sum(r['qp_solves'] for r in out.rounds)} QPs in {len(out.rounds)} rounds)")
+        f"{sum(r['qp_solves'] for r in out.rounds)} QPs in {len(out.rounds)} "
+        f"round{'' if len(out.rounds) == 1 else 's'})")

@@ -153,19 +153,19 @@ def test_shortest_reaches_the_shortest_search():
 
 
 def test_a_range_request_reaches_the_range_planner():
-    """``robust_range`` with ``residual_tol`` is the range planner's: out of its
-    ``range_time_limit`` it answers TIME_LIMIT from its exchange loop (its RangePlan
-    kept for experts), no samples."""
-    r = rt.plan("crane", robust_range={"L1": 0.1}, residual_tol=2e-3,
-                range_time_limit=1e-6)
+    """``robust_range`` with ``residual_tol`` is the range planner's: out of the
+    ordinary ``time_limit`` it answers TIME_LIMIT (its RangePlan kept for experts), no
+    samples; the former ``range_time_limit`` is an unknown keyword."""
+    r = rt.plan("crane", robust_range={"L1": 0.1}, residual_tol=2e-3, time_limit=1e-6)
     assert r.status == rt.TIME_LIMIT and not r.success, r.message
     assert r.motion.ranged is not None and r.motion.ranged.names == ("L1",)
     assert len(r.samples) == 0 and math.isnan(r.effort)
+    with pytest.raises(TypeError, match="range_time_limit"):
+        rt.plan("crane", robust_range={"L1": 0.1}, residual_tol=2e-3, range_time_limit=1)
 
 
-@pytest.mark.slow
 def test_a_range_plan_meets_its_tolerance():
-    """L1 +-10 % within 2 mm: the range plan (about 20 s), its worst residual over the
+    """L1 +-10 % within 2 mm: the range plan, its worst residual over the
     range's fine grid and at its ends within the tolerance, no first-order robust set."""
     r = rt.plan("crane", robust_range={"L1": 0.1}, residual_tol=2e-3)
     assert r.success, r.message

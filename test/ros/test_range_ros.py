@@ -48,21 +48,26 @@ def test_range_plan_through_the_nodes_meets_the_tolerance_on_the_plant(ros_syste
     assert other.success and math.isnan(other.range_worst_residual_sway)
 
 
-def test_range_time_limit_is_live_and_bounds_a_range_plan(ros_system):
-    """``ros2 param set /planner range_time_limit 1`` (a whole number): the next range
-    plan stops within it and says so, with no trajectory; ``time_limit`` (per solve)
-    does not govern range plans."""
-    req = dict(plant="crane", range_parameters=["L1"], range_half_widths=[0.2],
-               residual_tolerance=1e-3)
+def test_a_range_plan_answers_within_the_ordinary_time_limit(ros_system):
+    """``ros2 param set /planner time_limit 5`` (a whole number): the range plan of L1
+    +-20 % within 1 mm answers within it; at 1 us it stops and says so, with no
+    trajectory.  There is no ``range_time_limit`` any more."""
+    req = ros_system.request(plant="crane", range_parameters=["L1"],
+                             range_half_widths=[0.2], residual_tolerance=1e-3)
     try:
-        assert set_params(ros_system, "planner", range_time_limit=1)[0].successful
-        res = call(ros_system.node, ros_system.client, ros_system.request(**req))
-        assert not res.success and "time limit (1 s)" in res.message, res.message
-        assert len(res.trajectory.points) == 0
+        assert set_params(ros_system, "planner", time_limit=5)[0].successful
+        res = call(ros_system.node, ros_system.client, req)
+        assert res.success and res.solve_time < 5, (res.solve_time, res.message)
+        assert res.range_worst_residual_sway <= 1e-3
+        assert set_params(ros_system, "planner", time_limit=1e-6)[0].successful
+        out = call(ros_system.node, ros_system.client, req)
     finally:
-        assert set_params(ros_system, "planner", range_time_limit=300)[0].successful
-    (bad,) = set_params(ros_system, "planner", range_time_limit=0.0)
-    assert not bad.successful and "range_time_limit" in bad.reason
+        assert set_params(ros_system, "planner", time_limit=60.0)[0].successful
+    assert out.error_code == out.TIME_LIMIT and "time limit (1e-06 s)" in out.message, \
+        out.message
+    assert len(out.trajectory.points) == 0
+    (gone,) = set_params(ros_system, "planner", range_time_limit=300.0)
+    assert not gone.successful
 
 
 def test_range_fields_round_trip_through_the_messages():
