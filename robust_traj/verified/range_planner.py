@@ -526,6 +526,7 @@ def _label(out: RangePlan, n_samples, what):
     out.message = plan.message = (
         f"converged: residual <= {what} (worst {out.worst:.4g} {out.unit} at "
         + ", ".join(f"{n} x {f:.4g}" for n, f in out.worst_at.items())
-        + f" of {len(out.grid)} grid points, linearised with the nonlinear remainder; "
+        + f" of {len(out.grid)} grid points and {len(out.between)} between them, linearised "
+        f"with the nonlinear remainder; "
         f"{sum(r['qp_solves'] for r in out.rounds)} QPs in {len(out.rounds)} "
         f"round{'' if len(out.rounds) == 1 else 's'})")

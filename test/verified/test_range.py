@@ -379,7 +379,11 @@ def test_one_round_suffices_on_the_beam(beam_range):
     the tolerance."""
     assert beam_range.success, (beam_range.message, beam_range.rounds)
     assert len(beam_range.rounds) == 1, beam_range.rounds
-    assert beam_range.rounds[-1]["worst_residual"] == beam_range.worst <= BEAM_TOL
+    last = beam_range.rounds[-1]
+    assert max(last["worst_residual"], last["worst_between"]) == beam_range.worst <= BEAM_TOL
+    # the points half a step from the grid's hot ones were checked (m_p x 0.95: 0.9953
+    # mm, measured, the worst of all)
+    assert last["between_points"] == len(beam_range.between) > 0
 
 
 def test_the_rounds_tighten_until_the_check_meets_the_tolerance(monkeypatch):
@@ -394,7 +398,7 @@ def test_the_rounds_tighten_until_the_check_meets_the_tolerance(monkeypatch):
     rounds = out.rounds
     assert len(rounds) >= 2 and rounds[0]["worst_residual"] > TOL, rounds
     assert all(a["effort"] < b["effort"] for a, b in zip(rounds, rounds[1:])), rounds
-    assert rounds[-1]["worst_residual"] == out.worst <= TOL
+    assert max(rounds[-1]["worst_residual"], rounds[-1]["worst_between"]) == out.worst <= TOL
     plan = out.plan
     res = independent_residuals(plan.reference, plan.duration, plan.v_poly.x, GRID[::4])
     assert res.max() <= TOL * (1 + SLACK), res.max()
