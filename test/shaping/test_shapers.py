@@ -22,7 +22,7 @@ def test_amplitudes_sum_to_one_and_vibration_at_design(name, zeta):
     A, T = shaper(name, W, zeta)
     assert A.sum() == pytest.approx(1.0, abs=1e-12)
     assert T[0] == 0 and np.all(np.diff(T) > 0)
-    expected = 0.05 if name == "EI" else 0.0
+    expected = 0.05 if name in ("EI", "EI3") else 0.0
     assert residual_vibration(A, T, W, zeta) == pytest.approx(expected, abs=1e-9)
 
 
@@ -36,7 +36,7 @@ def test_ei_has_zero_slope_at_design_and_custom_tolerance():
 
 
 @pytest.mark.parametrize("name,delay", [("ZV", 0.5), ("ZVD", 1.0), ("EI", 1.0),
-                                        ("NZV", 1 / 3)])
+                                        ("NZV", 1 / 3), ("EI2", 1.5), ("EI3", 2.0)])
 def test_delays_in_periods(name, delay):
     assert shaper(name, W)[1][-1] == pytest.approx(delay, abs=1e-12)
 
