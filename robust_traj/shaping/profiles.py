@@ -1,18 +1,22 @@
-"""Rest-to-rest profiles (harmonic, poly5), shaped by an impulse sequence and compressed so
-that the shaped move still takes ``tf``.
+"""Rest-to-rest profiles (harmonic, poly5, bangbang), shaped by an impulse sequence and
+compressed so that the shaped move still takes ``tf``.
 
 With s = t / Tc on [0, 1] and the displacement D, the unshaped profiles are
 
     harmonic  y = D/2 (1 - cos pi s)          y'' = D pi^2 / (2 Tc^2) cos(pi s)   (jumps at 0, Tc)
     poly5     y = D (10 s^3 - 15 s^4 + 6 s^5)  y'' = D / Tc^2 (60 s - 180 s^2 + 120 s^3)
+    bangbang  y = 2 D s^2 (s < 1/2),  D (1 - 2 (1 - s)^2) (s >= 1/2)
+              y'' = +-4 D / Tc^2             (the rigid time-optimal move; jumps at 0, Tc/2, Tc)
 
 The shaped reference is the convolution with the impulses (A_i, t_i):
 
     v(t) = sum_i A_i a0(t - t_i),   a0 = 0 outside [0, Tc],   Tc = tf - t_n
 
 so the move ends at tf = Tc + t_n (t_n the shaper's delay, its last impulse time).  The
-breakpoints are every t_i and t_i + Tc: v is smooth between them (and jumps at them for the
-harmonic profile, whose jerk is then not defined).
+breakpoints are every t_i and t_i + Tc, and t_i + f Tc for a profile's interior switches f
+(``SWITCHES``: bangbang's 1/2): v is smooth between them (and jumps at them for the
+harmonic and bangbang profiles, whose jerk is then not defined).  Amplitudes A_i >= 0
+summing to 1 keep |v| within the base profile's peak: |v| <= sum_i A_i max |a0|.
 """
 from __future__ import annotations
 
@@ -46,9 +50,25 @@ def _poly5_accel(s, D, Tc):
     return D / Tc**2 * s * (60 - 180 * s + 120 * s * s)
 
 
+def _bangbang(s, D, Tc):
+    """(position, velocity, acceleration, jerk) of the bang-bang profile at s in [0, 1]."""
+    first = s < 0.5
+    a = 4 * D / Tc**2
+    return (np.where(first, 2 * D * s * s, D * (1 - 2 * (1 - s) ** 2)),
+            np.where(first, a * Tc * s, a * Tc * (1 - s)), np.where(first, a, -a),
+            np.zeros_like(s))
+
+
+def _bangbang_accel(s, D, Tc):
+    return 4 * D / Tc**2 if s < 0.5 else -4 * D / Tc**2
+
+
 # name: (function, scalar acceleration, acceleration continuous at the ends)
 PROFILES = {"harmonic": (_harmonic, _harmonic_accel, False),
-            "poly5": (_poly5, _poly5_accel, True)}
+            "poly5": (_poly5, _poly5_accel, True),
+            "bangbang": (_bangbang, _bangbang_accel, False)}
+# the fractions s of the compressed time where a profile's acceleration jumps inside
+SWITCHES = {"bangbang": (0.5,)}
 
 
 class ShapedProfile(Reference):
@@ -83,8 +103,9 @@ class ShapedProfile(Reference):
                              f"shaper's delay {self.delay:.4g} s")
         self.continuous = smooth_ends
         self.name = name or kind
+        inner = [self.T + f * self.compressed for f in SWITCHES.get(kind, ())]
         self.breakpoints = np.unique(np.round(np.concatenate(
-            [[0.0, self.duration], self.T, self.T + self.compressed]), 12))
+            [[0.0, self.duration], self.T, self.T + self.compressed, *inner]), 12))
 
     def _sum(self, t, which):
         t = np.asarray(t, float)
@@ -127,7 +148,7 @@ class ShapedProfile(Reference):
 
 def shaped_profile(kind, shaper_name, modes, distance, duration, sample_period=0.001,
                    name=None, **shaper_options):
-    """``kind`` (harmonic, poly5) shaped by a ``shaper_name`` shaper per mode of ``modes``
+    """``kind`` (harmonic, poly5, bangbang) shaped by a ``shaper_name`` shaper per mode of ``modes``
     ((omega rad/s, zeta) pairs), impulse times rounded to ``sample_period``, compressed to
     keep ``duration``."""
     from .shapers import design

@@ -2,10 +2,11 @@
 robust planner with, executed and verified the same way.
 
 ``method = "<shaper>[/<profile>]"`` (shaper zv, zvd, ei, nzv, ei2, ei3; profile poly5 by
-default, or harmonic): the profile moving ``goal - start`` in ``duration`` s, shaped by one
-such shaper per linearised mode of the plant at the given parameters (impulse times rounded
-to the scenario's evaluation sample period, ``profiles.shaped_profile``), compressed so that the
-shaped move still takes ``duration``.  Sampled (``trajectory.sampling.sample_plan``) exactly:
+default, or harmonic, bangbang): the profile moving ``goal - start`` in ``duration`` s,
+shaped by one such shaper per linearised mode of the plant at the given parameters
+(impulse times rounded to the scenario's evaluation sample period,
+``profiles.shaped_profile``), compressed so that the shaped move still takes ``duration``.
+Sampled (``trajectory.sampling.sample_plan``) exactly:
 accelerations the shaped v(t), velocities and positions its integrals (the profile's own
 closed forms).  ``effort``
 is ``1/2 int v^2 dt = 1/2 tf RMS(v)^2`` and the bound is checked against the peak of v,

@@ -25,7 +25,7 @@ from scipy.optimize import brentq
 
 from ..errors import InputError, check_number
 from ..planning.reference import Reference
-from .profiles import PROFILES
+from .profiles import PROFILES, SWITCHES
 
 
 class VaryingShapedProfile(Reference):
@@ -34,8 +34,10 @@ class VaryingShapedProfile(Reference):
 
     def __init__(self, kind, distance, compressed, amplitudes, multiples, period,
                  duration, name=None):
-        if kind not in PROFILES:
-            raise InputError("profile", f"unknown profile {kind!r}; known: {', '.join(PROFILES)}")
+        if kind not in PROFILES or kind in SWITCHES:
+            known = ", ".join(k for k in PROFILES if k not in SWITCHES)
+            raise InputError("profile", f"unknown profile {kind!r} for a time-varying "
+                                        f"shaper; known: {known}")
         self.kind, self._f = kind, PROFILES[kind][0]
         self.continuous = PROFILES[kind][2]
         self.distance = check_number("distance", distance)
