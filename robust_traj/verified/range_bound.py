@@ -86,7 +86,9 @@ class ResidualBound:
                 f"nonlinear model (verified.range_bound)")
 
 
-def _linear_systems(plant: Plant, P, start, sway):
+def linear_systems(plant: Plant, P, start, sway):
+    """(A, B, C) of ``plant`` linearised at rest at ``start`` for every row of parameter
+    values ``P``: A = df/dx, B = df/dv, C = ds/dx of the sway measure ``sway``."""
     fun = ca.Function("range_bound_jac", [plant.x, plant.v, plant.p],
                       [ca.jacobian(plant.f, plant.x), ca.jacobian(plant.f, plant.v),
                        ca.jacobian(plant.sways[sway].expr, plant.x)])
@@ -146,7 +148,7 @@ def residual_bound(plant: Plant, P, tol: float, *, start: float, goal: float,
     the first the planning model), and the linearisation error measured at
     ``check_plants`` (rows of ``P``; default its first, second and last)."""
     T = float(duration)
-    systems = _linear_systems(plant, P, start, sway)
+    systems = linear_systems(plant, P, start, sway)
     idx = [plant.position_index, plant.velocity_index] + (
         [plant.input_index] if plant.input_index is not None else [])
     R, c, wrows, ends = [], [], [], []
