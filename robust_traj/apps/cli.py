@@ -12,6 +12,7 @@
     robust-traj compare crane|beam --range NAME=REL [...] --residual-tol TOL [--points N]
                      [--out DIR] [--json]
     robust-traj compare hoist [--u-max U [U_H]] [--out DIR] [--json]
+    robust-traj compare crane --tradeoff --u-max U [--points N] [--out DIR] [--json]
     robust-traj sweep crane|beam|joint [--profile LABEL | --range NAME=REL ... --residual-tol TOL]
                      (--grid NAME=LO:HI:N ... | --monte-carlo N [--spread NAME=REL ...])
                      [--out DIR] [--workers N]
@@ -359,6 +360,9 @@ def cmd_compare(args) -> int:
     from .hoist_command import check_compare_flags, compare_hoist
     if args.case == "hoist":
         return compare_hoist(args, _json_safe)
+    if args.tradeoff:
+        from .tradeoff_command import compare_tradeoff
+        return compare_tradeoff(args, _json_safe)
     check_compare_flags(args)
     if args.range or args.residual_tol is not None:
         from .range_command import compare_range
@@ -489,9 +493,13 @@ def build_parser() -> argparse.ArgumentParser:
                    "move and the shortest ZV, ZVD and EI shaped poly5 moves under |v| <= U")
     c.add_argument("--speed-max", type=float, metavar="V", help="with --shortest: under "
                    "the speed bound |x'| <= V too")
-    c.add_argument("--u-max", type=float, nargs="+", metavar="U", help="hoist only: the "
+    c.add_argument("--u-max", type=float, nargs="+", metavar="U", help="hoist: the "
                    "bounds on the cart's and the cable's acceleration references (m/s^2; "
-                   "one for both; default 0.5 0.3)")
+                   "one for both; default 0.5 0.3); --tradeoff: the bound |v| <= U")
+    c.add_argument("--tradeoff", action="store_true", help="instead (crane, with --u-max "
+                   "U): the shortest move per frequency band (+-10, 20, 35, 50 %% of the "
+                   "first mode) of ZV, ZVD, EI, EI2, EI3 and the range plan "
+                   "(docs/tradeoff.md); --points: plants per band (default 41)")
     c.add_argument("--range", action="append", metavar="NAME=REL", help="instead: the "
                    "range plan beside the first-order robust plan, EI and ZVD over NAME x "
                    "(1 +- REL) (crane, beam; with --residual-tol)")

@@ -12,14 +12,15 @@ def check_compare_flags(args) -> None:
     for ``--u-max`` given to another case; raised before any work starts."""
     if args.case != "hoist":
         if args.u_max is not None:
-            raise InputError("--u-max", "compare takes --u-max for the hoist only (the "
-                             "other cases' bounds: --shortest U)")
+            raise InputError("--u-max", "compare takes --u-max for the hoist and with "
+                             "--tradeoff only (the other cases' bounds: --shortest U)")
         return
     for flag, given in (("--points", args.points is not None),
                         ("--shortest", args.shortest is not None),
                         ("--speed-max", args.speed_max is not None),
                         ("--range", bool(args.range)),
-                        ("--residual-tol", args.residual_tol is not None)):
+                        ("--residual-tol", args.residual_tol is not None),
+                        ("--tradeoff", getattr(args, "tradeoff", False))):
         if given:
             raise InputError(flag, f"compare hoist does not take {flag}: it compares the "
                              "shapers and the robust plan under the bounds --u-max")
