@@ -31,7 +31,9 @@ bang-bang searched the same way is reported as ``unshaped_s``.
 
 **Range plan.**  ``verified.range_shortest.shortest_over_range`` over the band's
 parameter interval [lo, hi] (its centre with the half-width (hi - lo) / (hi + lo)), with
-the limit as its tolerance, re-simulated here on the band's plants like the shapers.
+the limit as its tolerance, re-simulated here on the band's plants like the shapers: a
+plan over the limit there keeps its duration with ``meets_limit`` false (the table marks
+it "over"; it is not counted as the shortest).
 """
 from __future__ import annotations
 
@@ -167,7 +169,7 @@ def shortest_over_band(predictor, check, distance, A, T, base_min, limit) -> dic
                 "delay_s": round(float(T[-1]), 3), "worst": float(res.max()),
                 "worst_at": int(np.argmax(res)),
                 "shorter_worst": None if shorter is None else float(shorter),
-                "residuals": res.tolist(), "predicted": float(pred[k]),
+                "meets_limit": True, "residuals": res.tolist(), "predicted": float(pred[k]),
                 "simulations": len(cache)}
 
     thr, k = limit, first_below(limit)
@@ -228,7 +230,8 @@ def _range_column(plant, sc, info, limit, u_max, check, time_limit):
     plan = found.range_plan.plan
     res = check.residuals(PlanReference(plan), float(plan.duration), plan.v_poly.x)
     return {"duration_s": round(float(found.duration), 3), "worst": float(res.max()),
-            "worst_at": int(np.argmax(res)), "residuals": res.tolist(), **out}
+            "worst_at": int(np.argmax(res)), "meets_limit": bool(res.max() <= limit),
+            "residuals": res.tolist(), **out}
 
 
 def tradeoff(u_max: float, case: str = "crane", bands=BANDS, strategies=STRATEGIES,
@@ -326,12 +329,16 @@ def tradeoff_markdown(result: dict) -> str:
     for r in result["rows"]:
         vals = {**r["durations_s"], **({"unshaped": r["unshaped_s"]} if "unshaped_s" in r
                                        else {})}
-        known = [v for k, v in vals.items() if v is not None and k != "unshaped"]
+        known = [v for k, v in vals.items() if v is not None and k != "unshaped"
+                 and r["checks"].get(k, {}).get("meets_limit", True)]
         best = min(known) if known else None
         cells = []
         for k in keys:
             v = vals.get(k)
-            text = _fmt(v)
+            check = r["checks"].get(k, {})
+            text = "n/a" if check.get("status") == "UNAVAILABLE" else _fmt(v)
+            if v is not None and not check.get("meets_limit", True):
+                text += f" (over: {check['worst'] * scale:.3g} {unit})"
             cells.append(f"**{text}**" if v is not None and v == best else text)
         lo, hi = r["L1_range"]
         lr = f"{_fmt(lo)} – {_fmt(hi)}" if lo is not None else f"(unreachable) – {_fmt(hi)}"
@@ -344,7 +351,8 @@ def tradeoff_markdown(result: dict) -> str:
                   f"nominal plant).  Each duration re-simulated (solve_ivp) on "
                   f"{result['points']} plants evenly spaced in frequency across the band; "
                   f"the move 1 ms shorter fails there; '–': none within "
-                  f"{result['t_cap_s']:g} s (shapers) or the range plan found none."]
+                  f"{result['t_cap_s']:g} s (shapers) or the range plan found none; "
+                  f"n/a: verified.range_shortest is not installed."]
     return "\n".join(lines) + "\n"
 
 
