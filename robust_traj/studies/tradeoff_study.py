@@ -210,21 +210,15 @@ def _shaper_column(key, plant, sc, modes, predictor, check, base_min, limit):
 def _range_column(plant, sc, info, limit, u_max, check, time_limit):
     """The range plan's shortest move over the band's interval, re-simulated here."""
     from ..planning.reference import PlanReference
-    try:
-        from ..verified.range_shortest import shortest_over_range
-    except ModuleNotFoundError as exc:
-        if exc.name != "robust_traj.verified.range_shortest":
-            raise
-        return {"duration_s": None, "status": "UNAVAILABLE",
-                "message": "robust_traj.verified.range_shortest is not installed here"}
+    from ..verified.range_shortest import shortest_over_range
 
     name = info["via"]
     params = {**sc.parameters, name: info["centre"]}
     found = shortest_over_range(plant, params, {name: info["half_width"]}, limit,
                                 start=sc.start, goal=sc.goal, window=sc.residual_window,
                                 u_max=u_max, time_limit=time_limit)
-    out = {"status": getattr(found, "status", None), "message": getattr(found, "message", ""),
-           "refused_s": getattr(found, "refused_s", None)}
+    out = {"status": str(found.status), "message": found.message,
+           "refused_s": found.refused, "refused_by": found.refused_by}
     if not found.success:
         return {"duration_s": None, **out}
     plan = found.range_plan.plan

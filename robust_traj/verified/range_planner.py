@@ -67,8 +67,10 @@ MESH_INTERVALS = 50  # uniform intervals of the reference's mesh (the effort mov
                      # 2e-5 relative from 50 to 400 on the crane, bench/range.py)
 QP_ROW_STEP = 0.2     # the QP's rows: omega_max W / M (a sampled peak within 0.5 %)
 CHECK_ROW_STEP = 0.05  # the check's rows (within 0.03 %)
-BETWEEN_AT = 0.9     # grid points above this share of the tolerance: their neighbours
-                     # half a grid step away are checked too
+BETWEEN_AT = 0.9     # plants above this share of the tolerance: their neighbours half
+                     # a step of their level away are checked too (and planned when
+                     # above it; the grid's level 0, its half-step points 1, ...)
+MAX_LEVEL = 4        # the finest step: the grid's / 2^MAX_LEVEL
 
 
 @dataclass
@@ -320,7 +322,7 @@ def _rounds(prob, out, deadline, time_limit, max_rounds, what, speed_max, start_
             out.plan.record(peak_speed=speed, speed_bound_active=True)
         fast = speed is not None and speed > speed_max
         if worst <= tol and not fast:
-            out.between, out.between_residuals = prob.between(sol, res, tol)
+            out.between, levels, out.between_residuals = prob.between(sol, res, tol)
             high = out.between_residuals > tol
             out.rounds[-1].update(between_points=int(len(high)),
                                   worst_between=float(np.max(out.between_residuals,
@@ -328,7 +330,8 @@ def _rounds(prob, out, deadline, time_limit, max_rounds, what, speed_max, start_
             if not high.any():
                 out.success, out.status = True, SUCCESS
                 return
-            prob, tols, active = prob.extended(out.between[high], tols, active)
+            prob, tols, active = prob.extended(out.between[high], levels[high], tols,
+                                               active)
             continue
         over = res > tol
         tols[over] *= (1 - MARGIN) * tol / res[over]
@@ -367,12 +370,14 @@ class RangeProblem:
     u_max: float | None
     build: dict = field(default_factory=dict)  # range_problem's arguments
 
-    def extended(self, factors, tols, active):
-        """(problem, tols, active) with the plants ``factors`` appended (tolerance
-        (1 - MARGIN) tol, no rows yet; the others keep theirs)."""
+    def extended(self, factors, levels, tols, active):
+        """(problem, tols, active) with the plants ``factors`` (at refinement ``levels``)
+        appended (tolerance (1 - MARGIN) tol, no rows yet; the others keep theirs)."""
         kw = dict(self.build)
         old = kw.get("extra")
         kw["extra"] = factors if old is None else np.vstack([old, factors])
+        kw["extra_levels"] = np.concatenate([kw.get("extra_levels", np.zeros(0, int)),
+                                             levels]).astype(int)
         prob = range_problem(**kw)
         prob.qp.speed_max = self.qp.speed_max
         tol = self.build["tolerance"]
@@ -383,28 +388,42 @@ class RangeProblem:
             active = None
         return prob, tols, active
 
+    @property
+    def levels(self) -> np.ndarray:
+        """Each plant's refinement level: 0 the grid's (and the planning model's), l + 1
+        a point half of level l's step from a plant of level l."""
+        extra = self.build.get("extra_levels", np.zeros(0, int))
+        return np.concatenate([np.zeros(len(self.factors) - len(extra), int), extra])
+
     def between(self, sol, res, tol):
-        """(factors (R, d), residuals (R,)): the points half a grid step (along one axis
-        or more) from every grid point whose residual is above BETWEEN_AT tol, not among
-        the plants, evaluated as the plants are (``residuals``) at ``sol``."""
+        """(factors (R, d), levels (R,), residuals (R,)): the points half a step of its
+        level (along one axis or more) from every plant whose residual is above
+        BETWEEN_AT tol, up to MAX_LEVEL, not among the plants, evaluated as the plants
+        are (``residuals``) at ``sol``."""
         grid, rels = self.build["grid"], self.build["rels"]
-        hot = grid[res[self.back] > BETWEEN_AT * tol]
         d = grid.shape[1]
-        if not len(hot):
-            return np.zeros((0, d)), np.zeros(0)
+        hot = (res > BETWEEN_AT * tol) & (self.levels < MAX_LEVEL)
+        none = np.zeros((0, d)), np.zeros(0, int), np.zeros(0)
+        if not hot.any():
+            return none
         half = np.array([np.min(np.diff(np.unique(grid[:, j]))) / 2
                          if len(np.unique(grid[:, j])) > 1 else 0.0 for j in range(d)])
         steps = np.array(list(itertools.product((-1, 0, 1), repeat=d)))
         steps = steps[np.any(steps != 0, axis=1)] * half
-        cand = (hot[:, None, :] + steps[None]).reshape(-1, d)
+        scale = 2.0 ** -self.levels[hot]
+        cand = (self.factors[hot][:, None, :]
+                + scale[:, None, None] * steps[None]).reshape(-1, d)
+        level = np.repeat(self.levels[hot] + 1, len(steps))
         lo, hi = 1 - np.asarray(rels), 1 + np.asarray(rels)
-        cand = cand[np.all((cand >= lo - 1e-12) & (cand <= hi + 1e-12), axis=1)]
-        cand = np.unique(np.round(cand, 12), axis=0)
+        inside = np.all((cand >= lo - 1e-12) & (cand <= hi + 1e-12), axis=1)
+        cand, level = cand[inside], level[inside]
+        cand, first = np.unique(np.round(cand, 12), axis=0, return_index=True)
+        level = level[first]
         near = np.array([np.any(np.all(np.isclose(self.factors, c, rtol=0, atol=1e-9),
                                        axis=1)) for c in cand], bool)
-        cand = cand[~near]
+        cand, level = cand[~near], level[~near]
         if not len(cand):
-            return np.zeros((0, d)), np.zeros(0)
+            return none
         b = self.build
         P = _values(self.plant, b["parameters"], b["names"], cand)
         lin = linearise_samples(self.plant, P, self.lin.t, self.goal, self.sway)
@@ -415,7 +434,7 @@ class RangeProblem:
         delta = lin.remainder_correction(e0, sol.v)
         check = lin.residual_rows(b["window"], CHECK_ROW_STEP)
         ends = lin.end_deviation(e0, sol.v) + delta
-        return cand, np.max(np.abs(np.einsum("kmi,ki->km", check, ends)), axis=1)
+        return cand, level, np.max(np.abs(np.einsum("kmi,ki->km", check, ends)), axis=1)
 
     def peak_speed(self, sol, sub: int = 8) -> float:
         """The planning model's peak |x'| of the actuated coordinate at ``sol``: exact
@@ -455,7 +474,7 @@ class RangeProblem:
 
 def range_problem(plant, parameters, names, grid, *, start, goal, duration, window, sway,
                   u_max=None, start_state=None, speed_max=None, tolerance=None,
-                  rels=None, extra=None) -> RangeProblem:
+                  rels=None, extra=None, extra_levels=None) -> RangeProblem:
     """The ``RangeProblem`` of the grid ``grid`` (factors of ``names``) for the move
     ``start -> goal`` in ``duration`` s (``start_state``: a re-plan's, every plant from
     where the running plan left it), with the plants ``extra`` (factors) after the
@@ -465,7 +484,8 @@ def range_problem(plant, parameters, names, grid, *, start, goal, duration, wind
                  goal=goal, duration=duration, window=window, sway=sway, u_max=u_max,
                  start_state=start_state, speed_max=speed_max, tolerance=tolerance,
                  rels=rels if rels is not None else np.max(np.abs(grid - 1), axis=0),
-                 extra=extra)
+                 extra=extra, extra_levels=np.zeros(0 if extra is None else len(extra), int)
+                 if extra_levels is None else np.asarray(extra_levels, int))
     factors, back = _planning_model_first(grid)
     if extra is not None and len(extra):
         factors = np.vstack([factors, extra])

@@ -106,21 +106,9 @@ def test_shortest_shaped_moves_are_checked():
 
 @pytest.mark.slow
 def test_range_column():
-    pytest.importorskip("robust_traj.verified.range_shortest",
-                        reason="verified.range_shortest (shortest_over_range) is not on "
-                               "this branch yet")
     r = tradeoff(0.5, bands=(0.1,), strategies=("range",), points=11, unshaped=False)
     c = r["rows"][0]["checks"]["range"]
     assert c["duration_s"] is not None and c["worst"] <= r["residual_limit"] * 1.001
-
-
-def test_range_column_without_the_module(monkeypatch):
-    import importlib.util
-    if importlib.util.find_spec("robust_traj.verified.range_shortest") is not None:
-        pytest.skip("verified.range_shortest is here: test_range_column runs it")
-    r = tradeoff(0.5, bands=(0.1,), strategies=("range",), points=3, unshaped=False)
-    c = r["rows"][0]["checks"]["range"]
-    assert c["duration_s"] is None and c["status"] == "UNAVAILABLE"
 
 
 @pytest.mark.parametrize("argv,named", [
