@@ -187,8 +187,8 @@ class LinearPlants:
         out.append(nodes[-1])
         return np.array(times), np.array(out)
 
-    def remainder_correction(self, e0, v, converged=None,
-                             max_iterations: int = MAX_PICARD) -> np.ndarray:
+    def remainder_correction(self, e0, v, converged=None, max_iterations: int = MAX_PICARD,
+                             start=None, trajectory: bool = False):
         """delta (K, n): the nonlinear remainder's effect on the end state along the
         linear trajectories from ``e0`` under ``v``, by Picard iteration of
 
@@ -198,14 +198,17 @@ class LinearPlants:
         r_{i+1}); the first iterate is the first-order correction of the module
         docstring.  It stops when ``converged(d_old, d_new)`` (end values, (K, n)) holds
         (None: when no entry of the end value moved by more than 1e-3 of the largest),
-        after ``max_iterations`` at most."""
+        after ``max_iterations`` at most.  ``start``: an earlier call's d (K, N+1, n) to
+        iterate from (a nearby v's: fewer iterations); ``trajectory``: return (delta,
+        d) instead of delta."""
         K, N1, n = self.K, len(self.t), self.n
         E = self.node_deviations(e0, v)
         rest = self.rest()[:, None, :]
         V = np.tile(v, K)
         Pn = np.repeat(self.P, N1, axis=0)
         h = np.diff(self.t)
-        d = np.zeros_like(E)
+        warm = start is not None and np.shape(start) == E.shape
+        d = np.array(start, float) if warm else np.zeros_like(E)
         for it in range(int(max_iterations)):
             D = E + d
             F = rhs_at(self.plant, (D + rest).reshape(K * N1, n), V, Pn).reshape(K, N1, n)
@@ -217,13 +220,13 @@ class LinearPlants:
                                           new[:, i] + (h[i] / 2) * R[:, i]) \
                     + (h[i] / 2) * R[:, i + 1]
             old, d = d[:, -1], new
-            if it == 0:
+            if it == 0 and not warm:
                 continue
             done = converged(old, d[:, -1]) if converged is not None else \
                 np.max(np.abs(d[:, -1] - old)) <= 1e-3 * np.max(np.abs(d[:, -1]))
             if done:
                 break
-        return d[:, -1]
+        return (d[:, -1], d) if trajectory else d[:, -1]
 
     def residual_rows(self, window: float, step: float = ROW_STEP) -> np.ndarray:
         """``G`` (K, M+1, n): ``G_k e(t_N)`` is sample k's linearised sway at t_j = j W / M
@@ -233,12 +236,20 @@ class LinearPlants:
                     1e-9)
         M = int(max(8, math.ceil(window * omega / step)))
         E = batched_expm_at(self.A, [window / M])[:, 0]
-        rows = np.empty((self.K, M + 1, self.n))
-        row = self.C.copy()
-        for j in range(M + 1):
-            rows[:, j] = row
-            row = np.einsum("ki,kij->kj", row, E)
-        return rows
+        b = max(1, int(math.isqrt(M + 1)))  # rows j = q b + r: C E^(q b) E^r
+        powers = np.empty((self.K, b, self.n, self.n))
+        powers[:, 0] = np.eye(self.n)
+        for r in range(1, b):
+            powers[:, r] = powers[:, r - 1] @ E
+        step_b = powers[:, b - 1] @ E
+        Q = -(-(M + 1) // b)
+        heads = np.empty((self.K, Q, self.n))
+        head = self.C.copy()
+        for q in range(Q):
+            heads[:, q] = head
+            head = np.einsum("ki,kij->kj", head, step_b)
+        rows = np.einsum("kqi,krij->kqrj", heads, powers).reshape(self.K, Q * b, self.n)
+        return rows[:, :M + 1]
 
 
 def batched_expm_at(Z, widths) -> np.ndarray:

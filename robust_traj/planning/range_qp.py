@@ -36,7 +36,7 @@ from .linear_plants import ROW_STEP, LinearPlants
 MAX_ITERATIONS = 12
 FEASIBILITY = 1e-3   # a row met within this share of its tolerance (the QP's tolerances are
                      # (1 - MARGIN) tol with MARGIN 1e-2; the check is against tol)
-SETTLED = 1e-4       # the remainder's Picard iteration stops when no row moves more
+SETTLED = 5e-4       # the remainder's Picard iteration stops when no row moves more
                      # than this share of its tolerance
 NEAR = 0.9           # rows above this share of their tolerance (time maxima) join the QP
 DAQP_OPTIONS = {"primal_tol": 1e-10}
@@ -107,10 +107,29 @@ class RangeQP:
             vi = plant.velocity_index
             self.S, self.s = M[:, vi, :], W[:, vi, :] @ self.e0[0]
 
+    def seed_rows(self, v, tols, active):
+        """``active`` with the rows ``solve`` would add at ``v`` for the plants that have
+        none (plants just appended): their residual's time maxima above NEAR and the
+        neighbours (``None``: for every plant)."""
+        tols = np.asarray(tols, float)
+        scaled = self.scaled_rows(v, self.correction(v, tols), tols)
+        add = (scaled > NEAR) & _local_maxima_in_time(scaled)
+        add[:, 1:] |= add[:, :-1].copy()
+        add[:, :-1] |= add[:, 1:].copy()
+        if active is None:
+            return add
+        empty = ~active.any(axis=1)
+        out = active.copy()
+        out[empty] = add[empty]
+        return out
+
     def correction(self, v, tols) -> np.ndarray:
         """delta (K, n) of ``v``: the remainder's correction iterated until no row moves
         by more than SETTLED of its tolerance ``tols`` (K,)."""
-        return self.lin.remainder_correction(self.e0, v, self._settled(tols))
+        delta, self._picard = self.lin.remainder_correction(
+            self.e0, v, self._settled(tols), start=getattr(self, "_picard", None),
+            trajectory=True)
+        return delta
 
     def _settled(self, tols):
         """The Picard iteration's test: no residual row moved by more than SETTLED of its

@@ -330,7 +330,7 @@ def tradeoff_markdown(result: dict) -> str:
         for k in keys:
             v = vals.get(k)
             check = r["checks"].get(k, {})
-            text = "n/a" if check.get("status") == "UNAVAILABLE" else _fmt(v)
+            text = _fmt(v)
             if v is not None and not check.get("meets_limit", True):
                 text += f" (over: {check['worst'] * scale:.3g} {unit})"
             cells.append(f"**{text}**" if v is not None and v == best else text)
@@ -345,8 +345,7 @@ def tradeoff_markdown(result: dict) -> str:
                   f"nominal plant).  Each duration re-simulated (solve_ivp) on "
                   f"{result['points']} plants evenly spaced in frequency across the band; "
                   f"the move 1 ms shorter fails there; '–': none within "
-                  f"{result['t_cap_s']:g} s (shapers) or the range plan found none; "
-                  f"n/a: verified.range_shortest is not installed."]
+                  f"{result['t_cap_s']:g} s (shapers) or the range plan found none."]
     return "\n".join(lines) + "\n"
 
 
@@ -395,11 +394,9 @@ def tradeoff_figure(result: dict, path, band: float | None = None) -> str:
         xs = [a for a, b in zip(x, y) if b is not None]
         ys = [b for b in y if b is not None]
         color, marker = style[k]
-        absent = all(c.get("status") == "UNAVAILABLE" for c in checks)
-        ax.plot(xs, ys, marker, color=color, lw=2 if k == "range" else 1.3,
-                label=LABELS[k] + (" (not run here)" if absent else ""))
-        for a, b, c in zip(x, y, checks):
-            if b is None and c.get("status") != "UNAVAILABLE":
+        ax.plot(xs, ys, marker, color=color, lw=2 if k == "range" else 1.3, label=LABELS[k])
+        for a, b in zip(x, y):
+            if b is None:
                 ax.plot([a], [result["t_cap_s"]], "x", color=color, ms=9)
     via = {r["realised_by"] for r in rows}
     if len(via) > 1:

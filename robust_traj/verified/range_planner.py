@@ -47,6 +47,7 @@ import numpy as np
 from ..errors import InputError, check_number
 from ..models.base import Plant
 from ..bvp.hermite import hermite_ppoly
+from ..bvp.newton import single_threaded_blas
 from ..planning.linear_plants import dyadic_mesh, linearise_samples, rhs_at
 from ..planning.range_qp import RangeQP
 from ..planning.result import PlanResult
@@ -282,7 +283,9 @@ def plan_over_range(plant: Plant, parameters: dict, ranges: dict, tolerance: flo
                          duration=tf, window=window, sway=sway, u_max=u_max,
                          start_state=start_state, speed_max=speed_max, tolerance=tol,
                          rels=rels)
-    _rounds(prob, out, deadline, time_limit, max_rounds, what, speed_max, start_state, t0)
+    with single_threaded_blas():  # small matrices: threads only wait for a core
+        _rounds(prob, out, deadline, time_limit, max_rounds, what, speed_max, start_state,
+                t0)
     out.solve_time_s = time.perf_counter() - t0
     if out.success:
         _label(out, len(out.samples), what)
@@ -332,6 +335,7 @@ def _rounds(prob, out, deadline, time_limit, max_rounds, what, speed_max, start_
                 return
             prob, tols, active = prob.extended(out.between[high], levels[high], tols,
                                                active)
+            active = prob.qp.seed_rows(sol.v, tols, active)
             continue
         over = res > tol
         tols[over] *= (1 - MARGIN) * tol / res[over]
