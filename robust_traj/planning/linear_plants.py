@@ -130,6 +130,13 @@ class LinearPlants:
     def n(self) -> int:
         return self.plant.n_states
 
+    def joined(self, other: "LinearPlants", rows) -> "LinearPlants":
+        """These plants and ``other``'s ``rows`` (the same plant, mesh, goal and sway)."""
+        pick = np.asarray(rows, int)
+        cat = {f: np.concatenate([getattr(self, f), getattr(other, f)[pick]])
+               for f in ("P", "A", "B", "C", "Phi", "G0", "G1", "Psi", "T")}
+        return LinearPlants(self.plant, t=self.t, goal=self.goal, sway=self.sway, **cat)
+
     def rest(self) -> np.ndarray:
         """rest(goal) of every sample, (K, n)."""
         return np.array([self.plant.rest_state(self.goal, p) for p in self.P])

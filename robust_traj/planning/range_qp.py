@@ -38,6 +38,8 @@ FEASIBILITY = 1e-3   # a row met within this share of its tolerance (the QP's to
                      # (1 - MARGIN) tol with MARGIN 1e-2; the check is against tol)
 SETTLED = 5e-4       # the remainder's Picard iteration stops when no row moves more
                      # than this share of its tolerance
+FAR = 1e-2           # an iterate whose rows are this much over (after one Picard step)
+                     # gets its rows without the correction iterated to the end
 NEAR = 0.9           # rows above this share of their tolerance (time maxima) join the QP
 DAQP_OPTIONS = {"primal_tol": 1e-10}
 
@@ -123,12 +125,14 @@ class RangeQP:
         out[empty] = add[empty]
         return out
 
-    def correction(self, v, tols) -> np.ndarray:
-        """delta (K, n) of ``v``: the remainder's correction iterated until no row moves
-        by more than SETTLED of its tolerance ``tols`` (K,)."""
+    def correction(self, v, tols, iterations: int | None = None) -> np.ndarray:
+        """delta (K, n) of ``v``: the remainder's correction iterated (from the last
+        call's) until no row moves by more than SETTLED of its tolerance ``tols`` (K,),
+        or ``iterations`` Picard steps."""
+        kw = {} if iterations is None else {"max_iterations": iterations}
         delta, self._picard = self.lin.remainder_correction(
             self.e0, v, self._settled(tols), start=getattr(self, "_picard", None),
-            trajectory=True)
+            trajectory=True, **kw)
         return delta
 
     def _settled(self, tols):
@@ -219,8 +223,11 @@ class RangeQP:
             if v is None:
                 out.status, out.message = self._failure(status, active, delta, tols)
                 return out
-            delta = self.correction(v, tols)
+            delta = self.correction(v, tols, iterations=1)  # warm: one Picard step
             scaled = self.scaled_rows(v, delta, tols)
+            if scaled.max() <= 1 + FAR:  # near: the correction to the end
+                delta = self.correction(v, tols)
+                scaled = self.scaled_rows(v, delta, tols)
             out.v, out.delta, out.scaled, out.active = v, delta, scaled, active.copy()
             out.effort = float(0.5 * v @ self.Q @ v)
             if not (scaled > 1 + FEASIBILITY).any():

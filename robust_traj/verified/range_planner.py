@@ -49,7 +49,7 @@ from ..models.base import Plant
 from ..bvp.hermite import hermite_ppoly
 from ..bvp.newton import single_threaded_blas
 from ..planning.linear_plants import dyadic_mesh, linearise_samples, rhs_at
-from ..planning.range_qp import RangeQP
+from ..planning.range_qp import SETTLED, RangeQP
 from ..planning.result import PlanResult
 from .range_bound import residual_bound
 from ..status import INFEASIBLE, NOT_CONVERGED, SUCCESS, TIME_LIMIT
@@ -64,8 +64,9 @@ GRID_POINTS = {1: 41, 2: 9}  # fine-grid values per parameter, by the range's di
 GRID_POINTS_MANY = 5
 GRID_DT = 1e-3      # s, the re-simulations' output step (the residual peak agrees with
                     # that of the 0.25 ms grid to 2e-6 relative on the crane)
-MESH_INTERVALS = 50  # uniform intervals of the reference's mesh (the effort moves by
-                     # 2e-5 relative from 50 to 400 on the crane, bench/range.py)
+MESH_INTERVALS = 40  # uniform intervals of the reference's mesh (the crane's effort
+                     # over L1 +-20 % moves by 5e-5 relative from 40 to 400, over L1
+                     # and L2 +-20 % by 4e-3: bench/range.py)
 QP_ROW_STEP = 0.2     # the QP's rows: omega_max W / M (a sampled peak within 0.5 %)
 CHECK_ROW_STEP = 0.05  # the check's rows (within 0.03 %)
 BETWEEN_AT = 0.9     # plants above this share of the tolerance: their neighbours half
@@ -333,8 +334,7 @@ def _rounds(prob, out, deadline, time_limit, max_rounds, what, speed_max, start_
             if not high.any():
                 out.success, out.status = True, SUCCESS
                 return
-            prob, tols, active = prob.extended(out.between[high], levels[high], tols,
-                                               active)
+            prob, tols, active = prob.extended(high, tols, active)
             active = prob.qp.seed_rows(sol.v, tols, active)
             continue
         over = res > tol
@@ -374,20 +374,30 @@ class RangeProblem:
     u_max: float | None
     build: dict = field(default_factory=dict)  # range_problem's arguments
 
-    def extended(self, factors, levels, tols, active):
-        """(problem, tols, active) with the plants ``factors`` (at refinement ``levels``)
-        appended (tolerance (1 - MARGIN) tol, no rows yet; the others keep theirs)."""
+    def extended(self, picked, tols, active):
+        """(problem, tols, active) with the last ``between`` check's points ``picked``
+        (booleans) appended as plants (their linearisations reused; tolerance
+        (1 - MARGIN) tol, no rows yet; the others keep theirs)."""
+        cand, levels, lin_c, e0_c, d_c = self._between
+        rows = np.flatnonzero(picked)
         kw = dict(self.build)
         old = kw.get("extra")
-        kw["extra"] = factors if old is None else np.vstack([old, factors])
-        kw["extra_levels"] = np.concatenate([kw.get("extra_levels", np.zeros(0, int)),
-                                             levels]).astype(int)
-        prob = range_problem(**kw)
-        prob.qp.speed_max = self.qp.speed_max
+        kw["extra"] = cand[rows] if old is None else np.vstack([old, cand[rows]])
+        kw["extra_levels"] = np.concatenate([kw["extra_levels"], levels[rows]]).astype(int)
+        lin = self.lin.joined(lin_c, rows)
+        e0 = np.vstack([self.e0, e0_c[rows]])
+        qp = RangeQP(lin, e0, kw["window"], self.u_max, QP_ROW_STEP, kw["speed_max"])
+        qp.speed_max = self.qp.speed_max
+        old_d = getattr(self.qp, "_picard", None)
+        if old_d is not None:
+            qp._picard = np.concatenate([old_d, d_c[rows]])
+        prob = RangeProblem(self.plant, np.vstack([self.factors, cand[rows]]), self.back,
+                            lin, e0, qp, lin.residual_rows(kw["window"], CHECK_ROW_STEP),
+                            self.start, self.goal, self.sway, self.u_max, kw)
         tol = self.build["tolerance"]
-        tols = np.concatenate([tols, np.full(len(factors), (1 - MARGIN) * tol)])
-        if active is not None and active.shape[1] == prob.qp.c.shape[1]:
-            active = np.vstack([active, np.zeros((len(factors), active.shape[1]), bool)])
+        tols = np.concatenate([tols, np.full(len(rows), (1 - MARGIN) * tol)])
+        if active is not None and active.shape[1] == qp.c.shape[1]:
+            active = np.vstack([active, np.zeros((len(rows), active.shape[1]), bool)])
         else:
             active = None
         return prob, tols, active
@@ -418,14 +428,15 @@ class RangeProblem:
         cand = (self.factors[hot][:, None, :]
                 + scale[:, None, None] * steps[None]).reshape(-1, d)
         level = np.repeat(self.levels[hot] + 1, len(steps))
+        origin = np.repeat(np.flatnonzero(hot), len(steps))  # the plant it is next to
         lo, hi = 1 - np.asarray(rels), 1 + np.asarray(rels)
         inside = np.all((cand >= lo - 1e-12) & (cand <= hi + 1e-12), axis=1)
-        cand, level = cand[inside], level[inside]
+        cand, level, origin = cand[inside], level[inside], origin[inside]
         cand, first = np.unique(np.round(cand, 12), axis=0, return_index=True)
-        level = level[first]
+        level, origin = level[first], origin[first]
         near = np.array([np.any(np.all(np.isclose(self.factors, c, rtol=0, atol=1e-9),
                                        axis=1)) for c in cand], bool)
-        cand, level = cand[~near], level[~near]
+        cand, level, origin = cand[~near], level[~near], origin[~near]
         if not len(cand):
             return none
         b = self.build
@@ -435,9 +446,17 @@ class RangeProblem:
         x0 = np.array([self.plant.rest_state(self.start, p) for p in P]) \
             if starts is None else starts
         e0 = x0 - lin.rest()
-        delta = lin.remainder_correction(e0, sol.v)
         check = lin.residual_rows(b["window"], CHECK_ROW_STEP)
+        known = getattr(self.qp, "_picard", None)  # its neighbour's: a near start
+
+        def settled(old, new):
+            moved = np.abs(np.einsum("kmi,ki->km", check, new - old))
+            return float(moved.max()) <= SETTLED * tol
+        delta, d = lin.remainder_correction(
+            e0, sol.v, settled, start=None if known is None else known[origin],
+            trajectory=True)
         ends = lin.end_deviation(e0, sol.v) + delta
+        self._between = (cand, level, lin, e0, d)
         return cand, level, np.max(np.abs(np.einsum("kmi,ki->km", check, ends)), axis=1)
 
     def peak_speed(self, sol, sub: int = 8) -> float:

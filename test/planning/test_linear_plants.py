@@ -229,7 +229,7 @@ def test_remainder_correction_matches_the_nonlinear_model(crane_range_plan):
     """x_lin(tf) + delta against solve_ivp of the full nonlinear crane under the plan's
     v, at every eighth grid plant (the planning model and both ends of the range among
     them).  Measured: the end state off by 3-8e-6 without delta and 1-3e-7 with (the
-    trapezoid on the 50 mesh intervals and the neglected second order); the residual
+    trapezoid on the mesh's intervals and the neglected second order); the residual
     rows (the sway over the window, what the QP bounds at 1 mm) off by 0.9-1.2e-6 m
     without and 2.5-3.5e-8 m with, 2-4 % of it."""
     prob, sol = crane_range_plan
@@ -249,9 +249,10 @@ def test_remainder_correction_matches_the_nonlinear_model(crane_range_plan):
         rows_with = np.max(np.abs(G[k] @ (end[k] + sol.delta[k] - exact)))
         assert 5e-7 < rows_without < 1e-5, (factors[k], rows_without)
         assert rows_with < 0.06 * rows_without and rows_with < 5e-8, (factors[k], rows_with)
-        # sol.delta is that of sol.v itself (the fixed point's last step)
+        # sol.delta is that of sol.v itself (the fixed point's last step), to the Picard
+        # iteration's settling (another call starts from the last one's trajectory)
         assert np.allclose(prob.qp.correction(sol.v, np.full(lin.K, (1 - MARGIN) * 1e-3))[k],
-                           sol.delta[k], rtol=0, atol=1e-15)
+                           sol.delta[k], rtol=0, atol=1e-10)
 
 
 def test_the_beam_is_linear_and_its_remainder_is_zero():
