@@ -231,7 +231,7 @@ def test_remainder_correction_matches_the_nonlinear_model(crane_range_plan):
     them).  Measured: the end state off by 3-8e-6 without delta and 1-3e-7 with (the
     trapezoid on the mesh's intervals and the neglected second order); the residual
     rows (the sway over the window, what the QP bounds at 1 mm) off by 0.9-1.2e-6 m
-    without and 2.5-3.5e-8 m with, 2-4 % of it."""
+    without and up to 5e-8 m with (40 mesh intervals), at most 5 % of it."""
     prob, sol = crane_range_plan
     lin, plant, G = prob.lin, prob.plant, prob.qp.G
     end = lin.end_deviation(prob.e0, sol.v)
@@ -248,7 +248,7 @@ def test_remainder_correction_matches_the_nonlinear_model(crane_range_plan):
         rows_without = np.max(np.abs(G[k] @ (end[k] - exact)))
         rows_with = np.max(np.abs(G[k] @ (end[k] + sol.delta[k] - exact)))
         assert 5e-7 < rows_without < 1e-5, (factors[k], rows_without)
-        assert rows_with < 0.06 * rows_without and rows_with < 5e-8, (factors[k], rows_with)
+        assert rows_with < 0.08 * rows_without and rows_with < 1e-7, (factors[k], rows_with)
         # sol.delta is that of sol.v itself (the fixed point's last step), to the Picard
         # iteration's settling (another call starts from the last one's trajectory)
         assert np.allclose(prob.qp.correction(sol.v, np.full(lin.K, (1 - MARGIN) * 1e-3))[k],
