@@ -117,8 +117,9 @@ def test_bad_input_names_the_field(kw, field):
 
 
 def test_the_command_line_and_the_service(capsys):
-    """``plan --robust-range L1=0.2 --residual-tol 0.001 --u-max 0.5 --shortest --json``
-    and the service's ``shortest`` with the range fields give the same duration."""
+    """``plan --robust-range L1=0.2 --residual-tol 0.001 --u-max 0.5 --shortest --json``,
+    the service's ``shortest`` with the range fields and ``rt.plan`` give the same
+    duration."""
     from robust_traj.apps.cli import main
     assert main(["plan", "crane", "--robust-range", f"L1={REL}", "--residual-tol",
                  str(TOL), "--u-max", str(U), "--shortest", "--json"]) == 0
@@ -133,6 +134,10 @@ def test_the_command_line_and_the_service(capsys):
     assert ans.resolved.duration == pytest.approx(2.740, abs=1e-9)
     assert "shortest (within 0.5 m/s^2) range (L1 +-20 %)" in ans.message
     assert "2.739 s refused" in ans.message
+    import robust_traj as rt
+    lib = rt.plan("crane", robust_range={"L1": REL}, residual_tol=TOL, shortest=True,
+                  u_max=U)
+    assert lib.success and lib.duration == pytest.approx(2.740, abs=1e-9), lib.message
     bad = plan_motion(Planner(), MotionRequest(
         "crane", range_parameters=["L1"], range_half_widths=[REL], residual_tolerance=TOL,
         shortest=True), {"crane": CRANE})
