@@ -15,18 +15,21 @@ untimed call of each (the compiled functions built and loaded beforehand, as in
 
 Then, outside the timings, what the plan is worth:
 
-- the effort against an independent solve of the same problem: IPOPT on the nonlinear
-  plants (``planning.ensemble.solve_ensemble``, Hermite-Simpson collocation, a quadratic
-  reference per interval) at the grid plants whose rows the QP held, each within the
-  same (1 - MARGIN) tol, and the figure of the earlier IPOPT range planner, 0.030258;
+- the effort against an independent solve of the same problem (one parameter): IPOPT on
+  the nonlinear plants (``planning.ensemble.solve_ensemble``, Hermite-Simpson
+  collocation, a quadratic reference per interval) at the plants the plan holds at its
+  tolerance (the grid's within 3 % of it, the planning model, the points between the
+  grid's the QP took), each within the same (1 - MARGIN) tol; and the figure of the
+  earlier IPOPT range planner, 0.030258;
 - the worst residual on a dense grid re-simulated through the nonlinear model
   (compiled DOP853, ``range_planner.grid_residuals``): 161 values of L1, 21 x 21 of (L1,
   L2), none of them the planner's;
-- the effort on a finer mesh of the reference (``MESH_INTERVALS`` 400 against 50);
+- the effort on a finer mesh of the reference (``MESH_INTERVALS`` 400 against 40);
 - the shortest range plan within |v| <= 0.5 m/s^2 (L1 +-20 %): its duration and search
   time.
 
 Run from the repository root:  .venv/bin/python bench/range.py [--repeats N] [--json]
+The last lines printed are ``ratio_1_parameters: X`` and ``ratio_2_parameters: Y``.
 """
 from __future__ import annotations
 
@@ -86,13 +89,20 @@ def case(planner, sc, label, ranges, target, dense, repeats):
         dt, out = timed(ranged)
         t_range.append(dt)
     ratio = statistics.median(t_range) / statistics.median(t_robust)
-    # the effort against IPOPT on the plants whose rows the QP held
+    # the effort against IPOPT (one parameter: on more, dozens of stacked plants) on the
+    # plants the plan holds at its tolerance: the grid's within 3 % of it, the planning
+    # model, and the points between the grid's that the QP took
     names = tuple(ranges)
-    held = sorted({0, *np.flatnonzero(first_active(plant, sc, ranges, move))})
-    P = rp._values(plant, sc.parameters, names, first.samples[held])
-    t_ip, ens = timed(lambda: solve_ensemble(
-        plant, P, np.full(len(P), (1 - rp.MARGIN) * TOL), exact=False,
-        window=sc.residual_window, time_limit=600.0, **move))
+    ens, t_ip, P = None, 0.0, np.zeros((0, 0))
+    if len(names) == 1:
+        near = first.grid[first.residuals >= 0.97 * TOL]
+        extra = first.samples[len(first.grid) + (0 if np.any(np.all(first.grid == 1.0,
+                                                                      axis=1)) else 1):]
+        held = np.vstack([np.ones((1, 1)), near, extra])
+        P = rp._values(plant, sc.parameters, names, held)
+        t_ip, ens = timed(lambda: solve_ensemble(
+            plant, P, np.full(len(P), (1 - rp.MARGIN) * TOL), exact=False,
+            window=sc.residual_window, time_limit=600.0, **move))
     # the dense grid, re-simulated
     grid = dense_grid([ranges[n] for n in names], dense)
     t_sim, res = timed(lambda: rp.grid_residuals(plant, first.plan, sc.parameters, names,
@@ -108,25 +118,14 @@ def case(planner, sc, label, ranges, target, dense, repeats):
     return {"case": label, "robust_ms": 1e3 * statistics.median(t_robust),
             "range_ms": 1e3 * statistics.median(t_range), "ratio": ratio,
             "target": target, "effort": first.effort,
-            "effort_ipopt": ens.plan.effort if ens.plan.success else None,
-            "ipopt_plants": len(P), "ipopt_s": t_ip, "ipopt_status": ens.status,
+            "effort_ipopt": ens.plan.effort if ens and ens.plan.success else None,
+            "ipopt_plants": len(P), "ipopt_s": t_ip,
+            "ipopt_status": ens.status if ens else "not run",
             "effort_400_intervals": fine.effort, "worst_planner": first.worst,
             "dense_points": len(grid), "dense_worst": float(res.max()),
             "dense_worst_at": grid[int(np.argmax(res))].tolist(), "dense_s": t_sim,
             "qp_solves": sum(r["qp_solves"] for r in first.rounds),
             "rounds": len(first.rounds)}
-
-
-def first_active(plant, sc, ranges, move):
-    """Which of the grid's plants (in the QP's order) had rows in the QP."""
-    names = tuple(ranges)
-    grid = rp.range_grid([ranges[n] for n in names])
-    prob = rp.range_problem(plant, sc.parameters, names, grid, start=move["start"],
-                            goal=move["goal"], duration=move["duration"],
-                            window=sc.residual_window, sway=plant.cost_sway)
-    sol = prob.qp.solve(np.full(prob.lin.K, (1 - rp.MARGIN) * TOL))
-    scaled = sol.scaled
-    return np.any(sol.active & (scaled > 0.999), axis=1)
 
 
 def main(argv=None) -> int:
@@ -147,12 +146,12 @@ def main(argv=None) -> int:
         print(json.dumps({"cases": rows, "shortest": shortest}, indent=2))
         return 0
     for r in rows:
-        ip = "failed" if r["effort_ipopt"] is None else f"{r['effort_ipopt']:.6g}"
+        ip = r["ipopt_status"] if r["effort_ipopt"] is None else f"{r['effort_ipopt']:.6g}"
         print(f"{r['case']}: robust {r['robust_ms']:.1f} ms, range {r['range_ms']:.1f} ms "
               f"({r['qp_solves']} QPs, {r['rounds']} rounds): ratio {r['ratio']:.2f} "
               f"(target <= {r['target']:g})")
-        print(f"  effort {r['effort']:.6g}; IPOPT on the {r['ipopt_plants']} plants the "
-              f"QP held {ip} ({r['ipopt_s']:.1f} s, {r['ipopt_status']}); 400 intervals "
+        print(f"  effort {r['effort']:.6g}; IPOPT on the {r['ipopt_plants']} plants at the "
+              f"tolerance {ip} ({r['ipopt_s']:.1f} s); 400 intervals "
               f"{r['effort_400_intervals']:.6g}")
         print(f"  worst residual: planner {1e3 * r['worst_planner']:.5f} mm; re-simulated "
               f"on {r['dense_points']} other points {1e3 * r['dense_worst']:.5f} mm at "
@@ -161,8 +160,8 @@ def main(argv=None) -> int:
     print(f"shortest range plan within |v| <= 0.5 (L1 +-20 %): {sh.duration:g} s, "
           f"{sh.refused:g} s refused ({sh.refused_by}); {sh.evaluations} range plans in "
           f"{t_s:.2f} s")
-    for r in rows:
-        print(f"ratio_{r['case'].split()[0].rstrip(',')}: {r['ratio']:.2f}")
+    for r, (_, ranges, _, _) in zip(rows, CASES):
+        print(f"ratio_{len(ranges)}_parameters: {r['ratio']:.2f}")
     return 0
 
 
