@@ -7,6 +7,7 @@ import hashlib
 
 import numpy as np
 import pytest
+from pendulum_support import pendulum_energy
 from scipy.integrate import simpson
 
 from robust_traj.bags.sinusoids import fit_damped_sinusoids
@@ -170,13 +171,7 @@ def test_hoist_free_swing_decays_as_the_damped_eigenvalues_say(length):
 def hoist_energy(X, pvals):
     """T + V of the pendulum, cart and cable at rest (X: (n, T)); L1 = l + dL."""
     L2, m1, m2, g, dL = pvals[0], pvals[1], pvals[2], pvals[3], pvals[6]
-    L1 = X[7] + dL
-    p1, p2 = X[0], X[0] + X[1]
-    d1, d2 = X[2], X[2] + X[3]
-    T = 0.5 * m1 * (L1 * d1) ** 2 + 0.5 * m2 * ((L1 * d1) ** 2 + (L2 * d2) ** 2
-                                                 + 2 * L1 * L2 * d1 * d2 * np.cos(p1 - p2))
-    V = -g * (m1 * L1 * np.cos(p1) + m2 * (L1 * np.cos(p1) + L2 * np.cos(p2)))
-    return T + V
+    return pendulum_energy(X, X[7] + dL, L2, m1, m2, g)
 
 
 def test_hoist_energy_lost_equals_the_work_of_the_damping_torques():
