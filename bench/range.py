@@ -48,6 +48,7 @@ from robust_traj.models.scenarios import load_scenario  # noqa: E402
 from robust_traj.planning.ensemble import solve_ensemble  # noqa: E402
 from robust_traj.planning.planner import Planner  # noqa: E402
 import robust_traj.verified.range_planner as rp  # noqa: E402
+import robust_traj.verified.range_problem as rpb  # noqa: E402
 from robust_traj.verified.range_shortest import shortest_over_range  # noqa: E402
 
 REPEATS = 7
@@ -109,12 +110,12 @@ def case(planner, sc, label, ranges, target, dense, repeats):
                                                  grid, sc.residual_window,
                                                  plant.cost_sway, dt=rp.GRID_DT))
     # the mesh
-    saved = rp.MESH_INTERVALS
-    rp.MESH_INTERVALS = 400
+    saved = rpb.MESH_INTERVALS
+    rpb.MESH_INTERVALS = 400
     try:
         fine = ranged()
     finally:
-        rp.MESH_INTERVALS = saved
+        rpb.MESH_INTERVALS = saved
     return {"case": label, "robust_ms": 1e3 * statistics.median(t_robust),
             "range_ms": 1e3 * statistics.median(t_range), "ratio": ratio,
             "target": target, "effort": first.effort,

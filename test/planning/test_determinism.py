@@ -212,9 +212,9 @@ def test_a_held_up_range_round_is_unknown_not_refused(monkeypatch):
     held up until past the deadline, then runs.  The answer is TIME_LIMIT, "unknown
     whether one exists", with no plan: never INFEASIBLE or NOT_CONVERGED, never
     "cannot be met"."""
-    import robust_traj.verified.range_planner as rp
+    import robust_traj.verified.range_problem as rpb
     from robust_traj.planning.range_qp import RangeQP
-    monkeypatch.setattr(rp, "QP_ROW_STEP", 1.4)  # so that a second round is needed
+    monkeypatch.setattr(rpb, "QP_ROW_STEP", 1.4)  # so that a second round is needed
     calls = []
     solve = RangeQP.solve
 

@@ -391,8 +391,8 @@ def test_the_rounds_tighten_until_the_check_meets_the_tolerance(monkeypatch):
     up to 24 % below the continuous one) the first round's plan leaves more than the
     tolerance on the check's rows; the plants above it get their tolerance scaled
     down and the later rounds meet it, each at a higher effort."""
-    import robust_traj.verified.range_planner as rp
-    monkeypatch.setattr(rp, "QP_ROW_STEP", 1.4)
+    import robust_traj.verified.range_problem as rpb
+    monkeypatch.setattr(rpb, "QP_ROW_STEP", 1.4)
     out = plan_range()
     assert out.success, (out.message, out.rounds)
     rounds = out.rounds
