@@ -12,12 +12,16 @@ reference (``tau = 0``).
 from __future__ import annotations
 
 import math
+import threading
 from dataclasses import dataclass
 
 import casadi as ca
 import numpy as np
 
 from ..errors import InputError, check_number
+
+# held while CasADi expressions of the plants are built or differentiated (not thread-safe)
+SYMBOLIC = threading.RLock()
 
 # physical ranges shared by the models (Parameter.minimum / maximum)
 LENGTH = (1e-3, 1e3)  # m: a cable or beam from 1 mm to 1 km
@@ -239,13 +243,28 @@ class Plant:
         m = self.velocity_index - self.position_index
         return [(self.state_names[i], i, m + i) for i in range(m)]
 
+    def cached_function(self, key, build) -> ca.Function:
+        """The CasADi function ``build()`` makes from this plant's expressions, built once
+        per ``key`` under ``SYMBOLIC`` (CasADi's symbolic graphs are not thread-safe: two
+        threads differentiating one plant's expressions at once crashed the process)."""
+        cache = self.__dict__.setdefault("_symbolic_cache", {})
+        fun = cache.get(key)
+        if fun is None:
+            with SYMBOLIC:
+                fun = cache.get(key)
+                if fun is None:
+                    fun = cache[key] = build()
+        return fun
+
+    def rest_jacobian(self) -> ca.Function:
+        """(x, v, p) -> df/dx, built once (``cached_function``)."""
+        return self.cached_function("rest_jacobian", lambda: ca.Function(
+            "rest_jacobian", [self.x, self.v, self.p], [ca.jacobian(self.f, self.x)]))
+
     def rest_rate(self, pvals) -> float:
         """The spectral radius of the Jacobian at rest (rad/s): the model's fastest mode or
         lag, what a fixed-step re-simulation's step count grows with."""
-        jac = getattr(self, "_rest_jacobian", None)
-        if jac is None:
-            jac = self._rest_jacobian = ca.Function(
-                "rest_jacobian", [self.x, self.v, self.p], [ca.jacobian(self.f, self.x)])
+        jac = self.rest_jacobian()
         pvals = np.asarray(pvals, float)
         J = np.array(jac(self.rest_state(self.home, pvals), 0.0, pvals))
         return float(np.max(np.abs(np.linalg.eigvals(J))))
@@ -274,8 +293,9 @@ class Plant:
         raise NotImplementedError
 
     def function(self) -> ca.Function:
-        """``f(x, v, p)`` as a CasADi function."""
-        return ca.Function(f"{self.name}_f", [self.x, self.v, self.p], [self.f])
+        """``f(x, v, p)`` as a CasADi function (built once, ``cached_function``)."""
+        return self.cached_function("f", lambda: ca.Function(
+            f"{self.name}_f", [self.x, self.v, self.p], [self.f]))
 
 
 def lag_chain(lag: bool, v: ca.SX, tau: ca.SX | None):

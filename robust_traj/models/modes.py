@@ -8,7 +8,6 @@ eigenvalue with Im(lambda) > 0.
 """
 from __future__ import annotations
 
-import casadi as ca
 import numpy as np
 
 from .base import Plant
@@ -19,13 +18,7 @@ def linearised_modes(plant: Plant, pvals=None, position=None):
     ``position`` (None: ``plant.home``)."""
     pvals = plant.parameter_vector() if pvals is None else np.asarray(pvals, float)
     position = plant.home if position is None else position
-    key = "_jac_fun"
-    jac = getattr(plant, key, None)
-    if jac is None:
-        jac = ca.Function(f"{plant.name}_A", [plant.x, plant.v, plant.p],
-                          [ca.jacobian(plant.f, plant.x)])
-        setattr(plant, key, jac)
-    A = np.array(jac(plant.rest_state(position, pvals), 0.0, pvals))
+    A = np.array(plant.rest_jacobian()(plant.rest_state(position, pvals), 0.0, pvals))
     lam = np.linalg.eigvals(A)
     scale = max(1.0, float(np.max(np.abs(lam))))
     osc = lam[lam.imag > 1e-9 * scale]

@@ -69,13 +69,9 @@ class EnsembleSolution:
 
 def _jacobians(plant: Plant, sway: str):
     """CasADi function (x, v, p) -> (df/dx, ds/dx), built once per plant object."""
-    fun = plant.__dict__.get("_range_jacobians", {}).get(sway)
-    if fun is None:
-        s = plant.sways[sway].expr
-        fun = ca.Function(f"{plant.name}_range_jac", [plant.x, plant.v, plant.p],
-                          [ca.jacobian(plant.f, plant.x), ca.jacobian(s, plant.x)])
-        plant.__dict__.setdefault("_range_jacobians", {})[sway] = fun
-    return fun
+    return plant.cached_function(("range_jac", sway), lambda: ca.Function(
+        f"{plant.name}_range_jac", [plant.x, plant.v, plant.p],
+        [ca.jacobian(plant.f, plant.x), ca.jacobian(plant.sways[sway].expr, plant.x)]))
 
 
 def residual_rows(plant: Plant, pvals, goal: float, window: float, sway: str) -> np.ndarray:

@@ -34,7 +34,7 @@ import casadi as ca
 import numpy as np
 from scipy.linalg import expm
 
-from ..models.base import Plant
+from ..models.base import SYMBOLIC, Plant
 from ..native.codegen import compile_functions
 from ..native.compiled_map import CompiledMap
 
@@ -58,16 +58,23 @@ def _rhs_entry(plant: Plant):
     key = (plant.name, plant.structure)
     entry = _RHS.get(key)
     if entry is None:
-        name = f"rhs_{plant.name}_{plant.n_states}"
-        f = ca.Function(name, [plant.x, plant.v, plant.p], [plant.f])
-        (fun,), info = compile_functions([f], name)
-        fast = None
-        if info.get("library") and fun.class_name() == "External":
-            try:
-                fast = CompiledMap(info["library"], name, [False, False, False])
-            except (RuntimeError, OSError, AttributeError):
-                fast = None
-        entry = _RHS[key] = (fun, fast)
+        with SYMBOLIC:
+            return _RHS.get(key) or _build_rhs_entry(plant, key)
+    return entry
+
+
+def _build_rhs_entry(plant: Plant, key):
+    """``_rhs_entry``'s build (under ``SYMBOLIC``)."""
+    name = f"rhs_{plant.name}_{plant.n_states}"
+    f = ca.Function(name, [plant.x, plant.v, plant.p], [plant.f])
+    (fun,), info = compile_functions([f], name)
+    fast = None
+    if info.get("library") and fun.class_name() == "External":
+        try:
+            fast = CompiledMap(info["library"], name, [False, False, False])
+        except (RuntimeError, OSError, AttributeError):
+            fast = None
+    entry = _RHS[key] = (fun, fast)
     return entry
 
 
@@ -88,15 +95,10 @@ def rhs_at(plant: Plant, X, V, P) -> np.ndarray:
 
 def _jacobian_function(plant: Plant, sway: str) -> ca.Function:
     """(x, v, p) -> (df/dx, df/dv, ds/dx), built once per plant object and sway."""
-    cache = plant.__dict__.setdefault("_linear_plants_jacobians", {})
-    fun = cache.get(sway)
-    if fun is None:
-        s = plant.sways[sway].expr
-        fun = cache[sway] = ca.Function(
-            f"{plant.name}_lin_jac", [plant.x, plant.v, plant.p],
-            [ca.jacobian(plant.f, plant.x), ca.jacobian(plant.f, plant.v),
-             ca.jacobian(s, plant.x)])
-    return fun
+    return plant.cached_function(("lin_jac", sway), lambda: ca.Function(
+        f"{plant.name}_lin_jac", [plant.x, plant.v, plant.p],
+        [ca.jacobian(plant.f, plant.x), ca.jacobian(plant.f, plant.v),
+         ca.jacobian(plant.sways[sway].expr, plant.x)]))
 
 
 @dataclass

@@ -35,6 +35,7 @@ import casadi as ca
 import numpy as np
 from scipy.linalg import expm
 
+from ..models.base import SYMBOLIC
 from .guesses import poly5
 from .linearised import Linearised, _augmented, from_samples, relative_scale
 
@@ -45,9 +46,10 @@ def _jacobians(aug, plant):
     """The CasADi function of the augmented Jacobians in x_r and v (built once)."""
     fun = getattr(aug, "_along", None)
     if fun is None:
-        fun = aug._along = ca.Function(
-            "along_jac", [aug.x, plant.v, plant.p],
-            [ca.jacobian(aug.f, aug.x), ca.jacobian(aug.f, plant.v)])
+        with SYMBOLIC:
+            fun = aug._along = ca.Function(
+                "along_jac", [aug.x, plant.v, plant.p],
+                [ca.jacobian(aug.f, aug.x), ca.jacobian(aug.f, plant.v)])
     return fun
 
 

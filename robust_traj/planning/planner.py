@@ -19,7 +19,7 @@ import time
 import numpy as np
 
 from ..errors import InfeasibleError, InputError, check_number as _finite
-from ..models.base import Plant
+from ..models.base import SYMBOLIC, Plant
 from .pmp import COST_FORMS, OptimalControlProblem
 from ..status import NOT_CONVERGED, TIME_LIMIT
 from .result import PlanDiagnostics, PlanResult, fill_from_solution, time_limit_message
@@ -55,8 +55,9 @@ class Problem:
     def __init__(self, plant: Plant, robust, bounded, smooth, cost_form, sway, compile,
                  scheme=DEFAULT_SCHEME, background=False, velocity_bounded=False):
         t0 = time.perf_counter()
-        self.ocp = OptimalControlProblem(plant, robust, bounded, smooth, cost_form, sway,
-                                         velocity_bounded)
+        with SYMBOLIC:  # CasADi's graphs (the plant's, shared) are not thread-safe
+            self.ocp = OptimalControlProblem(plant, robust, bounded, smooth, cost_form, sway,
+                                             velocity_bounded)
         digest = hashlib.sha256(repr(self.ocp.key).encode()).hexdigest()[:10]
         name = f"rt_{plant.name}_{digest}"
         self.functions = SolverFunctions(self.ocp, name, compile, scheme, background)

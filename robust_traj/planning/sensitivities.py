@@ -18,7 +18,7 @@ import casadi as ca
 import numpy as np
 
 from ..errors import InputError
-from ..models.base import Plant
+from ..models.base import SYMBOLIC, Plant
 
 
 @dataclass
@@ -68,7 +68,14 @@ def nonzero_rows(fx_sparsity: ca.Sparsity, fmu_sparsity: ca.Sparsity, n: int) ->
 
 
 def augment(plant: Plant, robust) -> Augmented:
-    """Append the sensitivities with respect to the parameters named in ``robust``."""
+    """Append the sensitivities with respect to the parameters named in ``robust``
+    (under ``SYMBOLIC``: CasADi's graphs are not thread-safe)."""
+    with SYMBOLIC:
+        return _augment(plant, robust)
+
+
+def _augment(plant: Plant, robust) -> Augmented:
+    """``augment``'s body."""
     robust = tuple(robust)
     if len(set(robust)) != len(robust):
         raise InputError("robust", f"parameters named twice: {list(robust)}")
@@ -108,13 +115,14 @@ def conserved_combinations(aug: Augmented, pvals, samples: int = 8, seed: int = 
     """
     plant = aug.plant
     if not hasattr(aug, "_krylov_fun"):
-        outs = []
-        for name in aug.robust:
-            j = plant.parameter_names.index(name)
-            rows = aug.rows[name]
-            outs.append(ca.jacobian(plant.f, plant.x)[rows, rows])
-            outs.append(ca.jacobian(plant.f, plant.p[j])[rows])
-        aug._krylov_fun = ca.Function("krylov", [plant.x, plant.v, plant.p], outs)
+        with SYMBOLIC:
+            outs = []
+            for name in aug.robust:
+                j = plant.parameter_names.index(name)
+                rows = aug.rows[name]
+                outs.append(ca.jacobian(plant.f, plant.x)[rows, rows])
+                outs.append(ca.jacobian(plant.f, plant.p[j])[rows])
+            aug._krylov_fun = ca.Function("krylov", [plant.x, plant.v, plant.p], outs)
     rng = np.random.default_rng(seed)
     blocks = {name: [] for name in aug.robust}
     for _ in range(samples):

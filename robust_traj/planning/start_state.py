@@ -21,7 +21,7 @@ import math
 import numpy as np
 
 from ..errors import InputError, check_number, clip
-from ..models.base import Plant
+from ..models.base import SYMBOLIC, Plant
 from .sensitivities import Augmented, augment
 
 # how far past a plan's ends a switch time may fall and count as its end (round-off of a
@@ -157,7 +157,8 @@ def integrate_sensitivity(plant: Plant, plan, t_s: float, name: str) -> np.ndarr
     start = plan.start_state or StartState.at_rest(plant, plan.start)
     x0 = start.augmented(aug)
     pvals = plant.parameter_vector(plan.parameters)
-    f = ca.Function("sens_rhs", [aug.x, plant.v, plant.p], [aug.f])
+    with SYMBOLIC:
+        f = ca.Function("sens_rhs", [aug.x, plant.v, plant.p], [aug.f])
     if t_s <= 0.0:
         X = x0
     else:

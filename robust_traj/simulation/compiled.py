@@ -26,7 +26,7 @@ import casadi as ca
 import numpy as np
 from scipy.integrate._ivp import dop853_coefficients as _dop
 
-from ..models.base import Plant
+from ..models.base import SYMBOLIC, Plant
 from ..native.codegen import compile_functions
 from ..planning.sensitivities import augment
 
@@ -81,7 +81,8 @@ def chunk_function(plant: Plant, robust=()) -> ca.Function:
             else:
                 x, f = plant.x, plant.f
             tag = "_".join((plant.name, str(x.shape[0]), *robust))
-            fun = _chunk_function(f"sim_{tag}", x, plant.v, plant.p, f)
+            with SYMBOLIC:
+                fun = _chunk_function(f"sim_{tag}", x, plant.v, plant.p, f)
             (fun,), _ = compile_functions([fun], f"sim_{tag}_dop853")
             _CHUNKS[key] = fun
         return fun
@@ -123,9 +124,7 @@ def prefetch(plant: Plant, variants) -> threading.Thread:
 
 
 def spectral_radius(plant: Plant, pvals) -> float:
-    jac = ca.Function("rest_jacobian", [plant.x, plant.v, plant.p],
-                      [ca.jacobian(plant.f, plant.x)])
-    J = np.array(jac(plant.rest_state(plant.home, pvals), 0.0, pvals))
+    J = np.array(plant.rest_jacobian()(plant.rest_state(plant.home, pvals), 0.0, pvals))
     return float(np.max(np.abs(np.linalg.eigvals(J)))) or 1.0
 
 

@@ -21,7 +21,7 @@ import threading
 import casadi as ca
 import numpy as np
 
-from ..models.base import Plant
+from ..models.base import SYMBOLIC, Plant
 from ..native.codegen import compile_functions
 
 STEP_RHO = 0.1
@@ -41,7 +41,7 @@ def advance_function(plant: Plant, m: int) -> ca.Function:
         raise ValueError(f"a block has 1..{MAX_BLOCK} steps, got {m}")
     n = plant.n_inputs
     key = (plant.name, plant.structure, m)
-    with _ADVANCE_LOCK:
+    with _ADVANCE_LOCK, SYMBOLIC:
         if key not in _ADVANCE:
             f = ca.Function("f", [plant.x, plant.v, plant.p], [plant.f])
             x0 = ca.SX.sym("x", plant.n_states)
@@ -83,10 +83,8 @@ class FixedStepPlant:
     def __init__(self, plant: Plant, pvals):
         self.plant = plant
         self.pvals = np.asarray(pvals, float)
-        jac = ca.Function("rest_jacobian", [plant.x, plant.v, plant.p],
-                          [ca.jacobian(plant.f, plant.x)])
-        J = np.array(jac(plant.rest_state(plant.home, self.pvals), np.zeros(plant.n_inputs),
-                         self.pvals))
+        J = np.array(plant.rest_jacobian()(plant.rest_state(plant.home, self.pvals),
+                                           np.zeros(plant.n_inputs), self.pvals))
         self.rho = float(np.max(np.abs(np.linalg.eigvals(J)))) or 1.0
         self._functions = {}
 

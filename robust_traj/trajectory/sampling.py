@@ -73,10 +73,8 @@ def drive_lags(plant: Plant, pvals) -> tuple:
     the beam's ``tau``; the hoist's ``tau`` and ``tau_h``)."""
     if not getattr(plant, "lag", True):
         return (0.0,) * len(plant.actuated)
-    import casadi as ca
-    jac = ca.Function("rest_jacobian", [plant.x, plant.v, plant.p],
-                      [ca.jacobian(plant.f, plant.x)])
-    J = np.array(jac(plant.rest_state(plant.home, pvals), np.zeros(plant.n_inputs), pvals))
+    J = np.array(plant.rest_jacobian()(plant.rest_state(plant.home, pvals),
+                                       np.zeros(plant.n_inputs), pvals))
     return tuple(0.0 if i is None else float(-1.0 / J[i, i]) for _, _, i in plant.actuated)
 
 

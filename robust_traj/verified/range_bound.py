@@ -89,9 +89,10 @@ class ResidualBound:
 def linear_systems(plant: Plant, P, start, sway):
     """(A, B, C) of ``plant`` linearised at rest at ``start`` for every row of parameter
     values ``P``: A = df/dx, B = df/dv, C = ds/dx of the sway measure ``sway``."""
-    fun = ca.Function("range_bound_jac", [plant.x, plant.v, plant.p],
-                      [ca.jacobian(plant.f, plant.x), ca.jacobian(plant.f, plant.v),
-                       ca.jacobian(plant.sways[sway].expr, plant.x)])
+    fun = plant.cached_function(("range_bound_jac", sway), lambda: ca.Function(
+        "range_bound_jac", [plant.x, plant.v, plant.p],
+        [ca.jacobian(plant.f, plant.x), ca.jacobian(plant.f, plant.v),
+         ca.jacobian(plant.sways[sway].expr, plant.x)]))
     out = []
     for p in P:
         A, B, C = (np.array(m, float) for m in fun(plant.rest_state(start, p), 0.0, p))

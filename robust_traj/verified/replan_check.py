@@ -15,6 +15,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..errors import InputError
+from ..models.base import SYMBOLIC
 from ..measures.sway import sway_figures
 
 
@@ -77,7 +78,8 @@ def _sensitivities(sp: Spliced, plant, robust, pvals, rtol=1e-10, atol=1e-12):
     from ..planning.sensitivities import augment
 
     aug = augment(plant, robust)
-    fun = ca.Function("replan_sens", [aug.x, plant.v, plant.p], [aug.f])
+    with SYMBOLIC:
+        fun = ca.Function("replan_sens", [aug.x, plant.v, plant.p], [aug.f])
     y = np.zeros(aug.n)
     y[:plant.n_states] = sp.x0(pvals)
     pieces = [(sp.plan.v_poly, 0.0, sp.plan.duration, sp.t_s)]
