@@ -6,8 +6,8 @@ section 4; made fast in issue 22, section 1).
    one, 9 x 9 for two), every combination, with the planning model first;
 2. each linearised at rest and discretised exactly for a reference linear between the
    nodes of a mesh graded towards both ends for the drive lag
-   (``planning.linear_plants``); the effect of the nonlinear remainder on each plant's
-   end state is added to first order;
+   (``planning.linear_plants``, ``range_problem``); the effect of the nonlinear
+   remainder on each plant's end state is added (Picard iteration to its settling);
 3. the least-effort move with the planning model's actuated coordinate at rest at the
    goal and every plant's residual at most ``(1 - MARGIN) tol``, as the linearised free
    oscillation over the residual window from the corrected end state on rows every
@@ -15,22 +15,28 @@ section 4; made fast in issue 22, section 1).
    the remainder's correction (``planning.range_qp``, DAQP);
 4. the check: the same residual on rows four times as dense (a sampled peak within
    0.03 % of the continuous one); a plant above ``tol`` there gets its tolerance scaled
-   down by ``(1 - MARGIN) tol / residual`` and step 3 runs again, warm (its rows kept).
+   down by ``(1 - MARGIN) tol / residual`` and step 3 runs again, warm (its rows kept);
+5. between the plants: the points half a step of its level from every plant within
+   ``BETWEEN_AT`` of ``tol`` are checked the same way (``RangeProblem.between``), and
+   those above ``tol`` join the plants for another round (a uniform grid missed a
+   bulge to 1.006 mm over L1 and L2 +-20 %).
 
 The planning model is a point of the range like any other, so its residual is not zero
 but at most ``tol`` (forcing it to zero costs 38 times the effort on the crane, L1
-+-20 %, 1 mm).  The residuals reported are step 4's, the planner's own figures: they
++-20 %, 1 mm).  The residuals reported are steps 4 and 5's, the planner's own figures: they
 are checked against re-simulations of the nonlinear model on independent grids in
 ``test/verified/test_range.py`` and ``bench/range.py`` (the first-order correction
-leaves 6e-9 m of the crane's 1 mm, the rows 0.03 %).  This replaced an exchange loop of
-IPOPT solves on up to 8 sampled plants with 41 re-simulations per round (20-50 s on two
-cores; the QP takes tens of milliseconds, at the same effort to 0.06 %: bench/README.md).
+leaves 6e-9 m of the crane's 1 mm over L1 +-20 %, the rows 0.03 %).  This replaced an
+exchange loop of IPOPT solves on up to 8 sampled plants with 41 re-simulations per
+round (20-50 s on two cores; the QP takes tens of milliseconds, at the same effort to
+0.06 %: bench/README.md).
 
 With ``u_max`` (and from rest), a tolerance below what any input within the bound can
 give the linearised plants, with a calibrated margin for the nonlinear ones, is refused
-INFEASIBLE before solving (``range_bound``: the proof and the calibration).  A QP that
-DAQP finds infeasible is refused INFEASIBLE (the linearised grid plants with the
-remainder's corrections cannot all be kept within the tolerance: the QP is convex);
+INFEASIBLE before solving (``range_bound``: the proof and the calibration; not with
+``bound_check`` False).  A QP that DAQP finds infeasible, and HiGHS' LP on the same
+rows too, is refused INFEASIBLE (the linearised grid plants with the remainder's
+corrections cannot all be kept within the tolerance: the QP is convex);
 ``MAX_ROUNDS`` rounds that do not bring the check within ``tol`` are NOT_CONVERGED.
 Running out of ``time_limit`` (checked between the rounds; no result depends on the
 clock otherwise) is no refusal: ``status`` TIME_LIMIT, "unknown whether one exists".
