@@ -5,7 +5,7 @@ QP, HiGHS (scipy's linprog) on its constraints for the infeasible case, and IPOP
 different transcription of the nonlinear problem (``ensemble.solve_ensemble``)."""
 import numpy as np
 import pytest
-from scipy.integrate import quad
+from scipy.integrate import quad, trapezoid  # np.trapezoid is numpy >= 2 only
 from scipy.optimize import linprog, minimize
 
 from robust_traj.models.scenarios import load_scenario
@@ -60,7 +60,7 @@ def test_effort_matrix_is_the_integral_of_the_piecewise_linear_square():
     t = prob.lin.t
     v = np.sin(np.pi * t / t[-1]) * np.cos(5 * t)
     fine = np.linspace(0, t[-1], 400001)
-    trap = np.trapezoid(0.5 * np.interp(fine, t, v) ** 2, fine)
+    trap = trapezoid(0.5 * np.interp(fine, t, v) ** 2, fine)
     assert 0.5 * v @ effort_matrix(t) @ v == pytest.approx(trap, rel=1e-9)
 
 
