@@ -96,6 +96,9 @@ class RangeProblem:
     sway: str
     u_max: float | None
     build: dict = field(default_factory=dict)  # range_problem's arguments
+    # each plant's refinement level: 0 the grid's (and the planning model's), l + 1 a
+    # point half of level l's step from a plant of level l
+    levels: np.ndarray = field(default_factory=lambda: np.zeros(0, int))
 
     def extended(self, picked, tols, active):
         """(problem, tols, active) with the last ``between`` check's points ``picked``
@@ -103,10 +106,7 @@ class RangeProblem:
         (1 - MARGIN) tol, no rows yet; the others keep theirs)."""
         cand, levels, lin_c, e0_c, d_c = self._between
         rows = np.flatnonzero(picked)
-        kw = dict(self.build)
-        old = kw.get("extra")
-        kw["extra"] = cand[rows] if old is None else np.vstack([old, cand[rows]])
-        kw["extra_levels"] = np.concatenate([kw["extra_levels"], levels[rows]]).astype(int)
+        kw = self.build
         lin = self.lin.joined(lin_c, rows)
         e0 = np.vstack([self.e0, e0_c[rows]])
         qp = RangeQP(lin, e0, kw["window"], self.u_max, QP_ROW_STEP, kw["speed_max"])
@@ -116,7 +116,8 @@ class RangeProblem:
             qp._picard = np.concatenate([old_d, d_c[rows]])
         prob = RangeProblem(self.plant, np.vstack([self.factors, cand[rows]]), self.back,
                             lin, e0, qp, lin.residual_rows(kw["window"], CHECK_ROW_STEP),
-                            self.start, self.goal, self.sway, self.u_max, kw)
+                            self.start, self.goal, self.sway, self.u_max, kw,
+                            np.concatenate([self.levels, levels[rows]]))
         tol = self.build["tolerance"]
         tols = np.concatenate([tols, np.full(len(rows), (1 - MARGIN) * tol)])
         if active is not None and active.shape[1] == qp.c.shape[1]:
@@ -124,13 +125,6 @@ class RangeProblem:
         else:
             active = None
         return prob, tols, active
-
-    @property
-    def levels(self) -> np.ndarray:
-        """Each plant's refinement level: 0 the grid's (and the planning model's), l + 1
-        a point half of level l's step from a plant of level l."""
-        extra = self.build.get("extra_levels", np.zeros(0, int))
-        return np.concatenate([np.zeros(len(self.factors) - len(extra), int), extra])
 
     def between(self, sol, res, tol):
         """(factors (R, d), levels (R,), residuals (R,)): the points half a step of its
@@ -220,21 +214,15 @@ class RangeProblem:
 
 def range_problem(plant, parameters, names, grid, *, start, goal, duration, window, sway,
                   u_max=None, start_state=None, speed_max=None, tolerance=None,
-                  rels=None, extra=None, extra_levels=None) -> RangeProblem:
+                  rels=None) -> RangeProblem:
     """The ``RangeProblem`` of the grid ``grid`` (factors of ``names``) for the move
     ``start -> goal`` in ``duration`` s (``start_state``: a re-plan's, every plant from
-    where the running plan left it), with the plants ``extra`` (factors) after the
-    grid's; ``tolerance`` and ``rels`` (the range's half-widths) for ``extended`` and
-    ``between``."""
-    build = dict(plant=plant, parameters=parameters, names=names, grid=grid, start=start,
-                 goal=goal, duration=duration, window=window, sway=sway, u_max=u_max,
+    where the running plan left it); ``tolerance`` and ``rels`` (the range's
+    half-widths) for ``extended`` and ``between``."""
+    build = dict(parameters=parameters, names=names, grid=grid, window=window,
                  start_state=start_state, speed_max=speed_max, tolerance=tolerance,
-                 rels=rels if rels is not None else np.max(np.abs(grid - 1), axis=0),
-                 extra=extra, extra_levels=np.zeros(0 if extra is None else len(extra), int)
-                 if extra_levels is None else np.asarray(extra_levels, int))
+                 rels=rels if rels is not None else np.max(np.abs(grid - 1), axis=0))
     factors, back = _planning_model_first(grid)
-    if extra is not None and len(extra):
-        factors = np.vstack([factors, extra])
     P = _values(plant, parameters, names, factors)
     starts = sample_starts(plant, start_state, P)
     x0 = np.array([plant.rest_state(start, p) for p in P]) if starts is None else starts
@@ -246,4 +234,4 @@ def range_problem(plant, parameters, names, grid, *, start, goal, duration, wind
     return RangeProblem(plant, factors, back, lin, e0,
                         RangeQP(lin, e0, window, u_max, QP_ROW_STEP, speed_max),
                         lin.residual_rows(window, CHECK_ROW_STEP), start, goal, sway,
-                        u_max, build)
+                        u_max, build, np.zeros(len(factors), int))
