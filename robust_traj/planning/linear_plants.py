@@ -93,7 +93,7 @@ def rhs_at(plant: Plant, X, V, P) -> np.ndarray:
     return np.asarray(fun.map(M)(X.T, np.reshape(V, (1, M)), np.asarray(P).T)).T
 
 
-def _jacobian_function(plant: Plant, sway: str) -> ca.Function:
+def rest_jacobians(plant: Plant, sway: str) -> ca.Function:
     """(x, v, p) -> (df/dx, df/dv, ds/dx), built once per plant object and sway."""
     return plant.cached_function(("lin_jac", sway), lambda: ca.Function(
         f"{plant.name}_lin_jac", [plant.x, plant.v, plant.p],
@@ -336,7 +336,7 @@ def linearise_samples(plant: Plant, P, t_nodes, goal: float, sway: str) -> Linea
     P = np.atleast_2d(np.asarray(P, float))
     K, n = len(P), plant.n_states
     t = np.asarray(t_nodes, float)
-    fun = _jacobian_function(plant, sway).map(K)
+    fun = rest_jacobians(plant, sway).map(K)
     X = np.array([plant.rest_state(goal, p) for p in P]).T
     Aall, Ball, Call = (np.asarray(m) for m in fun(X, np.zeros((1, K)), P.T))
     A = Aall.reshape(n, K, n).transpose(1, 0, 2)

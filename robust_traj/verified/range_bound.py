@@ -50,13 +50,13 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-import casadi as ca
 import numpy as np
 from scipy.linalg import block_diag, expm
 from scipy.optimize import linprog
 
 from ..models.base import Plant
 from ..planning.ensemble import residual_rows
+from ..planning.linear_plants import rest_jacobians
 from ..simulation.simulate import simulate_compiled
 from ..measures.sway import sway_figures
 
@@ -89,10 +89,7 @@ class ResidualBound:
 def linear_systems(plant: Plant, P, start, sway):
     """(A, B, C) of ``plant`` linearised at rest at ``start`` for every row of parameter
     values ``P``: A = df/dx, B = df/dv, C = ds/dx of the sway measure ``sway``."""
-    fun = plant.cached_function(("range_bound_jac", sway), lambda: ca.Function(
-        "range_bound_jac", [plant.x, plant.v, plant.p],
-        [ca.jacobian(plant.f, plant.x), ca.jacobian(plant.f, plant.v),
-         ca.jacobian(plant.sways[sway].expr, plant.x)]))
+    fun = rest_jacobians(plant, sway)
     out = []
     for p in P:
         A, B, C = (np.array(m, float) for m in fun(plant.rest_state(start, p), 0.0, p))
