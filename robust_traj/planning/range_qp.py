@@ -114,10 +114,7 @@ class RangeQP:
         none (plants just appended): their residual's time maxima above NEAR and the
         neighbours (``None``: for every plant)."""
         tols = np.asarray(tols, float)
-        scaled = self.scaled_rows(v, self.correction(v, tols), tols)
-        add = (scaled > NEAR) & _local_maxima_in_time(scaled)
-        add[:, 1:] |= add[:, :-1].copy()
-        add[:, :-1] |= add[:, 1:].copy()
+        add = _rows_to_add(self.scaled_rows(v, self.correction(v, tols), tols))
         if active is None:
             return add
         empty = ~active.any(axis=1)
@@ -233,14 +230,20 @@ class RangeQP:
             if not (scaled > 1 + FEASIBILITY).any():
                 out.status = "solved"
                 return out
-            add = (scaled > NEAR) & _local_maxima_in_time(scaled)
-            add[:, 1:] |= add[:, :-1].copy()  # and their neighbours in time: the peaks
-            add[:, :-1] |= add[:, 1:].copy()  # move between the rows as v changes
-            active |= add
+            active |= _rows_to_add(scaled)
         out.status = "not converged"
         out.message = (f"the rows were not all met after {max_iterations} QPs (worst "
                        f"{float(out.scaled.max()):.4g} of its tolerance)")
         return out
+
+
+def _rows_to_add(scaled) -> np.ndarray:
+    """Booleans (K, M+1): the rows above NEAR of their tolerance that are local maxima in
+    time, and their neighbours in time (the peaks move between the rows as v changes)."""
+    add = (scaled > NEAR) & _local_maxima_in_time(scaled)
+    add[:, 1:] |= add[:, :-1].copy()
+    add[:, :-1] |= add[:, 1:].copy()
+    return add
 
 
 def _local_maxima_in_time(scaled) -> np.ndarray:
