@@ -29,6 +29,7 @@ def range_plan(sc, plant, params, args, kw):
     the search's status and message at its longest refused duration."""
     from ..verified.range_planner import RangePlan, check_range, plan_over_range
     from ..verified.range_shortest import shortest_over_range
+    from .shortest_command import check_shortest_flags
 
     if not args.robust_range:
         raise InputError("--residual-tol", "goes with --robust-range NAME=REL")
@@ -47,13 +48,10 @@ def range_plan(sc, plant, params, args, kw):
                   u_max=kw["u_max"], speed_max=kw.get("speed_max"))
     try:
         if args.shortest:
-            if args.tf is not None:
-                raise InputError("--tf", "--shortest searches the duration: leave out --tf")
+            check_shortest_flags(args, kw)
             if kw.get("start_state") is not None:
                 raise InputError("--shortest", "the shortest range plan is planned from "
                                  "rest: leave out the re-plan's flags")
-            if kw["u_max"] is None:
-                raise InputError("--u-max", "--shortest needs a bound on |v| (--u-max U)")
             search = shortest_over_range(plant, params, ranges, args.residual_tol,
                                          **common)
             if search.range_plan is not None:

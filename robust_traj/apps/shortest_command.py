@@ -5,6 +5,15 @@ from __future__ import annotations
 from ..errors import InputError
 
 
+def check_shortest_flags(args, kw) -> None:
+    """InputError for ``plan --shortest`` with ``--tf`` or without ``--u-max`` (the
+    shortest move's and the shortest range plan's)."""
+    if args.tf is not None:
+        raise InputError("--tf", "--shortest searches the duration: leave out --tf")
+    if kw["u_max"] is None:
+        raise InputError("--u-max", "--shortest needs a bound on |v| (--u-max U)")
+
+
 def shortest_search(planner, plant, params, args, kw):
     """The shortest move of ``plan --shortest`` (planning.shortest_move): a failed search is
     reported as a failed plan with the search's status and message (no plan up to its
@@ -12,10 +21,7 @@ def shortest_search(planner, plant, params, args, kw):
     from ..planning.result import PlanResult
     from ..planning.shortest_move import shortest_plan
 
-    if args.tf is not None:
-        raise InputError("--tf", "--shortest searches the duration: leave out --tf")
-    if kw["u_max"] is None:
-        raise InputError("--u-max", "--shortest needs a bound on |v| (--u-max U)")
+    check_shortest_flags(args, kw)
     search = shortest_plan(planner, plant, params, **kw)
     if search.plan is None:
         search.plan = PlanResult(False, search.message, plant.name, dict(params),
