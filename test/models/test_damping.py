@@ -8,10 +8,9 @@ import math
 
 import numpy as np
 import pytest
-from pendulum_support import pendulum_energy
+from pendulum_support import assert_decay_has_modes, pendulum_energy
 from scipy.integrate import simpson
 
-from robust_traj.bags.sinusoids import fit_damped_sinusoids
 from robust_traj.errors import InputError
 from robust_traj.models import Crane, Joint, make_plant
 from robust_traj.models.modes import damping_for_ratios, linearised_modes
@@ -94,12 +93,8 @@ def test_free_swing_decays_as_the_damped_eigenvalues_say():
     modes = linearised_modes(c, p)
     assert [z for _, z in modes] == pytest.approx([0.0200, 0.0702], abs=5e-4)
     sim = free_swing(c, p)
-    s = c.sway_numeric(sim.x.T, "physical", p)
-    fit = fit_damped_sinusoids(sim.t, s, 2, offset=False)
-    assert fit is not None and fit.success
+    fit = assert_decay_has_modes(sim.t, c.sway_numeric(sim.x.T, "physical", p), modes)
     for m, (w, z) in zip(fit.modes, modes):
-        assert m.omega == pytest.approx(w, rel=1e-4)
-        assert m.zeta == pytest.approx(z, rel=5e-3)
         print(f"omega {m.omega / w - 1:.2e}, zeta {m.zeta / z - 1:.2e}")
 
 

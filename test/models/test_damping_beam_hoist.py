@@ -7,7 +7,7 @@ import hashlib
 
 import numpy as np
 import pytest
-from pendulum_support import pendulum_energy
+from pendulum_support import assert_decay_has_modes, pendulum_energy
 from scipy.integrate import simpson
 
 from robust_traj.bags.sinusoids import fit_damped_sinusoids
@@ -160,12 +160,7 @@ def test_hoist_free_swing_decays_as_the_damped_eigenvalues_say(length):
     assert np.allclose(modes, crane, rtol=1e-9)
     sim = hoist_free(h, p, length)
     assert np.max(np.abs(sim.x[:, 4:])) == pytest.approx(length, rel=1e-15)  # l fixed
-    s = h.sway_numeric(sim.x.T, "physical", p)
-    fit = fit_damped_sinusoids(sim.t, s, 2, offset=False)
-    assert fit is not None and fit.success
-    for m, (w, z) in zip(fit.modes, modes):
-        assert m.omega == pytest.approx(w, rel=1e-4)
-        assert m.zeta == pytest.approx(z, rel=5e-3)
+    assert_decay_has_modes(sim.t, h.sway_numeric(sim.x.T, "physical", p), modes)
 
 
 def hoist_energy(X, pvals):
